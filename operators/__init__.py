@@ -1,0 +1,22 @@
+"""The Blender layer of PRT Bake: settings, operators, and the bpy <-> numpy glue.
+
+Thin by design: read Blender data into arrays, call ``prt``, write arrays back.
+"""
+
+import bpy
+
+from . import bake, properties, relight
+
+_CLASSES = bake.CLASSES + relight.CLASSES
+
+
+def register():
+    properties.register()
+    for cls in _CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(_CLASSES):
+        bpy.utils.unregister_class(cls)
+    properties.unregister()

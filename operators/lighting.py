@@ -1,0 +1,170 @@
+"""World-space SH lighting from the scene: the World's node graph or a chosen image.
+
+What Cycles sees through ``World -> Background(Color, Strength) <- Environment Texture
+<- Mapping``: radiance f(R w) for a Mapping of type Point/Vector/Normal with Rotation R
+(the image's function turned by R^T), f(R^T w) for type Texture. The panel's own
+rotation (``Scene.prt.rotation``, same meaning) applies on top of the World's Mapping.
+Returns lighting coefficients (order**2, 3), radiance, world space.
+"""
+
+import numpy as np
+
+from ..prt import envmap, frames, sh
+
+
+class LightingError(ValueError):
+    """The scene's lighting cannot be read; the message says what to do."""
+
+
+_projection_cache: dict = {}
+_CACHE_LIMIT = 16
+
+
+# ------------------------------------------------------------------------------ images
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def image_pixels(image) -> np.ndarray:
+    """(H, W, 3) float32 linear radiance of a Blender image, row 0 at the bottom."""
+    width, height = image.size[0], image.size[1]
+    if width == 0 or height == 0 or not image.has_data and not _try_load(image):
+        raise LightingError(f"Image '{image.name}' has no pixels (is its file '{image.filepath}' missing?); "
+                            "open an existing HDRI")
+    channels = image.channels
+    flat = np.empty(width * height * channels, dtype=np.float32)
+    image.pixels.foreach_get(flat)
+    pix = flat.reshape(height, width, channels)
+    rgb = pix[:, :, :3] if channels >= 3 else np.repeat(pix[:, :, :1], 3, axis=2)
+    if not image.is_float and image.colorspace_settings.name.lower().startswith("srgb"):
+        rgb = _srgb_to_linear(rgb.astype(np.float64)).astype(np.float32)
+    return rgb
+
+
+def _try_load(image) -> bool:
+    try:
+        image.reload()
+    except RuntimeError:
+        return False
+    return bool(image.has_data) and image.size[0] > 0
+
+
+def project_image(image, order: int) -> tuple[np.ndarray, int]:
+    """SH coefficients (order**2, 3) of an equirect image, and the count of mended
+    pixels; cached per (image, file, size, order)."""
+    key = (image.name_full, image.filepath_raw, tuple(image.size), image.is_dirty, order)
+    hit = _projection_cache.get(key)
+    if hit is None:
+        hit = envmap.project_equirect(image_pixels(image), order, return_mended=True)
+        if len(_projection_cache) >= _CACHE_LIMIT:
+            _projection_cache.clear()
+        _projection_cache[key] = hit
+    return hit[0].copy(), hit[1]
+
+
+# ------------------------------------------------------------------------ world graph
+
+class _WorldLight:
+    """What the World's node graph amounts to: an image (or a uniform colour), the
+    rotation its Mapping applies to lookups, and a strength."""
+
+    def __init__(self, image=None, color=(0.0, 0.0, 0.0), lookup_rotation=None, strength=1.0):
+        self.image = image
+        self.color = np.asarray(color, dtype=np.float64)
+        self.lookup_rotation = np.eye(3) if lookup_rotation is None else lookup_rotation
+        self.strength = float(strength)
+
+
+def _linked_node(socket):
+    return socket.links[0].from_node if socket.is_linked and socket.links else None
+
+
+def _output_node(tree):
+    outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld"]
+    active = [n for n in outputs if n.is_active_output]
+    return (active or outputs or [None])[0]
+
+
+def _mapping_rotation(node) -> np.ndarray:
+    """Rotation a Mapping node applies to the lookup direction."""
+    if node.inputs["Rotation"].is_linked:
+        raise LightingError(f"The World's Mapping node '{node.name}' has a linked Rotation; "
+                            "PRT Bake reads only a fixed rotation (unlink it or use the panel's rotation)")
+    r = frames.euler_xyz(tuple(node.inputs["Rotation"].default_value))
+    return r.T if node.vector_type == "TEXTURE" else r
+
+
+def _environment_light(env, strength) -> _WorldLight:
+    if env.image is None:
+        raise LightingError(f"The World's Environment Texture '{env.name}' has no image; open an HDRI in it")
+    if env.projection != "EQUIRECTANGULAR":
+        raise LightingError(f"The World's Environment Texture uses {env.projection} projection; "
+                            "PRT Bake reads equirectangular images only")
+    rotation = None
+    vec = _linked_node(env.inputs["Vector"])
+    if vec is not None and vec.bl_idname == "ShaderNodeMapping":
+        rotation = _mapping_rotation(vec)
+    elif vec is not None and vec.bl_idname != "ShaderNodeTexCoord":
+        raise LightingError(f"The Environment Texture's Vector comes from '{vec.name}' ({vec.bl_idname}); "
+                            "PRT Bake understands a Mapping node or none")
+    return _WorldLight(image=env.image, lookup_rotation=rotation, strength=strength)
+
+
+def read_world(world) -> _WorldLight:
+    """Interpret a World: Background fed by an Environment Texture, or a plain colour."""
+    if world is None:
+        raise LightingError("The scene has no World; add one, or set the PRT light source to Image")
+    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    if tree is None:
+        return _WorldLight(color=tuple(world.color))
+    out = _output_node(tree)
+    bg = _linked_node(out.inputs["Surface"]) if out is not None else None
+    if bg is None:
+        raise LightingError(f"World '{world.name}' has no Background connected to its output; "
+                            "connect one, or set the PRT light source to Image")
+    if bg.bl_idname != "ShaderNodeBackground":
+        raise LightingError(f"World '{world.name}' outputs a {bg.bl_idname}, not a Background node; "
+                            "PRT Bake reads Background <- Environment Texture")
+    strength_socket = bg.inputs["Strength"]
+    if strength_socket.is_linked:
+        raise LightingError("The World's Background Strength is linked; PRT Bake reads a fixed strength")
+    strength = strength_socket.default_value
+    src = _linked_node(bg.inputs["Color"])
+    if src is None:
+        return _WorldLight(color=tuple(bg.inputs["Color"].default_value)[:3], strength=strength)
+    if src.bl_idname != "ShaderNodeTexEnvironment":
+        raise LightingError(f"The World's Background colour comes from '{src.name}' ({src.bl_idname}); "
+                            "use an Environment Texture, or set the PRT light source to Image")
+    return _environment_light(src, strength)
+
+
+# ----------------------------------------------------------------------------- public
+
+def _uniform(color, order) -> np.ndarray:
+    light = np.zeros((order * order, 3))
+    light[0] = np.asarray(color, dtype=np.float64)[:3] * np.sqrt(4.0 * np.pi)
+    return light
+
+
+def scene_light(scene, order: int) -> tuple[np.ndarray, str]:
+    """World-space lighting (order**2, 3) for ``scene`` as its PRT settings choose, and a
+    short note on what was read (mended pixels, the source)."""
+    order = sh.check_order(order)
+    settings = scene.prt
+    panel_rotation = frames.euler_xyz(tuple(settings.rotation))
+    if settings.light_source == "IMAGE":
+        if settings.image is None:
+            raise LightingError("The PRT light source is Image but no image is chosen; pick an HDRI")
+        wl = _WorldLight(image=settings.image)
+    else:
+        wl = read_world(scene.world)
+    strength = wl.strength * settings.strength
+    if wl.image is None:
+        return _uniform(wl.color, order) * strength, "uniform World colour"
+    coeffs, mended = project_image(wl.image, order)
+    # The scene shows f(R w) with R the lookup rotation: the image turned by R^T.
+    lookup = wl.lookup_rotation @ panel_rotation
+    light = sh.rotation(lookup.T, order) @ coeffs * strength
+    note = f"'{wl.image.name}'" + (f", {mended} bad pixels mended" if mended else "")
+    return light, note

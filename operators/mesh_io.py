@@ -1,0 +1,140 @@
+"""Blender mesh data <-> numpy arrays, with ``foreach_get``/``foreach_set`` only.
+
+Transfer storage (CONVENTIONS: float32, POINT domain, names starting ``_prt_``): one
+attribute per SH coefficient j, ``_prt_000`` .. ``_prt_{n2-1:03d}``; FLOAT for grey
+transfer, FLOAT_VECTOR (R, G, B) for per-channel transfer. The transfer is expressed in
+the object's rotation frame (world rotation with scale taken out), so it never changes
+when the object moves. Relit colours: FLOAT_COLOR POINT attribute (default ``PRT``).
+"""
+
+import hashlib
+
+import numpy as np
+
+from ..prt import frames
+
+PREFIX = "_prt_"
+COLOR_ATTRIBUTE = "PRT"
+
+
+def coefficient_name(j: int) -> str:
+    return f"{PREFIX}{j:03d}"
+
+
+class Geometry:
+    """Receiver geometry of one object, in its rotation frame (see module docstring).
+
+    ``positions`` (V, 3) world coordinates; ``normals`` (V, 3) unit normals in the
+    rotation frame (zero where a vertex has none); ``valid`` (V,) where the normal is
+    usable; ``geometry_hash`` identifies the mesh as baked."""
+
+    def __init__(self, positions, normals, valid, geometry_hash, note=""):
+        self.positions = positions
+        self.normals = normals
+        self.valid = valid
+        self.geometry_hash = geometry_hash
+        self.note = note
+
+
+def _vertex_array(mesh, prop: str) -> np.ndarray:
+    arr = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get(prop, arr)
+    return arr.reshape(-1, 3)
+
+
+def geometry_hash(mesh) -> str:
+    """Hash of the base mesh's vertex positions and face corners: changes when the mesh
+    is edited, not when the object moves."""
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corners)
+    h = hashlib.blake2b(digest_size=12)
+    h.update(_vertex_array(mesh, "co").tobytes())
+    h.update(corners.tobytes())
+    return h.hexdigest()
+
+
+def read_geometry(obj, depsgraph) -> Geometry:
+    """Receivers of ``obj``: the evaluated mesh (modifiers, shape keys) when it keeps the
+    base mesh's vertices, else the base mesh (a generative modifier such as Subdivision
+    then interpolates the baked colours)."""
+    base = obj.data
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    note = ""
+    try:
+        if len(mesh.vertices) != len(base.vertices):
+            note = (f"{obj.name}: modifiers change the vertex count "
+                    f"({len(base.vertices)} -> {len(mesh.vertices)}); baked the base mesh's vertices")
+            mesh = base
+        positions = _vertex_array(mesh, "co").astype(np.float64)
+        local_normals = _vertex_array(mesh, "normal").astype(np.float64)
+    finally:
+        evaluated.to_mesh_clear()
+    world = np.array(obj.matrix_world, dtype=np.float64)
+    positions = positions @ world[:3, :3].T + world[:3, 3]
+    # Normals to world (inverse transpose, right under non-uniform scale), then into the
+    # rotation frame that relighting turns the light into.
+    n = local_normals @ frames.normal_matrix(world).T @ frames.rotation_part(world)
+    length = np.linalg.norm(n, axis=1)
+    valid = np.isfinite(length) & (length > 1e-8) & np.all(np.isfinite(positions), axis=1)
+    n = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0)
+    return Geometry(positions, n, valid, geometry_hash(base), note)
+
+
+# -------------------------------------------------------------------------- transfer
+
+def write_transfer(mesh, transfer: np.ndarray) -> None:
+    """Store transfer (V, n2) or (V, n2, 3) as ``_prt_`` attributes, replacing any
+    earlier bake's (including extra coefficients of a higher earlier order)."""
+    clear_transfer(mesh)
+    kind = "FLOAT" if transfer.ndim == 2 else "FLOAT_VECTOR"
+    field = "value" if kind == "FLOAT" else "vector"
+    data = np.ascontiguousarray(transfer, dtype=np.float32)
+    for j in range(data.shape[1]):
+        attr = mesh.attributes.new(coefficient_name(j), kind, "POINT")
+        attr.data.foreach_set(field, data[:, j].ravel())
+
+
+def clear_transfer(mesh) -> None:
+    for name in [a.name for a in mesh.attributes if a.name.startswith(PREFIX)]:
+        mesh.attributes.remove(mesh.attributes[name])
+
+
+def read_transfer(mesh, order: int, channels: int) -> np.ndarray:
+    """float32 (V, n2) or (V, n2, 3) from the ``_prt_`` attributes; KeyError if one is
+    missing."""
+    count = len(mesh.vertices)
+    n2 = order * order
+    shape = (count, n2) if channels == 1 else (count, n2, 3)
+    out = np.empty(shape, dtype=np.float32)
+    field = "value" if channels == 1 else "vector"
+    for j in range(n2):
+        attr = mesh.attributes.get(coefficient_name(j))
+        if attr is None or attr.domain != "POINT":
+            raise KeyError(coefficient_name(j))
+        column = np.empty(count * (1 if channels == 1 else 3), dtype=np.float32)
+        attr.data.foreach_get(field, column)
+        out[:, j] = column.reshape(out[:, j].shape)
+    return out
+
+
+# ---------------------------------------------------------------------------- colours
+
+def write_colors(mesh, rgb: np.ndarray, name: str = COLOR_ATTRIBUTE) -> None:
+    """Write linear RGB (V, 3) into a FLOAT_COLOR POINT attribute (alpha 1), made the
+    active and the render colour attribute. An attribute of that name but another type
+    or domain is replaced."""
+    attr = mesh.color_attributes.get(name)
+    if attr is not None and (attr.data_type != "FLOAT_COLOR" or attr.domain != "POINT"):
+        mesh.color_attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = mesh.color_attributes.new(name, "FLOAT_COLOR", "POINT")
+    rgba = np.ones((rgb.shape[0], 4), dtype=np.float32)
+    rgba[:, :3] = rgb
+    attr.data.foreach_set("color", rgba.ravel())
+    names = [a.name for a in mesh.color_attributes]
+    index = names.index(name)
+    mesh.color_attributes.active_color_index = index
+    mesh.color_attributes.render_color_index = index
+    mesh.update()

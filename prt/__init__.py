@@ -1,0 +1,9 @@
+"""PRT Bake's core: spherical harmonics, environment projection, transfer, relighting.
+
+Pure numpy (plus embreex, imported lazily, where rays are needed); never imports bpy,
+so all of it is tested without Blender.
+"""
+
+from . import envmap, relight, sh, transfer
+
+__all__ = ["envmap", "relight", "sh", "transfer"]

@@ -1,0 +1,154 @@
+"""Equirectangular environment maps <-> SH lighting coefficients.
+
+Mapping (Blender's, read off Cycles renders; CONVENTIONS.md): a world-space unit
+direction (x, y, z) looks up
+
+    u = 0.5 - atan2(y, x) / (2 pi),    v = 0.5 + asin(z) / pi,
+
+with pixel row 0 at the bottom (v = 0), as ``Image.pixels`` stores it. Pixel (i, j) of an
+H x W image covers u in [j/W, (j+1)/W] and v in [i/H, (i+1)/H]; its centre is sampled.
+
+Values are *radiance* (linear, scene-referred). The projection integrates radiance times
+each basis function over the sphere: each pixel's value at its centre times the pixel's
+exact solid angle, (2 pi / W) (cos(pi i / H) - cos(pi (i + 1) / H)), so the weights sum to
+4 pi exactly. It is separable: columns against cos(m phi), sin(m phi) first (one matrix
+product per block of rows), then rows against the Legendre factors; O(H W order) work.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import sh
+
+__all__ = [
+    "direction_to_uv",
+    "uv_to_direction",
+    "row_solid_angles",
+    "project_equirect",
+    "reconstruct_equirect",
+]
+
+_ROWS_PER_BLOCK = 128  # bounds the float64 working copy of a large image
+
+
+def direction_to_uv(dirs) -> tuple[np.ndarray, np.ndarray]:
+    """Equirect (u, v) in [0, 1] of world-space directions (N, 3) (need not be unit)."""
+    d = np.asarray(dirs, dtype=np.float64)
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise ValueError(f"dirs must be an (N, 3) array, got shape {d.shape}")
+    length = np.linalg.norm(d, axis=1)
+    if not np.all(np.isfinite(d)) or np.any(length == 0.0):
+        raise ValueError("dirs must be finite, non-zero vectors")
+    z = np.clip(d[:, 2] / length, -1.0, 1.0)
+    u = 0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2.0 * math.pi)
+    v = 0.5 + np.arcsin(z) / math.pi
+    return u, v
+
+
+def uv_to_direction(u, v) -> np.ndarray:
+    """World-space unit directions (N, 3) of equirect coordinates u, v in [0, 1]."""
+    u = np.asarray(u, dtype=np.float64).ravel()
+    v = np.asarray(v, dtype=np.float64).ravel()
+    if u.shape != v.shape:
+        raise ValueError(f"u and v must have the same length, got {u.size} and {v.size}")
+    phi = (0.5 - u) * 2.0 * math.pi
+    elevation = (v - 0.5) * math.pi
+    ce = np.cos(elevation)
+    return np.stack([ce * np.cos(phi), ce * np.sin(phi), np.sin(elevation)], axis=1)
+
+
+def row_solid_angles(height: int, width: int) -> np.ndarray:
+    """Exact solid angle (steradians) of one pixel in each row, row 0 at the bottom."""
+    edges = math.pi * np.arange(height + 1) / height  # polar angle from +Z of... bottom
+    # Row i spans elevations -pi/2 + pi i/H .. -pi/2 + pi (i+1)/H, i.e. z from
+    # -cos(pi i / H) to -cos(pi (i+1) / H).
+    return (2.0 * math.pi / width) * (np.cos(edges[:-1]) - np.cos(edges[1:]))
+
+
+def _row_legendre(height: int, order: int) -> np.ndarray:
+    elevation = (np.arange(height) + 0.5) / height * math.pi - 0.5 * math.pi
+    return sh.legendre(np.sin(elevation), np.cos(elevation), order)
+
+
+def _column_trig(width: int, order: int) -> np.ndarray:
+    """(W, 2 order - 1): 1, sqrt2 cos(m phi), sqrt2 sin(m phi) at column centres, in the
+    column order used by ``_trig_column_of``."""
+    phi = (0.5 - (np.arange(width) + 0.5) / width) * 2.0 * math.pi
+    m = np.arange(1, order)
+    cols = [np.ones((width, 1))]
+    if order > 1:
+        cols += [math.sqrt(2.0) * np.cos(np.outer(phi, m)), math.sqrt(2.0) * np.sin(np.outer(phi, m))]
+    return np.concatenate(cols, axis=1)
+
+
+def _trig_column_of(order: int) -> np.ndarray:
+    """For each flat SH index, its column in ``_column_trig``."""
+    _, m = sh._lm_table(order)
+    return np.where(m == 0, 0, np.where(m > 0, m, order - 1 - m))
+
+
+def _as_image(pixels) -> np.ndarray:
+    img = np.asarray(pixels)
+    if img.ndim == 2:
+        img = img[:, :, None]
+    if img.ndim != 3 or img.shape[0] < 1 or img.shape[1] < 1 or img.shape[2] < 1:
+        raise ValueError(f"pixels must be an (H, W) or (H, W, C) array, got shape {np.shape(pixels)}")
+    if not np.issubdtype(img.dtype, np.number) or np.issubdtype(img.dtype, np.complexfloating):
+        raise ValueError(f"pixels must hold real numbers, got dtype {img.dtype}")
+    return img
+
+
+def project_equirect(pixels, order: int, window=None, return_mended: bool = False):
+    """SH coefficients (order**2, C) of an equirect radiance image (H, W, C), row 0 at
+    the bottom. NaN/Inf pixels count as 0 and negative ones are clamped to 0; with
+    ``return_mended`` the call returns ``(coeffs, mended_pixel_count)``.
+
+    ``window``: None, or per-band factors (length ``order``, e.g. ``sh.window(...)``)
+    multiplied into each band of the result."""
+    order = sh.check_order(order)
+    img = _as_image(pixels)
+    height, width, channels = img.shape
+    band_factors = None
+    if window is not None:
+        band_factors = np.asarray(window, dtype=np.float64)
+        if band_factors.shape != (order,) or not np.all(np.isfinite(band_factors)):
+            raise ValueError(f"window must be None or {order} finite per-band factors, got shape {band_factors.shape}")
+
+    trig = _column_trig(width, order)
+    legendre = _row_legendre(height, order) * row_solid_angles(height, width)[:, None]
+    pick = _trig_column_of(order)
+    coeffs = np.zeros((order * order, channels))
+    mended = 0
+    for start in range(0, height, _ROWS_PER_BLOCK):
+        block = np.array(img[start:start + _ROWS_PER_BLOCK], dtype=np.float64)
+        bad = ~np.isfinite(block) | (block < 0.0)
+        if bad.any():
+            mended += int(np.count_nonzero(bad.any(axis=2)))
+            block[bad] = 0.0
+        # (rows, C, W) @ (W, K) -> (rows, C, K): every row against the column trig.
+        rows = np.matmul(block.transpose(0, 2, 1), trig)
+        coeffs += np.einsum("rj,rcj->jc", legendre[start:start + block.shape[0]], rows[:, :, pick])
+    if band_factors is not None:
+        coeffs *= sh.per_coefficient(band_factors, order)[:, None]
+    return (coeffs, mended) if return_mended else coeffs
+
+
+def reconstruct_equirect(coeffs, width: int, height: int) -> np.ndarray:
+    """Evaluate SH lighting (order**2, C) or (order**2,) at the pixel centres of an
+    H x W equirect image; returns (H, W, C) float64, row 0 at the bottom."""
+    c = np.asarray(coeffs, dtype=np.float64)
+    if c.ndim == 1:
+        c = c[:, None]
+    order = int(round(math.sqrt(c.shape[0]))) if c.ndim == 2 else 0
+    if c.ndim != 2 or order < 1 or order * order != c.shape[0]:
+        raise ValueError(f"coeffs must have order**2 rows, got shape {np.shape(coeffs)}")
+    sh.check_order(order)
+    for name, n in (("width", width), ("height", height)):
+        if int(n) != n or n < 1:
+            raise ValueError(f"{name} must be a positive integer, got {n!r}")
+    legendre = _row_legendre(int(height), order)              # (H, n2)
+    trig = _column_trig(int(width), order)[:, _trig_column_of(order)]  # (W, n2)
+    return np.einsum("hj,wj,jc->hwc", legendre, trig, c, optimize=True)

@@ -1,0 +1,66 @@
+"""Relighting: one dot product per vertex and channel.
+
+``radiance(transfer, light)``: transfer (V, n2) (grey: one vector per vertex) or
+(V, n2, C) (one per colour channel); light (n2', C) or (n2',) SH radiance coefficients in
+the transfer's frame, n2' >= n2 (higher bands of the light are dropped: the basis is
+orthonormal, so truncation is exact projection). Returns (V, C) outgoing radiance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import sh
+
+__all__ = ["radiance", "light_in_local_frame"]
+
+
+def _order_of(count: int, name: str) -> int:
+    order = int(round(math.sqrt(count)))
+    if count < 1 or order * order != count:
+        raise ValueError(f"{name} must have order**2 coefficients (1, 4, 9, 16, 25, ...), got {count}")
+    return order
+
+
+def radiance(transfer, light, out=None) -> np.ndarray:
+    """Outgoing radiance (V, C) of every vertex; see the module docstring.
+
+    float32 inputs stay float32 (the live relight path); ``out`` may be a preallocated
+    (V, C) array to write into."""
+    t = np.asarray(transfer)
+    l = np.asarray(light)
+    if t.ndim not in (2, 3):
+        raise ValueError(f"transfer must be (V, n2) or (V, n2, C), got shape {t.shape}")
+    _order_of(t.shape[1], "transfer")
+    if l.ndim == 1:
+        l = l[:, None]
+    if l.ndim != 2:
+        raise ValueError(f"light must be (n2,) or (n2, C), got shape {np.shape(light)}")
+    _order_of(l.shape[0], "light")
+    if l.shape[0] < t.shape[1]:
+        raise ValueError(f"light has {l.shape[0]} coefficients but transfer needs {t.shape[1]}; project the light at a higher order")
+    l = l[: t.shape[1]].astype(np.result_type(t.dtype, np.float32), copy=False)
+    if t.ndim == 3:
+        if t.shape[2] != l.shape[1]:
+            raise ValueError(f"transfer has {t.shape[2]} channels but light has {l.shape[1]}")
+        result = np.einsum("vjc,jc->vc", t, l)
+        if out is not None:
+            out[...] = result
+            return out
+        return result
+    return np.matmul(t, l, out=out)
+
+
+def light_in_local_frame(light_world, object_rotation) -> np.ndarray:
+    """Turn world-space SH lighting into an object's local frame.
+
+    ``object_rotation`` is the 3x3 rotation part of the object's world matrix (local to
+    world). The object sees L_local(w) = L_world(R w), the world light turned by R^T."""
+    l = np.asarray(light_world, dtype=np.float64)
+    order = _order_of(l.shape[0], "light_world")
+    r = np.asarray(object_rotation, dtype=np.float64)
+    if r.shape != (3, 3):
+        raise ValueError(f"object_rotation must be 3x3, got shape {r.shape}")
+    return sh.rotation(r.T, order) @ l

@@ -1,0 +1,380 @@
+"""Real spherical harmonics: evaluation, rotation, convolution constants, windows.
+
+Convention (CONVENTIONS.md, fixed for the whole project):
+
+* ``order`` is the number of bands n; a coefficient vector has ``order**2`` entries,
+  band ``l`` in 0..order-1, ``m`` in -l..l, flat index ``j = l*(l+1) + m``.
+* Green's / Sloan's real basis with the Condon-Shortley phase, theta from +Z and phi
+  from +X toward +Y::
+
+      y_l^m  = sqrt(2) K_l^m cos(m phi)   P_l^m(cos theta)   m > 0
+      y_l^m  = sqrt(2) K_l^|m| sin(|m| phi) P_l^|m|(cos theta) m < 0
+      y_l^0  = K_l^0 P_l^0(cos theta)
+
+  so the first band is ``0.282095, -0.488603 y, 0.488603 z, -0.488603 x``.
+* Everything is evaluated in float64 with normalised recurrences (no factorials), so
+  values stay exact far past the orders a bake uses (tested to order 60).
+* ``rotation(R, order)`` maps the coefficients of f to those of g(w) = f(R^T w), i.e.
+  ``basis(R @ d) @ (M @ c) == basis(d) @ c``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+MAX_ORDER = 128  # far above any bake; keeps tables and recursions sane
+
+__all__ = [
+    "MAX_ORDER",
+    "index",
+    "check_order",
+    "basis",
+    "legendre",
+    "azimuthal",
+    "rotation",
+    "rotation_z",
+    "clamped_cosine",
+    "window",
+    "per_coefficient",
+    "band_of_coefficient",
+]
+
+
+# ----------------------------------------------------------------------------- indices
+
+def index(l: int, m: int) -> int:
+    """Flat index of (l, m): ``l*(l+1) + m``."""
+    if int(l) != l or l < 0:
+        raise ValueError(f"l must be a non-negative integer, got {l!r}")
+    if int(m) != m or abs(m) > l:
+        raise ValueError(f"m must be an integer in -l..l (l={l}), got {m!r}")
+    return int(l * (l + 1) + m)
+
+
+def check_order(order, name: str = "order") -> int:
+    """Return ``order`` as an int, or raise ValueError if it is not in 1..MAX_ORDER."""
+    if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer number of bands (1..{MAX_ORDER}), got {order!r}")
+    if not 1 <= order <= MAX_ORDER:
+        raise ValueError(f"{name} must be between 1 and {MAX_ORDER} bands, got {order}")
+    return int(order)
+
+
+@functools.lru_cache(maxsize=None)
+def _lm_table(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """(l, m) of every flat index below order**2."""
+    l = np.repeat(np.arange(order), 2 * np.arange(order) + 1)
+    m = np.arange(order * order) - l * (l + 1)
+    l.flags.writeable = False
+    m.flags.writeable = False
+    return l, m
+
+
+def band_of_coefficient(order: int) -> np.ndarray:
+    """Band l of each of the order**2 coefficients."""
+    return _lm_table(check_order(order))[0]
+
+
+def per_coefficient(band_values, order: int) -> np.ndarray:
+    """Expand one value per band (length order) to one per coefficient (order**2)."""
+    order = check_order(order)
+    band_values = np.asarray(band_values, dtype=np.float64)
+    if band_values.shape != (order,):
+        raise ValueError(f"band_values must have one entry per band, shape ({order},), got {band_values.shape}")
+    return band_values[_lm_table(order)[0]]
+
+
+# -------------------------------------------------------------------------- evaluation
+
+def _as_directions(dirs) -> np.ndarray:
+    d = np.asarray(dirs, dtype=np.float64)
+    if d.ndim == 1:
+        d = d[None, :]
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise ValueError(f"dirs must be an (N, 3) array of directions, got shape {np.shape(dirs)}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError("dirs contains NaN or Inf; every direction must be finite")
+    length = np.linalg.norm(d, axis=1)
+    if np.any(length < 1e-300):
+        raise ValueError("dirs contains a zero-length vector; every direction must be non-zero")
+    return d / length[:, None]
+
+
+def legendre(z, s, order: int) -> np.ndarray:
+    """Normalised associated Legendre values ``K_l^|m| P_l^|m|(z)`` (with the
+    Condon-Shortley phase), one column per flat index (both signs of m share a value).
+
+    ``z`` = cos(theta) and ``s`` = sin(theta) >= 0 are given separately so that callers
+    with Cartesian directions keep full precision near the poles. Shape (N, order**2).
+    """
+    order = check_order(order)
+    z = np.asarray(z, dtype=np.float64).ravel()
+    s = np.asarray(s, dtype=np.float64).ravel()
+    out = np.empty((z.size, order * order))
+    p_mm = np.full(z.size, 1.0 / math.sqrt(4.0 * math.pi))  # P_m^m, updated per m
+    for m in range(order):
+        if m > 0:
+            p_mm = -math.sqrt((2.0 * m + 1.0) / (2.0 * m)) * s * p_mm
+        _put(out, m, m, p_mm)
+        if m + 1 >= order:
+            break
+        p_prev, p_cur = p_mm, math.sqrt(2.0 * m + 3.0) * z * p_mm
+        _put(out, m + 1, m, p_cur)
+        for l in range(m + 2, order):
+            a = math.sqrt((4.0 * l * l - 1.0) / (l * l - m * m))
+            b = math.sqrt(((l - 1.0) ** 2 - m * m) / (4.0 * (l - 1.0) ** 2 - 1.0))
+            p_prev, p_cur = p_cur, a * (z * p_cur - b * p_prev)
+            _put(out, l, m, p_cur)
+    return out
+
+
+def _put(out: np.ndarray, l: int, m: int, values: np.ndarray) -> None:
+    out[:, l * (l + 1) + m] = values
+    out[:, l * (l + 1) - m] = values
+
+
+def azimuthal(cos_phi, sin_phi, order: int) -> np.ndarray:
+    """The azimuthal factor of every basis function: sqrt(2) cos(m phi) for m > 0,
+    sqrt(2) sin(|m| phi) for m < 0, 1 for m = 0. Shape (N, order**2).
+
+    cos(m phi), sin(m phi) come from the angle-addition recurrence, which keeps unit
+    modulus to rounding for every m."""
+    order = check_order(order)
+    c1 = np.asarray(cos_phi, dtype=np.float64).ravel()
+    s1 = np.asarray(sin_phi, dtype=np.float64).ravel()
+    out = np.empty((c1.size, order * order))
+    l_of, m_of = _lm_table(order)
+    cm, sm = np.ones_like(c1), np.zeros_like(c1)
+    root2 = math.sqrt(2.0)
+    for m in range(order):
+        if m > 0:
+            cm, sm = cm * c1 - sm * s1, sm * c1 + cm * s1
+        if m == 0:
+            out[:, m_of == 0] = 1.0
+        else:
+            out[:, m_of == m] = (root2 * cm)[:, None]
+            out[:, m_of == -m] = (root2 * sm)[:, None]
+    return out
+
+
+def basis(dirs, order: int) -> np.ndarray:
+    """All order**2 real SH of each direction; ``dirs`` (N, 3) need not be unit length.
+    Returns float64 (N, order**2)."""
+    order = check_order(order)
+    d = _as_directions(dirs)
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    s = np.hypot(x, y)
+    safe = np.where(s > 0.0, s, 1.0)
+    cos_phi = np.where(s > 0.0, x / safe, 1.0)  # phi is arbitrary at the poles, where
+    sin_phi = np.where(s > 0.0, y / safe, 0.0)  # every m != 0 function is 0 anyway
+    return legendre(z, s, order) * azimuthal(cos_phi, sin_phi, order)
+
+
+# ---------------------------------------------------------------------------- rotation
+
+def _as_rotations(R) -> tuple[np.ndarray, bool]:
+    r = np.asarray(R, dtype=np.float64)
+    single = r.ndim == 2
+    if single:
+        r = r[None]
+    if r.ndim != 3 or r.shape[1:] != (3, 3):
+        raise ValueError(f"R must be a 3x3 rotation matrix (or a stack (K, 3, 3)), got shape {np.shape(R)}")
+    if not np.all(np.isfinite(r)):
+        raise ValueError("R contains NaN or Inf; it must be a finite rotation matrix")
+    err = np.abs(np.einsum("kji,kjl->kil", r, r) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(r)
+    if np.any(err > 1e-4) or np.any(det < 0.0):
+        bad = int(np.argmax(err + (det < 0)))
+        why = "a reflection (determinant < 0)" if det[bad] < 0 else f"not orthogonal (|R^T R - I| = {err[bad]:.2g})"
+        raise ValueError(f"R must be a proper rotation matrix, but it is {why}; remove scale and mirroring first")
+    # Snap to the nearest rotation so float32 input (Blender matrices) stays orthogonal.
+    u, _, vt = np.linalg.svd(r)
+    return u @ vt, single
+
+
+def _band1(r: np.ndarray) -> np.ndarray:
+    """Band-1 blocks in the phase-free (y, z, x) ordering the recursion works in."""
+    perm = [1, 2, 0]
+    return r[:, perm][:, :, perm]
+
+
+@functools.lru_cache(maxsize=None)
+def _recursion_plan(l: int):
+    """Coefficients u, v, w and the row picks of Ivanic & Ruedenberg's recursion
+    (1996, with the 1998 errata) for band l, as arrays over (m, n) in -l..l."""
+    size = 2 * l + 1
+    ms = np.arange(-l, l + 1)
+    u = np.zeros((size, size)); v = np.zeros((size, size)); w = np.zeros((size, size))
+    for a, m in enumerate(ms):
+        d = 1.0 if m == 0 else 0.0
+        for b, n in enumerate(ms):
+            denom = (2.0 * l) * (2.0 * l - 1.0) if abs(n) == l else float((l + n) * (l - n))
+            u[a, b] = math.sqrt((l + m) * (l - m) / denom)
+            v[a, b] = 0.5 * math.sqrt((1 + d) * (l + abs(m) - 1) * (l + abs(m)) / denom) * (1 - 2 * d)
+            w[a, b] = -0.5 * math.sqrt(max(l - abs(m) - 1, 0) * (l - abs(m)) / denom) * (1 - d)
+    # V and W combine P_{+1} and P_{-1} evaluated at shifted rows; each term is
+    # (which P: 0 for +1, 1 for -1, row m' in -(l-1)..l-1 or None, factor).
+    v_terms, w_terms = [], []
+    for m in ms:
+        if m == 0:
+            v_terms.append(((0, 1, 1.0), (1, -1, 1.0)))
+            w_terms.append(((0, None, 0.0), (1, None, 0.0)))
+        elif m > 0:
+            v_terms.append(((0, m - 1, math.sqrt(2.0) if m == 1 else 1.0), (1, -m + 1, 0.0 if m == 1 else -1.0)))
+            w_terms.append(((0, m + 1, 1.0), (1, -m - 1, 1.0)))
+        else:
+            v_terms.append(((0, m + 1, 0.0 if m == -1 else 1.0), (1, -m - 1, math.sqrt(2.0) if m == -1 else 1.0)))
+            w_terms.append(((0, m - 1, 1.0), (1, -m + 1, -1.0)))
+
+    def picks(terms):
+        rows = np.empty((2, size), dtype=np.intp)
+        fac = np.zeros((2, size))
+        for a, pair in enumerate(terms):
+            for k, (_, row, f) in enumerate(pair):
+                ok = row is not None and abs(row) <= l - 1 and f != 0.0
+                rows[k, a] = row + (l - 1) if ok else 2 * l - 1  # index of a zero row
+                fac[k, a] = f if ok else 0.0
+        return rows, fac
+
+    plan = (u, v, w, picks(v_terms), picks(w_terms), np.clip(np.arange(size) - 1, 0, 2 * l - 2))
+    for arr in (u, v, w):
+        arr.flags.writeable = False
+    return plan
+
+
+def _p_matrices(r1: np.ndarray, prev: np.ndarray, l: int) -> np.ndarray:
+    """P_i(a, b) of the recursion for i = -1, 0, 1 and all a in -(l-1)..l-1, b in -l..l,
+    as prev @ E_i; returns (3, K, 2l-1, 2l+1) ordered i = -1, 0, 1."""
+    k = prev.shape[0]
+    size_prev = 2 * l - 1
+    out = np.zeros((3, k, size_prev, 2 * l + 1))
+    for i in range(3):  # i = 0, 1, 2 means -1, 0, 1
+        row = r1[:, i]  # (K, 3): entries for -1, 0, 1 of band-1 row i
+        out[i, :, :, 1:-1] = row[:, 1, None, None] * prev
+        out[i, :, :, -1] = row[:, 2, None] * prev[:, :, -1] - row[:, 0, None] * prev[:, :, 0]
+        out[i, :, :, 0] = row[:, 2, None] * prev[:, :, 0] + row[:, 0, None] * prev[:, :, -1]
+    return out
+
+
+def _next_band(r1: np.ndarray, prev: np.ndarray, l: int) -> np.ndarray:
+    u, v, w, (v_rows, v_fac), (w_rows, w_fac), u_rows = _recursion_plan(l)
+    p = _p_matrices(r1, prev, l)
+    zero = np.zeros((p.shape[1], 1, p.shape[3]))
+    p_plus = np.concatenate([p[2], zero], axis=1)   # P_{+1}, zero row appended
+    p_minus = np.concatenate([p[0], zero], axis=1)  # P_{-1}
+    big_u = p[1][:, u_rows, :]  # rows with |m| = l get u = 0, any row will do
+    big_v = v_fac[0][:, None] * p_plus[:, v_rows[0], :] + v_fac[1][:, None] * p_minus[:, v_rows[1], :]
+    big_w = w_fac[0][:, None] * p_plus[:, w_rows[0], :] + w_fac[1][:, None] * p_minus[:, w_rows[1], :]
+    return u * big_u + v * big_v + w * big_w
+
+
+@functools.lru_cache(maxsize=None)
+def _phase_signs(l: int) -> np.ndarray:
+    """(-1)^m for m != 0: our Condon-Shortley basis against the phase-free one."""
+    m = np.arange(-l, l + 1)
+    return np.where(m % 2 == 0, 1.0, -1.0)
+
+
+def rotation(R, order: int) -> np.ndarray:
+    """SH rotation matrix for a 3x3 rotation R (or a stack (K, 3, 3)), any order.
+
+    The result M satisfies ``basis(R @ d) @ (M @ c) == basis(d) @ c``: it maps the
+    coefficients of f to those of f turned by R. Block diagonal, orthogonal; built by
+    the Ivanic-Ruedenberg recursion, which has no gimbal lock. Shape (n2, n2) or
+    (K, n2, n2) with n2 = order**2."""
+    order = check_order(order)
+    r, single = _as_rotations(R)
+    k = r.shape[0]
+    n2 = order * order
+    out = np.zeros((k, n2, n2))
+    out[:, 0, 0] = 1.0
+    if order > 1:
+        r1 = _band1(r)
+        band = r1
+        for l in range(1, order):
+            if l > 1:
+                band = _next_band(r1, band, l)
+            sign = _phase_signs(l)
+            lo = l * l
+            out[:, lo:lo + 2 * l + 1, lo:lo + 2 * l + 1] = band * sign[:, None] * sign[None, :]
+    return out[0] if single else out
+
+
+def rotation_z(angle, order: int) -> np.ndarray:
+    """SH rotation about +Z by ``angle`` radians (counter-clockwise seen from +Z), the
+    fast path of ``rotation(Rz(angle), order)``: the (m, -m) pairs turn by m*angle."""
+    order = check_order(order)
+    angle = float(angle)
+    if not math.isfinite(angle):
+        raise ValueError(f"angle must be a finite number of radians, got {angle!r}")
+    n2 = order * order
+    out = np.zeros((n2, n2))
+    for l in range(order):
+        c = l * (l + 1)
+        out[c, c] = 1.0
+        for m in range(1, l + 1):
+            cos_m, sin_m = math.cos(m * angle), math.sin(m * angle)
+            out[c + m, c + m] = cos_m
+            out[c + m, c - m] = -sin_m
+            out[c - m, c + m] = sin_m
+            out[c - m, c - m] = cos_m
+    return out
+
+
+# ----------------------------------------------------------------- convolution, windows
+
+def clamped_cosine(order: int) -> np.ndarray:
+    """Band constants A_l of the clamped cosine max(cos theta, 0) (Ramamoorthi and
+    Hanrahan 2001): irradiance E_lm = A_l L_lm. Closed form for every l: pi, 2 pi / 3,
+    0 for odd l > 1, and for even l
+
+        A_l = 2 pi (-1)^(l/2 - 1) / ((l + 2)(l - 1)) * binom(l, l/2) / 2^l,
+
+    with binom(l, l/2) / 2^l built as a product, so no factorial overflows."""
+    order = check_order(order)
+    a = np.zeros(order)
+    a[0] = math.pi
+    if order > 1:
+        a[1] = 2.0 * math.pi / 3.0
+    central = 1.0  # binom(l, l/2) / 2^l, advanced two bands at a time
+    for l in range(2, order, 2):
+        central *= (l - 1.0) / l
+        a[l] = 2.0 * math.pi * (-1.0) ** (l // 2 - 1) / ((l + 2.0) * (l - 1.0)) * central
+    return a
+
+
+WINDOWS = ("none", "hanning", "lanczos", "sloan")
+
+
+def window(order: int, kind: str = "none", width=None, lam=None) -> np.ndarray:
+    """Per-band factors (length ``order``) that damp ringing; multiply band l by w_l.
+
+    * ``none``: all ones.
+    * ``hanning``: (1 + cos(pi l / width)) / 2 for l < width, else 0 (width defaults to
+      ``order``; Sloan 2008).
+    * ``lanczos``: sinc(l / width) = sin(pi l / width) / (pi l / width) (width defaults to
+      ``order``).
+    * ``sloan``: 1 / (1 + lam l^2 (l + 1)^2), the minimiser of the squared Laplacian plus
+      the fit error (Sloan 2008, pbrt's SHReduceRinging); ``lam`` defaults to 0.005.
+    """
+    order = check_order(order)
+    if kind not in WINDOWS:
+        raise ValueError(f"kind must be one of {', '.join(WINDOWS)}, got {kind!r}")
+    l = np.arange(order, dtype=np.float64)
+    if kind == "none":
+        return np.ones(order)
+    if kind == "sloan":
+        lam = 0.005 if lam is None else float(lam)
+        if not (math.isfinite(lam) and lam >= 0.0):
+            raise ValueError(f"lam must be a finite number >= 0, got {lam!r}")
+        return 1.0 / (1.0 + lam * l * l * (l + 1.0) ** 2)
+    width = float(order) if width is None else float(width)
+    if not (math.isfinite(width) and width > 0.0):
+        raise ValueError(f"width must be a finite number > 0, got {width!r}")
+    x = l / width
+    if kind == "hanning":
+        return np.where(x < 1.0, 0.5 * (1.0 + np.cos(np.pi * x)), 0.0)
+    return np.sinc(x)  # numpy's sinc is sin(pi x) / (pi x)
