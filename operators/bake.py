@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, IntProperty
 
-from ..prt import sh, transfer
+from ..prt import transfer
 from . import lighting, mesh_io
 from .relight import relight_scene
 
@@ -20,6 +20,9 @@ EFFECTS = [
     ("SHADOWED", "Shadows", "Cosine transfer with self-shadowing"),
     ("INTERREFLECTED", "Shadows + bounces", "Self-shadowing and diffuse interreflections"),
 ]
+
+
+MAX_BAKE_ORDER = 30  # 900 attributes per mesh; beyond this nothing diffuse changes
 
 
 class BakeInputError(ValueError):
@@ -64,18 +67,28 @@ class PRT_OT_bake(bpy.types.Operator):
     bl_label = "Bake PRT"
     bl_options = {"REGISTER", "UNDO"}
 
-    order: IntProperty(name="Order", default=5, min=1, max=30, soft_max=12,
+    # Soft limits only: a script passing order=0 gets a clear error, not a silent clamp.
+    order: IntProperty(name="Order", default=5, soft_min=1, soft_max=12,
                        description="SH bands: 3 captures diffuse lighting well, 5-8 sharper shadows (order^2 coefficients per vertex)")
-    rays: IntProperty(name="Rays", default=256, min=1, soft_max=4096,
+    rays: IntProperty(name="Rays", default=256, soft_min=1, soft_max=4096,
                       description="Rays per vertex for shadows and bounces")
-    bounces: IntProperty(name="Bounces", default=1, min=0, soft_max=8,
+    bounces: IntProperty(name="Bounces", default=1, soft_min=0, soft_max=8,
                          description="Most interreflection bounces to simulate")
     effects: EnumProperty(name="Effects", items=EFFECTS, default="AUTO",
                           description="Which light transport to simulate")
 
+    def _check_settings(self):
+        if not 1 <= self.order <= MAX_BAKE_ORDER:
+            raise BakeInputError(f"Order must be between 1 and {MAX_BAKE_ORDER} bands, got {self.order}")
+        if self.rays < 1:
+            raise BakeInputError(f"Rays must be at least 1 per vertex, got {self.rays}")
+        if self.bounces < 0:
+            raise BakeInputError(f"Bounces must be 0 or more, got {self.bounces}")
+
     def execute(self, context):
         start = time.perf_counter()
         try:
+            self._check_settings()
             objects, notes = _targets(context)
             lighting.scene_light(context.scene, self.order)  # fail before writing anything
         except (BakeInputError, lighting.LightingError) as err:

@@ -7,6 +7,8 @@ rotation (``Scene.prt.rotation``, same meaning) applies on top of the World's Ma
 Returns lighting coefficients (order**2, 3), radiance, world space.
 """
 
+import warnings
+
 import numpy as np
 
 from ..prt import envmap, frames, sh
@@ -115,7 +117,10 @@ def read_world(world) -> _WorldLight:
     """Interpret a World: Background fed by an Environment Texture, or a plain colour."""
     if world is None:
         raise LightingError("The scene has no World; add one, or set the PRT light source to Image")
-    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # World.use_nodes: gone in Blender 6
+        uses_nodes = getattr(world, "use_nodes", True)
+    tree = world.node_tree if uses_nodes else None
     if tree is None:
         return _WorldLight(color=tuple(world.color))
     out = _output_node(tree)

@@ -72,12 +72,11 @@ class PRT_OT_relight(bpy.types.Operator):
         except lighting.LightingError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        if not done:
+            self.report({"ERROR"}, "; ".join(problems) or "Nothing to relight: bake PRT on a mesh first")
+            return {"CANCELLED"}
         for p in problems:
             self.report({"WARNING"}, p)
-        if not done:
-            if not problems:
-                self.report({"WARNING"}, "Nothing to relight: bake PRT on a mesh first")
-            return {"CANCELLED"}
         self.report({"INFO"}, f"Relit {len(done)} object(s): {', '.join(done)}")
         return {"FINISHED"}
 

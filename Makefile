@@ -1,0 +1,71 @@
+# PRT Bake: set-up, build, demo, tests. Every target installs what it needs.
+#   make demo    headless bake of Suzanne under forest.exr -> out/demo.{blend,glb,png}
+#   make test    build the extension, run all tests (Blender 5.0 as a module)
+#   make test-4.2  the Blender-side tests again under Blender 4.2 LTS
+#   make build   dist/prt_bake-<version>.zip with Blender's extension builder
+#   make bench   benchmarks (tests/bench), figures printed and written to tests/bench/results
+
+PYTHON ?= python3
+VENV ?= .venv
+VENV42 ?= .venv42
+PY := $(VENV)/bin/python
+PY42 := $(VENV42)/bin/python
+VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
+ZIP := dist/prt_bake-$(VERSION).zip
+EMBREEX := embreex==4.4.0.post1
+# pip platform tags of the manifest's wheels (linux-x64, macos-arm64, macos-x64, windows-x64)
+WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_14_0_arm64 macosx_13_0_x86_64 win_amd64
+SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE)
+
+.PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv
+all: test
+
+$(VENV)/.installed: tests/requirements-5.0.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --disable-pip-version-check -r tests/requirements-5.0.txt
+	touch $@
+
+$(VENV42)/.installed: tests/requirements-4.2.txt
+	$(PYTHON) -m venv $(VENV42)
+	$(VENV42)/bin/pip install -q --disable-pip-version-check -r tests/requirements-4.2.txt
+	touch $@
+
+venv: $(VENV)/.installed
+
+wheels/.downloaded: blender_manifest.toml | $(VENV)/.installed
+	mkdir -p wheels
+	for p in $(WHEEL_PLATFORMS); do \
+	  $(VENV)/bin/pip download -q --disable-pip-version-check --only-binary=:all: --no-deps \
+	    --python-version 3.11 --implementation cp --platform $$p -d wheels $(EMBREEX) || exit 1; \
+	done
+	$(PY) tests/scripts/check_wheels.py
+	touch $@
+
+wheels: wheels/.downloaded
+
+$(ZIP): wheels/.downloaded $(SOURCES)
+	mkdir -p dist
+	$(PY) tests/scripts/build_extension.py --output $(ZIP)
+
+build: $(ZIP)
+
+demo: $(VENV)/.installed
+	$(PY) tests/scripts/demo.py --output out
+
+test-core: $(VENV)/.installed
+	$(PY) -m pytest tests/core -q
+
+test-blender: $(VENV)/.installed $(ZIP)
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) -m pytest tests/blender -q
+
+test: $(VENV)/.installed $(ZIP)
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) -m pytest tests/core tests/blender -q
+
+test-4.2: $(VENV42)/.installed $(ZIP)
+	PRT_ZIP=$(abspath $(ZIP)) $(PY42) -m pytest tests/blender -q
+
+bench: $(VENV)/.installed
+	$(PY) tests/bench/sh_bench.py
+
+clean:
+	rm -rf dist out wheels

@@ -1,0 +1,52 @@
+"""Blender-side tests: the built extension, installed with Blender's own installer.
+
+HOME points at a fresh temporary folder before bpy starts, so the install touches no
+user configuration. The zip comes from ``make build`` (``PRT_ZIP`` names it).
+"""
+
+import os
+import pathlib
+import sys
+import tempfile
+
+os.environ["HOME"] = tempfile.mkdtemp(prefix="prt-home-")
+for var in ("BLENDER_USER_RESOURCES", "BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_EXTENSIONS"):
+    os.environ.pop(var, None)
+
+import bpy  # noqa: E402  (must start after HOME is set)
+import pytest  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+MODULE = "bl_ext.user_default.prt_bake"
+
+
+def _zip_path() -> pathlib.Path:
+    named = os.environ.get("PRT_ZIP")
+    if named:
+        return pathlib.Path(named)
+    built = sorted((ROOT / "dist").glob("prt_bake-*.zip"))
+    if not built:
+        pytest.fail("No built extension: run `make build` (or `make test`, which builds it)")
+    return built[-1]
+
+
+@pytest.fixture(scope="session")
+def addon():
+    """The installed, enabled extension's package."""
+    path = _zip_path()
+    assert path.is_file(), f"{path} does not exist; run `make build`"
+    result = bpy.ops.extensions.package_install_files(
+        filepath=str(path), repo="user_default", enable_on_install=True)
+    assert result == {"FINISHED"}
+    assert MODULE in bpy.context.preferences.addons, "the extension did not enable"
+    return sys.modules[MODULE]
+
+
+@pytest.fixture
+def scene(addon):
+    """An empty scene with the extension enabled."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert hasattr(bpy.types.Scene, "prt")
+    return bpy.context.scene

@@ -1,0 +1,133 @@
+"""Scene builders and readers shared by the Blender-side tests."""
+
+import os
+import warnings
+
+import bpy
+import numpy as np
+
+HDRIS = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
+
+
+def _use_nodes(datablock):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # always on from Blender 6
+        datablock.use_nodes = True
+
+
+def hdri_path(name: str) -> str:
+    return os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world", name + ".exr")
+
+
+def world_with_image(scene, image, rotation=None, strength=1.0, mapping_type="POINT"):
+    """World: Environment Texture (image) [<- Mapping(rotation)] -> Background(strength)."""
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    _use_nodes(world)
+    tree = world.node_tree
+    bg = tree.nodes["Background"]
+    bg.inputs["Strength"].default_value = strength
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = image
+    tree.links.new(env.outputs["Color"], bg.inputs["Color"])
+    if rotation is not None:
+        mapping = tree.nodes.new("ShaderNodeMapping")
+        mapping.vector_type = mapping_type
+        mapping.inputs["Rotation"].default_value = rotation
+        coords = tree.nodes.new("ShaderNodeTexCoord")
+        tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+        tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    return world
+
+
+def world_with_hdri(scene, name, **kwargs):
+    return world_with_image(scene, bpy.data.images.load(hdri_path(name), check_existing=True), **kwargs)
+
+
+def uniform_world(scene, color=(1.0, 1.0, 1.0), strength=1.0):
+    world = bpy.data.worlds.new("Uniform")
+    scene.world = world
+    _use_nodes(world)
+    bg = world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (*color, 1.0)
+    bg.inputs["Strength"].default_value = strength
+    return world
+
+
+def smooth_sphere(segments=64, rings=32, rotation=(0.0, 0.0, 0.0), location=(0.0, 0.0, 0.0)):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, location=location)
+    obj = bpy.context.active_object
+    obj.data.shade_smooth()
+    obj.rotation_euler = rotation
+    return obj
+
+
+def select_only(*objects):
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    for o in objects:
+        o.select_set(True)
+    bpy.context.view_layer.objects.active = objects[0] if objects else None
+
+
+def colors(mesh, name="PRT") -> np.ndarray:
+    """(V, 3) float64 RGB of a FLOAT_COLOR POINT attribute."""
+    attr = mesh.color_attributes[name]
+    assert attr.domain == "POINT" and attr.data_type == "FLOAT_COLOR"
+    out = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
+    attr.data.foreach_get("color", out)
+    return out.reshape(-1, 4)[:, :3].astype(np.float64)
+
+
+def attribute_snapshot(mesh) -> dict:
+    """Every attribute's name, type, domain and bytes: compare to prove nothing changed."""
+    snap = {}
+    for a in mesh.attributes:
+        if a.name.startswith(".") or a.data_type not in ("FLOAT", "FLOAT_VECTOR", "FLOAT_COLOR", "INT"):
+            continue
+        width = {"FLOAT": 1, "INT": 1, "FLOAT_VECTOR": 3, "FLOAT_COLOR": 4}[a.data_type]
+        field = {"FLOAT": "value", "INT": "value", "FLOAT_VECTOR": "vector", "FLOAT_COLOR": "color"}[a.data_type]
+        buf = np.empty(len(a.data) * width, dtype=np.int32 if a.data_type == "INT" else np.float32)
+        a.data.foreach_get(field, buf)
+        snap[a.name] = (a.data_type, a.domain, buf.tobytes())
+    return snap
+
+
+def white_diffuse(obj, color=(1.0, 1.0, 1.0)):
+    """A pure Lambertian material (Principled BSDF would take ~4% off the diffuse layer
+    for its specular Fresnel, which PRT's diffuse transfer does not model)."""
+    mat = bpy.data.materials.new("Diffuse")
+    _use_nodes(mat)
+    nodes = mat.node_tree.nodes
+    nodes.remove(nodes["Principled BSDF"])
+    diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (*color, 1.0)
+    mat.node_tree.links.new(diffuse.outputs["BSDF"], nodes["Material Output"].inputs["Surface"])
+    obj.data.materials.clear()
+    obj.data.materials.append(mat)
+
+
+def cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "COLOR"), name="CYCLES"):
+    """Cycles' diffuse bake of ``obj`` into a POINT colour attribute: the ground truth.
+    Returns (V, 3) RGB; the attribute is removed again and PRT's colours stay active."""
+    mesh = obj.data
+    previous = mesh.color_attributes.active_color_name
+    attr = mesh.color_attributes.new(name, "FLOAT_COLOR", "POINT")
+    mesh.color_attributes.active_color = attr
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_adaptive_sampling = False
+    scene.render.bake.target = "VERTEX_COLORS"
+    select_only(obj)
+    bpy.ops.object.bake(type="DIFFUSE", pass_filter=set(passes))
+    result = colors(mesh, name)
+    mesh.color_attributes.remove(mesh.color_attributes[name])
+    if previous:
+        mesh.color_attributes.active_color = mesh.color_attributes[previous]
+    return result
+
+
+def relative_error(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Per-vertex error over the mean radiance: mean |diff| over RGB / mean reference."""
+    return np.abs(estimate - reference).mean(axis=1) / reference.mean()

@@ -1,0 +1,212 @@
+"""bpy.ops.prt.bake / prt.relight: what they write, the furnace, frames, and bad input."""
+
+import warnings
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+
+
+def _transfer(mesh, order):
+    out = []
+    for j in range(order * order):
+        attr = mesh.attributes[f"_prt_{j:03d}"]
+        assert attr.data_type == "FLOAT" and attr.domain == "POINT"
+        buf = np.empty(len(mesh.vertices), dtype=np.float32)
+        attr.data.foreach_get("value", buf)
+        out.append(buf)
+    return np.stack(out, axis=1)
+
+
+def test_bake_writes_transfer_colors_and_record(scene):
+    scenes.uniform_world(scene)
+    bpy.ops.mesh.primitive_monkey_add()
+    obj = bpy.context.active_object
+    assert bpy.ops.prt.bake(order=4) == {"FINISHED"}
+    mesh = obj.data
+    names = sorted(a.name for a in mesh.attributes if a.name.startswith("_prt_"))
+    assert names == [f"_prt_{j:03d}" for j in range(16)]
+    color = mesh.color_attributes["PRT"]
+    assert color.data_type == "FLOAT_COLOR" and color.domain == "POINT"
+    assert mesh.color_attributes.active_color_name == "PRT"
+    assert mesh.color_attributes[mesh.color_attributes.render_color_index].name == "PRT"
+    rec = mesh.prt
+    assert rec.is_baked and rec.order == 4 and rec.vertex_count == len(mesh.vertices)
+    assert rec.effects and rec.summary and rec.geometry_hash
+
+
+def test_white_furnace_uniform_world_gives_its_radiance(scene):
+    """Unoccluded cosine transfer under a uniform World returns the World's radiance
+    (independent answer: a white Lambertian surface reflects what it receives)."""
+    scenes.uniform_world(scene, color=(0.25, 0.5, 1.0), strength=2.0)
+    obj = scenes.smooth_sphere(segments=16, rings=8)
+    assert bpy.ops.prt.bake(order=3) == {"FINISHED"}
+    np.testing.assert_allclose(scenes.colors(obj.data), np.tile([0.5, 1.0, 2.0], (len(obj.data.vertices), 1)), rtol=1e-5)
+    scene.prt.exposure = 1.0
+    scene.prt.strength = 0.5
+    assert bpy.ops.prt.relight() == {"FINISHED"}
+    np.testing.assert_allclose(scenes.colors(obj.data)[0], [0.5, 1.0, 2.0], rtol=1e-5)
+
+
+@pytest.mark.skipif(bpy.app.version >= (5, 0, 0), reason="from Blender 5.0 every World uses nodes")
+def test_world_without_nodes_uses_its_colour(scene):
+    world = bpy.data.worlds.new("Plain")
+    world.color = (0.2, 0.3, 0.4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # use_nodes goes in Blender 6
+        world.use_nodes = False
+    scene.world = world
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    np.testing.assert_allclose(scenes.colors(obj.data), np.tile([0.2, 0.3, 0.4], (len(obj.data.vertices), 1)), rtol=1e-5)
+
+
+def test_transfer_is_in_the_object_frame(scene):
+    """Turning and moving an object does not change its baked transfer, and a sphere
+    turned by R under a World f looks like an unturned one under the World mapped by R
+    (Blender's Mapping semantics, checked against Cycles in test_cycles_sphere): both
+    see f(R w) in the object's frame."""
+    euler = (0.7, -0.3, 2.0)
+    scenes.world_with_hdri(scene, "sunset")
+    a = scenes.smooth_sphere(segments=24, rings=12)
+    b = scenes.smooth_sphere(segments=24, rings=12, rotation=euler, location=(3.0, 0.0, 0.0))
+    scenes.select_only(a, b)
+    assert bpy.ops.prt.bake(order=5) == {"FINISHED"}
+    np.testing.assert_allclose(_transfer(a.data, 5), _transfer(b.data, 5), atol=1e-6)
+    turned_object = scenes.colors(b.data)
+    scenes.world_with_hdri(scene, "sunset", rotation=euler)
+    assert bpy.ops.prt.relight() == {"FINISHED"}
+    turned_world = scenes.colors(a.data)
+    assert np.ptp(turned_world) > 0.1  # a directional light, so the test can fail
+    np.testing.assert_allclose(turned_object, turned_world, rtol=1e-4, atol=1e-5)
+
+
+def test_rebake_at_lower_order_drops_extra_coefficients(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    bpy.ops.prt.bake(order=6)
+    bpy.ops.prt.bake(order=2)
+    assert sorted(a.name for a in obj.data.attributes if a.name.startswith("_prt_")) == [f"_prt_{j:03d}" for j in range(4)]
+
+
+def test_skips_non_mesh_and_bakes_the_mesh(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    bpy.ops.object.camera_add()
+    cam = bpy.context.active_object
+    scenes.select_only(obj, cam)
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    assert obj.data.prt.is_baked
+
+
+def test_generative_modifier_bakes_base_vertices(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    obj.modifiers.new("Subdivision", "SUBSURF")
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    assert obj.data.prt.vertex_count == len(obj.data.vertices)
+
+
+# ------------------------------------------------------------------------- bad input
+
+def _refused(match):
+    return pytest.raises(RuntimeError, match=match)
+
+
+def test_nothing_selected_is_refused(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    scenes.select_only()
+    with _refused("Nothing is selected"):
+        bpy.ops.prt.bake()
+    assert not obj.data.prt.is_baked and "PRT" not in obj.data.color_attributes
+
+
+@pytest.mark.parametrize("settings, match", [
+    ({"order": 0}, "Order must be between 1 and"),
+    ({"order": 31}, "Order must be between 1 and"),
+    ({"rays": 0}, "Rays must be at least 1"),
+    ({"bounces": -1}, "Bounces must be 0 or more"),
+])
+def test_out_of_range_settings_are_refused(scene, settings, match):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    with _refused(match):
+        bpy.ops.prt.bake(**settings)
+    assert not obj.data.prt.is_baked
+
+
+def test_world_without_image_is_refused_and_earlier_bake_kept(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    bpy.ops.prt.bake(order=3)
+    before = scenes.attribute_snapshot(obj.data)
+    world = scenes.world_with_image(scene, None)
+    assert world.node_tree.nodes["Environment Texture"].image is None
+    with _refused("has no image"):
+        bpy.ops.prt.bake(order=5)
+    assert scenes.attribute_snapshot(obj.data) == before
+    assert obj.data.prt.order == 3
+
+
+def test_no_world_is_refused(scene):
+    scene.world = None
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    with _refused("no World"):
+        bpy.ops.prt.bake()
+    assert not obj.data.prt.is_baked
+
+
+def test_missing_image_file_is_refused(scene, tmp_path):
+    image = bpy.data.images.new("Gone", 8, 4, float_buffer=True)
+    image.filepath = str(tmp_path / "missing.exr")
+    image.source = "FILE"
+    scene.prt.light_source = "IMAGE"
+    scene.prt.image = image
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    with _refused("has no pixels"):
+        bpy.ops.prt.bake()
+    assert not obj.data.prt.is_baked
+
+
+def test_nan_inf_negative_pixels_are_mended(scene):
+    width, height = 32, 16
+    pixels = np.ones((height, width, 4), dtype=np.float32)
+    pixels[3, 4, 0] = np.nan
+    pixels[5, 6, 1] = np.inf
+    pixels[7, 8, 2] = -5.0
+    image = bpy.data.images.new("Bad", width, height, float_buffer=True)
+    image.pixels.foreach_set(pixels.ravel())
+    scene.prt.light_source = "IMAGE"
+    scene.prt.image = image
+    obj = scenes.smooth_sphere(segments=16, rings=8)
+    assert bpy.ops.prt.bake(order=4) == {"FINISHED"}
+    rgb = scenes.colors(obj.data)
+    assert np.all(np.isfinite(rgb))
+    # Three of 512 pixels lose one channel each: the light stays close to uniform 1.
+    np.testing.assert_allclose(rgb, 1.0, atol=0.02)
+
+
+def test_edit_mode_is_refused(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        with _refused("Edit Mode"):
+            bpy.ops.prt.bake()
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert not obj.data.prt.is_baked
+
+
+def test_relight_refuses_stale_bake(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    bpy.ops.prt.bake(order=2)
+    before = scenes.colors(obj.data)
+    obj.data.vertices[0].co.x += 0.5
+    with _refused("edited since its bake"):
+        bpy.ops.prt.relight()
+    np.testing.assert_array_equal(scenes.colors(obj.data), before)

@@ -1,0 +1,12 @@
+"""pytest setup for the pure-numpy core tests: make ``prt`` (at the repository root) and
+the independent reference helpers in this folder importable. No bpy anywhere here."""
+
+import sys
+from pathlib import Path
+
+_HERE = Path(__file__).resolve().parent
+_ROOT = _HERE.parents[1]  # == Path(__file__).resolve().parents[2]: the repository root
+
+for _p in (str(_ROOT), str(_HERE)):
+    if _p not in sys.path:
+        sys.path.insert(0, _p)
