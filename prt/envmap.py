@@ -62,7 +62,10 @@ def uv_to_direction(u, v) -> np.ndarray:
 
 def row_solid_angles(height: int, width: int) -> np.ndarray:
     """Exact solid angle (steradians) of one pixel in each row, row 0 at the bottom."""
-    edges = math.pi * np.arange(height + 1) / height  # polar angle from +Z of... bottom
+    for name, n in (("height", height), ("width", width)):
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"{name} must be a positive whole number of pixels, got {n!r}")
+    edges = math.pi * np.arange(height + 1) / height
     # Row i spans elevations -pi/2 + pi i/H .. -pi/2 + pi (i+1)/H, i.e. z from
     # -cos(pi i / H) to -cos(pi (i+1) / H).
     return (2.0 * math.pi / width) * (np.cos(edges[:-1]) - np.cos(edges[1:]))

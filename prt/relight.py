@@ -42,6 +42,8 @@ def radiance(transfer, light, out=None) -> np.ndarray:
     if l.shape[0] < t.shape[1]:
         raise ValueError(f"light has {l.shape[0]} coefficients but transfer needs {t.shape[1]}; project the light at a higher order")
     l = l[: t.shape[1]].astype(np.result_type(t.dtype, np.float32), copy=False)
+    if out is not None and (out.shape != (t.shape[0], l.shape[1])):
+        raise ValueError(f"out must have shape ({t.shape[0]}, {l.shape[1]}), got {out.shape}")
     if t.ndim == 3:
         if t.shape[2] != l.shape[1]:
             raise ValueError(f"transfer has {t.shape[2]} channels but light has {l.shape[1]}")

@@ -47,6 +47,8 @@ __all__ = [
 
 def index(l: int, m: int) -> int:
     """Flat index of (l, m): ``l*(l+1) + m``."""
+    if isinstance(l, (bool, np.bool_)) or isinstance(m, (bool, np.bool_)):
+        raise ValueError(f"l and m must be integers, not booleans, got l={l!r}, m={m!r}")
     if int(l) != l or l < 0:
         raise ValueError(f"l must be a non-negative integer, got {l!r}")
     if int(m) != m or abs(m) > l:
@@ -89,31 +91,27 @@ def per_coefficient(band_values, order: int) -> np.ndarray:
 
 # -------------------------------------------------------------------------- evaluation
 
-def _as_directions(dirs) -> np.ndarray:
-    d = np.asarray(dirs, dtype=np.float64)
-    if d.ndim == 1:
+def unit_vectors(vectors, name: str = "dirs", allow_single: bool = True, min_length: float = 1e-300) -> np.ndarray:
+    """(N, 3) float64 unit vectors from ``vectors``, or ValueError naming ``name``: the
+    shape, NaN/Inf and vectors shorter than ``min_length`` are refused."""
+    d = np.asarray(vectors, dtype=np.float64)
+    if d.ndim == 1 and allow_single:
         d = d[None, :]
     if d.ndim != 2 or d.shape[1] != 3:
-        raise ValueError(f"dirs must be an (N, 3) array of directions, got shape {np.shape(dirs)}")
+        raise ValueError(f"{name} must be an (N, 3) array of vectors, got shape {np.shape(vectors)}")
     if not np.all(np.isfinite(d)):
-        raise ValueError("dirs contains NaN or Inf; every direction must be finite")
+        raise ValueError(f"{name} contains NaN or Inf; every vector must be finite")
     length = np.linalg.norm(d, axis=1)
-    if np.any(length < 1e-300):
-        raise ValueError("dirs contains a zero-length vector; every direction must be non-zero")
+    zero = length < min_length
+    if np.any(zero):
+        raise ValueError(f"{name} has {int(np.count_nonzero(zero))} zero-length vectors; every one must be non-zero")
     return d / length[:, None]
 
 
-def legendre(z, s, order: int) -> np.ndarray:
-    """Normalised associated Legendre values ``K_l^|m| P_l^|m|(z)`` (with the
-    Condon-Shortley phase), one column per flat index (both signs of m share a value).
-
-    ``z`` = cos(theta) and ``s`` = sin(theta) >= 0 are given separately so that callers
-    with Cartesian directions keep full precision near the poles. Shape (N, order**2).
-    """
-    order = check_order(order)
-    z = np.asarray(z, dtype=np.float64).ravel()
-    s = np.asarray(s, dtype=np.float64).ravel()
-    out = np.empty((z.size, order * order))
+def _legendre_rows(z: np.ndarray, s: np.ndarray, order: int) -> np.ndarray:
+    """(order**2, N): row j holds K_l^|m| P_l^|m|(z) of j's (l, m). Rows, not columns,
+    so every write is contiguous."""
+    out = np.empty((order * order, z.size))
     p_mm = np.full(z.size, 1.0 / math.sqrt(4.0 * math.pi))  # P_m^m, updated per m
     for m in range(order):
         if m > 0:
@@ -131,46 +129,67 @@ def legendre(z, s, order: int) -> np.ndarray:
     return out
 
 
-def _put(out: np.ndarray, l: int, m: int, values: np.ndarray) -> None:
-    out[:, l * (l + 1) + m] = values
-    out[:, l * (l + 1) - m] = values
+def _put(rows: np.ndarray, l: int, m: int, values: np.ndarray) -> None:
+    rows[l * (l + 1) + m] = values
+    if m:
+        rows[l * (l + 1) - m] = values
+
+
+def _apply_azimuthal(rows: np.ndarray, cos_phi: np.ndarray, sin_phi: np.ndarray, order: int) -> None:
+    """Multiply each row of ``_legendre_rows`` by its azimuthal factor, in place.
+
+    cos(m phi), sin(m phi) come from the angle-addition recurrence, which keeps unit
+    modulus to rounding for every m."""
+    cm, sm = np.ones_like(cos_phi), np.zeros_like(cos_phi)
+    for m in range(1, order):
+        cm, sm = cm * cos_phi - sm * sin_phi, sm * cos_phi + cm * sin_phi
+        c2, s2 = math.sqrt(2.0) * cm, math.sqrt(2.0) * sm
+        for l in range(m, order):
+            rows[l * (l + 1) + m] *= c2
+            rows[l * (l + 1) - m] *= s2
+
+
+def legendre(z, s, order: int) -> np.ndarray:
+    """Normalised associated Legendre values ``K_l^|m| P_l^|m|(z)`` (with the
+    Condon-Shortley phase), one column per flat index (both signs of m share a value).
+
+    ``z`` = cos(theta) and ``s`` = sin(theta) >= 0 are given separately so that callers
+    with Cartesian directions keep full precision near the poles. Shape (N, order**2)
+    (a transposed view of a row-major table)."""
+    order = check_order(order)
+    z = np.asarray(z, dtype=np.float64).ravel()
+    s = np.asarray(s, dtype=np.float64).ravel()
+    if z.shape != s.shape:
+        raise ValueError(f"z and s must have the same length, got {z.size} and {s.size}")
+    return _legendre_rows(z, s, order).T
 
 
 def azimuthal(cos_phi, sin_phi, order: int) -> np.ndarray:
     """The azimuthal factor of every basis function: sqrt(2) cos(m phi) for m > 0,
-    sqrt(2) sin(|m| phi) for m < 0, 1 for m = 0. Shape (N, order**2).
-
-    cos(m phi), sin(m phi) come from the angle-addition recurrence, which keeps unit
-    modulus to rounding for every m."""
+    sqrt(2) sin(|m| phi) for m < 0, 1 for m = 0. Shape (N, order**2)."""
     order = check_order(order)
     c1 = np.asarray(cos_phi, dtype=np.float64).ravel()
     s1 = np.asarray(sin_phi, dtype=np.float64).ravel()
-    out = np.empty((c1.size, order * order))
-    l_of, m_of = _lm_table(order)
-    cm, sm = np.ones_like(c1), np.zeros_like(c1)
-    root2 = math.sqrt(2.0)
-    for m in range(order):
-        if m > 0:
-            cm, sm = cm * c1 - sm * s1, sm * c1 + cm * s1
-        if m == 0:
-            out[:, m_of == 0] = 1.0
-        else:
-            out[:, m_of == m] = (root2 * cm)[:, None]
-            out[:, m_of == -m] = (root2 * sm)[:, None]
-    return out
+    rows = np.ones((order * order, c1.size))
+    _apply_azimuthal(rows, c1, s1, order)
+    return rows.T
 
 
 def basis(dirs, order: int) -> np.ndarray:
     """All order**2 real SH of each direction; ``dirs`` (N, 3) need not be unit length.
-    Returns float64 (N, order**2)."""
+    Returns float64 (N, order**2) (a transposed view of a row-major table: index it or
+    multiply it as usual; ``np.ascontiguousarray`` if C order is needed)."""
     order = check_order(order)
-    d = _as_directions(dirs)
+    d = unit_vectors(dirs, "dirs")
     x, y, z = d[:, 0], d[:, 1], d[:, 2]
     s = np.hypot(x, y)
-    safe = np.where(s > 0.0, s, 1.0)
-    cos_phi = np.where(s > 0.0, x / safe, 1.0)  # phi is arbitrary at the poles, where
-    sin_phi = np.where(s > 0.0, y / safe, 0.0)  # every m != 0 function is 0 anyway
-    return legendre(z, s, order) * azimuthal(cos_phi, sin_phi, order)
+    pole = s == 0.0
+    safe = np.where(pole, 1.0, s)
+    cos_phi = np.where(pole, 1.0, x / safe)  # phi is arbitrary at the poles, where
+    sin_phi = np.where(pole, 0.0, y / safe)  # every m != 0 function is 0 anyway
+    rows = _legendre_rows(z, s, order)
+    _apply_azimuthal(rows, cos_phi, sin_phi, order)
+    return rows.T
 
 
 # ---------------------------------------------------------------------------- rotation
@@ -284,7 +303,8 @@ def rotation(R, order: int) -> np.ndarray:
     The result M satisfies ``basis(R @ d) @ (M @ c) == basis(d) @ c``: it maps the
     coefficients of f to those of f turned by R. Block diagonal, orthogonal; built by
     the Ivanic-Ruedenberg recursion, which has no gimbal lock. Shape (n2, n2) or
-    (K, n2, n2) with n2 = order**2."""
+    (K, n2, n2) with n2 = order**2. Orthogonal to 1e-14 at order 20 and 1e-11 at order 60;
+    the recursion's rounding grows past that (about 1e-8 at order 100)."""
     order = check_order(order)
     r, single = _as_rotations(R)
     k = r.shape[0]

@@ -17,18 +17,6 @@ from . import sh
 __all__ = ["unshadowed", "as_albedo"]
 
 
-def _as_normals(normals) -> np.ndarray:
-    n = np.asarray(normals, dtype=np.float64)
-    if n.ndim != 2 or n.shape[1] != 3:
-        raise ValueError(f"normals must be a (V, 3) array, got shape {np.shape(normals)}")
-    if not np.all(np.isfinite(n)):
-        raise ValueError("normals contains NaN or Inf; recompute the mesh's normals")
-    length = np.linalg.norm(n, axis=1)
-    if np.any(length < 1e-12):
-        raise ValueError(f"normals has {int(np.sum(length < 1e-12))} zero-length vectors; every vertex needs a normal")
-    return n / length[:, None]
-
-
 def as_albedo(albedo, count: int) -> np.ndarray:
     """Per-vertex grey albedo (V,) in float64 from a scalar or a (V,) array in [0, 1]."""
     a = np.asarray(albedo, dtype=np.float64)
@@ -46,7 +34,8 @@ def unshadowed(normals, order: int, albedo=1.0) -> np.ndarray:
     cosine around the normal n. ``normals`` (V, 3) in the frame the lighting will be
     given in (the object's local frame for a bake). Returns float64 (V, order**2)."""
     order = sh.check_order(order)
-    n = _as_normals(normals)
+    # A normal shorter than 1e-12 comes from a degenerate face: its direction is noise.
+    n = sh.unit_vectors(normals, "normals", allow_single=False, min_length=1e-12)
     a = as_albedo(albedo, n.shape[0])
     band = sh.per_coefficient(sh.clamped_cosine(order), order) / math.pi
     return sh.basis(n, order) * band[None, :] * a[:, None]

@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
-_ROOT = _HERE.parents[1]  # == Path(__file__).resolve().parents[2]: the repository root
+_ROOT = Path(__file__).resolve().parents[2]  # tests/core/conftest.py -> repository root
 
 for _p in (str(_ROOT), str(_HERE)):
     if _p not in sys.path:

@@ -121,3 +121,12 @@ def test_index_is_l_l_plus_1_plus_m():
 def test_index_rejects_invalid_l_m(l, m):
     with pytest.raises(ValueError, match=r"\S"):
         sh.index(l, m)
+
+
+def test_band_of_coefficient_and_per_coefficient():
+    l, _ = ref.lm(6)
+    np.testing.assert_array_equal(sh.band_of_coefficient(6), l)
+    values = np.array([10.0, 11.0, 12.0, 13.0, 14.0, 15.0])
+    np.testing.assert_array_equal(sh.per_coefficient(values, 6), values[l])
+    with pytest.raises(ValueError, match="band"):
+        sh.per_coefficient(values[:5], 6)

@@ -1,0 +1,82 @@
+"""The extension as users get it: the built zip, Blender's installer, clean (un)register."""
+
+import os
+import subprocess
+import sys
+import tomllib
+import zipfile
+
+import addon_utils
+import bpy
+
+from conftest import MODULE, ROOT, _zip_path
+
+
+def test_zip_holds_the_addon_and_wheels_but_no_tests():
+    names = zipfile.ZipFile(_zip_path()).namelist()
+    assert "blender_manifest.toml" in names and "__init__.py" in names
+    assert any(n.startswith("prt/") for n in names) and any(n.startswith("operators/") for n in names)
+    assert not any(n.startswith(("tests/", ".ci/", "dist/", "out/", ".git")) for n in names)
+    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
+    for wheel in manifest["wheels"]:
+        assert wheel.removeprefix("./") in names
+
+
+def test_manifest_promises():
+    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
+    assert manifest["id"] == "prt_bake" and manifest["name"] == "PRT Bake"
+    assert manifest["schema_version"] == "1.0.0" and manifest["blender_version_min"] == "4.2.0"
+    assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
+    assert "files" in manifest["permissions"]
+    tags = " ".join(manifest["wheels"])
+    for platform in ("manylinux", "macosx_13_0_arm64", "macosx_13_0_x86_64", "win_amd64"):
+        assert platform in tags and "cp311" in tags
+
+
+def test_installed_extension_exposes_operators_and_settings(addon):
+    assert MODULE in bpy.context.preferences.addons
+    assert hasattr(bpy.ops.prt, "bake") and hasattr(bpy.ops.prt, "relight")
+    props = bpy.ops.prt.bake.get_rna_type().properties
+    assert {"order", "rays", "bounces", "effects"} <= set(props.keys())
+    assert props["order"].default == 5 and props["rays"].default == 256 and props["bounces"].default == 1
+    assert props["effects"].default == "AUTO"
+    assert {"light_source", "image", "rotation", "strength", "exposure"} <= set(bpy.types.Scene.bl_rna.properties["prt"].fixed_type.properties.keys())
+
+
+def test_disable_and_enable_twice(addon):
+    for _ in range(2):
+        addon_utils.disable(MODULE, default_set=True)
+        assert not hasattr(bpy.types.Scene, "prt") and not hasattr(bpy.types, "PRT_OT_bake")
+        assert not hasattr(bpy.types, "PRT_PT_main")
+        addon_utils.enable(MODULE, default_set=True)
+        assert hasattr(bpy.types.Scene, "prt") and hasattr(bpy.types.Mesh, "prt")
+        assert hasattr(bpy.types, "PRT_OT_bake") and hasattr(bpy.types, "PRT_PT_main")
+
+
+def test_enabling_does_not_import_embreex(tmp_path):
+    """Importing the add-on is cheap: embreex loads only when a bake needs rays."""
+    script = (
+        "import os, sys, tempfile\n"
+        f"os.environ['HOME'] = {str(tmp_path)!r}\n"
+        "import bpy\n"
+        f"bpy.ops.extensions.package_install_files(filepath={str(_zip_path())!r}, repo='user_default', enable_on_install=True)\n"
+        f"assert {MODULE!r} in bpy.context.preferences.addons\n"
+        "print('EMBREEX', 'embreex' in sys.modules)\n"
+    )
+    env = dict(os.environ, HOME=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "EMBREEX False" in out.stdout
+
+
+def test_pipeline_enables_it_after_factory_startup(addon):
+    """`blender -b --factory-startup` loads no user extensions: the README's pipeline
+    line enables the installed one by module name, which must work."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert not hasattr(bpy.types.Scene, "prt")
+    addon_utils.enable(MODULE, default_set=True)
+    assert hasattr(bpy.types.Scene, "prt") and hasattr(bpy.types, "PRT_OT_bake")
+    bpy.ops.mesh.primitive_ico_sphere_add()
+    world = bpy.data.worlds.new("W")
+    bpy.context.scene.world = world
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}

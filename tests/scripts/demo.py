@@ -1,0 +1,163 @@
+"""The main job: a headless PRT bake of Suzanne under a bundled HDRI.
+
+Writes ``<output>/demo.blend`` (the baked scene), ``demo.glb`` (Blender's glTF exporter,
+the relit colours as COLOR_0) and ``demo.png`` (a Cycles render of the baked colours),
+and prints what it did with timings. Runs either way pipelines call Blender:
+
+    python tests/scripts/demo.py --output out              # Blender as a module (bpy)
+    blender -b --factory-startup --python-exit-code 1 -P tests/scripts/demo.py -- --output out
+"""
+
+import argparse
+import math
+import os
+import pathlib
+import sys
+import time
+
+import bpy
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import checkout_addon  # noqa: E402
+
+
+def parse_args(argv=None):
+    argv = sys.argv[sys.argv.index("--") + 1:] if argv is None and "--" in sys.argv else argv
+    if argv is None:
+        argv = sys.argv[1:]
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--output", default="out", help="folder for demo.blend, demo.glb, demo.png")
+    p.add_argument("--hdri", default="forest", help="bundled HDRI: city, courtyard, forest, interior, night, studio, sunrise, sunset")
+    p.add_argument("--order", type=int, default=5, help="SH bands to bake")
+    p.add_argument("--subdivisions", type=int, default=2, help="subdivision levels applied to Suzanne")
+    p.add_argument("--samples", type=int, default=16, help="Cycles samples for demo.png")
+    p.add_argument("--resolution", type=int, default=640, help="width of demo.png in pixels")
+    return p.parse_args(argv)
+
+
+class Steps:
+    """Prints each step with its wall time."""
+
+    def __init__(self):
+        self.start = time.perf_counter()
+
+    def run(self, label, fn, *args, **kwargs):
+        t = time.perf_counter()
+        result = fn(*args, **kwargs)
+        print(f"  {label:<44} {time.perf_counter() - t:7.2f} s", flush=True)
+        return result
+
+    def total(self):
+        return time.perf_counter() - self.start
+
+
+def ensure_addon():
+    if not hasattr(bpy.types.Scene, "prt"):
+        checkout_addon.load().register()
+
+
+def make_suzanne(levels):
+    bpy.ops.mesh.primitive_monkey_add()
+    obj = bpy.context.active_object
+    if levels > 0:
+        mod = obj.modifiers.new("Subdivision", "SUBSURF")
+        mod.levels = mod.render_levels = levels
+        bpy.ops.object.modifier_apply(modifier=mod.name)
+    obj.data.shade_smooth()
+    return obj
+
+
+def make_world(scene, hdri):
+    path = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world", hdri + ".exr")
+    if not os.path.isfile(path):
+        raise SystemExit(f"No bundled HDRI '{hdri}' (looked for {path})")
+    world = bpy.data.worlds.new(f"PRT demo: {hdri}")
+    scene.world = world
+    world.use_nodes = True
+    tree = world.node_tree
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(path)
+    tree.links.new(env.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+
+
+def bake(order):
+    result = bpy.ops.prt.bake(order=order)
+    if result != {"FINISHED"}:
+        raise SystemExit(f"bake failed: {result}")
+
+
+def emission_from_colors(obj, attribute="PRT"):
+    """Show the baked colours as they are: an unlit emission of the colour attribute."""
+    mat = bpy.data.materials.new("PRT colours")
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.remove(nodes["Principled BSDF"])
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_name = attribute
+    emit = nodes.new("ShaderNodeEmission")
+    links.new(attr.outputs["Color"], emit.inputs["Color"])
+    links.new(emit.outputs["Emission"], nodes["Material Output"].inputs["Surface"])
+    obj.data.materials.clear()
+    obj.data.materials.append(mat)
+
+
+def render(scene, path, samples, width):
+    cam_data = bpy.data.cameras.new("Camera")
+    cam = bpy.data.objects.new("Camera", cam_data)
+    scene.collection.objects.link(cam)
+    cam.location = (0.0, -6.0, 0.1)
+    cam.rotation_euler = (math.radians(90.0), 0.0, 0.0)
+    scene.camera = cam
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x = width
+    scene.render.resolution_y = width * 3 // 4
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = "Standard"
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+
+
+def export_glb(path):
+    bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=True,
+                              export_vertex_color="ACTIVE", export_materials="NONE")
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    out = pathlib.Path(args.output).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    steps = Steps()
+    print(f"PRT Bake demo: Suzanne ({args.subdivisions} subdivisions) under {args.hdri}.exr, order {args.order}")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    steps.run("enable the add-on (from this checkout)", ensure_addon)
+    scene = bpy.context.scene
+    obj = steps.run("make Suzanne", make_suzanne, args.subdivisions)
+    steps.run(f"World: {args.hdri}.exr", make_world, scene, args.hdri)
+    steps.run(f"bake PRT ({len(obj.data.vertices):,} vertices)", bake, args.order)
+    print(f"    {obj.data.prt.summary}")
+    emission_from_colors(obj)
+    steps.run("save demo.blend", bpy.ops.wm.save_as_mainfile, filepath=str(out / "demo.blend"), check_existing=False)
+    steps.run("export demo.glb", export_glb, out / "demo.glb")
+    steps.run(f"render demo.png (Cycles, {args.samples} samples)", render, scene, out / "demo.png", args.samples, args.resolution)
+    print(f"done in {steps.total():.2f} s: {out / 'demo.blend'}, {out / 'demo.glb'}, {out / 'demo.png'}")
+    return 0
+
+
+def exit_module_safely(code: int) -> None:
+    """Blender 4.2 as a Python module crashes at process exit once the glTF exporter has
+    run (a SpaceType destructor calls into the finalised interpreter). The work is done
+    and flushed by then, so leave without running C++ static destructors. Blender itself
+    (``blender -b -P``, where ``binary_path`` is set) exits normally."""
+    if not bpy.app.binary_path and bpy.app.version < (5, 0, 0):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    exit_module_safely(main())
