@@ -15,6 +15,8 @@ ZIP := dist/prt_bake-$(VERSION).zip
 EMBREEX := embreex==4.4.0.post1
 # pip platform tags of the manifest's wheels (linux-x64, macos-arm64, macos-x64, windows-x64)
 WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_14_0_arm64 macosx_13_0_x86_64 win_amd64
+# pytest is rooted in tests/ (tests/pytest.ini): the repository root is the add-on package.
+PYTEST := -m pytest -c tests/pytest.ini --rootdir tests -q
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE)
 
 .PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv
@@ -53,16 +55,16 @@ demo: $(VENV)/.installed
 	$(PY) tests/scripts/demo.py --output out
 
 test-core: $(VENV)/.installed
-	$(PY) -m pytest tests/core -q
+	$(PY) $(PYTEST) tests/core
 
 test-blender: $(VENV)/.installed $(ZIP)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) -m pytest tests/blender -q
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/blender
 
 test: $(VENV)/.installed $(ZIP)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) -m pytest tests/core tests/blender -q
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/core tests/blender
 
 test-4.2: $(VENV42)/.installed $(ZIP)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY42) -m pytest tests/blender -q
+	PRT_ZIP=$(abspath $(ZIP)) $(PY42) $(PYTEST) tests/blender
 
 bench: $(VENV)/.installed
 	$(PY) tests/bench/sh_bench.py
