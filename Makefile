@@ -5,7 +5,8 @@
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder
 #   make bench   benchmarks (tests/bench), figures printed and written to tests/bench/results
 
-PYTHON ?= python3
+# bpy wheels exist for CPython 3.11 only
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 VENV42 ?= .venv42
 PY := $(VENV)/bin/python
@@ -14,20 +15,22 @@ VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 ZIP := dist/prt_bake-$(VERSION).zip
 EMBREEX := embreex==4.4.0.post1
 # pip platform tags of the manifest's wheels (linux-x64, macos-arm64, macos-x64, windows-x64)
-WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_14_0_arm64 macosx_13_0_x86_64 win_amd64
+WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_13_0_arm64 macosx_13_0_x86_64 win_amd64
 # pytest is rooted in tests/ (tests/pytest.ini): the repository root is the add-on package.
 PYTEST := -m pytest -c tests/pytest.ini --rootdir tests -q
-SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE)
+SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
 .PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv
 all: test
 
 $(VENV)/.installed: tests/requirements-5.0.txt
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "Blender 4.2-5.0 as a module (bpy) needs Python 3.11; set PYTHON=/path/to/python3.11")'
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check -r tests/requirements-5.0.txt
 	touch $@
 
 $(VENV42)/.installed: tests/requirements-4.2.txt
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "bpy 4.2 needs Python 3.11; set PYTHON=/path/to/python3.11")'
 	$(PYTHON) -m venv $(VENV42)
 	$(VENV42)/bin/pip install -q --disable-pip-version-check -r tests/requirements-4.2.txt
 	touch $@

@@ -12,7 +12,7 @@ from bpy.props import EnumProperty, IntProperty
 
 from ..prt import transfer
 from . import lighting, mesh_io
-from .relight import relight_scene
+from .relight import colors_from_transfer, write_problem
 
 EFFECTS = [
     ("AUTO", "Auto", "Simulate only what the scene calls for, and say why"),
@@ -31,22 +31,28 @@ class BakeInputError(ValueError):
 
 def _targets(context):
     """Unique meshes of the selection to bake, with one object each, and notes on what
-    was skipped."""
-    notes, chosen, seen = [], [], set()
+    was skipped. Raises BakeInputError when nothing can be baked."""
+    notes, chosen, seen = [], [], {}
     selected = list(getattr(context, "selected_objects", None) or context.view_layer.objects.selected)
     if not selected:
         raise BakeInputError("Nothing is selected: select the mesh objects to bake")
     for obj in selected:
         if obj.type != "MESH":
             notes.append(f"{obj.name}: skipped, a {obj.type.lower()} is not a mesh")
-        elif obj.mode == "EDIT":
-            raise BakeInputError(f"{obj.name} is in Edit Mode: switch to Object Mode to bake")
-        elif obj.data.library is not None or getattr(obj.data, "override_library", None):
-            notes.append(f"{obj.name}: skipped, its mesh is linked from a library and cannot store a bake")
+            continue
+        if obj.data.is_editmode:
+            raise BakeInputError(f"{obj.name}'s mesh is in Edit Mode: switch to Object Mode to bake")
+        key = obj.data.as_pointer()
+        if key in seen:
+            notes.append(f"{obj.name}: shares its mesh with {seen[key]}, baked once in {seen[key]}'s frame")
+            continue
+        why = write_problem(obj)
+        if why:
+            notes.append(f"{why}; skipped")
         elif len(obj.data.polygons) == 0:
             notes.append(f"{obj.name}: skipped, the mesh has no faces")
-        elif obj.data.name not in seen:
-            seen.add(obj.data.name)
+        else:
+            seen[key] = obj.name
             chosen.append(obj)
     if not chosen:
         raise BakeInputError("No bakeable mesh in the selection. " + "; ".join(notes))
@@ -86,50 +92,75 @@ class PRT_OT_bake(bpy.types.Operator):
             raise BakeInputError(f"Bounces must be 0 or more, got {self.bounces}")
 
     def execute(self, context):
-        start = time.perf_counter()
         try:
             self._check_settings()
             objects, notes = _targets(context)
-            lighting.scene_light(context.scene, self.order)  # fail before writing anything
+            light, light_note = lighting.scene_light(context.scene, self.order)
+            planned = self._compute(context, objects, light, notes)
         except (BakeInputError, lighting.LightingError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        if "mended" in light_note:
+            notes.append(f"Lighting {light_note}")
+        # Everything is computed and checked: only now is any mesh written.
+        for obj, geom, transfer, rgb, seconds in planned:
+            self._write(obj, geom, transfer, rgb, seconds)
+        for n in notes:
+            self.report({"WARNING"}, n)
+        verts = sum(len(g.valid) for _, g, _, _, _ in planned)
+        total = sum(p[4] for p in planned)
+        self.report({"INFO"}, f"Baked {len(planned)} mesh(es), {verts:,} vertices, order {self.order}: "
+                              f"{self._chosen} ({self._why}) in {total:.2f} s")
+        return {"FINISHED"}
+
+    @property
+    def _chosen(self):
+        return "cosine only"
+
+    @property
+    def _why(self):
+        return "requested" if self.effects == "UNSHADOWED" else "shadows and interreflections are not simulated yet"
+
+    def _compute(self, context, objects, light, notes):
+        """Transfer and relit colours of every target, in memory."""
         depsgraph = context.evaluated_depsgraph_get()
-        results = []
+        planned = []
         for obj in objects:
-            geom = mesh_io.read_geometry(obj, depsgraph)
+            start = time.perf_counter()
+            try:
+                geom = mesh_io.read_geometry(obj, depsgraph)
+                transfer = _cosine_transfer(geom, self.order)
+                rgb = colors_from_transfer(obj, transfer, light, context.scene.prt.exposure)
+            except ValueError as err:  # e.g. an object scaled to zero
+                raise BakeInputError(f"{obj.name}: {err}") from err
             if geom.note:
                 notes.append(geom.note)
             missing = int(np.count_nonzero(~geom.valid))
             if missing:
                 notes.append(f"{obj.name}: {missing} vertices have no usable normal or position; left black")
-            results.append((obj, geom, _cosine_transfer(geom, self.order)))
-        seconds = time.perf_counter() - start
-        chosen = "cosine only"
-        why = ("shadows and interreflections are not simulated yet" if self.effects != "UNSHADOWED"
-               else "requested")
-        for obj, geom, t in results:
-            self._write(obj, geom, t, chosen, why, seconds)
-        done, problems = relight_scene(context.scene, [o for o, _, _ in results])
-        for n in notes + problems:
-            self.report({"WARNING"}, n)
-        verts = sum(len(g.valid) for _, g, _ in results)
-        self.report({"INFO"}, f"Baked {len(results)} mesh(es), {verts:,} vertices, order {self.order}: "
-                              f"{chosen} ({why}) in {seconds:.2f} s; relit {len(done)}")
-        return {"FINISHED"}
+            planned.append((obj, geom, transfer, rgb, time.perf_counter() - start))
+        return planned
 
-    def _write(self, obj, geom, t, chosen, why, seconds):
+    def _write(self, obj, geom, transfer, rgb, seconds):
         mesh = obj.data
-        mesh_io.write_transfer(mesh, t)
+        mesh_io.write_transfer(mesh, transfer)
+        mesh_io.write_colors(mesh, rgb)
         rec = mesh.prt
         rec.order, rec.channels, rec.rays, rec.bounces = self.order, 1, 0, 0
-        rec.effects, rec.reason, rec.seed = chosen, why, 0
+        rec.effects, rec.reason, rec.seed = self._chosen, self._why, 0
         rec.seconds = seconds
         rec.vertex_count = len(mesh.vertices)
         rec.geometry_hash = geom.geometry_hash
         rec.baked_at = time.strftime("%Y-%m-%dT%H:%M:%S")
-        rec.summary = f"{obj.name}: {chosen}; {len(mesh.vertices):,} vertices, order {self.order}, {seconds:.2f} s"
+        rec.summary = f"{obj.name}: {self._chosen}; {len(mesh.vertices):,} vertices, order {self.order}, {seconds:.2f} s"
         rec.is_baked = True
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode to bake PRT")
+            return False
+        return True
 
 
 CLASSES = (PRT_OT_bake,)

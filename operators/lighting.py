@@ -7,8 +7,10 @@ rotation (``Scene.prt.rotation``, same meaning) applies on top of the World's Ma
 Returns lighting coefficients (order**2, 3), radiance, world space.
 """
 
+import os
 import warnings
 
+import bpy
 import numpy as np
 
 from ..prt import envmap, frames, sh
@@ -18,6 +20,7 @@ class LightingError(ValueError):
     """The scene's lighting cannot be read; the message says what to do."""
 
 
+_LINEAR_SPACES = {"Linear Rec.709", "Linear", "Non-Color", "Raw", "Linear CIE-XYZ E", "scene_linear"}
 _projection_cache: dict = {}
 _CACHE_LIMIT = 16
 
@@ -39,8 +42,13 @@ def image_pixels(image) -> np.ndarray:
     image.pixels.foreach_get(flat)
     pix = flat.reshape(height, width, channels)
     rgb = pix[:, :, :3] if channels >= 3 else np.repeat(pix[:, :, :1], 3, axis=2)
-    if not image.is_float and image.colorspace_settings.name.lower().startswith("srgb"):
-        rgb = _srgb_to_linear(rgb.astype(np.float64)).astype(np.float32)
+    if not image.is_float:
+        space = image.colorspace_settings.name
+        if space == "sRGB":
+            rgb = _srgb_to_linear(rgb.astype(np.float64)).astype(np.float32)
+        elif space not in _LINEAR_SPACES:
+            raise LightingError(f"Image '{image.name}' is 8-bit in colour space '{space}', which PRT Bake does "
+                                "not decode; set it to sRGB or Linear Rec.709, or use an HDR (EXR, HDR) image")
     return rgb
 
 
@@ -52,10 +60,21 @@ def _try_load(image) -> bool:
     return bool(image.has_data) and image.size[0] > 0
 
 
+def _file_stamp(image):
+    """Modification time of the image's file, so a file changed on disk re-projects."""
+    if image.packed_file is not None or image.source != "FILE":
+        return None
+    try:
+        return os.stat(bpy.path.abspath(image.filepath, library=image.library)).st_mtime_ns
+    except OSError:
+        return None
+
+
 def project_image(image, order: int) -> tuple[np.ndarray, int]:
     """SH coefficients (order**2, 3) of an equirect image, and the count of mended
     pixels; cached per (image, file, size, order)."""
-    key = (image.name_full, image.filepath_raw, tuple(image.size), image.is_dirty, order)
+    key = (image.name_full, image.filepath_raw, image.source, image.colorspace_settings.name,
+           _file_stamp(image), tuple(image.size), image.is_dirty, order)
     hit = _projection_cache.get(key)
     if hit is None:
         hit = envmap.project_equirect(image_pixels(image), order, return_mended=True)
@@ -79,7 +98,19 @@ class _WorldLight:
 
 
 def _linked_node(socket):
-    return socket.links[0].from_node if socket.is_linked and socket.links else None
+    """The node feeding ``socket`` (through reroutes), or None if it is unlinked."""
+    while socket.is_linked and socket.links:
+        link = socket.links[0]
+        if getattr(link, "is_muted", False) or not link.is_valid:
+            raise LightingError(f"The link into '{socket.node.name}' is muted or invalid; "
+                                "PRT Bake reads only live links (unmute or remove it)")
+        node = link.from_node
+        if node.bl_idname != "NodeReroute":
+            if node.mute:
+                raise LightingError(f"The World node '{node.name}' is muted; unmute or remove it")
+            return node
+        socket = node.inputs[0]
+    return None
 
 
 def _output_node(tree):
@@ -88,13 +119,43 @@ def _output_node(tree):
     return (active or outputs or [None])[0]
 
 
+def _fixed_input(node, name):
+    socket = node.inputs.get(name)
+    if socket is None:
+        return None
+    if socket.is_linked:
+        raise LightingError(f"The World's {node.bl_idname.removeprefix('ShaderNode')} node '{node.name}' has a "
+                            f"linked {name}; PRT Bake reads only fixed values (unlink it)")
+    return np.array(tuple(socket.default_value), dtype=np.float64)
+
+
 def _mapping_rotation(node) -> np.ndarray:
-    """Rotation a Mapping node applies to the lookup direction."""
-    if node.inputs["Rotation"].is_linked:
-        raise LightingError(f"The World's Mapping node '{node.name}' has a linked Rotation; "
-                            "PRT Bake reads only a fixed rotation (unlink it or use the panel's rotation)")
-    r = frames.euler_xyz(tuple(node.inputs["Rotation"].default_value))
+    """Rotation a Mapping node applies to the lookup direction. Only a pure rotation of
+    the view direction is a turned environment: scale, location (for Point and Texture
+    types) and an unconnected input (Cycles then maps the zero vector) are refused."""
+    scale = _fixed_input(node, "Scale")
+    if scale is not None and not np.allclose(scale, 1.0):
+        raise LightingError(f"The World's Mapping node '{node.name}' has Scale {tuple(np.round(scale, 3))}; "
+                            "PRT Bake can only turn an environment: set Scale to (1, 1, 1)")
+    location = _fixed_input(node, "Location")
+    if location is not None and node.vector_type in ("POINT", "TEXTURE") and not np.allclose(location, 0.0):
+        raise LightingError(f"The World's Mapping node '{node.name}' has a Location; an environment has none "
+                            "(set it to 0)")
+    source = _linked_node(node.inputs["Vector"])
+    if source is None:
+        raise LightingError(f"The World's Mapping node '{node.name}' has no Vector input, so Cycles maps a "
+                            "constant; connect Texture Coordinate > Generated to it")
+    _check_coordinates(source, node.name)
+    r = frames.euler_xyz(tuple(_fixed_input(node, "Rotation")))
     return r.T if node.vector_type == "TEXTURE" else r
+
+
+def _check_coordinates(node, consumer):
+    """The view direction in a World: Texture Coordinate's Generated output."""
+    link = next((l for out in node.outputs for l in out.links if l.to_node.name == consumer), None)
+    if node.bl_idname != "ShaderNodeTexCoord" or (link is not None and link.from_socket.name != "Generated"):
+        raise LightingError(f"'{consumer}' reads its vector from '{node.name}'; PRT Bake understands "
+                            "Texture Coordinate > Generated (the view direction) or nothing")
 
 
 def _environment_light(env, strength) -> _WorldLight:
@@ -107,9 +168,8 @@ def _environment_light(env, strength) -> _WorldLight:
     vec = _linked_node(env.inputs["Vector"])
     if vec is not None and vec.bl_idname == "ShaderNodeMapping":
         rotation = _mapping_rotation(vec)
-    elif vec is not None and vec.bl_idname != "ShaderNodeTexCoord":
-        raise LightingError(f"The Environment Texture's Vector comes from '{vec.name}' ({vec.bl_idname}); "
-                            "PRT Bake understands a Mapping node or none")
+    elif vec is not None:
+        _check_coordinates(vec, env.name)
     return _WorldLight(image=env.image, lookup_rotation=rotation, strength=strength)
 
 

@@ -120,21 +120,25 @@ def read_transfer(mesh, order: int, channels: int) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- colours
 
+def color_target_problem(mesh, name: str = COLOR_ATTRIBUTE) -> str:
+    """Why relit colours cannot go into attribute ``name`` of ``mesh`` ('' if they can):
+    a user's attribute of that name but another type or domain is never replaced."""
+    existing = mesh.attributes.get(name)
+    if existing is None or (existing.data_type == "FLOAT_COLOR" and existing.domain == "POINT"):
+        return ""
+    return (f"{mesh.name}: it already has an attribute '{name}' ({existing.data_type}, {existing.domain}); "
+            "rename that attribute so PRT Bake can write its colours")
+
+
 def write_colors(mesh, rgb: np.ndarray, name: str = COLOR_ATTRIBUTE) -> None:
     """Write linear RGB (V, 3) into a FLOAT_COLOR POINT attribute (alpha 1), made the
-    active and the render colour attribute. An attribute of that name but another type
-    or domain is replaced."""
+    active and the render colour attribute. Check ``color_target_problem`` first."""
     attr = mesh.color_attributes.get(name)
-    if attr is not None and (attr.data_type != "FLOAT_COLOR" or attr.domain != "POINT"):
-        mesh.color_attributes.remove(attr)
-        attr = None
     if attr is None:
         attr = mesh.color_attributes.new(name, "FLOAT_COLOR", "POINT")
     rgba = np.ones((rgb.shape[0], 4), dtype=np.float32)
     rgba[:, :3] = rgb
     attr.data.foreach_set("color", rgba.ravel())
-    names = [a.name for a in mesh.color_attributes]
-    index = names.index(name)
-    mesh.color_attributes.active_color_index = index
-    mesh.color_attributes.render_color_index = index
+    mesh.color_attributes.active_color = attr
+    mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
     mesh.update()

@@ -4,13 +4,23 @@ product, one ``foreach_set``."""
 import bpy
 import numpy as np
 
-from ..prt import frames, relight, sh
+from ..prt import frames, relight
 from . import lighting, mesh_io
 
 
 def baked_objects(scene):
     """Objects of ``scene`` whose mesh holds a PRT bake."""
     return [o for o in scene.objects if o.type == "MESH" and o.data.prt.is_baked]
+
+
+def write_problem(obj):
+    """Why ``obj``'s mesh cannot take new colours now ('' if it can)."""
+    mesh = obj.data
+    if mesh.is_editmode:
+        return f"{obj.name}: in Edit Mode; switch to Object Mode to relight it"
+    if mesh.library is not None or getattr(mesh, "override_library", None):
+        return f"{obj.name}: its mesh is linked from a library and cannot be written"
+    return mesh_io.color_target_problem(mesh)
 
 
 def stale_reason(obj):
@@ -23,36 +33,62 @@ def stale_reason(obj):
     return ""
 
 
-def relit_colors(obj, light_world: np.ndarray, exposure: float) -> np.ndarray:
-    """Linear RGB (V, 3) float32 of a baked object under world-space light (n2+, 3)."""
-    rec = obj.data.prt
-    transfer = mesh_io.read_transfer(obj.data, rec.order, rec.channels)
-    n2 = rec.order * rec.order
+def colors_from_transfer(obj, transfer: np.ndarray, light_world: np.ndarray, exposure: float) -> np.ndarray:
+    """Linear RGB (V, 3) float32 of ``obj`` with transfer (V, n2[, 3]) in its frame,
+    under world-space light (n2 or more, 3). ValueError if the object's matrix is
+    singular."""
+    n2 = transfer.shape[1]
     local = relight.light_in_local_frame(light_world[:n2], frames.rotation_part(obj.matrix_world))
     rgb = relight.radiance(transfer, local.astype(np.float32))
     rgb *= np.float32(2.0 ** exposure)
     return rgb
 
 
+def _one_user_per_mesh(objects):
+    """First object of each mesh, and warnings where a mesh's users are turned
+    differently (a mesh holds one set of colours)."""
+    users, problems = {}, []
+    for obj in objects:
+        users.setdefault(obj.data.as_pointer(), []).append(obj)
+    chosen = []
+    for group in users.values():
+        chosen.append(group[0])
+        r0 = np.array(group[0].matrix_world.to_3x3())
+        turned = [o.name for o in group[1:] if not np.allclose(np.array(o.matrix_world.to_3x3()), r0, atol=1e-6)]
+        if turned:
+            problems.append(f"{group[0].data.name}: shared with {', '.join(turned)}, which are turned differently; "
+                            f"its colours are lit for {group[0].name} (make the mesh single-user for each its own)")
+    return chosen, problems
+
+
 def relight_scene(scene, objects=None) -> tuple[list, list]:
     """Relight ``objects`` (default: every baked object of the scene). Returns (names
-    relit, problems); a stale or damaged bake is skipped, the others still relight.
-    Raises lighting.LightingError when the lighting itself cannot be read."""
+    relit, problems); an object that cannot be relit is skipped with its reason, the
+    others still relight. Raises lighting.LightingError when the lighting itself cannot
+    be read."""
     objects = baked_objects(scene) if objects is None else objects
     if not objects:
         return [], []
     order = max(o.data.prt.order for o in objects)
-    light, _ = lighting.scene_light(scene, order)
-    done, problems = [], []
+    light, note = lighting.scene_light(scene, order)
+    objects, problems = _one_user_per_mesh(objects)
+    if "mended" in note:
+        problems.append(f"Lighting {note}")
+    done = []
     for obj in objects:
-        why = stale_reason(obj)
+        why = write_problem(obj) or stale_reason(obj)
         if why:
             problems.append(why)
             continue
+        rec = obj.data.prt
         try:
-            rgb = relit_colors(obj, light, scene.prt.exposure)
+            transfer = mesh_io.read_transfer(obj.data, rec.order, rec.channels)
+            rgb = colors_from_transfer(obj, transfer, light, scene.prt.exposure)
         except KeyError as missing:
             problems.append(f"{obj.name}: transfer attribute {missing} is missing; re-bake")
+            continue
+        except ValueError as err:
+            problems.append(f"{obj.name}: {err}")
             continue
         mesh_io.write_colors(obj.data, rgb)
         done.append(obj.name)

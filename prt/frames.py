@@ -3,8 +3,8 @@
 * ``euler_xyz(angles)``: Blender's Euler XYZ convention, R = Rz(c) @ Ry(b) @ Rx(a), the
   matrix of ``mathutils.Euler((a, b, c), 'XYZ').to_matrix()``.
 * ``rotation_part(matrix)``: the rotation of an object's 3x3 (or 4x4) world matrix with
-  scale and shear taken out (polar decomposition); mirroring is folded into a proper
-  rotation, since SH lighting can only be turned, not mirrored.
+  scale and shear taken out (polar decomposition). A mirrored object's orthogonal part q
+  (det -1) becomes -q, a proper rotation, since SH lighting can only be turned.
 """
 
 from __future__ import annotations
@@ -36,17 +36,25 @@ def _linear_part(matrix) -> np.ndarray:
     return m
 
 
-def rotation_part(matrix) -> np.ndarray:
-    """Nearest proper rotation to the linear part of ``matrix`` (polar decomposition)."""
+def _svd_of_invertible(matrix):
     m = _linear_part(matrix)
     u, s, vt = np.linalg.svd(m)
     if s[-1] <= 1e-12 * max(s[0], 1e-300):
         raise ValueError("matrix is singular (an object scaled to zero on some axis); give it a non-zero scale")
-    d = np.ones(3)
-    d[2] = np.sign(np.linalg.det(u @ vt))
-    return (u * d) @ vt
+    return u, s, vt
+
+
+def rotation_part(matrix) -> np.ndarray:
+    """Nearest proper rotation to the linear part of ``matrix`` (polar decomposition)."""
+    u, _, vt = _svd_of_invertible(matrix)
+    q = u @ vt
+    # A mirrored object has det(q) = -1; -q is a proper rotation that stays attached to
+    # the object as it turns (flipping one axis instead would depend on rounding when
+    # the scales tie).
+    return q * np.sign(np.linalg.det(q))
 
 
 def normal_matrix(matrix) -> np.ndarray:
     """Inverse transpose of the linear part: turns local normals into world normals."""
-    return np.linalg.inv(_linear_part(matrix)).T
+    u, s, vt = _svd_of_invertible(matrix)
+    return (u / s) @ vt  # (U S V^T)^-T = U S^-1 V^T

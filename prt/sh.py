@@ -398,3 +398,75 @@ def window(order: int, kind: str = "none", width=None, lam=None) -> np.ndarray:
     if kind == "hanning":
         return np.where(x < 1.0, 0.5 * (1.0 + np.cos(np.pi * x)), 0.0)
     return np.sinc(x)  # numpy's sinc is sin(pi x) / (pi x)
+
+
+# ----------------------------------------------------------- per-vertex ZYZ rotations
+#
+# A bake turns every vertex's local transfer into world space by that vertex's own frame.
+# Building one matrix per vertex is too slow; instead the frame is Rz(a) Ry(b) Rz(c) and
+# Ry(b) = A Rz(b) A^T with A = Rx(-90 deg), so the SH rotation is
+# Z(a) M_A Z(b) M_A^T Z(c): Z turns are elementwise per (m, -m) pair and M_A is one
+# constant matrix per order. Everything is elementwise or a fixed sequence of axpys over
+# the vertex axis, so each vertex's result is bit-identical whatever else is in the batch.
+
+def _turn_z(coeffs: np.ndarray, angle: np.ndarray, order: int) -> np.ndarray:
+    """In place: turn each row's coefficients about +Z by its own angle (radians)."""
+    for m in range(1, order):
+        c = np.cos(m * angle)
+        s = np.sin(m * angle)
+        if coeffs.ndim == 3:
+            c, s = c[:, None], s[:, None]
+        for l in range(m, order):
+            i_pos, i_neg = l * (l + 1) + m, l * (l + 1) - m
+            pos, neg = coeffs[:, i_pos].copy(), coeffs[:, i_neg]
+            coeffs[:, i_pos] = c * pos - s * neg
+            coeffs[:, i_neg] = s * pos + c * neg
+    return coeffs
+
+
+@functools.lru_cache(maxsize=None)
+def _x90_terms(order: int, transpose: bool):
+    """Nonzero entries of M(Rx(-90 deg)) (or its transpose), grouped by output row."""
+    a = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # Rx(-90 deg)
+    m = rotation(a, order)
+    if transpose:
+        m = m.T
+    rows = []
+    for i in range(order * order):
+        cols = np.nonzero(np.abs(m[i]) > 1e-15)[0]
+        rows.append(tuple((int(j), float(m[i, j])) for j in cols))
+    return tuple(rows)
+
+
+def _apply_x90(coeffs: np.ndarray, order: int, transpose: bool) -> np.ndarray:
+    out = np.zeros_like(coeffs)
+    for i, terms in enumerate(_x90_terms(order, transpose)):
+        acc = out[:, i]
+        for j, w in terms:
+            acc += w * coeffs[:, j]
+    return out
+
+
+def rotate_zyz(coeffs, alpha, beta, gamma) -> np.ndarray:
+    """Turn each row of ``coeffs`` (V, n2) or (V, n2, C) by its own rotation
+    Rz(alpha) @ Ry(beta) @ Rz(gamma) (angles (V,) radians): row v becomes
+    ``rotation(Rz(alpha_v) Ry(beta_v) Rz(gamma_v)) @ coeffs[v]``. float64 result."""
+    c = np.array(coeffs, dtype=np.float64)
+    if c.ndim not in (2, 3):
+        raise ValueError(f"coeffs must be (V, n2) or (V, n2, C), got shape {c.shape}")
+    order = int(round(math.sqrt(c.shape[1])))
+    if order * order != c.shape[1]:
+        raise ValueError(f"coeffs must have order**2 columns, got {c.shape[1]}")
+    check_order(order)
+    angles = []
+    for name, a in (("alpha", alpha), ("beta", beta), ("gamma", gamma)):
+        a = np.broadcast_to(np.asarray(a, dtype=np.float64), (c.shape[0],))
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite angles in radians")
+        angles.append(a)
+    alpha, beta, gamma = angles
+    _turn_z(c, gamma, order)
+    c = _apply_x90(c, order, transpose=True)
+    _turn_z(c, beta, order)
+    c = _apply_x90(c, order, transpose=False)
+    return _turn_z(c, alpha, order)

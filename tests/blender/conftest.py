@@ -18,25 +18,16 @@ import pytest  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-MODULE = "bl_ext.user_default.prt_bake"
-
-
-def _zip_path() -> pathlib.Path:
-    named = os.environ.get("PRT_ZIP")
-    if named:
-        return pathlib.Path(named)
-    built = sorted((ROOT / "dist").glob("prt_bake-*.zip"))
-    if not built:
-        pytest.fail("No built extension: run `make build` (or `make test`, which builds it)")
-    return built[-1]
+from installed import MODULE, zip_path  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def addon():
     """The installed, enabled extension's package."""
-    path = _zip_path()
-    assert path.is_file(), f"{path} does not exist; run `make build`"
+    try:
+        path = zip_path()
+    except RuntimeError as err:
+        pytest.fail(str(err))
     result = bpy.ops.extensions.package_install_files(
         filepath=str(path), repo="user_default", enable_on_install=True)
     assert result == {"FINISHED"}

@@ -1,5 +1,6 @@
 """bpy.ops.prt.bake / prt.relight: what they write, the furnace, frames, and bad input."""
 
+import sys
 import warnings
 
 import bpy
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 import scenes
+from installed import MODULE
 
 
 def _transfer(mesh, order):
@@ -47,7 +49,7 @@ def test_white_furnace_uniform_world_gives_its_radiance(scene):
     scene.prt.exposure = 1.0
     scene.prt.strength = 0.5
     assert bpy.ops.prt.relight() == {"FINISHED"}
-    np.testing.assert_allclose(scenes.colors(obj.data)[0], [0.5, 1.0, 2.0], rtol=1e-5)
+    np.testing.assert_allclose(scenes.colors(obj.data), np.tile([0.5, 1.0, 2.0], (len(obj.data.vertices), 1)), rtol=1e-5)
 
 
 @pytest.mark.skipif(bpy.app.version >= (5, 0, 0), reason="from Blender 5.0 every World uses nodes")
@@ -102,11 +104,26 @@ def test_skips_non_mesh_and_bakes_the_mesh(scene):
 
 
 def test_generative_modifier_bakes_base_vertices(scene):
-    scenes.uniform_world(scene)
+    scenes.uniform_world(scene, color=(0.5, 0.5, 0.5))
     obj = scenes.smooth_sphere(segments=8, rings=4)
+    count = len(obj.data.vertices)
     obj.modifiers.new("Subdivision", "SUBSURF")
     assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
-    assert obj.data.prt.vertex_count == len(obj.data.vertices)
+    assert obj.data.prt.vertex_count == count and len(obj.data.vertices) == count
+    np.testing.assert_allclose(scenes.colors(obj.data), 0.5, rtol=1e-5)
+
+
+def test_shared_mesh_is_baked_once_and_relight_warns(scene):
+    scenes.uniform_world(scene)
+    a = scenes.smooth_sphere(segments=8, rings=4)
+    b = bpy.data.objects.new("Twin", a.data)
+    scene.collection.objects.link(b)
+    b.rotation_euler = (0.0, 0.0, 1.0)
+    scenes.select_only(a, b)
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    assert a.data.prt.is_baked
+    done, problems = sys.modules[MODULE].operators.relight.relight_scene(scene)
+    assert len(done) == 1 and any("turned differently" in p for p in problems)
 
 
 # ------------------------------------------------------------------------- bad input
@@ -194,7 +211,7 @@ def test_edit_mode_is_refused(scene):
     obj = scenes.smooth_sphere(segments=8, rings=4)
     bpy.ops.object.mode_set(mode="EDIT")
     try:
-        with _refused("Edit Mode"):
+        with _refused("Object Mode"):
             bpy.ops.prt.bake()
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
@@ -210,3 +227,87 @@ def test_relight_refuses_stale_bake(scene):
     with _refused("edited since its bake"):
         bpy.ops.prt.relight()
     np.testing.assert_array_equal(scenes.colors(obj.data), before)
+
+
+def test_colour_name_clash_is_refused_and_user_attribute_kept(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    obj.data.attributes.new("PRT", "FLOAT", "POINT")
+    before = scenes.attribute_snapshot(obj.data)
+    with _refused("rename that attribute"):
+        bpy.ops.prt.bake(order=2)
+    assert scenes.attribute_snapshot(obj.data) == before and not obj.data.prt.is_baked
+
+
+@pytest.mark.parametrize("change, match", [
+    ("scale", "Scale"),
+    ("location", "Location"),
+    ("unlinked", "no Vector input"),
+    ("object_coords", "Generated"),
+])
+def test_mapping_that_is_not_a_rotation_is_refused(scene, change, match):
+    world = scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.5))
+    tree = world.node_tree
+    mapping, coords = tree.nodes["Mapping"], tree.nodes["Texture Coordinate"]
+    if change == "scale":
+        mapping.inputs["Scale"].default_value = (-1.0, 1.0, 1.0)
+    elif change == "location":
+        mapping.inputs["Location"].default_value = (0.0, 0.0, 1.0)
+    elif change == "unlinked":
+        tree.links.remove(mapping.inputs["Vector"].links[0])
+    else:
+        tree.links.remove(mapping.inputs["Vector"].links[0])
+        tree.links.new(coords.outputs["Object"], mapping.inputs["Vector"])
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    with _refused(match):
+        bpy.ops.prt.bake(order=2)
+    assert not obj.data.prt.is_baked
+
+
+def test_zero_scale_object_is_refused(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.smooth_sphere(segments=8, rings=4)
+    obj.scale = (1.0, 0.0, 1.0)
+    with _refused("scale"):
+        bpy.ops.prt.bake(order=2)
+    assert not obj.data.prt.is_baked
+
+
+def test_relight_skips_an_object_in_edit_mode_and_relights_the_others(scene):
+    scenes.uniform_world(scene)
+    a = scenes.smooth_sphere(segments=8, rings=4)
+    b = scenes.smooth_sphere(segments=8, rings=4, location=(3.0, 0.0, 0.0))
+    scenes.select_only(a, b)
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    scene.prt.strength = 0.5
+    scenes.select_only(b)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        done, problems = sys.modules[MODULE].operators.relight.relight_scene(scene)
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert done == [a.name] and any("Edit Mode" in p for p in problems)
+    np.testing.assert_allclose(scenes.colors(a.data), 0.5, rtol=1e-5)
+    np.testing.assert_allclose(scenes.colors(b.data), 1.0, rtol=1e-5)
+
+
+def test_mirrored_object_relights_correctly_when_turned(scene):
+    """A mirrored sphere is still a sphere: under any light it must look like an
+    unmirrored one at the same world normals (compare with Blender's own normals)."""
+    scenes.world_with_hdri(scene, "sunset")
+    obj = scenes.smooth_sphere(segments=24, rings=12)
+    obj.scale = (-1.0, 1.0, 1.0)
+    ref = scenes.smooth_sphere(segments=24, rings=12, location=(3.0, 0.0, 0.0))
+    scenes.select_only(obj, ref)
+    assert bpy.ops.prt.bake(order=4) == {"FINISHED"}
+    obj.rotation_euler = (0.3, 1.1, -0.4)
+    ref.rotation_euler = (0.3, 1.1, -0.4)
+    bpy.context.view_layer.update()
+    assert bpy.ops.prt.relight() == {"FINISHED"}
+    def world_normals(o):
+        n = np.array([v.normal[:] for v in o.data.vertices]) @ np.linalg.inv(np.array(o.matrix_world.to_3x3()))
+        return n / np.linalg.norm(n, axis=1)[:, None]
+    na, nb = world_normals(obj), world_normals(ref)
+    match = np.argmax(na @ nb.T, axis=1)
+    assert np.all(np.max(na @ nb.T, axis=1) > 0.9999)  # a mirrored UV sphere has the same normals
+    np.testing.assert_allclose(scenes.colors(obj.data), scenes.colors(ref.data)[match], rtol=1e-4, atol=1e-5)

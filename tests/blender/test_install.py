@@ -9,17 +9,19 @@ import zipfile
 import addon_utils
 import bpy
 
-from conftest import MODULE, ROOT, _zip_path
+from installed import MODULE, ROOT, zip_path
 
 
-def test_zip_holds_the_addon_and_wheels_but_no_tests():
-    names = zipfile.ZipFile(_zip_path()).namelist()
-    assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert any(n.startswith("prt/") for n in names) and any(n.startswith("operators/") for n in names)
-    assert not any(n.startswith(("tests/", ".ci/", "dist/", "out/", ".git")) for n in names)
+def test_zip_holds_exactly_the_addon_and_its_wheels():
+    names = [n for n in zipfile.ZipFile(zip_path()).namelist() if not n.endswith("/")]
     manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
-    for wheel in manifest["wheels"]:
-        assert wheel.removeprefix("./") in names
+    wheels = {w.removeprefix("./") for w in manifest["wheels"]}
+    allowed_files = {"blender_manifest.toml", "__init__.py", "LICENSE", "README.md"} | wheels
+    unexpected = [n for n in names if n not in allowed_files
+                  and not (n.startswith(("prt/", "operators/", "panels/")) and n.endswith(".py"))]
+    assert not unexpected, f"the zip carries files that are not the add-on: {unexpected}"
+    assert wheels <= set(names) and {"blender_manifest.toml", "__init__.py"} <= set(names)
+    assert any(n.startswith("prt/") for n in names) and any(n.startswith("operators/") for n in names)
 
 
 def test_manifest_promises():
@@ -59,7 +61,7 @@ def test_enabling_does_not_import_embreex(tmp_path):
         "import os, sys, tempfile\n"
         f"os.environ['HOME'] = {str(tmp_path)!r}\n"
         "import bpy\n"
-        f"bpy.ops.extensions.package_install_files(filepath={str(_zip_path())!r}, repo='user_default', enable_on_install=True)\n"
+        f"bpy.ops.extensions.package_install_files(filepath={str(zip_path())!r}, repo='user_default', enable_on_install=True)\n"
         f"assert {MODULE!r} in bpy.context.preferences.addons\n"
         "print('EMBREEX', 'embreex' in sys.modules)\n"
     )

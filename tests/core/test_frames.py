@@ -98,3 +98,15 @@ def test_normal_matrix_keeps_normals_perpendicular():
     assert abs(normal @ tangent) < 1e-15
     assert abs((frames.normal_matrix(m) @ normal) @ (m @ tangent)) < 1e-12
     np.testing.assert_allclose(frames.normal_matrix(m), np.linalg.inv(m).T, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("mirror", [np.diag([-1.0, 1.0, 1.0]), np.diag([2.0, -2.0, 2.0]), -np.eye(3)])
+def test_rotation_part_of_a_mirrored_object_turns_with_it(mirror):
+    """R^T rotation_part(R @ M) must not depend on R: the frame a mirrored object's
+    transfer is stored in stays attached to the object as it turns."""
+    from scipy.spatial.transform import Rotation
+    turns = Rotation.random(8, random_state=3).as_matrix()
+    first = turns[0].T @ frames.rotation_part(turns[0] @ mirror)
+    for r in turns[1:]:
+        np.testing.assert_allclose(r.T @ frames.rotation_part(r @ mirror), first, atol=1e-9)
+    assert np.linalg.det(first) > 0

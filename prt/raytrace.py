@@ -1,0 +1,134 @@
+"""Ray queries with Intel Embree (embreex), in large batches over all cores.
+
+One ``RayScene`` holds every triangle taking part in a bake (receivers and occluders),
+in world space. Coordinates are normalised first (centre of the bounding box at the
+origin, its diagonal 1), so a 0.001-unit and a 1000-unit copy of a mesh trace the same
+rays; ray origins are pushed off the surface by ``EPSILON`` of the scene's diagonal.
+embreex releases the GIL inside ``run``, so a batch split over threads uses every core;
+each ray's answer depends only on that ray, never on the batch or the thread.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import os
+
+import numpy as np
+
+__all__ = ["RayScene", "RaytraceUnavailable", "EPSILON", "default_threads"]
+
+EPSILON = 2e-5          # origin offset, in scene diagonals
+_RAYS_PER_CALL = 1 << 18  # embreex has a per-call cost; this amortises it
+
+
+class RaytraceUnavailable(RuntimeError):
+    """embreex could not be imported."""
+
+
+def _embreex():
+    try:
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+    except ImportError as err:  # the extension bundles embreex wheels; a checkout may not
+        raise RaytraceUnavailable(
+            "Shadows and bounces need embreex (Intel Embree), which is not installed: install "
+            "PRT Bake from its extension zip, which bundles it, or `pip install embreex`"
+            f" ({err})") from err
+    return rtcore_scene, TriangleMesh
+
+
+def default_threads() -> int:
+    return max(1, min(os.cpu_count() or 1, 16))
+
+
+class RayScene:
+    """Triangles (F, 3) indexing positions (P, 3), world space; non-finite vertices and
+    out-of-range or repeated-corner triangles are left out."""
+
+    def __init__(self, positions, triangles, threads: int | None = None):
+        rtcore_scene, triangle_mesh = _embreex()
+        p = np.asarray(positions, dtype=np.float64)
+        t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"positions must be (P, 3), got shape {p.shape}")
+        finite = np.all(np.isfinite(p), axis=1)
+        if not finite.any():
+            raise ValueError("positions has no finite vertex")
+        lo, hi = p[finite].min(axis=0), p[finite].max(axis=0)
+        self.center = (lo + hi) / 2.0
+        self.scale = float(np.linalg.norm(hi - lo)) or 1.0
+        keep = np.all((t >= 0) & (t < len(p)), axis=1)
+        keep[keep] &= np.all(finite[t[keep]], axis=1)
+        keep &= (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+        self.triangle_ids = np.nonzero(keep)[0]  # embree prim id -> input triangle
+        self.triangles = t[keep]
+        self.threads = threads or default_threads()
+        self._scene = None
+        if len(self.triangles):
+            self._scene = rtcore_scene.EmbreeScene(robust=True)
+            vertices = self.normalise(np.where(finite[:, None], p, 0.0)).astype(np.float32)
+            triangle_mesh(self._scene, vertices, self.triangles.astype(np.int32))
+
+    @property
+    def empty(self) -> bool:
+        return self._scene is None
+
+    def normalise(self, points: np.ndarray) -> np.ndarray:
+        return (points - self.center) / self.scale
+
+    def origins(self, positions, normals) -> np.ndarray:
+        """Normalised ray origins (V, 3) float32: positions pushed EPSILON along the normal."""
+        return (self.normalise(positions) + EPSILON * normals).astype(np.float32)
+
+    # --------------------------------------------------------------------- queries
+
+    def _run(self, origins, dirs, query: str):
+        """Split (N, 3) float32 rays over threads; returns the per-ray results in order."""
+        n = origins.shape[0]
+        bounds = list(range(0, n, _RAYS_PER_CALL)) + [n]
+        parts = [(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+
+        def one(ab):
+            a, b = ab
+            if query == "OCCLUDED":
+                return self._scene.run(origins[a:b], dirs[a:b], query="OCCLUDED")
+            return self._scene.run(origins[a:b], dirs[a:b], query="INTERSECT", output=1)
+
+        if self.threads == 1 or len(parts) == 1 and n < 4096:
+            return [one(ab) for ab in parts]
+        if len(parts) < self.threads:  # split small batches so every core works
+            step = -(-n // self.threads)
+            parts = [(a, min(a + step, n)) for a in range(0, n, step)]
+        with concurrent.futures.ThreadPoolExecutor(self.threads) as pool:
+            return list(pool.map(one, parts))
+
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """(N,) bool: whether each ray (normalised origin, direction) hits anything."""
+        if self.empty or origins.shape[0] == 0:
+            return np.zeros(origins.shape[0], dtype=bool)
+        o, d = _rays(origins, dirs)
+        return np.concatenate(self._run(o, d, "OCCLUDED")) >= 0
+
+    def closest_hits(self, origins: np.ndarray, dirs: np.ndarray):
+        """Closest hit of each ray: (triangle index into the input triangles or -1,
+        barycentric u, barycentric v), with P = (1 - u - v) V0 + u V1 + v V2."""
+        n = origins.shape[0]
+        if self.empty or n == 0:
+            return np.full(n, -1, dtype=np.int64), np.zeros(n, np.float32), np.zeros(n, np.float32)
+        o, d = _rays(origins, dirs)
+        parts = self._run(o, d, "INTERSECT")
+        prim = np.concatenate([r["primID"] for r in parts]).astype(np.int64)
+        u = np.concatenate([r["u"] for r in parts])
+        v = np.concatenate([r["v"] for r in parts])
+        hit = prim >= 0
+        tri = np.full(n, -1, dtype=np.int64)
+        tri[hit] = self.triangle_ids[prim[hit]]
+        return tri, u, v
+
+
+def _rays(origins, dirs):
+    o = np.ascontiguousarray(origins, dtype=np.float32).reshape(-1, 3)
+    d = np.ascontiguousarray(dirs, dtype=np.float32).reshape(-1, 3)
+    if o.shape != d.shape:
+        raise ValueError(f"origins and dirs must have the same shape, got {o.shape} and {d.shape}")
+    return o, d

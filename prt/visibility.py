@@ -1,0 +1,73 @@
+"""The shadow pass: trace each vertex's rays and project the blocked ones onto the SH.
+
+With cosine-weighted directions d_k (pdf cos/pi) the Monte Carlo estimate of a white
+vertex's shadowed transfer in its local frame is (1/R) sum_k V_k y(d_k). We compute it as
+the analytic cosine transfer minus the blocked part, u - (1/R) sum_k O_k y(d_k) (O = 1 -
+V): a control variate that is exact where nothing blocks the sky, so noise comes only
+from the blocked rays. The blocked sum is one matrix product of the blocked mask with
+the shared table y(d_k). The table is rounded to multiples of 2^-32 (far below float32
+storage), so every partial sum is exact in float64: the product's bits do not depend on
+BLAS blocking, threads or which vertices share a batch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import sampling, sh
+
+__all__ = ["SharedSet", "ChunkResult", "trace_chunk"]
+
+_GRID = 2.0 ** -32
+
+
+class SharedSet:
+    """The R directions every vertex shares (local frame) and their SH table."""
+
+    def __init__(self, rays: int, order: int):
+        if rays > 1 << 16:
+            raise ValueError(f"rays must be at most {1 << 16} per vertex, got {rays}")
+        self.rays = rays
+        self.order = order
+        self.local = sampling.hemisphere_set(rays)
+        self.table = np.round(sh.basis(self.local, order) / _GRID) * _GRID  # (R, n2), exact sums
+        band = sh.per_coefficient(sh.clamped_cosine(order), order) / math.pi
+        zenith = sh.basis(np.array([[0.0, 0.0, 1.0]]), order)[0]
+        self.cosine = band * zenith  # analytic local transfer of a white, open vertex
+
+
+class ChunkResult:
+    """What tracing rays [start, stop) of a chunk of vertices found.
+
+    ``blocked`` (V, n2): sum over blocked rays of y(d_k) (not yet divided by R);
+    ``blocked_count`` (V,): how many rays were blocked; ``hits``: for bounces, per blocked
+    ray in (vertex, ray) order, (vertex row, triangle, u, v, ray slot), else None."""
+
+    def __init__(self, blocked, blocked_count, hits):
+        self.blocked = blocked
+        self.blocked_count = blocked_count
+        self.hits = hits
+
+
+def trace_chunk(scene, positions, normals, frames_v, shared: SharedSet, start: int, stop: int,
+                want_hits: bool) -> ChunkResult:
+    """Trace rays ``start:stop`` of the shared set from each vertex of a chunk.
+
+    ``positions`` world (V, 3), ``normals`` unit (V, 3), ``frames_v`` (V, 3, 3)."""
+    count = positions.shape[0]
+    local = shared.local[start:stop]
+    rays_each = local.shape[0]
+    dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
+    origins = np.repeat(scene.origins(positions, normals), rays_each, axis=0)
+    hits = None
+    if want_hits:
+        tri, u, v = scene.closest_hits(origins, dirs)
+        blocked = (tri >= 0).reshape(count, rays_each)
+        flat = np.nonzero(tri >= 0)[0]
+        hits = (flat // rays_each, tri[flat], u[flat], v[flat], flat % rays_each + start, dirs[flat])
+    else:
+        blocked = scene.occluded(origins, dirs).reshape(count, rays_each)
+    projected = blocked.astype(np.float64) @ shared.table[start:stop]
+    return ChunkResult(projected, blocked.sum(axis=1), hits)
