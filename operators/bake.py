@@ -105,6 +105,8 @@ class PRT_OT_bake(bpy.types.Operator):
         # Everything is computed and checked: only now is any mesh written.
         for obj, geom, transfer, rgb, seconds in planned:
             self._write(obj, geom, transfer, rgb, seconds)
+        if self.effects in ("SHADOWED", "INTERREFLECTED"):
+            notes.append(f"Effects '{self.effects}' asked for, but this version bakes cosine transfer only")
         for n in notes:
             self.report({"WARNING"}, n)
         verts = sum(len(g.valid) for _, g, _, _, _ in planned)

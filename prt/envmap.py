@@ -36,13 +36,8 @@ _ROWS_PER_BLOCK = 128  # bounds the float64 working copy of a large image
 
 def direction_to_uv(dirs) -> tuple[np.ndarray, np.ndarray]:
     """Equirect (u, v) in [0, 1] of world-space directions (N, 3) (need not be unit)."""
-    d = np.asarray(dirs, dtype=np.float64)
-    if d.ndim != 2 or d.shape[1] != 3:
-        raise ValueError(f"dirs must be an (N, 3) array, got shape {d.shape}")
-    length = np.linalg.norm(d, axis=1)
-    if not np.all(np.isfinite(d)) or np.any(length == 0.0):
-        raise ValueError("dirs must be finite, non-zero vectors")
-    z = np.clip(d[:, 2] / length, -1.0, 1.0)
+    d = sh.unit_vectors(dirs, "dirs")
+    z = np.clip(d[:, 2], -1.0, 1.0)
     u = 0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2.0 * math.pi)
     v = 0.5 + np.arcsin(z) / math.pi
     return u, v
@@ -54,17 +49,23 @@ def uv_to_direction(u, v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64).ravel()
     if u.shape != v.shape:
         raise ValueError(f"u and v must have the same length, got {u.size} and {v.size}")
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+        raise ValueError("u and v must be finite")
     phi = (0.5 - u) * 2.0 * math.pi
     elevation = (v - 0.5) * math.pi
     ce = np.cos(elevation)
     return np.stack([ce * np.cos(phi), ce * np.sin(phi), np.sin(elevation)], axis=1)
 
 
+def _check_size(height, width) -> None:
+    for name, n in (("height", height), ("width", width)):
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"{name} must be a positive whole number of pixels, got {n!r}")
+
+
 def row_solid_angles(height: int, width: int) -> np.ndarray:
     """Exact solid angle (steradians) of one pixel in each row, row 0 at the bottom."""
-    for name, n in (("height", height), ("width", width)):
-        if isinstance(n, bool) or int(n) != n or n < 1:
-            raise ValueError(f"{name} must be a positive whole number of pixels, got {n!r}")
+    _check_size(height, width)
     edges = math.pi * np.arange(height + 1) / height
     # Row i spans elevations -pi/2 + pi i/H .. -pi/2 + pi (i+1)/H, i.e. z from
     # -cos(pi i / H) to -cos(pi (i+1) / H).
@@ -145,13 +146,10 @@ def reconstruct_equirect(coeffs, width: int, height: int) -> np.ndarray:
     c = np.asarray(coeffs, dtype=np.float64)
     if c.ndim == 1:
         c = c[:, None]
-    order = int(round(math.sqrt(c.shape[0]))) if c.ndim == 2 else 0
-    if c.ndim != 2 or order < 1 or order * order != c.shape[0]:
-        raise ValueError(f"coeffs must have order**2 rows, got shape {np.shape(coeffs)}")
-    sh.check_order(order)
-    for name, n in (("width", width), ("height", height)):
-        if int(n) != n or n < 1:
-            raise ValueError(f"{name} must be a positive integer, got {n!r}")
+    if c.ndim != 2:
+        raise ValueError(f"coeffs must be (order**2,) or (order**2, C), got shape {np.shape(coeffs)}")
+    order = sh.order_of(c.shape[0], "coeffs")
+    _check_size(height, width)
     legendre = _row_legendre(int(height), order)              # (H, n2)
     trig = _column_trig(int(width), order)[:, _trig_column_of(order)]  # (W, n2)
     return np.einsum("hj,wj,jc->hwc", legendre, trig, c, optimize=True)

@@ -8,20 +8,11 @@ orthonormal, so truncation is exact projection). Returns (V, C) outgoing radianc
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import sh
 
 __all__ = ["radiance", "light_in_local_frame"]
-
-
-def _order_of(count: int, name: str) -> int:
-    order = int(round(math.sqrt(count)))
-    if count < 1 or order * order != count:
-        raise ValueError(f"{name} must have order**2 coefficients (1, 4, 9, 16, 25, ...), got {count}")
-    return order
 
 
 def radiance(transfer, light, out=None) -> np.ndarray:
@@ -31,14 +22,21 @@ def radiance(transfer, light, out=None) -> np.ndarray:
     (V, C) array to write into."""
     t = np.asarray(transfer)
     l = np.asarray(light)
+    for name, arr in (("transfer", t), ("light", l)):
+        if not np.issubdtype(arr.dtype, np.floating) and not np.issubdtype(arr.dtype, np.integer):
+            raise ValueError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+    if out is not None and not isinstance(out, np.ndarray):
+        raise ValueError(f"out must be a numpy array or None, got {type(out).__name__}")
     if t.ndim not in (2, 3):
         raise ValueError(f"transfer must be (V, n2) or (V, n2, C), got shape {t.shape}")
-    _order_of(t.shape[1], "transfer")
+    sh.order_of(t.shape[1], "transfer")
     if l.ndim == 1:
         l = l[:, None]
     if l.ndim != 2:
         raise ValueError(f"light must be (n2,) or (n2, C), got shape {np.shape(light)}")
-    _order_of(l.shape[0], "light")
+    if not np.all(np.isfinite(l)):
+        raise ValueError("light contains NaN or Inf; project the environment again")
+    sh.order_of(l.shape[0], "light")
     if l.shape[0] < t.shape[1]:
         raise ValueError(f"light has {l.shape[0]} coefficients but transfer needs {t.shape[1]}; project the light at a higher order")
     l = l[: t.shape[1]].astype(np.result_type(t.dtype, np.float32), copy=False)
@@ -61,7 +59,9 @@ def light_in_local_frame(light_world, object_rotation) -> np.ndarray:
     ``object_rotation`` is the 3x3 rotation part of the object's world matrix (local to
     world). The object sees L_local(w) = L_world(R w), the world light turned by R^T."""
     l = np.asarray(light_world, dtype=np.float64)
-    order = _order_of(l.shape[0], "light_world")
+    if l.ndim not in (1, 2) or not np.all(np.isfinite(l)):
+        raise ValueError(f"light_world must be finite (n2,) or (n2, C) coefficients, got shape {l.shape}")
+    order = sh.order_of(l.shape[0], "light_world")
     r = np.asarray(object_rotation, dtype=np.float64)
     if r.shape != (3, 3):
         raise ValueError(f"object_rotation must be 3x3, got shape {r.shape}")

@@ -31,6 +31,9 @@ __all__ = [
     "MAX_ORDER",
     "index",
     "check_order",
+    "order_of",
+    "unit_vectors",
+    "rotate_zyz",
     "basis",
     "legendre",
     "azimuthal",
@@ -54,6 +57,14 @@ def index(l: int, m: int) -> int:
     if int(m) != m or abs(m) > l:
         raise ValueError(f"m must be an integer in -l..l (l={l}), got {m!r}")
     return int(l * (l + 1) + m)
+
+
+def order_of(count: int, name: str = "coeffs") -> int:
+    """The order whose order**2 is ``count``, or ValueError naming ``name``."""
+    order = int(round(math.sqrt(count))) if count > 0 else 0
+    if order < 1 or order * order != count:
+        raise ValueError(f"{name} must have order**2 coefficients (1, 4, 9, 16, 25, ...), got {count}")
+    return check_order(order, name)
 
 
 def check_order(order, name: str = "order") -> int:
@@ -327,6 +338,8 @@ def rotation_z(angle, order: int) -> np.ndarray:
     """SH rotation about +Z by ``angle`` radians (counter-clockwise seen from +Z), the
     fast path of ``rotation(Rz(angle), order)``: the (m, -m) pairs turn by m*angle."""
     order = check_order(order)
+    if isinstance(angle, (bool, np.bool_)) or not isinstance(angle, (int, float, np.integer, np.floating)):
+        raise ValueError(f"angle must be a finite number of radians, got {angle!r}")
     angle = float(angle)
     if not math.isfinite(angle):
         raise ValueError(f"angle must be a finite number of radians, got {angle!r}")
@@ -454,10 +467,7 @@ def rotate_zyz(coeffs, alpha, beta, gamma) -> np.ndarray:
     c = np.array(coeffs, dtype=np.float64)
     if c.ndim not in (2, 3):
         raise ValueError(f"coeffs must be (V, n2) or (V, n2, C), got shape {c.shape}")
-    order = int(round(math.sqrt(c.shape[1])))
-    if order * order != c.shape[1]:
-        raise ValueError(f"coeffs must have order**2 columns, got {c.shape[1]}")
-    check_order(order)
+    order = order_of(c.shape[1], "coeffs")
     angles = []
     for name, a in (("alpha", alpha), ("beta", beta), ("gamma", gamma)):
         a = np.broadcast_to(np.asarray(a, dtype=np.float64), (c.shape[0],))

@@ -102,7 +102,12 @@ def test_uv_to_direction_convention():
                                1.0, rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("dirs", [np.ones(3), np.ones((2, 2)), np.zeros((1, 3)), np.array([[np.nan, 0, 1.0]])])
+def test_direction_to_uv_takes_a_single_direction_like_basis():
+    u, v = envmap.direction_to_uv(np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose([u[0], v[0]], [0.25, 0.5], atol=1e-15)
+
+
+@pytest.mark.parametrize("dirs", [np.ones((2, 2)), np.zeros((1, 3)), np.array([[np.nan, 0, 1.0]])])
 def test_direction_to_uv_rejects_bad_input(dirs):
     with pytest.raises(ValueError, match="dirs"):
         envmap.direction_to_uv(dirs)
