@@ -1,17 +1,24 @@
-"""``bpy.ops.prt.bake``: bake SH transfer for the selected meshes.
+"""``bpy.ops.prt.bake``: bake SH transfer for the selected meshes, together.
 
-Atomic: every mesh's transfer is computed, and the lighting checked, before anything is
-written; a failure leaves every mesh as it was.
+All selected meshes are one rigid group: they shadow and light each other. Optionally
+the scene's other visible meshes join as occluders only. The transfer is computed in
+world space (``prt.bake``), then stored in each object's own frame.
+
+Atomic: the selection and lighting are checked, and every mesh's transfer and colours
+computed, before anything is written; a refusal, an error or Esc (in the UI, where the
+bake runs modally with progress) leaves every mesh as it was. In background mode the
+bake runs to the end and prints progress about once a second.
 """
 
 import time
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..prt import transfer
-from . import lighting, mesh_io
+from ..prt import bake as prt_bake
+from ..prt import raytrace, sh
+from . import lighting, materials, mesh_io
 from .relight import colors_from_transfer, write_problem
 
 EFFECTS = [
@@ -20,7 +27,6 @@ EFFECTS = [
     ("SHADOWED", "Shadows", "Cosine transfer with self-shadowing"),
     ("INTERREFLECTED", "Shadows + bounces", "Self-shadowing and diffuse interreflections"),
 ]
-
 
 MAX_BAKE_ORDER = 30  # 900 attributes per mesh; beyond this nothing diffuse changes
 
@@ -59,11 +65,45 @@ def _targets(context):
     return chosen, notes
 
 
-def _cosine_transfer(geom, order: int) -> np.ndarray:
-    out = np.zeros((geom.normals.shape[0], order * order))
-    if geom.valid.any():
-        out[geom.valid] = transfer.unshadowed(geom.normals[geom.valid], order)
-    return out
+def _occluders(context, targets, depsgraph):
+    """World positions and triangles of the scene's other visible meshes."""
+    chosen = {o.as_pointer() for o in targets}
+    positions, triangles, offset = [], [], 0
+    for obj in context.view_layer.objects:
+        if obj.type != "MESH" or obj.as_pointer() in chosen or not obj.visible_get():
+            continue
+        p, t = mesh_io.read_occluder(obj, depsgraph)
+        positions.append(p)
+        triangles.append(t + offset)
+        offset += len(p)
+    if not positions:
+        return None, None
+    return np.concatenate(positions), np.concatenate(triangles)
+
+
+class _Plan:
+    """A bake prepared from the selection: the group handed to prt.bake, and how to
+    split its rows back into objects."""
+
+    def __init__(self, objects, geoms, group, light):
+        self.objects = objects
+        self.geoms = geoms
+        self.group = group
+        self.light = light
+        self.offsets = np.cumsum([0] + [len(g.positions) for g in geoms])
+
+
+def _group(geoms, occluder_positions, occluder_triangles):
+    offsets = np.cumsum([0] + [len(g.positions) for g in geoms])
+    return prt_bake.Group(
+        positions=np.concatenate([g.positions for g in geoms]),
+        normals=np.concatenate([g.normals for g in geoms]),
+        triangles=np.concatenate([g.triangles + o for g, o in zip(geoms, offsets)]),
+        albedo=np.concatenate([g.albedo for g in geoms]),
+        valid=np.concatenate([g.valid for g in geoms]),
+        occluder_positions=occluder_positions,
+        occluder_triangles=occluder_triangles,
+    )
 
 
 class PRT_OT_bake(bpy.types.Operator):
@@ -82,6 +122,20 @@ class PRT_OT_bake(bpy.types.Operator):
                          description="Most interreflection bounces to simulate")
     effects: EnumProperty(name="Effects", items=EFFECTS, default="AUTO",
                           description="Which light transport to simulate")
+    use_scene_occluders: BoolProperty(name="Scene Occluders", default=False,
+                                      description="Let the scene's other visible meshes cast shadows (they are not baked)")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the ray directions (same seed, same bake)")
+    memory_gib: FloatProperty(name="Memory Budget", default=2.0, min=0.01, soft_max=16.0, unit="NONE",
+                              description="Most memory the bake may use, in GiB; rays are traced in chunks to stay within it")
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode to bake PRT")
+            return False
+        return True
+
+    # ----------------------------------------------------------------- prepare
 
     def _check_settings(self):
         if not 1 <= self.order <= MAX_BAKE_ORDER:
@@ -91,78 +145,164 @@ class PRT_OT_bake(bpy.types.Operator):
         if self.bounces < 0:
             raise BakeInputError(f"Bounces must be 0 or more, got {self.bounces}")
 
-    def execute(self, context):
-        try:
-            self._check_settings()
-            objects, notes = _targets(context)
-            light, light_note = lighting.scene_light(context.scene, self.order)
-            planned = self._compute(context, objects, light, notes)
-        except (BakeInputError, lighting.LightingError) as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+    def _settings(self):
+        return prt_bake.Settings(order=self.order, rays=self.rays, bounces=self.bounces, effects=self.effects,
+                                 seed=self.seed, memory_budget=int(self.memory_gib * 2**30))
+
+    def _prepare(self, context):
+        """Check everything and read the selection; returns a _Plan and notes."""
+        self._check_settings()
+        objects, notes = _targets(context)
+        light, light_note = lighting.scene_light(context.scene, self.order)
         if "mended" in light_note:
             notes.append(f"Lighting {light_note}")
-        # Everything is computed and checked: only now is any mesh written.
-        for obj, geom, transfer, rgb, seconds in planned:
-            self._write(obj, geom, transfer, rgb, seconds)
-        if self.effects in ("SHADOWED", "INTERREFLECTED"):
-            notes.append(f"Effects '{self.effects}' asked for, but this version bakes cosine transfer only")
-        for n in notes:
-            self.report({"WARNING"}, n)
-        verts = sum(len(g.valid) for _, g, _, _, _ in planned)
-        total = sum(p[4] for p in planned)
-        self.report({"INFO"}, f"Baked {len(planned)} mesh(es), {verts:,} vertices, order {self.order}: "
-                              f"{self._chosen} ({self._why}) in {total:.2f} s")
-        return {"FINISHED"}
-
-    @property
-    def _chosen(self):
-        return "cosine only"
-
-    @property
-    def _why(self):
-        return "requested" if self.effects == "UNSHADOWED" else "shadows and interreflections are not simulated yet"
-
-    def _compute(self, context, objects, light, notes):
-        """Transfer and relit colours of every target, in memory."""
         depsgraph = context.evaluated_depsgraph_get()
-        planned = []
+        geoms = []
         for obj in objects:
-            start = time.perf_counter()
             try:
-                geom = mesh_io.read_geometry(obj, depsgraph)
-                transfer = _cosine_transfer(geom, self.order)
-                rgb = colors_from_transfer(obj, transfer, light, context.scene.prt.exposure)
+                geom = mesh_io.read_geometry(obj, depsgraph, materials.vertex_albedo)
             except ValueError as err:  # e.g. an object scaled to zero
                 raise BakeInputError(f"{obj.name}: {err}") from err
-            if geom.note:
-                notes.append(geom.note)
+            notes.extend(geom.notes)
             missing = int(np.count_nonzero(~geom.valid))
             if missing:
                 notes.append(f"{obj.name}: {missing} vertices have no usable normal or position; left black")
-            planned.append((obj, geom, transfer, rgb, time.perf_counter() - start))
-        return planned
+            geoms.append(geom)
+        occ_p, occ_t = _occluders(context, objects, depsgraph) if self.use_scene_occluders else (None, None)
+        return _Plan(objects, geoms, _group(geoms, occ_p, occ_t), light), notes
 
-    def _write(self, obj, geom, transfer, rgb, seconds):
-        mesh = obj.data
-        mesh_io.write_transfer(mesh, transfer)
-        mesh_io.write_colors(mesh, rgb)
-        rec = mesh.prt
-        rec.order, rec.channels, rec.rays, rec.bounces = self.order, 1, 0, 0
-        rec.effects, rec.reason, rec.seed = self._chosen, self._why, 0
-        rec.seconds = seconds
-        rec.vertex_count = len(mesh.vertices)
-        rec.geometry_hash = geom.geometry_hash
-        rec.baked_at = time.strftime("%Y-%m-%dT%H:%M:%S")
-        rec.summary = f"{obj.name}: {self._chosen}; {len(mesh.vertices):,} vertices, order {self.order}, {seconds:.2f} s"
-        rec.is_baked = True
+    # ----------------------------------------------------------------- finish
 
-    @classmethod
-    def poll(cls, context):
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode to bake PRT")
-            return False
-        return True
+    def _outputs(self, context, plan, result):
+        """Per object: (transfer in its frame, float32; colours) - all in memory."""
+        out = []
+        for i, (obj, geom) in enumerate(zip(plan.objects, plan.geoms)):
+            rows = result.transfer[plan.offsets[i]:plan.offsets[i + 1]]
+            transfer = sh.rotate_all(rows, geom.rotation.T).astype(np.float32)
+            rgb = colors_from_transfer(obj, transfer, plan.light, context.scene.prt.exposure)
+            out.append((transfer, rgb))
+        return out
+
+    def _write(self, plan, result, outputs):
+        vertices = len(plan.group.positions)
+        for obj, geom, (transfer, rgb) in zip(plan.objects, plan.geoms, outputs):
+            mesh = obj.data
+            mesh_io.write_transfer(mesh, transfer)
+            mesh_io.write_colors(mesh, rgb)
+            rec = mesh.prt
+            rec.order, rec.channels = self.order, result.channels
+            rec.rays = self.rays if result.rays_traced else 0
+            rec.bounces = result.bounces
+            rec.effects, rec.reason, rec.seed = result.effects, result.reason, self.seed
+            rec.seconds = result.seconds
+            rec.vertex_count = len(mesh.vertices)
+            rec.geometry_hash = geom.geometry_hash
+            rec.baked_at = time.strftime("%Y-%m-%dT%H:%M:%S")
+            rec.summary = _summary(obj.name if len(plan.objects) == 1 else f"{obj.name} (group of {len(plan.objects)})",
+                                   result, vertices, self.rays)
+            rec.is_baked = True
+
+    def _complete(self, context, plan, notes, result):
+        outputs = self._outputs(context, plan, result)
+        self._write(plan, result, outputs)  # everything is computed: now, and only now, write
+        for n in notes:
+            self.report({"WARNING"}, n)
+        self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
+                    _summary(f"{len(plan.objects)} meshes", result, len(plan.group.positions), self.rays))
+        return {"FINISHED"}
+
+    # --------------------------------------------------------------------- run
+
+    def execute(self, context):
+        try:
+            plan, notes = self._prepare(context)
+            job = prt_bake.Bake(plan.group, self._settings())
+            _drive(job, printing=bpy.app.background)
+        except (BakeInputError, lighting.LightingError, prt_bake.BakeError, raytrace.RaytraceUnavailable) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        return self._complete(context, plan, notes, job.result)
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._plan, self._notes = self._prepare(context)
+            self._job = prt_bake.Bake(self._plan.group, self._settings())
+        except (BakeInputError, lighting.LightingError, prt_bake.BakeError, raytrace.RaytraceUnavailable) as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self._steps = self._job.steps()
+        self._started = time.perf_counter()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.05, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._end_modal(context)
+            self._steps.close()
+            self.report({"WARNING"}, "PRT bake cancelled: nothing was changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            finished, fraction = _advance(self._steps, seconds=0.1)
+        except (prt_bake.BakeError, raytrace.RaytraceUnavailable) as err:
+            self._end_modal(context)
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        context.window_manager.progress_update(int(100 * fraction))
+        context.workspace.status_text_set(_status(self._job, self._started, fraction))
+        if not finished:
+            return {"RUNNING_MODAL"}
+        self._end_modal(context)
+        return self._complete(context, self._plan, self._notes, self._job.result)
+
+    def _end_modal(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+
+# ----------------------------------------------------------------------- helpers
+
+def _advance(steps, seconds):
+    """Run the bake generator for about ``seconds``: (finished, last progress 0..1)."""
+    end = time.perf_counter() + seconds
+    fraction = 0.0
+    while time.perf_counter() < end:
+        try:
+            fraction = next(steps)
+        except StopIteration:
+            return True, 1.0
+    return False, fraction
+
+
+def _drive(job, printing: bool):
+    """Run a bake to the end; in background mode print progress about once a second."""
+    started = last = time.perf_counter()
+    for fraction in job.steps():
+        now = time.perf_counter()
+        if printing and now - last >= 1.0:
+            last = now
+            print(f"PRT bake: {_status(job, started, fraction)}", flush=True)
+
+
+def _status(job, started, fraction):
+    seconds = time.perf_counter() - started
+    rate = job.rays_traced / max(job.ray_seconds, 1e-9) / 1e6
+    share = fraction or 0.0
+    left_text = f", {seconds * (1.0 - share) / share:.0f} s left" if share > 0.01 else ""
+    return f"{100 * share:.0f}%, {job.rays_traced:,} rays at {rate:.1f} M rays/s{left_text} (Esc cancels)"
+
+
+def _summary(name, result, vertices, rays):
+    rays_text = f"{vertices:,} vertices x {rays} rays" if result.rays_traced else f"{vertices:,} vertices, no rays"
+    return f"{name}: {result.effects} ({result.reason}); {rays_text} in {result.seconds:.2f} s"
 
 
 CLASSES = (PRT_OT_bake,)

@@ -22,24 +22,36 @@ def coefficient_name(j: int) -> str:
 
 
 class Geometry:
-    """Receiver geometry of one object, in its rotation frame (see module docstring).
+    """Receiver geometry of one object, world space.
 
-    ``positions`` (V, 3) world coordinates; ``normals`` (V, 3) unit normals in the
-    rotation frame (zero where a vertex has none); ``valid`` (V,) where the normal is
-    usable; ``geometry_hash`` identifies the mesh as baked."""
+    ``positions`` (V, 3) world coordinates; ``normals`` (V, 3) unit world normals (zero
+    where a vertex has none); ``valid`` (V,) where normal and position are usable;
+    ``triangles`` (F, 3) indices into the vertices; ``albedo`` (V, 3); ``rotation`` the
+    object's frame (world rotation, scale removed); ``geometry_hash`` identifies the base
+    mesh as baked; ``notes`` what the user should know."""
 
-    def __init__(self, positions, normals, valid, geometry_hash, note=""):
+    def __init__(self, positions, normals, valid, triangles, albedo, rotation, geometry_hash, notes):
         self.positions = positions
         self.normals = normals
         self.valid = valid
+        self.triangles = triangles
+        self.albedo = albedo
+        self.rotation = rotation
         self.geometry_hash = geometry_hash
-        self.note = note
+        self.notes = notes
 
 
 def _vertex_array(mesh, prop: str) -> np.ndarray:
     arr = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
     mesh.vertices.foreach_get(prop, arr)
     return arr.reshape(-1, 3)
+
+
+def _triangles(mesh) -> np.ndarray:
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    return tris.reshape(-1, 3)
 
 
 def geometry_hash(mesh) -> str:
@@ -53,32 +65,51 @@ def geometry_hash(mesh) -> str:
     return h.hexdigest()
 
 
-def read_geometry(obj, depsgraph) -> Geometry:
-    """Receivers of ``obj``: the evaluated mesh (modifiers, shape keys) when it keeps the
-    base mesh's vertices, else the base mesh (a generative modifier such as Subdivision
-    then interpolates the baked colours)."""
-    base = obj.data
-    evaluated = obj.evaluated_get(depsgraph)
-    mesh = evaluated.to_mesh()
-    note = ""
-    try:
-        if len(mesh.vertices) != len(base.vertices):
-            note = (f"{obj.name}: modifiers change the vertex count "
-                    f"({len(base.vertices)} -> {len(mesh.vertices)}); baked the base mesh's vertices")
-            mesh = base
-        positions = _vertex_array(mesh, "co").astype(np.float64)
-        local_normals = _vertex_array(mesh, "normal").astype(np.float64)
-    finally:
-        evaluated.to_mesh_clear()
+def _world(obj, mesh):
+    """World positions, unit world normals and validity of ``mesh``'s vertices."""
     world = np.array(obj.matrix_world, dtype=np.float64)
-    positions = positions @ world[:3, :3].T + world[:3, 3]
-    # Normals to world (inverse transpose, right under non-uniform scale), then into the
-    # rotation frame that relighting turns the light into.
-    n = local_normals @ frames.normal_matrix(world).T @ frames.rotation_part(world)
+    positions = _vertex_array(mesh, "co").astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+    # Inverse transpose: right for normals under non-uniform scale.
+    n = _vertex_array(mesh, "normal").astype(np.float64) @ frames.normal_matrix(world).T
     length = np.linalg.norm(n, axis=1)
     valid = np.isfinite(length) & (length > 1e-8) & np.all(np.isfinite(positions), axis=1)
     n = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0)
-    return Geometry(positions, n, valid, geometry_hash(base), note)
+    return positions, n, valid
+
+
+def read_geometry(obj, depsgraph, albedo_of) -> Geometry:
+    """Receivers of ``obj``: the evaluated mesh (modifiers, shape keys) when it keeps the
+    base mesh's vertices, else the base mesh (a generative modifier such as Subdivision
+    then interpolates the baked colours). ``albedo_of(obj, mesh)`` -> ((V, 3), notes).
+    ValueError if the object's matrix is singular."""
+    base = obj.data
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    notes = []
+    try:
+        if len(mesh.vertices) != len(base.vertices):
+            notes.append(f"{obj.name}: modifiers change the vertex count "
+                         f"({len(base.vertices)} -> {len(mesh.vertices)}); baked the base mesh's vertices")
+            mesh = base
+        rotation = frames.rotation_part(np.array(obj.matrix_world))
+        positions, normals, valid = _world(obj, mesh)
+        triangles = _triangles(mesh)
+        albedo, albedo_notes = albedo_of(obj, mesh)
+    finally:
+        evaluated.to_mesh_clear()
+    return Geometry(positions, normals, valid, triangles, albedo, rotation, geometry_hash(base), notes + albedo_notes)
+
+
+def read_occluder(obj, depsgraph):
+    """World positions (P, 3) and triangles (F, 3) of ``obj``'s evaluated mesh."""
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        world = np.array(obj.matrix_world, dtype=np.float64)
+        positions = _vertex_array(mesh, "co").astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+        return positions, _triangles(mesh)
+    finally:
+        evaluated.to_mesh_clear()
 
 
 # -------------------------------------------------------------------------- transfer

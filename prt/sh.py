@@ -34,6 +34,7 @@ __all__ = [
     "order_of",
     "unit_vectors",
     "rotate_zyz",
+    "rotate_all",
     "basis",
     "legendre",
     "azimuthal",
@@ -442,22 +443,36 @@ def _x90_terms(order: int, transpose: bool):
     """Nonzero entries of M(Rx(-90 deg)) (or its transpose), grouped by output row."""
     a = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # Rx(-90 deg)
     m = rotation(a, order)
-    if transpose:
-        m = m.T
-    rows = []
-    for i in range(order * order):
-        cols = np.nonzero(np.abs(m[i]) > 1e-15)[0]
-        rows.append(tuple((int(j), float(m[i, j])) for j in cols))
-    return tuple(rows)
+    return _nonzero_rows(m.T if transpose else m)
 
 
 def _apply_x90(coeffs: np.ndarray, order: int, transpose: bool) -> np.ndarray:
+    return _apply_terms(coeffs, _x90_terms(order, transpose))
+
+
+def _apply_terms(coeffs: np.ndarray, rows) -> np.ndarray:
     out = np.zeros_like(coeffs)
-    for i, terms in enumerate(_x90_terms(order, transpose)):
+    for i, terms in enumerate(rows):
         acc = out[:, i]
         for j, w in terms:
             acc += w * coeffs[:, j]
     return out
+
+
+def _nonzero_rows(m: np.ndarray):
+    return tuple(tuple((int(j), float(m[i, j])) for j in np.nonzero(np.abs(m[i]) > 1e-15)[0])
+                 for i in range(m.shape[0]))
+
+
+def rotate_all(coeffs, R) -> np.ndarray:
+    """Turn every row of ``coeffs`` (V, n2) or (V, n2, C) by the same rotation R:
+    ``rotation(R, order) @ coeffs[v]``, as a fixed sequence of axpys over the rows, so a
+    row's bits never depend on the other rows (a BLAS product's could)."""
+    c = np.asarray(coeffs, dtype=np.float64)
+    if c.ndim not in (2, 3):
+        raise ValueError(f"coeffs must be (V, n2) or (V, n2, C), got shape {c.shape}")
+    order = order_of(c.shape[1], "coeffs")
+    return _apply_terms(c, _nonzero_rows(rotation(R, order)))
 
 
 def rotate_zyz(coeffs, alpha, beta, gamma) -> np.ndarray:

@@ -54,11 +54,15 @@ def uniform_world(scene, color=(1.0, 1.0, 1.0), strength=1.0):
     return world
 
 
-def smooth_sphere(segments=64, rings=32, rotation=(0.0, 0.0, 0.0), location=(0.0, 0.0, 0.0)):
+def smooth_sphere(segments=64, rings=32, rotation=(0.0, 0.0, 0.0), location=(0.0, 0.0, 0.0), albedo=1.0):
+    """A smooth UV sphere with a Diffuse BSDF of grey ``albedo`` (None: no material, so
+    Blender's default surface)."""
     bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, location=location)
     obj = bpy.context.active_object
     obj.data.shade_smooth()
     obj.rotation_euler = rotation
+    if albedo is not None:
+        white_diffuse(obj, (albedo, albedo, albedo))
     return obj
 
 

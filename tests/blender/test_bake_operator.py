@@ -75,7 +75,8 @@ def test_transfer_is_in_the_object_frame(scene):
     a = scenes.smooth_sphere(segments=24, rings=12)
     b = scenes.smooth_sphere(segments=24, rings=12, rotation=euler, location=(3.0, 0.0, 0.0))
     scenes.select_only(a, b)
-    assert bpy.ops.prt.bake(order=5) == {"FINISHED"}
+    # Cosine only: baked together, the two spheres would (rightly) shadow each other.
+    assert bpy.ops.prt.bake(order=5, effects="UNSHADOWED") == {"FINISHED"}
     np.testing.assert_allclose(_transfer(a.data, 5), _transfer(b.data, 5), atol=1e-6)
     turned_object = scenes.colors(b.data)
     scenes.world_with_hdri(scene, "sunset", rotation=euler)
@@ -278,7 +279,7 @@ def test_relight_skips_an_object_in_edit_mode_and_relights_the_others(scene):
     a = scenes.smooth_sphere(segments=8, rings=4)
     b = scenes.smooth_sphere(segments=8, rings=4, location=(3.0, 0.0, 0.0))
     scenes.select_only(a, b)
-    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
     scene.prt.strength = 0.5
     scenes.select_only(b)
     bpy.ops.object.mode_set(mode="EDIT")
@@ -299,7 +300,7 @@ def test_mirrored_object_relights_correctly_when_turned(scene):
     obj.scale = (-1.0, 1.0, 1.0)
     ref = scenes.smooth_sphere(segments=24, rings=12, location=(3.0, 0.0, 0.0))
     scenes.select_only(obj, ref)
-    assert bpy.ops.prt.bake(order=4) == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=4, effects="UNSHADOWED") == {"FINISHED"}
     obj.rotation_euler = (0.3, 1.1, -0.4)
     ref.rotation_euler = (0.3, 1.1, -0.4)
     bpy.context.view_layer.update()

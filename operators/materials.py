@@ -1,0 +1,106 @@
+"""Per-vertex diffuse albedo from an object's materials (linear RGB in [0, 1]).
+
+Each material slot gives a colour: the Base Color of a Principled BSDF or the Color of a
+Diffuse BSDF feeding the active Material Output, or, where that socket is fed by a Color
+Attribute / Attribute node, that attribute's per-vertex values. A face takes its slot's
+colour; a vertex the mean of its faces' (corners'). Anything else (an image texture, a
+node mix) is not evaluated: the slot bakes as Blender's default grey, 0.8, with a note.
+"""
+
+import numpy as np
+
+DEFAULT_ALBEDO = 0.8  # Blender's default surface
+
+
+def _surface_shader(material):
+    tree = material.node_tree if material.use_nodes else None
+    if tree is None:
+        return None
+    outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
+    out = next((n for n in outputs if n.is_active_output), outputs[0] if outputs else None)
+    if out is None or not out.inputs["Surface"].is_linked:
+        return None
+    return out.inputs["Surface"].links[0].from_node
+
+
+def _slot_albedo(material):
+    """(constant RGB or None, attribute name or None, note) of one material."""
+    if material is None:
+        return np.full(3, DEFAULT_ALBEDO), None, ""
+    shader = _surface_shader(material)
+    if shader is None:
+        if not material.use_nodes:
+            return np.array(material.diffuse_color[:3], dtype=np.float64), None, ""
+        return np.full(3, DEFAULT_ALBEDO), None, f"material '{material.name}' has no surface shader; baked as grey 0.8"
+    socket = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}.get(shader.bl_idname)
+    if socket is None:
+        return (np.full(3, DEFAULT_ALBEDO), None,
+                f"material '{material.name}' uses {shader.bl_idname.removeprefix('ShaderNode')}; its albedo is read "
+                "from a Principled or Diffuse BSDF only, so it bakes as grey 0.8")
+    color = shader.inputs[socket]
+    if not color.is_linked:
+        return np.array(color.default_value[:3], dtype=np.float64), None, ""
+    src = color.links[0].from_node
+    if src.bl_idname == "ShaderNodeVertexColor":
+        return None, src.layer_name, ""
+    if src.bl_idname == "ShaderNodeAttribute" and src.attribute_type == "GEOMETRY":
+        return None, src.attribute_name, ""
+    return (np.full(3, DEFAULT_ALBEDO), None,
+            f"material '{material.name}': its {socket} comes from {src.bl_idname.removeprefix('ShaderNode')}, "
+            "which PRT Bake does not evaluate; baked as grey 0.8")
+
+
+def _attribute_per_vertex(mesh, name, corner_vertex):
+    """(V, 3) linear RGB of a colour attribute (POINT or CORNER) by vertex, or None."""
+    attrs = mesh.color_attributes
+    attr = attrs.get(name) if name else (attrs[attrs.active_color_index] if len(attrs) else None)
+    if attr is None or attr.domain not in ("POINT", "CORNER"):
+        return None
+    values = np.empty(len(attr.data) * 4, dtype=np.float32)
+    attr.data.foreach_get("color", values)
+    rgb = values.reshape(-1, 4)[:, :3].astype(np.float64)
+    if attr.domain == "POINT":
+        return rgb
+    return _corner_mean(rgb, corner_vertex, len(mesh.vertices))
+
+
+def _corner_mean(values, corner_vertex, count):
+    total = np.zeros((count, values.shape[1]))
+    np.add.at(total, corner_vertex, values)
+    hits = np.bincount(corner_vertex, minlength=count)[:, None]
+    return np.where(hits > 0, total / np.maximum(hits, 1), DEFAULT_ALBEDO)
+
+
+def vertex_albedo(obj, mesh) -> tuple[np.ndarray, list]:
+    """(V, 3) albedo of ``mesh`` (``obj``'s, evaluated or base) and notes."""
+    count = len(mesh.vertices)
+    corner_vertex = np.empty(len(mesh.loops), dtype=np.int64)
+    mesh.loops.foreach_get("vertex_index", corner_vertex)
+    slots = [s.material for s in obj.material_slots] or [None]
+    per_slot = [_slot_albedo(m) for m in slots]
+    notes = sorted({n for _, _, n in per_slot if n})
+    face_slot = np.zeros(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("material_index", face_slot)
+    face_slot = np.clip(face_slot, 0, len(per_slot) - 1)
+    loop_total = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_total", loop_total)
+    corner_slot = np.repeat(face_slot, loop_total)
+    corner_rgb = np.empty((len(corner_vertex), 3))
+    for index, (color, attribute, _) in enumerate(per_slot):
+        mask = corner_slot == index
+        if not mask.any():
+            continue
+        if color is not None:
+            corner_rgb[mask] = color
+            continue
+        by_vertex = _attribute_per_vertex(mesh, attribute, corner_vertex)
+        if by_vertex is None:
+            notes.append(f"{obj.name}: colour attribute '{attribute}' is missing; baked as grey 0.8")
+            corner_rgb[mask] = DEFAULT_ALBEDO
+        else:
+            corner_rgb[mask] = by_vertex[corner_vertex[mask]]
+    albedo = _corner_mean(corner_rgb, corner_vertex, count)
+    if albedo.min() < 0.0 or albedo.max() > 1.0:
+        notes.append(f"{obj.name}: albedo outside [0, 1] was clamped (a diffuse surface cannot reflect more than it gets)")
+        albedo = albedo.clip(0.0, 1.0)
+    return albedo, [f"{obj.name}: {n}" if not n.startswith(obj.name) else n for n in notes]

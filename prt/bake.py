@@ -1,0 +1,356 @@
+"""Bake the transfer of one rigid group of receivers (pure numpy + embreex).
+
+A ``Group`` is every vertex and triangle that bakes together (the selected meshes, in
+world space) plus optional occluder-only triangles. ``Bake(group, settings).steps()`` is
+a generator: it yields progress after every chunk of rays, so a caller can show it or
+stop early (nothing is produced unless the generator runs to the end); ``run()`` drives
+it and returns a ``Result`` whose transfer is in world space.
+
+Effects (``settings.effects``):
+
+* ``UNSHADOWED``: the analytic cosine transfer; no rays.
+* ``SHADOWED``: every vertex shoots all its rays; blocked rays darken its transfer.
+* ``INTERREFLECTED``: as SHADOWED with closest hits kept, then ``bounces`` bounces.
+* ``AUTO`` simulates only what the group calls for and records why: a convex receiver
+  group with no occluders needs no rays; otherwise a probe (the first eighth of every
+  vertex's stratified rays, at least 16) runs first and vertices none of whose probe rays
+  is blocked stop there (their cosine transfer is exact); bounces are added while the
+  next one adds at least ``BOUNCE_CUTOFF`` of the light so far, measured under uniform
+  light on the same hits (cheap: one number per vertex), up to ``bounces``; albedo that
+  is grey everywhere bakes one channel.
+
+Determinism: a vertex's rays depend only on (seed, vertex id, normal); its shadowed
+transfer only on its rays (see ``visibility``); bounces sum each row in a fixed order.
+So threads and chunk sizes never change a byte, and ``active`` (a vertex range) baked
+alone gives exactly those rows of the whole bake, for shadows without bounces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from . import bounce, geometry, raytrace, sampling, sh, visibility
+
+__all__ = ["EFFECTS", "BOUNCE_CUTOFF", "Group", "Settings", "Result", "Bake", "BakeError"]
+
+EFFECTS = ("AUTO", "UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+BOUNCE_CUTOFF = 0.005
+_BYTES_PER_RAY = 96  # directions, origins, hit records, blocked mask, while tracing
+_GREY = 1e-4
+
+
+class BakeError(ValueError):
+    """The bake cannot be done as asked; the message says why and what to do."""
+
+
+@dataclasses.dataclass
+class Group:
+    """World-space receivers (V vertices, triangles indexing them) and occluders.
+
+    ``normals`` unit, ``valid`` marks vertices with a usable normal and position (the
+    others get zero transfer); ``albedo`` (V, 3) in [0, 1]; ``vertex_ids`` seed the ray
+    directions (default 0..V-1); ``active`` the vertices to bake (default all)."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    triangles: np.ndarray
+    albedo: np.ndarray
+    valid: np.ndarray | None = None
+    vertex_ids: np.ndarray | None = None
+    occluder_positions: np.ndarray | None = None
+    occluder_triangles: np.ndarray | None = None
+    active: np.ndarray | None = None
+
+
+@dataclasses.dataclass
+class Settings:
+    order: int = 5
+    rays: int = 256
+    bounces: int = 1
+    effects: str = "AUTO"
+    seed: int = 0
+    threads: int | None = None
+    memory_budget: int = 2 << 30  # bytes
+
+
+@dataclasses.dataclass
+class Result:
+    transfer: np.ndarray        # (A, n2) or (A, n2, 3) float64, world space, A active vertices
+    channels: int
+    effects: str                # what was simulated, e.g. "shadows + 2 bounces"
+    reason: str                 # why
+    rays_traced: int
+    bounces: int
+    seconds: float
+    ray_seconds: float
+
+
+class Bake:
+    def __init__(self, group: Group, settings: Settings):
+        self.settings = _checked_settings(settings)
+        self.group = _checked_group(group)
+        self.result: Result | None = None
+        self.rays_traced = 0
+        self.ray_seconds = 0.0
+
+    # ------------------------------------------------------------------ plan
+
+    def _channels(self) -> tuple[int, str]:
+        albedo = self.group.albedo[self.active]
+        if albedo.size == 0 or np.ptp(albedo, axis=1).max() <= _GREY:
+            return 1, "grey albedo, 1 channel"
+        return 3, "coloured albedo, 3 channels"
+
+    def _check_memory(self, channels: int):
+        n2 = self.settings.order ** 2
+        need = self.active.size * n2 * channels * 8 * 3
+        if need > self.settings.memory_budget:
+            raise BakeError(
+                f"The transfer alone needs {need / 2**30:.1f} GiB ({self.active.size:,} vertices x {n2} coefficients "
+                f"x {channels} channel(s), float64 while baking) but the memory budget is "
+                f"{self.settings.memory_budget / 2**30:.1f} GiB: lower the order, bake fewer vertices, or raise the budget")
+
+    def _chunk_vertices(self, rays: int) -> int:
+        per_vertex = max(rays, 1) * _BYTES_PER_RAY
+        budget_rays = max(self.settings.memory_budget // 4, per_vertex)
+        return int(max(1, min(self.active.size, budget_rays // per_vertex, (1 << 21) // max(rays, 1))))
+
+    # ------------------------------------------------------------------- run
+
+    def run(self) -> Result:
+        for _ in self.steps():
+            pass
+        return self.result
+
+    @property
+    def active(self) -> np.ndarray:
+        return self.group.active
+
+    def steps(self):
+        """Yield progress (fraction done, 0..1) while baking; sets ``self.result``."""
+        start = time.perf_counter()
+        s, g = self.settings, self.group
+        channels, channel_note = self._channels()
+        self._check_memory(channels)
+        n2 = s.order ** 2
+        plan = self._static_plan()
+        if plan is None:
+            scene = self._scene()
+            want_hits = s.effects == "INTERREFLECTED" or (
+                s.effects == "AUTO" and s.bounces > 0 and g.albedo[self.active].max() > BOUNCE_CUTOFF)
+            shared = visibility.SharedSet(s.rays, s.order)
+            blocked, counts, hits = yield from self._trace(scene, shared, want_hits)
+            if s.effects == "AUTO" and not counts.any():
+                plan = ("cosine only", f"no ray of a {self._probe_rays()}-ray probe per vertex was blocked")
+        if plan is not None:
+            direct = self._direct(np.zeros((self.active.size, n2)), channels)
+            effects, reason, bounces = plan[0], plan[1], 0
+        else:
+            direct = self._direct(blocked / s.rays, channels)
+            effects, reason, bounces = "shadows", "the mesh can occlude itself", 0
+            if want_hits and s.bounces > 0:
+                transport = self._transport(hits)
+                bounces, reason = self._choose_bounces(transport, direct, channels)
+                direct = self._add_bounces(transport, direct, bounces, channels)
+                effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
+        self.result = Result(direct, channels, effects, f"{reason}; {channel_note}", self.rays_traced, bounces,
+                             time.perf_counter() - start, self.ray_seconds)
+        yield 1.0
+
+    def _static_plan(self):
+        """(effects, why) when no ray is needed, else None."""
+        s, g = self.settings, self.group
+        if s.effects == "UNSHADOWED":
+            return "cosine only", "cosine only was asked for"
+        if len(g.triangles) == 0 and g.occluder_triangles is None:
+            return "cosine only", "there are no triangles to cast shadows"
+        if s.effects == "AUTO" and g.occluder_triangles is None:
+            convex, _ = geometry.is_convex(g.positions, g.triangles)
+            if convex:
+                return "cosine only", "the mesh is convex, so nothing can occlude it"
+        return None
+
+    def _scene(self):
+        g = self.group
+        positions, triangles = g.positions, g.triangles
+        if g.occluder_triangles is not None and len(g.occluder_triangles):
+            positions = np.concatenate([positions, g.occluder_positions])
+            triangles = np.concatenate([triangles, g.occluder_triangles + len(g.positions)])
+        return raytrace.RayScene(positions, triangles, threads=self.settings.threads)
+
+    def _probe_rays(self) -> int:
+        return min(self.settings.rays, max(16, self.settings.rays // 8))
+
+    def _passes(self, counts):
+        """(rows of the active vertices, first ray, last ray) for each pass; AUTO traces
+        its probe, then the rest of the rays only where the probe was blocked."""
+        s = self.settings
+        everyone = np.arange(self.active.size)
+        if s.effects != "AUTO":
+            yield everyone, 0, s.rays
+            return
+        probe = self._probe_rays()
+        yield everyone, 0, probe
+        if probe < s.rays:
+            yield np.nonzero(counts > 0)[0], probe, s.rays
+
+    def _trace(self, scene, shared, want_hits: bool):
+        """Trace every pass in chunks; returns (blocked sums (A, n2), blocked counts (A,),
+        hit records of blocked rays or None)."""
+        s, g, a = self.settings, self.group, self.active
+        blocked = np.zeros((a.size, s.order ** 2))
+        counts = np.zeros(a.size, dtype=np.int64)
+        spins = sampling.spin_angles(s.seed, g.vertex_ids[a])
+        parts = []
+        planned = a.size * (self._probe_rays() if s.effects == "AUTO" else s.rays)
+        for rows, first, last in self._passes(counts):
+            if first > 0:
+                planned = self.rays_traced + rows.size * (last - first)
+            rows = rows[g.valid[a[rows]]]
+            step = self._chunk_vertices(last - first)
+            for lo in range(0, rows.size, step):
+                chunk = rows[lo:lo + step]
+                verts = a[chunk]
+                frames_v = sampling.frames(g.normals[verts], spins[chunk])
+                t = time.perf_counter()
+                found = visibility.trace_chunk(scene, g.positions[verts], g.normals[verts], frames_v, shared,
+                                               first, last, want_hits)
+                self.ray_seconds += time.perf_counter() - t
+                self.rays_traced += chunk.size * (last - first)
+                blocked[chunk] += found.blocked
+                counts[chunk] += found.blocked_count
+                if found.hits is not None:
+                    hit_rows, tri, u, v, _, dirs = found.hits
+                    parts.append((chunk[hit_rows], tri, u, v, dirs))
+                yield min(self.rays_traced / max(planned, 1), 0.99)
+        return blocked, counts, (_merge_hits(parts) if want_hits else None)
+
+    # ----------------------------------------------------------------- finish
+
+    def _direct(self, blocked_mean, channels):
+        """World-space direct transfer (A, n2[, 3]) from the blocked ray means."""
+        s, g, a = self.settings, self.group, self.active
+        local = visibility.SharedSet(1, s.order).cosine[None, :] - blocked_mean
+        local[~g.valid[a]] = 0.0
+        theta, phi = sampling.normal_angles(g.normals[a])
+        white = sh.rotate_zyz(local, phi, theta, sampling.spin_angles(s.seed, g.vertex_ids[a]))
+        return _with_albedo(white, g.albedo[a], channels)
+
+    def _transport(self, hits):
+        g = self.group
+        if hits is None:
+            return bounce.Transport(self.active.size, [])
+        rows, tri, u, v, dirs = hits
+        normals = geometry.triangle_normals(g.positions, g.triangles)
+        entries = bounce.entries_from_hits(rows, tri, u, v, dirs, g.triangles, normals, self.settings.rays)
+        return bounce.Transport(self.active.size, [entries])
+
+    def _choose_bounces(self, transport, direct, channels):
+        """How many bounces to simulate, and why, from the uniform-light series: the
+        radiance each bounce adds under a uniform sky of 1 (one number per vertex)."""
+        s, albedo = self.settings, self.group.albedo[self.active]
+        light = direct[:, 0] * math.sqrt(4.0 * math.pi)
+        total = light.copy()
+        share = 0.0
+        for b in range(1, s.bounces + 1):
+            light = _scale_rows(transport.apply(light), albedo, channels)
+            share = float(np.mean(light) / max(np.mean(total), 1e-300))
+            if s.effects == "AUTO" and share < BOUNCE_CUTOFF:
+                return b - 1, f"a {_ordinal(b)} bounce would add {share:.1%} of the light"
+            total += light
+        plural = "s" if s.bounces != 1 else ""
+        return s.bounces, f"{s.bounces} bounce{plural} asked for (the last added {share:.1%} of the light)"
+
+    def _add_bounces(self, transport, direct, bounces, channels):
+        albedo = self.group.albedo[self.active]
+        total, previous = direct.copy(), direct
+        for _ in range(bounces):
+            previous = _scale_rows(transport.apply(previous), albedo, channels)
+            total += previous
+        return total
+
+
+# ----------------------------------------------------------------------- helpers
+
+def _with_albedo(white, albedo, channels):
+    """White transfer (V, n2) times albedo: (V, n2) grey, or (V, n2, 3) per channel."""
+    if channels == 1:
+        return white * albedo[:, :1]
+    return white[:, :, None] * albedo[:, None, :]
+
+
+def _scale_rows(values, albedo, channels):
+    """Each vertex's values (V, ...) times its albedo (grey, or the last axis per
+    channel)."""
+    if channels == 1:
+        return values * albedo[:, 0].reshape((-1,) + (1,) * (values.ndim - 1))
+    return values * albedo.reshape((-1,) + (1,) * (values.ndim - 2) + (3,))
+
+
+def _merge_hits(parts):
+    """Hit records of all chunks with each vertex's rays in ray order (probe first)."""
+    if not parts:
+        return None
+    rows = np.concatenate([p[0] for p in parts])
+    order = np.argsort(rows, kind="stable")
+    return tuple(np.concatenate([p[i] for p in parts])[order] for i in range(5))
+
+
+def _ordinal(n: int) -> str:
+    return {1: "1st", 2: "2nd", 3: "3rd"}.get(n, f"{n}th")
+
+
+def _checked_settings(s: Settings) -> Settings:
+    sh.check_order(s.order)
+    if isinstance(s.rays, bool) or int(s.rays) != s.rays or not 1 <= s.rays <= 1 << 16:
+        raise BakeError(f"rays must be a whole number from 1 to {1 << 16}, got {s.rays!r}")
+    if isinstance(s.bounces, bool) or int(s.bounces) != s.bounces or not 0 <= s.bounces <= 1000:
+        raise BakeError(f"bounces must be a whole number from 0 to 1000, got {s.bounces!r}")
+    if s.effects not in EFFECTS:
+        raise BakeError(f"effects must be one of {', '.join(EFFECTS)}, got {s.effects!r}")
+    if s.memory_budget <= 0:
+        raise BakeError(f"memory_budget must be a positive number of bytes, got {s.memory_budget!r}")
+    return s
+
+
+def _checked_group(g: Group) -> Group:
+    p = np.asarray(g.positions, dtype=np.float64)
+    count = p.shape[0] if p.ndim == 2 else -1
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise BakeError(f"positions must be (V, 3), got shape {p.shape}")
+    n = np.asarray(g.normals, dtype=np.float64)
+    if n.shape != p.shape:
+        raise BakeError(f"normals must have the shape of positions {p.shape}, got {n.shape}")
+    t = np.asarray(g.triangles, dtype=np.int64).reshape(-1, 3)
+    if t.size and (t.min() < 0 or t.max() >= count):
+        raise BakeError(f"triangles must index the {count} positions")
+    albedo = np.asarray(g.albedo, dtype=np.float64)
+    if albedo.ndim == 0:
+        albedo = np.full((count, 3), float(albedo))
+    elif albedo.shape == (count,):
+        albedo = np.repeat(albedo[:, None], 3, axis=1)
+    if albedo.shape != (count, 3) or not np.all(np.isfinite(albedo)) or albedo.min() < 0 or albedo.max() > 1:
+        raise BakeError("albedo must be a number, (V,) or (V, 3), finite and within [0, 1]")
+    length = np.linalg.norm(n, axis=1)
+    valid = np.isfinite(length) & (np.abs(length - 1.0) < 1e-3) & np.all(np.isfinite(p), axis=1)
+    if g.valid is not None:
+        valid &= np.asarray(g.valid, dtype=bool)
+    ids = np.arange(count, dtype=np.int64) if g.vertex_ids is None else np.asarray(g.vertex_ids, dtype=np.int64)
+    if ids.shape != (count,):
+        raise BakeError(f"vertex_ids must have one id per vertex ({count})")
+    active = np.arange(count) if g.active is None else np.asarray(g.active, dtype=np.int64)
+    if active.size and (active.min() < 0 or active.max() >= count):
+        raise BakeError(f"active must index the {count} vertices")
+    occ_p, occ_t = g.occluder_positions, g.occluder_triangles
+    if occ_t is not None:
+        occ_p = np.asarray(occ_p, dtype=np.float64).reshape(-1, 3)
+        occ_t = np.asarray(occ_t, dtype=np.int64).reshape(-1, 3)
+        if occ_t.size and (occ_t.min() < 0 or occ_t.max() >= len(occ_p)):
+            raise BakeError("occluder_triangles must index occluder_positions")
+    n = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0)
+    return Group(p, n, t, albedo, valid, ids, occ_p, occ_t, active)
+

@@ -1,0 +1,76 @@
+"""Mesh facts a bake decides on: exact convexity (nothing can occlude), triangle normals.
+
+A closed, connected, edge-manifold surface whose every edge is convex (each face's
+neighbour across an edge lies on or behind the face's plane) bounds a convex body
+(Hadamard). A vertex normal inside the normal cone of such a surface has the whole body
+below its tangent plane, so no ray leaving the surface can hit it: the cosine transfer
+is then exact and a bake needs no rays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["triangle_normals", "is_convex"]
+
+
+def triangle_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Unnormalised right-handed normals (F, 3): (v1 - v0) x (v2 - v0)."""
+    p = positions[triangles]
+    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+
+def _components(count: int, a: np.ndarray, b: np.ndarray) -> int:
+    """Number of connected components of vertices 0..count-1 joined by edges (a, b)."""
+    label = np.arange(count)
+    while True:
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]  # pointer jumping: converge in a few rounds, not the diameter
+        if np.array_equal(new, label):
+            break
+        label = new
+    used = np.zeros(count, dtype=bool)
+    used[a] = used[b] = True
+    return int(np.unique(label[used]).size)
+
+
+def is_convex(positions, triangles, tolerance: float = 1e-6) -> tuple[bool, str]:
+    """Whether the surface is a closed convex body, exactly (within ``tolerance`` of its
+    size), and a short reason when it is not."""
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(t) < 4:
+        return False, "fewer than 4 triangles"
+    if not np.all(np.isfinite(p[np.unique(t)])):
+        return False, "non-finite vertices"
+    size = float(np.linalg.norm(p[t].reshape(-1, 3).max(axis=0) - p[t].reshape(-1, 3).min(axis=0))) or 1.0
+    # Directed edges a->b of every face; a closed manifold has each once, with its twin b->a.
+    a = t.ravel()
+    b = np.roll(t, -1, axis=1).ravel()
+    opposite = np.roll(t, -2, axis=1).ravel()
+    face = np.repeat(np.arange(len(t)), 3)
+    n = p.shape[0]
+    key = a * n + b
+    twin_key = b * n + a
+    order = np.argsort(key)
+    if np.any(np.diff(key[order]) == 0):
+        return False, "not manifold (an edge is used twice in one direction)"
+    where = np.searchsorted(key[order], twin_key)
+    where = np.minimum(where, len(key) - 1)
+    twin = order[where]
+    if np.any(key[twin] != twin_key):
+        return False, "not closed (it has open edges)"
+    normals = triangle_normals(p, t)
+    length = np.linalg.norm(normals, axis=1)
+    good = length > 1e-12 * size * size
+    unit = np.where(good[:, None], normals / np.where(good, length, 1.0)[:, None], 0.0)
+    # The twin face's far corner must not rise above this face's plane.
+    height = np.einsum("ij,ij->i", unit[face], p[opposite[twin]] - p[a])
+    if np.any(height > tolerance * size):
+        return False, "not convex (it has a concave edge)"
+    if _components(n, a, b) != 1:
+        return False, "several separate parts"
+    return True, "convex"
