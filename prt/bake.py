@@ -138,25 +138,31 @@ class Bake:
         self._check_memory(channels)
         n2 = s.order ** 2
         plan = self._static_plan()
-        if plan is None:
-            scene = self._scene()
-            want_hits = s.effects == "INTERREFLECTED" or (
-                s.effects == "AUTO" and s.bounces > 0 and g.albedo[self.active].max() > BOUNCE_CUTOFF)
-            shared = visibility.SharedSet(s.rays, s.order)
-            blocked, counts, hits = yield from self._trace(scene, shared, want_hits)
-            if s.effects == "AUTO" and not counts.any():
-                plan = ("cosine only", f"no ray of a {self._probe_rays()}-ray probe per vertex was blocked")
-        if plan is not None:
-            direct = self._direct(np.zeros((self.active.size, n2)), channels)
-            effects, reason, bounces = plan[0], plan[1], 0
-        else:
-            direct = self._direct(blocked / s.rays, channels)
-            effects, reason, bounces = "shadows", "the mesh can occlude itself", 0
-            if want_hits and s.bounces > 0:
-                transport = self._transport(hits)
-                bounces, reason = self._choose_bounces(transport, direct, channels)
-                direct = self._add_bounces(transport, direct, bounces, channels)
-                effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
+        scene = None
+        try:
+            if plan is None:
+                scene = self._scene()
+                want_hits = s.effects == "INTERREFLECTED" or (
+                    s.effects == "AUTO" and s.bounces > 0 and g.albedo[self.active].max() > BOUNCE_CUTOFF)
+                shared = visibility.SharedSet(s.rays, s.order)
+                blocked, counts, entries = yield from self._trace(scene, shared, want_hits)
+                if s.effects == "AUTO" and not counts.any():
+                    plan = ("cosine only", f"no ray of a {self._probe_rays()}-ray probe per vertex was blocked")
+            if plan is not None:
+                direct = self._direct(np.zeros((self.active.size, n2)), channels)
+                effects, reason, bounces = plan[0], plan[1], 0
+            else:
+                direct = self._direct(blocked / s.rays, channels)
+                effects, reason, bounces = "shadows", "the mesh can occlude itself", 0
+                if not want_hits and s.effects == "AUTO" and s.bounces > 0:
+                    reason = f"albedo at most {BOUNCE_CUTOFF:.1%}, so bounces cannot matter"
+                if want_hits and s.bounces > 0:
+                    transport = bounce.Transport(self.active.size, [entries])
+                    direct, bounces, reason = self._bounce(transport, direct, channels, scene.map)
+                    effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
+        finally:  # also when the caller stops the bake early
+            if scene is not None:
+                scene.close()
         self.result = Result(direct, channels, effects, f"{reason}; {channel_note}", self.rays_traced, bounces,
                              time.perf_counter() - start, self.ray_seconds)
         yield 1.0
@@ -200,11 +206,14 @@ class Bake:
 
     def _trace(self, scene, shared, want_hits: bool):
         """Trace every pass in chunks; returns (blocked sums (A, n2), blocked counts (A,),
-        hit records of blocked rays or None)."""
+        transport entries of blocked rays or None)."""
         s, g, a = self.settings, self.group, self.active
         blocked = np.zeros((a.size, s.order ** 2))
         counts = np.zeros(a.size, dtype=np.int64)
         spins = sampling.spin_angles(s.seed, g.vertex_ids[a])
+        receivers = None
+        if want_hits:
+            receivers = bounce.Receivers(g.triangles, geometry.triangle_normals(g.positions, g.triangles), s.rays)
         parts = []
         planned = a.size * (self._probe_rays() if s.effects == "AUTO" else s.rays)
         for rows, first, last in self._passes(counts):
@@ -218,16 +227,16 @@ class Bake:
                 frames_v = sampling.frames(g.normals[verts], spins[chunk])
                 t = time.perf_counter()
                 found = visibility.trace_chunk(scene, g.positions[verts], g.normals[verts], frames_v, shared,
-                                               first, last, want_hits)
+                                               first, last, receivers)
                 self.ray_seconds += time.perf_counter() - t
                 self.rays_traced += chunk.size * (last - first)
                 blocked[chunk] += found.blocked
                 counts[chunk] += found.blocked_count
-                if found.hits is not None:
-                    hit_rows, tri, u, v, _, dirs = found.hits
-                    parts.append((chunk[hit_rows], tri, u, v, dirs))
+                if found.entries is not None:
+                    r, c, w = found.entries
+                    parts.append((chunk[r], c, w))
                 yield min(self.rays_traced / max(planned, 1), 0.99)
-        return blocked, counts, (_merge_hits(parts) if want_hits else None)
+        return blocked, counts, (_merge_entries(parts) if want_hits else None)
 
     # ----------------------------------------------------------------- finish
 
@@ -240,38 +249,29 @@ class Bake:
         white = sh.rotate_zyz(local, phi, theta, sampling.spin_angles(s.seed, g.vertex_ids[a]))
         return _with_albedo(white, g.albedo[a], channels)
 
-    def _transport(self, hits):
-        g = self.group
-        if hits is None:
-            return bounce.Transport(self.active.size, [])
-        rows, tri, u, v, dirs = hits
-        normals = geometry.triangle_normals(g.positions, g.triangles)
-        entries = bounce.entries_from_hits(rows, tri, u, v, dirs, g.triangles, normals, self.settings.rays)
-        return bounce.Transport(self.active.size, [entries])
+    def _bounce(self, transport, direct, channels, map_fn):
+        """Add bounces to the direct transfer: (total, bounces done, why).
 
-    def _choose_bounces(self, transport, direct, channels):
-        """How many bounces to simulate, and why, from the uniform-light series: the
-        radiance each bounce adds under a uniform sky of 1 (one number per vertex)."""
+        The share a bounce adds is measured under a uniform sky of 1: the radiance it
+        adds there is its coefficient 0 (times sqrt(4 pi), which cancels in the ratio).
+        AUTO decides on that one number per vertex first (cheap), then bounces the SH."""
         s, albedo = self.settings, self.group.albedo[self.active]
-        light = direct[:, 0] * math.sqrt(4.0 * math.pi)
-        total = light.copy()
+        total, previous = direct.copy(), direct
+        uniform, uniform_total = direct[:, 0], direct[:, 0].copy()
         share = 0.0
         for b in range(1, s.bounces + 1):
-            light = _scale_rows(transport.apply(light), albedo, channels)
-            share = float(np.mean(light) / max(np.mean(total), 1e-300))
-            if s.effects == "AUTO" and share < BOUNCE_CUTOFF:
-                return b - 1, f"a {_ordinal(b)} bounce would add {share:.1%} of the light"
-            total += light
-        plural = "s" if s.bounces != 1 else ""
-        return s.bounces, f"{s.bounces} bounce{plural} asked for (the last added {share:.1%} of the light)"
-
-    def _add_bounces(self, transport, direct, bounces, channels):
-        albedo = self.group.albedo[self.active]
-        total, previous = direct.copy(), direct
-        for _ in range(bounces):
-            previous = _scale_rows(transport.apply(previous), albedo, channels)
+            if s.effects == "AUTO":
+                uniform = _scale_rows(transport.apply(uniform, map_fn), albedo, channels)
+                share = float(np.mean(uniform) / max(np.mean(uniform_total), 1e-300))
+                if share < BOUNCE_CUTOFF:
+                    return total, b - 1, f"a {_ordinal(b)} bounce would add {share:.1%} of the light"
+                uniform_total += uniform
+            previous = _scale_rows(transport.apply(previous, map_fn), albedo, channels)
+            if s.effects != "AUTO":
+                share = float(np.mean(previous[:, 0]) / max(np.mean(total[:, 0]), 1e-300))
             total += previous
-        return total
+        plural = "s" if s.bounces != 1 else ""
+        return total, s.bounces, f"{s.bounces} bounce{plural} asked for (the last added {share:.1%} of the light)"
 
 
 # ----------------------------------------------------------------------- helpers
@@ -291,13 +291,16 @@ def _scale_rows(values, albedo, channels):
     return values * albedo.reshape((-1,) + (1,) * (values.ndim - 2) + (3,))
 
 
-def _merge_hits(parts):
-    """Hit records of all chunks with each vertex's rays in ray order (probe first)."""
+def _merge_entries(parts):
+    """Transport entries of all chunks with each row's entries in a fixed order: chunk
+    order within a pass, probe pass before the rest (a stable merge of sorted runs)."""
     if not parts:
-        return None
-    rows = np.concatenate([p[0] for p in parts])
-    order = np.argsort(rows, kind="stable")
-    return tuple(np.concatenate([p[i] for p in parts])[order] for i in range(5))
+        return np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0, np.float32)
+    rows, cols, weights = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    if rows.size > 1 and np.any(rows[1:] < rows[:-1]):
+        order = np.argsort(rows, kind="stable")
+        rows, cols, weights = rows[order], cols[order], weights[order]
+    return rows, cols, weights
 
 
 def _ordinal(n: int) -> str:

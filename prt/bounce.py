@@ -3,9 +3,10 @@
 Bounce b adds, at vertex v, the light of bounce b-1 leaving the points its blocked rays
 hit: T_b(v) = albedo(v) (1/R) sum_k T_{b-1}(h_vk), with T at a hit interpolated from its
 triangle's vertices by barycentrics (the cosine-weighted pdf cancels the cosine and the
-1/pi). No new rays. Stored as a sparse operator: entries (row v, column u, weight), with
-weights summed over repeated (v, u) pairs; rows in increasing order, columns increasing
-within a row, so a row's sum is taken in one fixed order however the bake was chunked.
+1/pi). No new rays. Stored as a sparse operator: entries (row v, column u, weight), three
+per hit (the triangle's corners), rows in increasing order and each row's entries in ray
+order, so a row's sum is taken in one fixed order however the bake was chunked. The
+gather runs in float32 (the transfer is stored in float32; the sum order is fixed).
 
 A ray that hits a triangle's back face, or an occluder-only triangle, blocks light and
 returns none (the baked transfer describes front faces of receivers only).
@@ -15,33 +16,41 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Transport", "entries_from_hits"]
+__all__ = ["Receivers", "Transport", "entries_from_hits"]
 
 _BLOCK = 1 << 19  # entries gathered at once: bounds the (entries x n2) temporary
 
 
-def entries_from_hits(rows, triangles, u, v, dirs, receiver_triangles, triangle_normals, rays: int):
-    """Transport entries of one chunk's blocked rays.
+class Receivers:
+    """What turning hits into entries needs: receiver triangles (Fr, 3), their
+    geometric normals, and the rays per vertex."""
 
-    ``rows`` (H,) receiver index of each ray's vertex, ``triangles`` (H,) index of the hit
-    triangle in the ray scene (receivers' triangles first), ``u``, ``v`` barycentrics,
-    ``dirs`` (H, 3) ray directions; ``receiver_triangles`` (Fr, 3) vertex indices,
-    ``triangle_normals`` (Fr, 3) their geometric normals. Returns (row, col, weight)
-    sorted by (row, col) with repeats summed."""
-    front = triangles < len(receiver_triangles)
+    def __init__(self, triangles: np.ndarray, normals: np.ndarray, rays: int):
+        self.triangles = triangles.astype(np.int32)
+        self.normals = normals.astype(np.float32)
+        self.rays = rays
+
+
+def entries_from_hits(rows, triangles, u, v, dirs, receivers: Receivers):
+    """Transport entries of one slice's blocked rays.
+
+    ``rows`` (H,) the receiver row of each ray's vertex, in increasing order; ``triangles``
+    (H,) the hit triangle in the ray scene (receivers' triangles first); ``u``, ``v``
+    barycentrics; ``dirs`` (H, 3). Returns (row, col, float32 weight) sorted by (row,
+    col), repeats summed: each row's entries in one fixed order."""
+    front = triangles < len(receivers.triangles)
     idx = np.nonzero(front)[0]
     faces = triangles[idx]
-    front_facing = np.einsum("ij,ij->i", triangle_normals[faces], dirs[idx].astype(np.float64)) < 0.0
-    idx, faces = idx[front_facing], faces[front_facing]
-    bu, bv = u[idx].astype(np.float64), v[idx].astype(np.float64)
-    bary = np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0) / rays
-    row = np.repeat(rows[idx], 3)
-    col = receiver_triangles[faces].ravel()
-    weight = bary.ravel()
-    width = int(receiver_triangles.max()) + 1 if len(receiver_triangles) else 1
-    key = row.astype(np.int64) * width + col
+    facing = np.einsum("ij,ij->i", receivers.normals[faces], dirs[idx]) < 0.0
+    idx, faces = idx[facing], faces[facing]
+    bu, bv = u[idx], v[idx]
+    bary = np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0) * np.float32(1.0 / receivers.rays)
+    row = np.repeat(rows[idx].astype(np.int64), 3)
+    col = receivers.triangles[faces].ravel().astype(np.int64)
+    key = row << 32 | col
     unique, inverse = np.unique(key, return_inverse=True)
-    return unique // width, unique % width, np.bincount(inverse.ravel(), weights=weight)
+    weight = np.bincount(inverse.ravel(), weights=bary.ravel()).astype(np.float32)
+    return unique >> 32, (unique & 0xFFFFFFFF).astype(np.int32), weight
 
 
 class Transport:
@@ -58,7 +67,7 @@ class Transport:
             self.weights = np.concatenate([p[2] for p in parts])
         else:
             self.rows = self.cols = np.zeros(0, dtype=np.int64)
-            self.weights = np.zeros(0)
+            self.weights = np.zeros(0, dtype=np.float32)
 
     @property
     def entries(self) -> int:
@@ -68,20 +77,27 @@ class Transport:
     def nbytes(self) -> int:
         return self.rows.nbytes + self.cols.nbytes + self.weights.nbytes
 
-    def apply(self, values: np.ndarray) -> np.ndarray:
-        """(count, ...) -> (count, ...): each row's weighted sum of the values it hits."""
+    def apply(self, values: np.ndarray, map_fn=None) -> np.ndarray:
+        """(count, ...) -> (count, ...): each row's weighted sum of the values it hits.
+        ``map_fn(fn, items)`` may run blocks of rows on several threads."""
         out = np.zeros((self.count,) + values.shape[1:])
         if not self.entries:
             return out
+        single = np.ascontiguousarray(values, dtype=np.float32)
         starts = np.flatnonzero(np.r_[True, self.rows[1:] != self.rows[:-1]])
         bounds = np.r_[starts, self.entries]
         # Blocks end on row boundaries so every row is summed whole, in entry order.
         cut = np.searchsorted(bounds, np.arange(_BLOCK, self.entries, _BLOCK))
-        block_starts = np.unique(np.r_[0, cut])
-        for i, first in enumerate(block_starts):
-            last = block_starts[i + 1] if i + 1 < len(block_starts) else len(starts)
+        block_starts = np.unique(np.r_[0, cut, len(starts)])
+
+        def one(i):
+            first, last = block_starts[i], block_starts[i + 1]
             lo, hi = bounds[first], bounds[last]
             w = self.weights[lo:hi].reshape((-1,) + (1,) * (values.ndim - 1))
-            gathered = w * values[self.cols[lo:hi]]
+            gathered = single[self.cols[lo:hi]]
+            gathered *= w
             out[self.rows[bounds[first:last]]] = np.add.reduceat(gathered, bounds[first:last] - lo, axis=0)
+
+        blocks = range(len(block_starts) - 1)
+        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, blocks)
         return out

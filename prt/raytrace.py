@@ -18,7 +18,7 @@ import numpy as np
 __all__ = ["RayScene", "RaytraceUnavailable", "EPSILON", "default_threads"]
 
 EPSILON = 2e-5          # origin offset, in scene diagonals
-_RAYS_PER_CALL = 1 << 18  # embreex has a per-call cost; this amortises it
+RAYS_PER_TASK = 1 << 18  # embreex has a per-call cost; this amortises it
 
 
 class RaytraceUnavailable(RuntimeError):
@@ -63,6 +63,7 @@ class RayScene:
         self.triangle_ids = np.nonzero(keep)[0]  # embree prim id -> input triangle
         self.triangles = t[keep]
         self.threads = threads or default_threads()
+        self._pool = None
         self._scene = None
         if len(self.triangles):
             self._scene = rtcore_scene.EmbreeScene(robust=True)
@@ -82,48 +83,42 @@ class RayScene:
 
     # --------------------------------------------------------------------- queries
 
-    def _run(self, origins, dirs, query: str):
-        """Split (N, 3) float32 rays over threads; returns the per-ray results in order."""
-        n = origins.shape[0]
-        bounds = list(range(0, n, _RAYS_PER_CALL)) + [n]
-        parts = [(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+    def map(self, fn, items):
+        """``[fn(item) for item in items]`` on this scene's threads (one pool per scene)."""
+        items = list(items)
+        if self.threads == 1 or len(items) == 1:
+            return [fn(item) for item in items]
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(self.threads)
+        return list(self._pool.map(fn, items))
 
-        def one(ab):
-            a, b = ab
-            if query == "OCCLUDED":
-                return self._scene.run(origins[a:b], dirs[a:b], query="OCCLUDED")
-            return self._scene.run(origins[a:b], dirs[a:b], query="INTERSECT", output=1)
-
-        if self.threads == 1 or len(parts) == 1 and n < 4096:
-            return [one(ab) for ab in parts]
-        if len(parts) < self.threads:  # split small batches so every core works
-            step = -(-n // self.threads)
-            parts = [(a, min(a + step, n)) for a in range(0, n, step)]
-        with concurrent.futures.ThreadPoolExecutor(self.threads) as pool:
-            return list(pool.map(one, parts))
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        """(N,) bool: whether each ray (normalised origin, direction) hits anything."""
+        """(N,) bool: whether each ray (normalised origin, direction) hits anything.
+        Runs on the calling thread: callers split work across ``map``."""
         if self.empty or origins.shape[0] == 0:
             return np.zeros(origins.shape[0], dtype=bool)
         o, d = _rays(origins, dirs)
-        return np.concatenate(self._run(o, d, "OCCLUDED")) >= 0
+        return self._scene.run(o, d, query="OCCLUDED") >= 0
 
     def closest_hits(self, origins: np.ndarray, dirs: np.ndarray):
         """Closest hit of each ray: (triangle index into the input triangles or -1,
-        barycentric u, barycentric v), with P = (1 - u - v) V0 + u V1 + v V2."""
+        barycentric u, barycentric v), with P = (1 - u - v) V0 + u V1 + v V2. Runs on
+        the calling thread."""
         n = origins.shape[0]
         if self.empty or n == 0:
             return np.full(n, -1, dtype=np.int64), np.zeros(n, np.float32), np.zeros(n, np.float32)
         o, d = _rays(origins, dirs)
-        parts = self._run(o, d, "INTERSECT")
-        prim = np.concatenate([r["primID"] for r in parts]).astype(np.int64)
-        u = np.concatenate([r["u"] for r in parts])
-        v = np.concatenate([r["v"] for r in parts])
+        found = self._scene.run(o, d, query="INTERSECT", output=1)
+        prim = found["primID"].astype(np.int64)
         hit = prim >= 0
         tri = np.full(n, -1, dtype=np.int64)
         tri[hit] = self.triangle_ids[prim[hit]]
-        return tri, u, v
+        return tri, found["u"], found["v"]
 
 
 def _rays(origins, dirs):

@@ -83,9 +83,20 @@ def frames(normals: np.ndarray, spins: np.ndarray) -> np.ndarray:
 
 def world_directions(frames_v: np.ndarray, local: np.ndarray) -> np.ndarray:
     """(V, R, 3) float32 ray directions: every vertex's frame applied to the shared set.
-    Elementwise (no BLAS), so a direction's bits never depend on the batch it is in."""
-    out = np.empty((frames_v.shape[0], local.shape[0], 3), dtype=np.float32)
-    lx, ly, lz = local[None, :, 0], local[None, :, 1], local[None, :, 2]
+    Elementwise (no BLAS), so a direction's bits never depend on the batch it is in;
+    each component is built contiguously, then interleaved once."""
+    count, rays = frames_v.shape[0], local.shape[0]
+    f = frames_v.astype(np.float32)
+    l32 = local.astype(np.float32)
+    axes = [l32[None, :, j] for j in range(3)]
+    component = np.empty((count, rays), dtype=np.float32)
+    term = np.empty((count, rays), dtype=np.float32)
+    out = np.empty((count, rays, 3), dtype=np.float32)
     for i in range(3):
-        out[:, :, i] = frames_v[:, i, 0, None] * lx + frames_v[:, i, 1, None] * ly + frames_v[:, i, 2, None] * lz
+        np.multiply(f[:, i, 0, None], axes[0], out=component)
+        np.multiply(f[:, i, 1, None], axes[1], out=term)
+        component += term
+        np.multiply(f[:, i, 2, None], axes[2], out=term)
+        component += term
+        out[:, :, i] = component
     return out

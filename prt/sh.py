@@ -423,19 +423,23 @@ def window(order: int, kind: str = "none", width=None, lam=None) -> np.ndarray:
 # constant matrix per order. Everything is elementwise or a fixed sequence of axpys over
 # the vertex axis, so each vertex's result is bit-identical whatever else is in the batch.
 
-def _turn_z(coeffs: np.ndarray, angle: np.ndarray, order: int) -> np.ndarray:
-    """In place: turn each row's coefficients about +Z by its own angle (radians)."""
+def _turn_z(rows: np.ndarray, angle: np.ndarray, order: int) -> np.ndarray:
+    """In place on coefficient-major ``rows`` (n2, V[, C]): turn each vertex's
+    coefficients about +Z by its own angle (radians)."""
+    scratch = np.empty_like(rows[0])
     for m in range(1, order):
         c = np.cos(m * angle)
         s = np.sin(m * angle)
-        if coeffs.ndim == 3:
+        if rows.ndim == 3:
             c, s = c[:, None], s[:, None]
         for l in range(m, order):
-            i_pos, i_neg = l * (l + 1) + m, l * (l + 1) - m
-            pos, neg = coeffs[:, i_pos].copy(), coeffs[:, i_neg]
-            coeffs[:, i_pos] = c * pos - s * neg
-            coeffs[:, i_neg] = s * pos + c * neg
-    return coeffs
+            pos, neg = rows[l * (l + 1) + m], rows[l * (l + 1) - m]
+            np.copyto(scratch, pos)
+            pos *= c
+            pos -= s * neg
+            neg *= c
+            neg += s * scratch
+    return rows
 
 
 @functools.lru_cache(maxsize=None)
@@ -451,11 +455,13 @@ def _apply_x90(coeffs: np.ndarray, order: int, transpose: bool) -> np.ndarray:
 
 
 def _apply_terms(coeffs: np.ndarray, rows) -> np.ndarray:
+    """Coefficient-major (n2, V[, C]) in and out: out[i] = sum_j M[i, j] coeffs[j] over
+    the nonzero terms, in a fixed order (contiguous rows, so every axpy streams)."""
     out = np.zeros_like(coeffs)
     for i, terms in enumerate(rows):
-        acc = out[:, i]
+        acc = out[i]
         for j, w in terms:
-            acc += w * coeffs[:, j]
+            acc += w * coeffs[j]
     return out
 
 
@@ -472,14 +478,15 @@ def rotate_all(coeffs, R) -> np.ndarray:
     if c.ndim not in (2, 3):
         raise ValueError(f"coeffs must be (V, n2) or (V, n2, C), got shape {c.shape}")
     order = order_of(c.shape[1], "coeffs")
-    return _apply_terms(c, _nonzero_rows(rotation(R, order)))
+    major = np.ascontiguousarray(np.moveaxis(c, 1, 0))
+    return np.moveaxis(_apply_terms(major, _nonzero_rows(rotation(R, order))), 0, 1)
 
 
 def rotate_zyz(coeffs, alpha, beta, gamma) -> np.ndarray:
     """Turn each row of ``coeffs`` (V, n2) or (V, n2, C) by its own rotation
     Rz(alpha) @ Ry(beta) @ Rz(gamma) (angles (V,) radians): row v becomes
     ``rotation(Rz(alpha_v) Ry(beta_v) Rz(gamma_v)) @ coeffs[v]``. float64 result."""
-    c = np.array(coeffs, dtype=np.float64)
+    c = np.asarray(coeffs, dtype=np.float64)
     if c.ndim not in (2, 3):
         raise ValueError(f"coeffs must be (V, n2) or (V, n2, C), got shape {c.shape}")
     order = order_of(c.shape[1], "coeffs")
@@ -490,8 +497,10 @@ def rotate_zyz(coeffs, alpha, beta, gamma) -> np.ndarray:
             raise ValueError(f"{name} must be finite angles in radians")
         angles.append(a)
     alpha, beta, gamma = angles
-    _turn_z(c, gamma, order)
-    c = _apply_x90(c, order, transpose=True)
-    _turn_z(c, beta, order)
-    c = _apply_x90(c, order, transpose=False)
-    return _turn_z(c, alpha, order)
+    major = np.ascontiguousarray(np.moveaxis(c, 1, 0))  # (n2, V[, C]): rows stream
+    _turn_z(major, gamma, order)
+    major = _apply_x90(major, order, transpose=True)
+    _turn_z(major, beta, order)
+    major = _apply_x90(major, order, transpose=False)
+    _turn_z(major, alpha, order)
+    return np.ascontiguousarray(np.moveaxis(major, 0, 1))

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from . import sampling, sh
+from . import bounce, raytrace, sampling, sh
 
 __all__ = ["SharedSet", "ChunkResult", "trace_chunk"]
 
@@ -42,32 +42,57 @@ class ChunkResult:
     """What tracing rays [start, stop) of a chunk of vertices found.
 
     ``blocked`` (V, n2): sum over blocked rays of y(d_k) (not yet divided by R);
-    ``blocked_count`` (V,): how many rays were blocked; ``hits``: for bounces, per blocked
-    ray in (vertex, ray) order, (vertex row, triangle, u, v, ray slot), else None."""
+    ``blocked_count`` (V,): how many rays were blocked; ``entries``: for bounces, the
+    transport entries (row in the chunk, col, weight) of the blocked rays, else None."""
 
-    def __init__(self, blocked, blocked_count, hits):
+    def __init__(self, blocked, blocked_count, entries):
         self.blocked = blocked
         self.blocked_count = blocked_count
-        self.hits = hits
+        self.entries = entries
 
 
 def trace_chunk(scene, positions, normals, frames_v, shared: SharedSet, start: int, stop: int,
-                want_hits: bool) -> ChunkResult:
+                receivers=None) -> ChunkResult:
     """Trace rays ``start:stop`` of the shared set from each vertex of a chunk.
 
-    ``positions`` world (V, 3), ``normals`` unit (V, 3), ``frames_v`` (V, 3, 3)."""
+    ``positions`` world (V, 3), ``normals`` unit (V, 3), ``frames_v`` (V, 3, 3);
+    ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries.
+    The chunk is cut into slices of about ``raytrace.RAYS_PER_TASK`` rays; each worker
+    thread makes its slice's rays, traces them, projects the blocked ones and turns its
+    hits into entries, so the numpy work runs on every core as the ray queries do."""
     count = positions.shape[0]
+    per_task = max(1, raytrace.RAYS_PER_TASK // max(stop - start, 1))
+    slices = [(lo, min(lo + per_task, count)) for lo in range(0, count, per_task)]
+    origins = scene.origins(positions, normals)
+
+    def one(bounds):
+        lo, hi = bounds
+        return _trace_slice(scene, origins[lo:hi], frames_v[lo:hi], shared, start, stop, receivers, lo)
+
+    parts = scene.map(one, slices)
+    blocked = np.concatenate([p[0] for p in parts])
+    counts = np.concatenate([p[1] for p in parts])
+    entries = None
+    if receivers is not None:
+        entries = tuple(np.concatenate([p[2][i] for p in parts]) for i in range(3))
+    return ChunkResult(blocked, counts, entries)
+
+
+def _trace_slice(scene, origins, frames_v, shared, start, stop, receivers, first_row):
     local = shared.local[start:stop]
     rays_each = local.shape[0]
     dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
-    origins = np.repeat(scene.origins(positions, normals), rays_each, axis=0)
-    hits = None
-    if want_hits:
-        tri, u, v = scene.closest_hits(origins, dirs)
-        blocked = (tri >= 0).reshape(count, rays_each)
-        flat = np.nonzero(tri >= 0)[0]
-        hits = (flat // rays_each, tri[flat], u[flat], v[flat], flat % rays_each + start, dirs[flat])
+    ray_origins = np.empty((origins.shape[0], rays_each, 3), dtype=np.float32)
+    ray_origins[:] = origins[:, None, :]
+    ray_origins = ray_origins.reshape(-1, 3)
+    entries = None
+    if receivers is not None:
+        tri, u, v = scene.closest_hits(ray_origins, dirs)
+        hit = tri >= 0
+        flat = np.nonzero(hit)[0]
+        blocked = hit.reshape(-1, rays_each)
+        rows = flat // rays_each + first_row
+        entries = bounce.entries_from_hits(rows, tri[flat], u[flat], v[flat], dirs[flat], receivers)
     else:
-        blocked = scene.occluded(origins, dirs).reshape(count, rays_each)
-    projected = blocked.astype(np.float64) @ shared.table[start:stop]
-    return ChunkResult(projected, blocked.sum(axis=1), hits)
+        blocked = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
+    return blocked.astype(np.float64) @ shared.table[start:stop], blocked.sum(axis=1), entries
