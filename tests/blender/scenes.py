@@ -135,3 +135,83 @@ def cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "COLOR"), na
 def relative_error(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Per-vertex error over the mean radiance: mean |diff| over RGB / mean reference."""
     return np.abs(estimate - reference).mean(axis=1) / reference.mean()
+
+
+# ------------------------------------------------------------- band-limited worlds
+
+class BandLimitedWorld:
+    """Radiance c + sum_i w_i ((1 + d_i . w) / 2)^p: positive, and a polynomial of degree
+    p in the direction, so exactly band-limited to order p + 1."""
+
+    def __init__(self, constant, weights, directions, power):
+        self.constant = float(constant)
+        self.weights = np.asarray(weights, dtype=np.float64)
+        self.directions = np.asarray(directions, dtype=np.float64)
+        self.directions /= np.linalg.norm(self.directions, axis=1)[:, None]
+        self.power = int(power)
+
+    def radiance(self, dirs):
+        dots = dirs @ self.directions.T
+        return self.constant + (((1.0 + dots) / 2.0) ** self.power) @ self.weights
+
+    def image(self, width=512, height=256):
+        """An equirect float image of the same radiance, for PRT's Image source."""
+        import sys
+        from installed import MODULE
+        envmap = sys.modules[MODULE].prt.envmap
+        u = (np.arange(width) + 0.5) / width
+        v = (np.arange(height) + 0.5) / height
+        uu, vv = np.meshgrid(u, v)
+        rad = self.radiance(envmap.uv_to_direction(uu.ravel(), vv.ravel())).reshape(height, width)
+        pixels = np.ones((height, width, 4), dtype=np.float32)
+        pixels[:, :, :3] = rad[:, :, None]
+        image = bpy.data.images.new("BandLimited", width, height, float_buffer=True)
+        image.pixels.foreach_set(pixels.ravel())
+        return image
+
+    def world(self, scene):
+        """The same radiance as a Cycles World built from math nodes on the view
+        direction (Texture Coordinate > Generated)."""
+        world = bpy.data.worlds.new("BandLimited")
+        scene.world = world
+        _use_nodes(world)
+        tree = world.node_tree
+        nodes, links = tree.nodes, tree.links
+        coords = nodes.new("ShaderNodeTexCoord")
+        total = nodes.new("ShaderNodeValue")
+        total.outputs[0].default_value = self.constant
+        acc = total.outputs[0]
+        for w, d in zip(self.weights, self.directions):
+            dot = nodes.new("ShaderNodeVectorMath")
+            dot.operation = "DOT_PRODUCT"
+            links.new(coords.outputs["Generated"], dot.inputs[0])
+            dot.inputs[1].default_value = tuple(d)
+            half = nodes.new("ShaderNodeMath")
+            half.operation = "MULTIPLY_ADD"
+            links.new(dot.outputs["Value"], half.inputs[0])
+            half.inputs[1].default_value = 0.5
+            half.inputs[2].default_value = 0.5
+            power = nodes.new("ShaderNodeMath")
+            power.operation = "POWER"
+            links.new(half.outputs[0], power.inputs[0])
+            power.inputs[1].default_value = self.power
+            add = nodes.new("ShaderNodeMath")
+            add.operation = "MULTIPLY_ADD"
+            links.new(power.outputs[0], add.inputs[0])
+            add.inputs[1].default_value = w
+            links.new(acc, add.inputs[2])
+            acc = add.outputs[0]
+        links.new(acc, nodes["Background"].inputs["Color"])
+        return world
+
+
+def suzanne(levels=1, rotation=(0.0, 0.0, 0.0), albedo=1.0):
+    bpy.ops.mesh.primitive_monkey_add(rotation=rotation)
+    obj = bpy.context.active_object
+    if levels:
+        mod = obj.modifiers.new("Subdivision", "SUBSURF")
+        mod.levels = mod.render_levels = levels
+        bpy.ops.object.modifier_apply(modifier=mod.name)
+    obj.data.shade_smooth()
+    white_diffuse(obj, (albedo, albedo, albedo))
+    return obj
