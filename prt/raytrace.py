@@ -69,6 +69,9 @@ class RayScene:
             self._scene = rtcore_scene.EmbreeScene(robust=True)
             vertices = self.normalise(np.where(finite[:, None], p, 0.0)).astype(np.float32)
             triangle_mesh(self._scene, vertices, self.triangles.astype(np.int32))
+            # embreex builds the BVH on the first query: do it here, on one thread, so
+            # worker threads never race to commit the scene.
+            self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32), query="OCCLUDED")
 
     @property
     def empty(self) -> bool:

@@ -29,6 +29,8 @@ def parse_args(argv=None):
     p.add_argument("--output", default="out", help="folder for demo.blend, demo.glb, demo.png")
     p.add_argument("--hdri", default="forest", help="bundled HDRI: city, courtyard, forest, interior, night, studio, sunrise, sunset")
     p.add_argument("--order", type=int, default=5, help="SH bands to bake")
+    p.add_argument("--rays", type=int, default=256, help="rays per vertex")
+    p.add_argument("--bounces", type=int, default=2, help="most interreflection bounces (AUTO decides)")
     p.add_argument("--subdivisions", type=int, default=2, help="subdivision levels applied to Suzanne")
     p.add_argument("--samples", type=int, default=16, help="Cycles samples for demo.png")
     p.add_argument("--resolution", type=int, default=640, help="width of demo.png in pixels")
@@ -80,8 +82,8 @@ def make_world(scene, hdri):
     tree.links.new(env.outputs["Color"], tree.nodes["Background"].inputs["Color"])
 
 
-def bake(order):
-    result = bpy.ops.prt.bake(order=order)
+def bake(order, rays, bounces):
+    result = bpy.ops.prt.bake(order=order, rays=rays, bounces=bounces)
     if result != {"FINISHED"}:
         raise SystemExit(f"bake failed: {result}")
 
@@ -115,7 +117,7 @@ def render(scene, path, samples, width):
     scene.render.resolution_x = width
     scene.render.resolution_y = width * 3 // 4
     scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.view_transform = "AgX"  # Blender's default: compresses the sky-lit highlights (> 1)
     scene.render.image_settings.file_format = "PNG"
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
@@ -137,7 +139,7 @@ def main(argv=None):
     scene = bpy.context.scene
     obj = steps.run("make Suzanne", make_suzanne, args.subdivisions)
     steps.run(f"World: {args.hdri}.exr", make_world, scene, args.hdri)
-    steps.run(f"bake PRT ({len(obj.data.vertices):,} vertices)", bake, args.order)
+    steps.run(f"bake PRT ({len(obj.data.vertices):,} vertices)", bake, args.order, args.rays, args.bounces)
     print(f"    {obj.data.prt.summary}")
     emission_from_colors(obj)
     steps.run("save demo.blend", bpy.ops.wm.save_as_mainfile, filepath=str(out / "demo.blend"), check_existing=False)
