@@ -27,6 +27,7 @@ alone gives exactly those rows of the whole bake, for shadows without bounces.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import time
@@ -114,11 +115,6 @@ class Bake:
                 f"x {channels} channel(s), float64 while baking) but the memory budget is "
                 f"{self.settings.memory_budget / 2**30:.1f} GiB: lower the order, bake fewer vertices, or raise the budget")
 
-    def _chunk_vertices(self, rays: int) -> int:
-        per_vertex = max(rays, 1) * _BYTES_PER_RAY
-        budget_rays = max(self.settings.memory_budget // 4, per_vertex)
-        return int(max(1, min(self.active.size, budget_rays // per_vertex, (1 << 21) // max(rays, 1))))
-
     # ------------------------------------------------------------------- run
 
     def run(self) -> Result:
@@ -205,8 +201,13 @@ class Bake:
             yield np.nonzero(counts > 0)[0], probe, s.rays
 
     def _trace(self, scene, shared, want_hits: bool):
-        """Trace every pass in chunks; returns (blocked sums (A, n2), blocked counts (A,),
-        transport entries of blocked rays or None)."""
+        """Trace every pass; returns (blocked sums (A, n2), blocked counts (A,),
+        transport entries of blocked rays or None).
+
+        Each pass is cut into slices of about ``raytrace.RAYS_PER_TASK`` rays, streamed
+        through the scene's threads with a bounded number in flight (the memory budget)
+        and consumed in submission order, so no core waits at a chunk boundary and the
+        results never depend on timing."""
         s, g, a = self.settings, self.group, self.active
         blocked = np.zeros((a.size, s.order ** 2))
         counts = np.zeros(a.size, dtype=np.int64)
@@ -216,27 +217,43 @@ class Bake:
             receivers = bounce.Receivers(g.triangles, geometry.triangle_normals(g.positions, g.triangles), s.rays)
         parts = []
         planned = a.size * (self._probe_rays() if s.effects == "AUTO" else s.rays)
+
+        def trace(rows, first, last):
+            verts = a[rows]
+            frames_v = sampling.frames(g.normals[verts], spins[rows])
+            t = time.perf_counter()
+            found = visibility.trace_slice(scene, g.positions[verts], g.normals[verts], frames_v, shared,
+                                           first, last, receivers)
+            return rows, found, time.perf_counter() - t
+
         for rows, first, last in self._passes(counts):
             if first > 0:
                 planned = self.rays_traced + rows.size * (last - first)
             rows = rows[g.valid[a[rows]]]
-            step = self._chunk_vertices(last - first)
-            for lo in range(0, rows.size, step):
-                chunk = rows[lo:lo + step]
-                verts = a[chunk]
-                frames_v = sampling.frames(g.normals[verts], spins[chunk])
-                t = time.perf_counter()
-                found = visibility.trace_chunk(scene, g.positions[verts], g.normals[verts], frames_v, shared,
-                                               first, last, receivers)
-                self.ray_seconds += time.perf_counter() - t
-                self.rays_traced += chunk.size * (last - first)
-                blocked[chunk] += found.blocked
-                counts[chunk] += found.blocked_count
-                if found.entries is not None:
-                    r, c, w = found.entries
-                    parts.append((chunk[r], c, w))
-                yield min(self.rays_traced / max(planned, 1), 0.99)
+            step = max(1, raytrace.RAYS_PER_TASK // max(last - first, 1))
+            slices = [rows[lo:lo + step] for lo in range(0, rows.size, step)]
+            in_flight = self._slices_in_flight(step * (last - first), scene.threads)
+            pending = collections.deque()
+            for index in range(len(slices) + in_flight):
+                if index < len(slices):
+                    pending.append(scene.submit(trace, slices[index], first, last))
+                if len(pending) > in_flight or (index >= len(slices) and pending):
+                    chunk, found, seconds = pending.popleft().result()
+                    self.ray_seconds += seconds / scene.threads
+                    self.rays_traced += chunk.size * (last - first)
+                    blocked[chunk] += found.blocked
+                    counts[chunk] += found.blocked_count
+                    if found.entries is not None:
+                        r, c, w = found.entries
+                        parts.append((chunk[r], c, w))
+                    yield min(self.rays_traced / max(planned, 1), 0.99)
         return blocked, counts, (_merge_entries(parts) if want_hits else None)
+
+    def _slices_in_flight(self, rays_per_slice: int, threads: int) -> int:
+        """Slices traced at once: enough to keep every thread busy, few enough for the
+        memory budget."""
+        fits = self.settings.memory_budget // 2 // max(rays_per_slice * _BYTES_PER_RAY, 1)
+        return int(max(1, min(2 * threads, fits)))
 
     # ----------------------------------------------------------------- finish
 

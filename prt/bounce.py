@@ -18,8 +18,6 @@ import numpy as np
 
 __all__ = ["Receivers", "Transport", "entries_from_hits"]
 
-_BLOCK = 1 << 19  # entries gathered at once: bounds the (entries x n2) temporary
-
 
 class Receivers:
     """What turning hits into entries needs: receiver triangles (Fr, 3), their
@@ -68,6 +66,7 @@ class Transport:
         else:
             self.rows = self.cols = np.zeros(0, dtype=np.int64)
             self.weights = np.zeros(0, dtype=np.float32)
+        self._starts = None
 
     @property
     def entries(self) -> int:
@@ -79,25 +78,28 @@ class Transport:
 
     def apply(self, values: np.ndarray, map_fn=None) -> np.ndarray:
         """(count, ...) -> (count, ...): each row's weighted sum of the values it hits.
-        ``map_fn(fn, items)`` may run blocks of rows on several threads."""
+
+        One column (coefficient, channel) at a time: a 1-D gather, a multiply and a 1-D
+        ``reduceat`` stream through memory, where a 2-D reduceat would run millions of
+        tiny inner loops. ``map_fn(fn, items)`` may run columns on several threads; each
+        row's sum is taken in entry order either way."""
         out = np.zeros((self.count,) + values.shape[1:])
         if not self.entries:
             return out
-        single = np.ascontiguousarray(values, dtype=np.float32)
-        starts = np.flatnonzero(np.r_[True, self.rows[1:] != self.rows[:-1]])
-        bounds = np.r_[starts, self.entries]
-        # Blocks end on row boundaries so every row is summed whole, in entry order.
-        cut = np.searchsorted(bounds, np.arange(_BLOCK, self.entries, _BLOCK))
-        block_starts = np.unique(np.r_[0, cut, len(starts)])
+        columns = np.ascontiguousarray(values.reshape(self.count, -1).T, dtype=np.float32)
+        starts = self._row_starts()
+        targets = self.rows[starts]
+        flat = out.reshape(self.count, -1)
 
-        def one(i):
-            first, last = block_starts[i], block_starts[i + 1]
-            lo, hi = bounds[first], bounds[last]
-            w = self.weights[lo:hi].reshape((-1,) + (1,) * (values.ndim - 1))
-            gathered = single[self.cols[lo:hi]]
-            gathered *= w
-            out[self.rows[bounds[first:last]]] = np.add.reduceat(gathered, bounds[first:last] - lo, axis=0)
+        def one(j):
+            gathered = columns[j][self.cols]
+            gathered *= self.weights
+            flat[targets, j] = np.add.reduceat(gathered, starts)
 
-        blocks = range(len(block_starts) - 1)
-        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, blocks)
+        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, range(columns.shape[0]))
         return out
+
+    def _row_starts(self) -> np.ndarray:
+        if self._starts is None:
+            self._starts = np.flatnonzero(np.r_[True, self.rows[1:] != self.rows[:-1]])
+        return self._starts

@@ -95,6 +95,12 @@ class RayScene:
             self._pool = concurrent.futures.ThreadPoolExecutor(self.threads)
         return list(self._pool.map(fn, items))
 
+    def submit(self, fn, *args):
+        """Run ``fn(*args)`` on this scene's threads; returns a future."""
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(self.threads)
+        return self._pool.submit(fn, *args)
+
     def close(self):
         if self._pool is not None:
             self._pool.shutdown()

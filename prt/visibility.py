@@ -18,7 +18,7 @@ import numpy as np
 
 from . import bounce, raytrace, sampling, sh
 
-__all__ = ["SharedSet", "ChunkResult", "trace_chunk"]
+__all__ = ["SharedSet", "ChunkResult", "trace_slice"]
 
 _GRID = 2.0 ** -32
 
@@ -51,30 +51,16 @@ class ChunkResult:
         self.entries = entries
 
 
-def trace_chunk(scene, positions, normals, frames_v, shared: SharedSet, start: int, stop: int,
+def trace_slice(scene, positions, normals, frames_v, shared: SharedSet, start: int, stop: int,
                 receivers=None) -> ChunkResult:
-    """Trace rays ``start:stop`` of the shared set from each vertex of a chunk.
+    """Trace rays ``start:stop`` of the shared set from each vertex of a slice, on the
+    calling thread (callers run slices on ``scene``'s threads).
 
     ``positions`` world (V, 3), ``normals`` unit (V, 3), ``frames_v`` (V, 3, 3);
-    ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries.
-    The chunk is cut into slices of about ``raytrace.RAYS_PER_TASK`` rays; each worker
-    thread makes its slice's rays, traces them, projects the blocked ones and turns its
-    hits into entries, so the numpy work runs on every core as the ray queries do."""
-    count = positions.shape[0]
-    per_task = max(1, raytrace.RAYS_PER_TASK // max(stop - start, 1))
-    slices = [(lo, min(lo + per_task, count)) for lo in range(0, count, per_task)]
+    ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries
+    (rows relative to the slice)."""
     origins = scene.origins(positions, normals)
-
-    def one(bounds):
-        lo, hi = bounds
-        return _trace_slice(scene, origins[lo:hi], frames_v[lo:hi], shared, start, stop, receivers, lo)
-
-    parts = scene.map(one, slices)
-    blocked = np.concatenate([p[0] for p in parts])
-    counts = np.concatenate([p[1] for p in parts])
-    entries = None
-    if receivers is not None:
-        entries = tuple(np.concatenate([p[2][i] for p in parts]) for i in range(3))
+    blocked, counts, entries = _trace_slice(scene, origins, frames_v, shared, start, stop, receivers, 0)
     return ChunkResult(blocked, counts, entries)
 
 

@@ -10,7 +10,8 @@ In one process, on Suzanne with 3 subdivision levels (31,658 vertices), order 5,
   (c) each bounce (1, 2, 4) against the shadowed bake: aim <= 35% extra.
 Then the engine alone on 10k, 100k and 1M-vertex height fields (one subprocess each, for
 an honest peak memory): time, peak RSS, time per vertex.
-Prints a table and writes tests/bench/results/bake_bench.json.
+Each timing is the best of a few runs (baseline and bake alike). Prints a table and
+writes tests/bench/results/bake_bench.json.
 """
 
 import argparse
@@ -52,6 +53,12 @@ def timed(fn):
     t = time.perf_counter()
     out = fn()
     return time.perf_counter() - t, out
+
+
+def best_of(count, fn):
+    """Fastest of ``count`` runs (this kind of machine varies by +-10% run to run)."""
+    runs = [fn() for _ in range(count)]
+    return min(runs, key=lambda r: r[0])
 
 
 def raw_embreex_seconds(obj):
@@ -97,6 +104,15 @@ def bake_seconds(effects, bounces=0):
     return seconds, obj.data.prt.summary
 
 
+def _peak_rss_bytes() -> int:
+    """This process's peak resident memory. VmHWM, not ru_maxrss: on Linux ru_maxrss
+    survives exec, so a child would report its parent's peak."""
+    for line in pathlib.Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
 def scaling_run(count):
     """Child process: bake a wavy height field of ``count`` vertices; print JSON."""
     from prt import bake
@@ -107,13 +123,13 @@ def scaling_run(count):
     idx = np.arange(side * side).reshape(side, side)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
     triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
-    gx, gy = np.gradient(z, 1 / (side - 1))
-    normals = np.stack([-gx.T.T * 0 - gx, -gy, np.ones_like(z)], axis=-1).reshape(-1, 3)
+    dz_dy, dz_dx = np.gradient(z, 1 / (side - 1))  # rows run along y, columns along x
+    normals = np.stack([-dz_dx, -dz_dy, np.ones_like(z)], axis=-1).reshape(-1, 3)
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     job = bake.Bake(bake.Group(positions, normals, triangles, 0.8), bake.Settings(order=ORDER, rays=RAYS, bounces=0,
                                                                                    effects="SHADOWED"))
     seconds, result = timed(job.run)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = _peak_rss_bytes()
     print(json.dumps({"vertices": side * side, "seconds": seconds, "peak_bytes": peak,
                       "rays": result.rays_traced, "ray_seconds": result.ray_seconds}))
 
@@ -129,8 +145,8 @@ def main():
     rows, figures = [], {}
     obj = suzanne(3)
     verts = len(obj.data.vertices)
-    raw, rays = raw_embreex_seconds(obj)
-    ours, summary = bake_seconds("SHADOWED")
+    raw, rays = best_of(3, lambda: raw_embreex_seconds(obj))
+    ours, summary = best_of(3, lambda: bake_seconds("SHADOWED"))
     rows.append((f"raw embreex, {rays / 1e6:.1f} M occlusion rays", raw, f"{rays / raw / 1e6:.1f} M rays/s"))
     rows.append((f"PRT bake, shadows ({verts:,} vertices)", ours, f"(a) {ours / raw:.2f} x raw embreex (aim <= 1.25)"))
     figures.update(vertices=verts, raw_seconds=raw, shadowed_seconds=ours, ratio_to_raw=ours / raw)
@@ -138,7 +154,7 @@ def main():
     rows.append(("PRT bake, AUTO (bounces 0)", auto, auto_summary.split(": ", 1)[1][:60]))
     figures["auto_seconds"] = auto
     for bounces in (1, 2, 4):
-        secs, _ = bake_seconds("INTERREFLECTED", bounces)
+        secs, _ = best_of(2, lambda: bake_seconds("INTERREFLECTED", bounces))
         extra = (secs - ours) / ours
         rows.append((f"PRT bake, shadows + {bounces} bounce(s)", secs,
                      f"(c) +{extra / bounces:.0%} per bounce (aim <= 35%)"))
