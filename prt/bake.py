@@ -13,8 +13,11 @@ Effects (``settings.effects``):
 * ``INTERREFLECTED``: as SHADOWED with closest hits kept, then ``bounces`` bounces.
 * ``AUTO`` simulates only what the group calls for and records why: a convex receiver
   group with no occluders needs no rays; otherwise a probe (the first eighth of every
-  vertex's stratified rays, at least 16) runs first and vertices none of whose probe rays
-  is blocked stop there (their cosine transfer is exact); bounces are added while the
+  vertex's stratified rays, at least 16) runs first, and a vertex stops there when none
+  of its probe rays is blocked and it is locally convex (no neighbour above its tangent
+  plane, so no nearby geometry can hide between the probe's rays); it keeps the cosine
+  transfer, exact unless a distant occluder smaller than the probe's spacing (about 1/16
+  of the cosine-weighted hemisphere at 256 rays) slips past it. Bounces are added while the
   next one adds at least ``BOUNCE_CUTOFF`` of the light so far, measured under uniform
   light on the same hits (cheap: one number per vertex), up to ``bounces``; albedo that
   is grey everywhere bakes one channel.
@@ -111,9 +114,9 @@ class Bake:
         need = self.active.size * n2 * channels * 8 * 3
         if need > self.settings.memory_budget:
             raise BakeError(
-                f"The transfer alone needs {need / 2**30:.1f} GiB ({self.active.size:,} vertices x {n2} coefficients "
+                f"The transfer alone needs {_size(need)} ({self.active.size:,} vertices x {n2} coefficients "
                 f"x {channels} channel(s), float64 while baking) but the memory budget is "
-                f"{self.settings.memory_budget / 2**30:.1f} GiB: lower the order, bake fewer vertices, or raise the budget")
+                f"{_size(self.settings.memory_budget)}: lower the order, bake fewer vertices, or raise the budget")
 
     # ------------------------------------------------------------------- run
 
@@ -130,6 +133,9 @@ class Bake:
         """Yield progress (fraction done, 0..1) while baking; sets ``self.result``."""
         start = time.perf_counter()
         s, g = self.settings, self.group
+        if self.active.size != len(g.positions) and s.bounces > 0 and s.effects in ("AUTO", "INTERREFLECTED"):
+            raise BakeError("Bounces need every vertex's transfer: bake the whole group, or a vertex range "
+                            "with bounces=0 (shadows merge exactly across ranges)")
         channels, channel_note = self._channels()
         self._check_memory(channels)
         n2 = s.order ** 2
@@ -153,7 +159,10 @@ class Bake:
                 if not want_hits and s.effects == "AUTO" and s.bounces > 0:
                     reason = f"albedo at most {BOUNCE_CUTOFF:.1%}, so bounces cannot matter"
                 if want_hits and s.bounces > 0:
-                    transport = bounce.Transport(self.active.size, [entries])
+                    rows, cols, weights = entries
+                    position = np.empty(len(g.positions), dtype=np.int64)
+                    position[self.active] = np.arange(self.active.size)  # vertex -> row
+                    transport = bounce.Transport(self.active.size, [(rows, position[cols], weights)])
                     direct, bounces, reason = self._bounce(transport, direct, channels, scene.map)
                     effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
         finally:  # also when the caller stops the bake early
@@ -168,6 +177,8 @@ class Bake:
         s, g = self.settings, self.group
         if s.effects == "UNSHADOWED":
             return "cosine only", "cosine only was asked for"
+        if not g.valid[self.active].any():
+            return "cosine only", "no vertex has a usable position and normal"
         if len(g.triangles) == 0 and g.occluder_triangles is None:
             return "cosine only", "there are no triangles to cast shadows"
         if s.effects == "AUTO" and g.occluder_triangles is None:
@@ -198,7 +209,9 @@ class Bake:
         probe = self._probe_rays()
         yield everyone, 0, probe
         if probe < s.rays:
-            yield np.nonzero(counts > 0)[0], probe, s.rays
+            g = self.group
+            convex = geometry.locally_convex(g.positions, g.normals, g.triangles)[self.active]
+            yield np.nonzero((counts > 0) | ~convex)[0], probe, s.rays
 
     def _trace(self, scene, shared, want_hits: bool):
         """Trace every pass; returns (blocked sums (A, n2), blocked counts (A,),
@@ -216,7 +229,8 @@ class Bake:
         if want_hits:
             receivers = bounce.Receivers(g.triangles, geometry.triangle_normals(g.positions, g.triangles), s.rays)
         parts = []
-        planned = a.size * (self._probe_rays() if s.effects == "AUTO" else s.rays)
+        planned = a.size * s.rays  # AUTO: an upper bound until the probe says more
+        progress = 0.0
 
         def trace(rows, first, last):
             verts = a[rows]
@@ -246,7 +260,8 @@ class Bake:
                     if found.entries is not None:
                         r, c, w = found.entries
                         parts.append((chunk[r], c, w))
-                    yield min(self.rays_traced / max(planned, 1), 0.99)
+                    progress = max(progress, min(self.rays_traced / max(planned, 1), 0.99))
+                    yield progress
         return blocked, counts, (_merge_entries(parts) if want_hits else None)
 
     def _slices_in_flight(self, rays_per_slice: int, threads: int) -> int:
@@ -262,8 +277,9 @@ class Bake:
         s, g, a = self.settings, self.group, self.active
         local = visibility.SharedSet(1, s.order).cosine[None, :] - blocked_mean
         local[~g.valid[a]] = 0.0
-        theta, phi = sampling.normal_angles(g.normals[a])
-        white = sh.rotate_zyz(local, phi, theta, sampling.spin_angles(s.seed, g.vertex_ids[a]))
+        polar, azimuth = sampling.normal_cos_sin(g.normals[a])
+        spins = sampling.spin_angles(s.seed, g.vertex_ids[a])
+        white = sh.rotate_zyz_cs(local, azimuth, polar, (np.cos(spins), np.sin(spins)))
         return _with_albedo(white, g.albedo[a], channels)
 
     def _bounce(self, transport, direct, channels, map_fn):
@@ -320,6 +336,11 @@ def _merge_entries(parts):
     return rows, cols, weights
 
 
+def _size(nbytes: int) -> str:
+    """Bytes in GiB, or MiB below one GiB (so two different sizes never read alike)."""
+    return f"{nbytes / 2**30:.2f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.1f} MiB ({nbytes / 2**30:.4f} GiB)"
+
+
 def _ordinal(n: int) -> str:
     return {1: "1st", 2: "2nd", 3: "3rd"}.get(n, f"{n}th")
 
@@ -337,11 +358,13 @@ def _checked_settings(s: Settings) -> Settings:
     return s
 
 
-def _checked_group(g: Group) -> Group:
+def _checked_group(g: Group) -> Group:  # noqa: C901 (one check per field)
     p = np.asarray(g.positions, dtype=np.float64)
     count = p.shape[0] if p.ndim == 2 else -1
     if p.ndim != 2 or p.shape[1] != 3:
         raise BakeError(f"positions must be (V, 3), got shape {p.shape}")
+    if count == 0:
+        raise BakeError("There is nothing to bake: the group has no vertices")
     n = np.asarray(g.normals, dtype=np.float64)
     if n.shape != p.shape:
         raise BakeError(f"normals must have the shape of positions {p.shape}, got {n.shape}")
@@ -356,15 +379,17 @@ def _checked_group(g: Group) -> Group:
     if albedo.shape != (count, 3) or not np.all(np.isfinite(albedo)) or albedo.min() < 0 or albedo.max() > 1:
         raise BakeError("albedo must be a number, (V,) or (V, 3), finite and within [0, 1]")
     length = np.linalg.norm(n, axis=1)
-    valid = np.isfinite(length) & (np.abs(length - 1.0) < 1e-3) & np.all(np.isfinite(p), axis=1)
+    valid = np.isfinite(length) & (length > 1e-8) & np.all(np.isfinite(p), axis=1)
     if g.valid is not None:
         valid &= np.asarray(g.valid, dtype=bool)
     ids = np.arange(count, dtype=np.int64) if g.vertex_ids is None else np.asarray(g.vertex_ids, dtype=np.int64)
     if ids.shape != (count,):
         raise BakeError(f"vertex_ids must have one id per vertex ({count})")
     active = np.arange(count) if g.active is None else np.asarray(g.active, dtype=np.int64)
-    if active.size and (active.min() < 0 or active.max() >= count):
-        raise BakeError(f"active must index the {count} vertices")
+    if active.size == 0:
+        raise BakeError("There is nothing to bake: active names no vertex")
+    if active.min() < 0 or active.max() >= count or np.unique(active).size != active.size:
+        raise BakeError(f"active must index the {count} vertices, each at most once")
     occ_p, occ_t = g.occluder_positions, g.occluder_triangles
     if occ_t is not None:
         occ_p = np.asarray(occ_p, dtype=np.float64).reshape(-1, 3)

@@ -42,7 +42,8 @@ def entries_from_hits(rows, triangles, u, v, dirs, receivers: Receivers):
     facing = np.einsum("ij,ij->i", receivers.normals[faces], dirs[idx]) < 0.0
     idx, faces = idx[facing], faces[facing]
     bu, bv = u[idx], v[idx]
-    bary = np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0) * np.float32(1.0 / receivers.rays)
+    bary = np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0)
+    bary *= np.float32(1.0 / receivers.rays) / np.maximum(bary.sum(axis=1, keepdims=True), np.float32(1e-30))
     row = np.repeat(rows[idx].astype(np.int64), 3)
     col = receivers.triangles[faces].ravel().astype(np.int64)
     key = row << 32 | col
@@ -63,6 +64,8 @@ class Transport:
             self.rows = np.concatenate([p[0] for p in parts])
             self.cols = np.concatenate([p[1] for p in parts])
             self.weights = np.concatenate([p[2] for p in parts])
+            if np.any(self.rows[1:] < self.rows[:-1]):
+                raise ValueError("transport entries must come in increasing row order")
         else:
             self.rows = self.cols = np.zeros(0, dtype=np.int64)
             self.weights = np.zeros(0, dtype=np.float32)

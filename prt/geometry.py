@@ -74,3 +74,25 @@ def is_convex(positions, triangles, tolerance: float = 1e-6) -> tuple[bool, str]
     if _components(n, a, b) != 1:
         return False, "several separate parts"
     return True, "convex"
+
+
+def locally_convex(positions, normals, triangles, tolerance: float = 1e-6) -> np.ndarray:
+    """(V,) bool: every neighbour of the vertex (along a triangle edge) lies on or below
+    its tangent plane (within ``tolerance`` of the edge's length). Only such a vertex
+    can trust a clear probe: nearby geometry rising above the horizon, which a sparse
+    probe can slip past, is exactly what this rules out."""
+    p = np.asarray(positions, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    ok = np.ones(len(p), dtype=bool)
+    if len(t) == 0:
+        return ok
+    a = t.ravel()
+    b = np.roll(t, -1, axis=1).ravel()
+    for start, end in ((a, b), (b, a)):
+        edge = p[end] - p[start]
+        rise = np.einsum("ij,ij->i", n[start], edge)
+        length = np.linalg.norm(edge, axis=1)
+        above = ~(rise <= tolerance * length)  # NaN counts as above: not trusted
+        ok[start[above]] = False
+    return ok

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-__all__ = ["hemisphere_set", "spin_angles", "normal_angles", "frames", "world_directions"]
+__all__ = ["hemisphere_set", "spin_angles", "normal_angles", "normal_cos_sin", "frames", "world_directions"]
 
 _PLASTIC = 1.32471795724474602596  # R2 sequence: x_k = frac(0.5 + k / g^(1, 2))
 _MASK64 = np.uint64(0xFFFFFFFFFFFFFFFF)
@@ -62,11 +62,21 @@ def normal_angles(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta, phi
 
 
+def normal_cos_sin(normals: np.ndarray):
+    """((cos theta, sin theta), (cos phi, sin phi)) of unit normals, straight from the
+    components: no inverse trigonometry, whose SIMD and scalar paths in numpy round
+    differently depending on where arrays sit in memory. phi = 0 at the poles."""
+    s = np.hypot(normals[:, 0], normals[:, 1])
+    pole = s == 0.0
+    safe = np.where(pole, 1.0, s)
+    cos_phi = np.where(pole, 1.0, normals[:, 0] / safe)
+    sin_phi = np.where(pole, 0.0, normals[:, 1] / safe)
+    return (normals[:, 2], s), (cos_phi, sin_phi)
+
+
 def frames(normals: np.ndarray, spins: np.ndarray) -> np.ndarray:
     """(V, 3, 3) vertex frames F_v = Rz(phi_n) Ry(theta_n) Rz(spin_v); column 2 is n."""
-    theta, phi = normal_angles(normals)
-    ca, sa = np.cos(phi), np.sin(phi)
-    cb, sb = np.cos(theta), np.sin(theta)
+    (cb, sb), (ca, sa) = normal_cos_sin(normals)
     cc, sc = np.cos(spins), np.sin(spins)
     f = np.empty((normals.shape[0], 3, 3))
     f[:, 0, 0] = ca * cb * cc - sa * sc

@@ -34,6 +34,7 @@ __all__ = [
     "order_of",
     "unit_vectors",
     "rotate_zyz",
+    "rotate_zyz_cs",
     "rotate_all",
     "basis",
     "legendre",
@@ -423,22 +424,24 @@ def window(order: int, kind: str = "none", width=None, lam=None) -> np.ndarray:
 # constant matrix per order. Everything is elementwise or a fixed sequence of axpys over
 # the vertex axis, so each vertex's result is bit-identical whatever else is in the batch.
 
-def _turn_z(rows: np.ndarray, angle: np.ndarray, order: int) -> np.ndarray:
+def _turn_z(rows: np.ndarray, cos1: np.ndarray, sin1: np.ndarray, order: int) -> np.ndarray:
     """In place on coefficient-major ``rows`` (n2, V[, C]): turn each vertex's
-    coefficients about +Z by its own angle (radians)."""
+    coefficients about +Z by its own angle, given as its cosine and sine. cos(m a),
+    sin(m a) come from the angle-addition recurrence: elementwise products and sums,
+    bit-identical wherever the arrays sit in memory (numpy's SIMD and scalar
+    transcendental routines can round differently)."""
     scratch = np.empty_like(rows[0])
+    c, s = np.ones_like(cos1), np.zeros_like(sin1)
     for m in range(1, order):
-        c = np.cos(m * angle)
-        s = np.sin(m * angle)
-        if rows.ndim == 3:
-            c, s = c[:, None], s[:, None]
+        c, s = c * cos1 - s * sin1, s * cos1 + c * sin1
+        cm, sm = (c[:, None], s[:, None]) if rows.ndim == 3 else (c, s)
         for l in range(m, order):
             pos, neg = rows[l * (l + 1) + m], rows[l * (l + 1) - m]
             np.copyto(scratch, pos)
-            pos *= c
-            pos -= s * neg
-            neg *= c
-            neg += s * scratch
+            pos *= cm
+            pos -= sm * neg
+            neg *= cm
+            neg += sm * scratch
     return rows
 
 
@@ -489,18 +492,24 @@ def rotate_zyz(coeffs, alpha, beta, gamma) -> np.ndarray:
     c = np.asarray(coeffs, dtype=np.float64)
     if c.ndim not in (2, 3):
         raise ValueError(f"coeffs must be (V, n2) or (V, n2, C), got shape {c.shape}")
-    order = order_of(c.shape[1], "coeffs")
-    angles = []
+    order_of(c.shape[1], "coeffs")
+    pairs = []
     for name, a in (("alpha", alpha), ("beta", beta), ("gamma", gamma)):
         a = np.broadcast_to(np.asarray(a, dtype=np.float64), (c.shape[0],))
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{name} must be finite angles in radians")
-        angles.append(a)
-    alpha, beta, gamma = angles
+        pairs.append((np.cos(a), np.sin(a)))
+    return rotate_zyz_cs(c, *pairs)
+
+
+def rotate_zyz_cs(coeffs, alpha, beta, gamma) -> np.ndarray:
+    """``rotate_zyz`` with each angle given as a (cos, sin) pair of (V,) arrays."""
+    c = np.asarray(coeffs, dtype=np.float64)
+    order = order_of(c.shape[1], "coeffs")
     major = np.ascontiguousarray(np.moveaxis(c, 1, 0))  # (n2, V[, C]): rows stream
-    _turn_z(major, gamma, order)
+    _turn_z(major, *gamma, order)
     major = _apply_x90(major, order, transpose=True)
-    _turn_z(major, beta, order)
+    _turn_z(major, *beta, order)
     major = _apply_x90(major, order, transpose=False)
-    _turn_z(major, alpha, order)
+    _turn_z(major, *alpha, order)
     return np.ascontiguousarray(np.moveaxis(major, 0, 1))
