@@ -14,7 +14,7 @@ import numpy as np
 
 from . import sh
 
-__all__ = ["unshadowed", "as_albedo"]
+__all__ = ["unshadowed", "shadowed", "interreflected", "as_albedo"]
 
 
 def as_albedo(albedo, count: int) -> np.ndarray:
@@ -39,3 +39,28 @@ def unshadowed(normals, order: int, albedo=1.0) -> np.ndarray:
     a = as_albedo(albedo, n.shape[0])
     band = sh.per_coefficient(sh.clamped_cosine(order), order) / math.pi
     return sh.basis(n, order) * band[None, :] * a[:, None]
+
+
+def shadowed(positions, normals, triangles, order: int, rays: int = 256, albedo=1.0, seed: int = 0,
+             threads=None) -> np.ndarray:
+    """Self-shadowed transfer of a mesh's vertices: (1/pi) albedo V(w) max(n.w, 0)
+    projected, with ``rays`` stratified cosine-weighted rays per vertex (Embree).
+
+    ``positions`` (V, 3) and unit ``normals`` (V, 3) world space, ``triangles`` (F, 3)
+    indexing them; ``albedo`` a number, (V,) or (V, 3). Returns world-space transfer
+    (V, order**2), or (V, order**2, 3) for coloured albedo. See ``prt.bake`` for groups,
+    occluders, AUTO and progress."""
+    from . import bake
+    settings = bake.Settings(order=order, rays=rays, bounces=0, effects="SHADOWED", seed=seed, threads=threads)
+    return bake.Bake(bake.Group(positions, normals, triangles, albedo), settings).run().transfer
+
+
+def interreflected(positions, normals, triangles, order: int, bounces: int, rays: int = 256, albedo=1.0,
+                   seed: int = 0, threads=None) -> np.ndarray:
+    """Shadowed transfer plus ``bounces`` bounces of diffuse interreflection, from the
+    shadow rays' own hits (Sloan et al. 2002, section 4.3). Arguments and result as
+    ``shadowed``; grey albedo gives (V, order**2), coloured (V, order**2, 3)."""
+    from . import bake
+    settings = bake.Settings(order=order, rays=rays, bounces=bounces, effects="INTERREFLECTED", seed=seed,
+                             threads=threads)
+    return bake.Bake(bake.Group(positions, normals, triangles, albedo), settings).run().transfer

@@ -3,8 +3,9 @@
     make bench-bake        (or: .venv/bin/python tests/bench/bake_bench.py [--quick])
 
 In one process, on Suzanne with 3 subdivision levels (31,658 vertices), order 5, 256 rays:
-  (a) our shadows-only bake against raw embreex tracing the same rays (occlusion
-      queries, same threads): aim <= 1.25;
+  (a) our shadows-only bake (the whole operator: reading the mesh, building the BVH,
+      tracing, projecting, writing) against raw embreex tracing the same rays in the same
+      scene (occlusion queries only, same threads, arrays built beforehand): aim <= 1.25;
   (b) Cycles' AO bake to a colour attribute, 256 samples, adaptive sampling off, against
       our bake: aim >= 10;
   (c) each bounce (1, 2, 4) against the shadowed bake: aim <= 35% extra.
