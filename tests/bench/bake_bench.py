@@ -152,7 +152,7 @@ def main():
     rows.append((f"PRT bake, shadows ({verts:,} vertices)", ours, f"(a) {ours / raw:.2f} x raw embreex (aim <= 1.25)"))
     figures.update(vertices=verts, raw_seconds=raw, shadowed_seconds=ours, ratio_to_raw=ours / raw)
     auto, auto_summary = bake_seconds("AUTO", bounces=0)
-    rows.append(("PRT bake, AUTO (bounces 0)", auto, auto_summary.split(": ", 1)[1][:60]))
+    rows.append(("PRT bake, AUTO (bounces 0)", auto, "AUTO chose: " + auto_summary.split(": ", 1)[1].split(" (")[0]))
     figures["auto_seconds"] = auto
     for bounces in (1, 2, 4):
         secs, _ = best_of(2, lambda: bake_seconds("INTERREFLECTED", bounces))
