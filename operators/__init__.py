@@ -5,18 +5,20 @@ Thin by design: read Blender data into arrays, call ``prt``, write arrays back.
 
 import bpy
 
-from . import bake, properties, relight
+from . import bake, live, preview, properties, relight
 
-_CLASSES = bake.CLASSES + relight.CLASSES
+_CLASSES = bake.CLASSES + relight.CLASSES + preview.CLASSES
 
 
 def register():
     properties.register()
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
+    live.register()
 
 
 def unregister():
+    live.unregister()
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)
     properties.unregister()

@@ -18,7 +18,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..prt import bake as prt_bake
 from ..prt import raytrace, sh
-from . import lighting, materials, mesh_io
+from . import lighting, live, materials, mesh_io
 from .relight import colors_from_transfer, write_problem
 
 EFFECTS = [
@@ -189,6 +189,7 @@ class PRT_OT_bake(bpy.types.Operator):
             mesh = obj.data
             mesh_io.write_transfer(mesh, transfer)
             mesh_io.write_colors(mesh, rgb)
+            live.forget(mesh)
             rec = mesh.prt
             rec.order, rec.channels = self.order, result.channels
             rec.rays = self.rays if result.rays_traced else 0

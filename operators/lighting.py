@@ -22,6 +22,7 @@ class LightingError(ValueError):
 
 _LINEAR_SPACES = {"Linear Rec.709", "Linear", "Non-Color", "Raw", "Linear CIE-XYZ E", "scene_linear"}
 _projection_cache: dict = {}
+_last_light: dict = {}  # scene pointer -> [light, its negative share or None]
 _CACHE_LIMIT = 16
 
 
@@ -77,7 +78,11 @@ def project_image(image, order: int) -> tuple[np.ndarray, int]:
            _file_stamp(image), tuple(image.size), image.is_dirty, order)
     hit = _projection_cache.get(key)
     if hit is None:
-        hit = envmap.project_equirect(image_pixels(image), order, return_mended=True)
+        # An 8K HDRI holds far more than order**2 coefficients can: reduce it first (exact
+        # area weights, power kept), so projecting never needs gigabytes.
+        small, mended = envmap.reduce_equirect(image_pixels(image), max(512, 64 * order), return_mended=True)
+        coeffs, more = envmap.project_equirect(small, order, return_mended=True)
+        hit = (coeffs, mended + more)
         if len(_projection_cache) >= _CACHE_LIMIT:
             _projection_cache.clear()
         _projection_cache[key] = hit
@@ -228,8 +233,44 @@ def scene_light(scene, order: int) -> tuple[np.ndarray, str]:
     if wl.image is None:
         return _uniform(wl.color, order) * strength, "uniform World colour"
     coeffs, mended = project_image(wl.image, order)
+    coeffs = coeffs * sh.per_coefficient(window_factors(settings, order), order)[:, None]
     # The scene shows f(R w) with R the lookup rotation: the image turned by R^T.
     lookup = wl.lookup_rotation @ panel_rotation
     light = sh.rotation(lookup.T, order) @ coeffs * strength
+    _last_light[scene.as_pointer()] = [light, None]
     note = f"'{wl.image.name}'" + (f", {mended} bad pixels mended" if mended else "")
     return light, note
+
+
+def window_factors(settings, order: int) -> np.ndarray:
+    """Per-band ringing window of the PRT settings: ``window_strength`` 1 is the
+    window at its usual width (Hanning/Lanczos over ``order`` bands; Sloan's lambda
+    0.01), smaller values are milder (wider windows, smaller lambda), 0 is none."""
+    kind, strength = settings.window, float(settings.window_strength)
+    if kind == "NONE" or strength <= 0.0:
+        return np.ones(order)
+    if kind == "SLOAN":
+        return sh.window(order, "sloan", lam=0.01 * strength)
+    return sh.window(order, kind.lower(), width=order / strength)
+
+
+def negative_share(light: np.ndarray) -> tuple[float, float]:
+    """How much of the projected light is negative (SH ringing): the solid-angle share
+    of the sphere where the reconstructed mean radiance is below zero, and the most
+    negative value over the mean. Reconstructed at 64 x 32."""
+    img = envmap.reconstruct_equirect(light, 64, 32).mean(axis=2)
+    omega = envmap.row_solid_angles(32, 64)[:, None] * np.ones((1, 64))
+    mean = float((img * omega).sum() / omega.sum())
+    share = float(omega[img < 0].sum() / omega.sum())
+    return share, float(min(img.min(), 0.0) / mean) if mean > 0 else 0.0
+
+
+def cached_negative_share(scene):
+    """negative_share of the light last used for ``scene`` (None before any), computed
+    once per light: cheap enough to call from a panel's draw."""
+    last = _last_light.get(scene.as_pointer())
+    if last is None:
+        return None
+    if last[1] is None:
+        last[1] = negative_share(last[0])
+    return last[1]

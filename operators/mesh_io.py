@@ -173,3 +173,21 @@ def write_colors(mesh, rgb: np.ndarray, name: str = COLOR_ATTRIBUTE) -> None:
     mesh.color_attributes.active_color = attr
     mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
     mesh.update()
+
+
+def vertex_positions(mesh) -> np.ndarray:
+    """(V, 3) float32 local vertex positions (for the live relight's edit check)."""
+    return _vertex_array(mesh, "co")
+
+
+def write_rgba(mesh, rgba: np.ndarray, name: str = COLOR_ATTRIBUTE) -> None:
+    """The live path: write (V, 4) float32 RGBA into the colour attribute, then tag the
+    mesh for redraw without re-evaluating it. Which attribute is active is left alone:
+    the bake made ``PRT`` active, and whatever the user (or a Cycles bake) chose since
+    stays chosen."""
+    attrs = mesh.color_attributes
+    attr = attrs.get(name)
+    if attr is None:
+        attr = attrs.new(name, "FLOAT_COLOR", "POINT")
+    attr.data.foreach_set("color", rgba.ravel())
+    mesh.update_tag()

@@ -22,29 +22,68 @@ LIGHT_SOURCES = [
 ]
 
 
+WINDOWS = [
+    ("NONE", "None", "No ringing window: the lighting as projected"),
+    ("HANNING", "Hanning", "Hanning window over the bands (Sloan 2008): smooth, strong damping"),
+    ("LANCZOS", "Lanczos", "Lanczos (sinc) window over the bands: keeps more detail"),
+    ("SLOAN", "Sloan", "Sloan's lambda: the least-squares fit with the smallest Laplacian (SHReduceRinging)"),
+]
+
+
+def _relight(settings, context):
+    from . import live  # imported late: live imports this module's neighbours
+    live.on_light_change(settings, context)
+
+
 class PRT_SceneSettings(bpy.types.PropertyGroup):
     """Lighting used to relight baked meshes (world space)."""
 
     light_source: EnumProperty(
-        name="Source", items=LIGHT_SOURCES, default="WORLD",
+        name="Source", items=LIGHT_SOURCES, default="WORLD", update=_relight,
         description="Where the environment lighting comes from",
     )
     image: PointerProperty(
-        name="HDRI", type=bpy.types.Image,
+        name="HDRI", type=bpy.types.Image, update=_relight,
         description="Equirectangular environment image (linear HDR, or 8-bit sRGB) used when the source is Image",
     )
     rotation: FloatVectorProperty(
-        name="Rotation", size=3, subtype="EULER", unit="ROTATION", default=(0.0, 0.0, 0.0),
+        name="Rotation", size=3, subtype="EULER", unit="ROTATION", default=(0.0, 0.0, 0.0), update=_relight,
         description="Turns the environment, Euler XYZ, with the meaning of a World Mapping node's Rotation "
                     "(for the World source it applies on top of the World's own Mapping)",
     )
     strength: FloatProperty(
-        name="Strength", default=1.0, min=0.0, soft_max=10.0,
+        name="Strength", default=1.0, min=0.0, soft_max=10.0, update=_relight,
         description="Multiplies the environment's radiance (on top of the World's Background strength)",
     )
     exposure: FloatProperty(
-        name="Exposure", default=0.0, soft_min=-10.0, soft_max=10.0,
+        name="Exposure", default=0.0, soft_min=-10.0, soft_max=10.0, update=_relight,
         description="Scales the relit colours by 2^exposure (stops)",
+    )
+    window: EnumProperty(
+        name="Ringing Window", items=WINDOWS, default="NONE", update=_relight,
+        description="Damps the ripples (and negative light) that cutting an HDRI to a few SH bands leaves",
+    )
+    window_strength: FloatProperty(
+        name="Window Strength", default=1.0, min=0.0, max=1.0, subtype="FACTOR", update=_relight,
+        description="1: the window at its usual width; smaller: milder; 0: no window",
+    )
+    bake_order: IntProperty(
+        name="Order", default=5, min=1, max=30, soft_max=12,
+        description="SH bands to bake: 3 captures diffuse light well, 5-8 sharper shadows",
+    )
+    bake_rays: IntProperty(name="Rays", default=256, min=1, soft_max=4096, description="Rays per vertex")
+    bake_bounces: IntProperty(name="Bounces", default=1, min=0, soft_max=8,
+                              description="Most interreflection bounces (Auto stops earlier when they stop mattering)")
+    bake_effects: EnumProperty(
+        name="Effects", default="AUTO", description="Which light transport to simulate",
+        items=[("AUTO", "Auto", "Simulate only what the scene calls for, and say why"),
+               ("UNSHADOWED", "Cosine only", "Diffuse cosine transfer, no rays"),
+               ("SHADOWED", "Shadows", "Cosine transfer with self-shadowing"),
+               ("INTERREFLECTED", "Shadows + bounces", "Self-shadowing and diffuse interreflections")],
+    )
+    bake_occluders: BoolProperty(
+        name="Scene Occluders", default=False,
+        description="Let the scene's other visible meshes cast shadows (they are not baked)",
     )
 
 

@@ -1,35 +1,110 @@
-"""The "PRT" tab of the 3D View sidebar: lighting, bake, relight."""
+"""The "PRT" tab of the 3D View sidebar: Lighting, Bake, Display.
+
+Drawing only reads settings and cached figures: no projection, no file access (the
+negative-light readout comes from the lighting module's cache).
+"""
 
 import bpy
 
+from ..operators import lighting
 
-class PRT_PT_main(bpy.types.Panel):
-    bl_label = "PRT Bake"
-    bl_idname = "PRT_PT_main"
+
+class _PRTPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "PRT"
 
-    def draw(self, context):
-        layout = self.layout
+    @staticmethod
+    def _split(layout):
         layout.use_property_split = True
         layout.use_property_decorate = False
+        return layout
+
+
+class PRT_PT_main(_PRTPanel, bpy.types.Panel):
+    bl_label = "PRT Bake"
+    bl_idname = "PRT_PT_main"
+
+    def draw(self, context):
+        self.layout.label(text="Precomputed radiance transfer", icon="LIGHT_HEMI")
+
+
+class PRT_PT_lighting(_PRTPanel, bpy.types.Panel):
+    bl_label = "Lighting"
+    bl_idname = "PRT_PT_lighting"
+    bl_parent_id = "PRT_PT_main"
+
+    def draw(self, context):
+        layout = self._split(self.layout)
         settings = context.scene.prt
+        layout.row().prop(settings, "light_source", expand=True)
         col = layout.column()
-        col.prop(settings, "light_source")
-        row = col.row()
-        row.enabled = settings.light_source == "IMAGE"
-        row.prop(settings, "image")
-        col.prop(settings, "strength")
-        col.prop(settings, "rotation")
-        col.prop(settings, "exposure")
-        layout.separator()
-        layout.operator("prt.bake", icon="RENDER_STILL")
-        layout.operator("prt.relight", icon="LIGHT_SUN")
-        obj = context.active_object
-        if obj is not None and obj.type == "MESH":
-            rec = obj.data.prt
-            layout.label(text=rec.summary if rec.is_baked else "Needs a bake", icon="INFO")
+        col.active = settings.light_source == "IMAGE"
+        col.template_ID(settings, "image", open="image.open")
+        layout.prop(settings, "strength")
+        layout.prop(settings, "rotation")
+        layout.prop(settings, "window")
+        row = layout.row()
+        row.active = settings.window != "NONE"
+        row.prop(settings, "window_strength", slider=True)
+        share = lighting.cached_negative_share(context.scene)
+        if share is not None:
+            layout.label(text=f"Negative light: {100 * share[0]:.1f}% of the sky (min {share[1]:+.2f} x mean)",
+                         icon="ERROR" if share[0] > 0.01 else "CHECKMARK")
 
 
-CLASSES = (PRT_PT_main,)
+class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
+    bl_label = "Bake"
+    bl_idname = "PRT_PT_bake"
+    bl_parent_id = "PRT_PT_main"
+
+    def draw(self, context):
+        layout = self._split(self.layout)
+        settings = context.scene.prt
+        layout.prop(settings, "bake_effects")
+        layout.prop(settings, "bake_order")
+        col = layout.column()
+        col.active = settings.bake_effects != "UNSHADOWED"
+        col.prop(settings, "bake_rays")
+        sub = col.column()
+        sub.active = settings.bake_effects in ("AUTO", "INTERREFLECTED")
+        sub.prop(settings, "bake_bounces")
+        col.prop(settings, "bake_occluders")
+        op = layout.operator("prt.bake", icon="RENDER_STILL")
+        op.order, op.rays, op.bounces = settings.bake_order, settings.bake_rays, settings.bake_bounces
+        op.effects, op.use_scene_occluders = settings.bake_effects, settings.bake_occluders
+        self._record(layout, context.active_object)
+
+    @staticmethod
+    def _record(layout, obj):
+        box = layout.box()
+        if obj is None or obj.type != "MESH":
+            box.label(text="Select a mesh to see its bake", icon="INFO")
+            return
+        rec = obj.data.prt
+        if not rec.is_baked:
+            box.label(text=f"{obj.name}: needs a bake", icon="ERROR")
+            return
+        if len(obj.data.vertices) != rec.vertex_count:  # the full hash is too slow to draw
+            box.label(text=f"{obj.name}: stale, re-bake (the mesh changed)", icon="ERROR")
+        col = box.column(align=True)
+        col.label(text=f"{rec.effects}, order {rec.order}, {rec.channels} channel(s)", icon="CHECKMARK")
+        for part in rec.reason.split("; "):
+            col.label(text=part)
+        col.label(text=f"{rec.vertex_count:,} vertices, {rec.rays} rays, {rec.seconds:.2f} s, {rec.baked_at}")
+
+
+class PRT_PT_display(_PRTPanel, bpy.types.Panel):
+    bl_label = "Display"
+    bl_idname = "PRT_PT_display"
+    bl_parent_id = "PRT_PT_main"
+
+    def draw(self, context):
+        layout = self._split(self.layout)
+        layout.prop(context.scene.prt, "exposure")
+        layout.label(text="Colours: attribute 'PRT' (linear)", icon="GROUP_VCOL")
+        layout.operator("prt.preview", icon="SHADING_SOLID")
+        layout.operator("prt.relight", icon="FILE_REFRESH")
+
+
+CLASSES = (PRT_PT_main, PRT_PT_lighting, PRT_PT_bake, PRT_PT_display)

@@ -9,10 +9,13 @@ with pixel row 0 at the bottom (v = 0), as ``Image.pixels`` stores it. Pixel (i,
 H x W image covers u in [j/W, (j+1)/W] and v in [i/H, (i+1)/H]; its centre is sampled.
 
 Values are *radiance* (linear, scene-referred). The projection integrates radiance times
-each basis function over the sphere: each pixel's value at its centre times the pixel's
-exact solid angle, (2 pi / W) (cos(pi i / H) - cos(pi (i + 1) / H)), so the weights sum to
-4 pi exactly. It is separable: columns against cos(m phi), sin(m phi) first (one matrix
-product per block of rows), then rows against the Legendre factors; O(H W order) work.
+each basis function over the sphere with each pixel constant over its area (as Cycles
+shows an image without interpolation): the basis is integrated exactly over each pixel's
+column (a sinc factor per m) and row (Gauss-Legendre in z), so the weights of every
+pixel are its exact solid angle, (2 pi / W) (cos(pi i / H) - cos(pi (i + 1) / H)), and
+even a 1 x 1 image projects to exactly its value. It is separable: columns against
+cos(m phi), sin(m phi) first (one matrix product per block of rows), then rows against
+the Legendre integrals; O(H W order) work.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ __all__ = [
     "row_solid_angles",
     "project_equirect",
     "reconstruct_equirect",
+    "reduce_equirect",
 ]
 
 _ROWS_PER_BLOCK = 128  # bounds the float64 working copy of a large image
@@ -77,6 +81,31 @@ def _row_legendre(height: int, order: int) -> np.ndarray:
     return sh.legendre(np.sin(elevation), np.cos(elevation), order)
 
 
+def _row_integrals(height: int, width: int, order: int) -> np.ndarray:
+    """(H, n2): the integral of each Legendre factor over each pixel row's z range
+    (Gauss-Legendre, exact for the polynomial part), times the pixel width 2 pi / W:
+    each pixel is taken as constant over its area, so even a 1 x 1 image projects
+    exactly (to its mean), where sampling pixel centres would alias."""
+    # 8 nodes integrate the polynomial part exactly through l = 15, whatever the order
+    # asked for, so a band's coefficient does not depend on how many bands were asked.
+    nodes, weights = np.polynomial.legendre.leggauss(max(8, order // 2 + 1))
+    edges = -np.cos(math.pi * np.arange(height + 1) / height)  # z of row boundaries, bottom first
+    z0, z1 = edges[:-1, None], edges[1:, None]
+    z = (z0 + z1) / 2 + (z1 - z0) / 2 * nodes[None, :]
+    values = sh.legendre(z.ravel(), np.sqrt(np.maximum(1.0 - z.ravel() ** 2, 0.0)), order)
+    values = values.reshape(height, len(nodes), -1)
+    return np.einsum("hq,hqj->hj", (z1 - z0) / 2 * weights[None, :], values) * (2.0 * math.pi / width)
+
+
+def _column_means(width: int, order: int) -> np.ndarray:
+    """(2 order - 1,): the mean of cos(m phi), sin(m phi) over a pixel column over its
+    value at the column's centre: sin(m dphi / 2) / (m dphi / 2)."""
+    half = math.pi / width
+    m = np.arange(1, order)
+    sinc = np.sin(m * half) / (m * half)
+    return np.concatenate([[1.0], sinc, sinc])
+
+
 def _column_trig(width: int, order: int) -> np.ndarray:
     """(W, 2 order - 1): 1, sqrt2 cos(m phi), sqrt2 sin(m phi) at column centres, in the
     column order used by ``_trig_column_of``."""
@@ -121,8 +150,8 @@ def project_equirect(pixels, order: int, window=None, return_mended: bool = Fals
         if band_factors.shape != (order,) or not np.all(np.isfinite(band_factors)):
             raise ValueError(f"window must be None or {order} finite per-band factors, got shape {band_factors.shape}")
 
-    trig = _column_trig(width, order)
-    legendre = _row_legendre(height, order) * row_solid_angles(height, width)[:, None]
+    trig = _column_trig(width, order) * _column_means(width, order)[None, :]
+    legendre = _row_integrals(height, width, order)
     pick = _trig_column_of(order)
     coeffs = np.zeros((order * order, channels))
     mended = 0
@@ -153,3 +182,38 @@ def reconstruct_equirect(coeffs, width: int, height: int) -> np.ndarray:
     legendre = _row_legendre(int(height), order)              # (H, n2)
     trig = _column_trig(int(width), order)[:, _trig_column_of(order)]  # (W, n2)
     return np.einsum("hj,wj,jc->hwc", legendre, trig, c, optimize=True)
+
+
+def reduce_equirect(pixels, max_height: int, return_mended: bool = False):
+    """An equirect image (H, W, C) made at most ``max_height`` rows (and half as many
+    columns as rows), each output pixel the solid-angle-weighted mean of the input pixels
+    it covers: the total power sum(p dOmega) is kept exactly, and what is lost is detail
+    finer than the SH can hold anyway. Works in blocks of rows (float32), so an 8K image
+    needs no float64 copy. NaN/Inf and negative pixels count as 0 (as in the
+    projection); with ``return_mended`` also returns how many were. Returns float32."""
+    img = _as_image(pixels)
+    height, width, channels = img.shape
+    if isinstance(max_height, bool) or int(max_height) != max_height or max_height < 1:
+        raise ValueError(f"max_height must be a positive whole number of rows, got {max_height!r}")
+    factor = 1
+    while height // (factor * 2) >= max_height and height % (factor * 2) == 0 and width % (factor * 2) == 0:
+        factor *= 2
+    while height // factor > max_height and height % (factor + 1) == 0 and width % (factor + 1) == 0:
+        factor += 1
+    if factor == 1:
+        small = np.asarray(img, dtype=np.float32)
+        return (small, 0) if return_mended else small
+    out_h, out_w = height // factor, width // factor
+    mended = 0
+    weights = row_solid_angles(height, width).astype(np.float64) * width  # per input row
+    out = np.empty((out_h, out_w, channels), dtype=np.float32)
+    for r in range(out_h):
+        rows = np.array(img[r * factor:(r + 1) * factor], dtype=np.float32)
+        bad = ~(np.isfinite(rows) & (rows >= 0.0))
+        if bad.any():
+            mended += int(np.count_nonzero(bad.any(axis=2)))
+            rows[bad] = 0.0
+        w = weights[r * factor:(r + 1) * factor]
+        block = rows.reshape(factor, out_w, factor, channels).sum(axis=2, dtype=np.float64)
+        out[r] = np.tensordot(w, block, axes=(0, 0)) / (w.sum() * factor)
+    return (out, mended) if return_mended else out

@@ -280,16 +280,18 @@ def test_relight_skips_an_object_in_edit_mode_and_relights_the_others(scene):
     b = scenes.smooth_sphere(segments=8, rings=4, location=(3.0, 0.0, 0.0))
     scenes.select_only(a, b)
     assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
-    scene.prt.strength = 0.5
     scenes.select_only(b)
     bpy.ops.object.mode_set(mode="EDIT")
     try:
+        scene.prt.strength = 0.5  # relights live: a follows, b (in Edit Mode) is left alone
         done, problems = sys.modules[MODULE].operators.relight.relight_scene(scene)
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
     assert done == [a.name] and any("Edit Mode" in p for p in problems)
     np.testing.assert_allclose(scenes.colors(a.data), 0.5, rtol=1e-5)
-    np.testing.assert_allclose(scenes.colors(b.data), 1.0, rtol=1e-5)
+    # Back in Object Mode, unedited, b catches up with the light it missed.
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(scenes.colors(b.data), 0.5, rtol=1e-5)
 
 
 def test_mirrored_object_relights_correctly_when_turned(scene):

@@ -1,0 +1,185 @@
+"""Live relighting: property updates, object motion and frame changes relight at once.
+
+A relight is: the world light turned into the object's frame (one SH rotation), one
+float32 matrix product, one ``foreach_set``. To stay within a few milliseconds for 100k
+vertices, each baked mesh's transfer is read from its attributes once and kept here
+(``_cache``), with its vertex positions. The depsgraph handler marks a mesh ``dirty``
+when its geometry changes (our own colour writes do that too); a dirty mesh's positions
+are compared with the cached ones (exact, cheap) and, if they differ, the full stale
+check runs and the mesh is refused until it is baked again.
+
+Nothing here raises into Blender: an update callback or handler that fails reports to
+the console and leaves the colours as they were.
+"""
+
+import traceback
+
+import bpy
+import numpy as np
+from bpy.app.handlers import persistent
+
+from ..prt import frames, relight
+from . import lighting, mesh_io
+from .relight import baked_objects, stale_reason, write_problem
+
+
+class _Entry:
+    def __init__(self, mesh):
+        rec = mesh.prt
+        self.order, self.channels = rec.order, rec.channels
+        self.transfer = np.ascontiguousarray(mesh_io.read_transfer(mesh, rec.order, rec.channels))
+        self.positions = mesh_io.vertex_positions(mesh)
+        self.rgba = np.ones((len(mesh.vertices), 4), dtype=np.float32)
+        self.dirty = False
+
+
+_cache: dict = {}
+_last_problems: dict = {}
+
+
+def forget(mesh=None):
+    """Drop the cached transfer of ``mesh`` (all meshes if None): after a bake."""
+    if mesh is None:
+        _cache.clear()
+    else:
+        _cache.pop(mesh.as_pointer(), None)
+
+
+def _entry(obj):
+    """The cached transfer of ``obj``'s mesh, or a reason it cannot be relit."""
+    mesh = obj.data
+    key = mesh.as_pointer()
+    entry = _cache.get(key)
+    if entry is not None and entry.dirty:
+        entry.dirty = False
+        if len(mesh.vertices) != len(entry.positions) or not np.array_equal(mesh_io.vertex_positions(mesh),
+                                                                              entry.positions):
+            entry = None
+            del _cache[key]
+    if entry is None:
+        why = write_problem(obj) or stale_reason(obj)
+        if why:
+            return None, why
+        try:
+            entry = _Entry(mesh)
+        except KeyError as missing:
+            return None, f"{obj.name}: transfer attribute {missing} is missing; re-bake"
+        _cache[key] = entry
+    elif mesh.is_editmode:
+        return None, f"{obj.name}: in Edit Mode; switch to Object Mode to relight it"
+    return entry, ""
+
+
+def relight_objects(scene, objects=None):
+    """Relight ``objects`` (default: every baked object) from the cache. Returns (names
+    relit, problems). Raises lighting.LightingError if the lighting cannot be read."""
+    objects = baked_objects(scene) if objects is None else objects
+    if not objects:
+        return [], []
+    order = max(o.data.prt.order for o in objects)
+    light, _ = lighting.scene_light(scene, order)
+    gain = np.float32(2.0 ** scene.prt.exposure)
+    done, problems, seen = [], [], set()
+    for obj in objects:
+        if obj.data.as_pointer() in seen:
+            continue
+        seen.add(obj.data.as_pointer())
+        entry, why = _entry(obj)
+        if entry is None:
+            problems.append(why)
+            continue
+        n2 = entry.order * entry.order
+        try:
+            local = relight.light_in_local_frame(light[:n2], frames.rotation_part(obj.matrix_world))
+        except ValueError as err:
+            problems.append(f"{obj.name}: {err}")
+            continue
+        rgb = relight.radiance(entry.transfer, (local * gain).astype(np.float32))
+        entry.rgba[:, :3] = rgb
+        mesh_io.write_rgba(obj.data, entry.rgba)
+        done.append(obj.name)
+    return done, problems
+
+
+def safe_relight(scene, objects=None, why="update"):
+    """relight_objects for callbacks: never raises; prints new problems once."""
+    try:
+        _, problems = relight_objects(scene, objects)
+    except lighting.LightingError as err:
+        problems = [str(err)]
+    except Exception:  # noqa: BLE001 - a callback must not raise into Blender
+        problems = [f"PRT relight failed ({why}):\n{traceback.format_exc()}"]
+    key = scene.as_pointer()
+    if problems and problems != _last_problems.get(key):
+        print("PRT Bake: " + "; ".join(problems))
+    _last_problems[key] = problems
+    return problems
+
+
+# ---------------------------------------------------------------------- triggers
+
+def on_light_change(settings, context):
+    """Update callback of the lighting properties."""
+    scene = settings.id_data
+    if isinstance(scene, bpy.types.Scene):
+        safe_relight(scene, why="lighting changed")
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph):
+    moved = []
+    for update in depsgraph.updates:
+        data = update.id.original if hasattr(update.id, "original") else update.id
+        if isinstance(data, bpy.types.Mesh) and update.is_updated_geometry:
+            entry = _cache.get(data.as_pointer())
+            if entry is not None:
+                entry.dirty = True
+        elif isinstance(data, bpy.types.Object) and data.type == "MESH" and data.data.prt.is_baked:
+            if update.is_updated_geometry:
+                entry = _cache.get(data.data.as_pointer())
+                if entry is not None:
+                    entry.dirty = True
+            if update.is_updated_transform:
+                moved.append(data)
+    if moved:
+        safe_relight(scene, moved, why="objects moved")
+
+
+@persistent
+def on_frame_change(scene, depsgraph=None):
+    """Keyframed lighting (rotation, strength, exposure) relights on every frame."""
+    settings = scene.prt
+    state = (tuple(settings.rotation), settings.strength, settings.exposure)
+    key = scene.as_pointer()
+    if _frame_state.get(key) != state:
+        _frame_state[key] = state
+        safe_relight(scene, why="frame changed")
+
+
+_frame_state: dict = {}
+
+
+@persistent
+def on_load(_):
+    forget()
+    _frame_state.clear()
+
+
+_HANDLERS = (
+    (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
+    (bpy.app.handlers.frame_change_post, on_frame_change),
+    (bpy.app.handlers.load_post, on_load),
+)
+
+
+def register():
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
+
+
+def unregister():
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
+    forget()

@@ -1,0 +1,199 @@
+"""The PRT panel and live relighting: what the artist touches, checked headless."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+
+PANELS = ("PRT_PT_main", "PRT_PT_lighting", "PRT_PT_bake", "PRT_PT_display")
+
+
+def _baked_sphere(scene, hdri="sunset", order=4, **kwargs):
+    scenes.world_with_hdri(scene, hdri)
+    obj = scenes.smooth_sphere(segments=24, rings=12, **kwargs)
+    assert bpy.ops.prt.bake(order=order, effects="UNSHADOWED") == {"FINISHED"}
+    return obj
+
+
+def test_panels_are_registered_in_the_prt_tab(addon):
+    for name in PANELS:
+        cls = getattr(bpy.types, name)
+        assert cls.bl_space_type == "VIEW_3D" and cls.bl_region_type == "UI" and cls.bl_category == "PRT"
+
+
+def test_every_setting_and_operator_property_has_a_tooltip(addon):
+    groups = [bpy.types.Scene.bl_rna.properties["prt"].fixed_type, bpy.types.Mesh.bl_rna.properties["prt"].fixed_type,
+              bpy.ops.prt.bake.get_rna_type(), bpy.ops.prt.relight.get_rna_type(), bpy.ops.prt.preview.get_rna_type()]
+    for rna in groups:
+        for prop in rna.properties:
+            if prop.identifier != "rna_type":
+                assert prop.description.strip(), f"{rna.identifier}.{prop.identifier} has no tooltip"
+
+
+def test_changing_the_light_relights_at_once(scene):
+    obj = _baked_sphere(scene)
+    before = scenes.colors(obj.data)
+    scene.prt.strength = 2.0  # no operator call: the property's update relights
+    np.testing.assert_allclose(scenes.colors(obj.data), 2.0 * before, rtol=1e-5)
+    scene.prt.exposure = -1.0
+    np.testing.assert_allclose(scenes.colors(obj.data), before, rtol=1e-5)
+
+
+def test_panel_rotation_means_a_mapping_rotation(scene):
+    """An Image source turned by the panel equals a World source whose Mapping node has
+    the same rotation (both are Blender's Euler XYZ on the lookup direction)."""
+    euler = (0.4, -0.7, 1.3)
+    image = bpy.data.images.load(scenes.hdri_path("sunrise"))
+    scenes.world_with_image(scene, image, rotation=euler)
+    obj = scenes.smooth_sphere(segments=24, rings=12)
+    assert bpy.ops.prt.bake(order=5, effects="UNSHADOWED") == {"FINISHED"}
+    world_mapped = scenes.colors(obj.data)
+    scene.prt.image = image
+    scene.prt.rotation = euler
+    scene.prt.light_source = "IMAGE"
+    np.testing.assert_allclose(scenes.colors(obj.data), world_mapped, rtol=1e-4, atol=1e-5)
+
+
+def test_quarter_turn_about_z_is_rolling_the_columns_a_quarter(scene):
+    """Turning the lookup by +90 deg about Z shows the image at azimuth phi + 90 deg, i.e.
+    u - 1/4: the same as the image with its columns rolled a quarter width to the right."""
+    src = bpy.data.images.load(scenes.hdri_path("sunset"))
+    w, h = src.size
+    pixels = np.empty(w * h * 4, dtype=np.float32)
+    src.pixels.foreach_get(pixels)
+    rolled = bpy.data.images.new("Rolled", w, h, float_buffer=True)
+    rolled.pixels.foreach_set(np.roll(pixels.reshape(h, w, 4), w // 4, axis=1).ravel())
+    scene.prt.light_source = "IMAGE"
+    scene.prt.image = rolled
+    obj = scenes.smooth_sphere(segments=24, rings=12)
+    assert bpy.ops.prt.bake(order=5, effects="UNSHADOWED") == {"FINISHED"}
+    by_rolling = scenes.colors(obj.data)
+    scene.prt.image = src
+    scene.prt.rotation = (0.0, 0.0, math.pi / 2)
+    np.testing.assert_allclose(scenes.colors(obj.data), by_rolling, rtol=1e-4, atol=1e-5)
+    scene.prt.rotation = (0.0, 0.0, -math.pi / 2)  # the other way must differ: the test can fail
+    assert np.abs(scenes.colors(obj.data) - by_rolling).max() > 0.05
+
+
+def test_moving_the_object_relights_it_and_turning_both_changes_nothing(scene):
+    obj = _baked_sphere(scene)
+    still = scenes.colors(obj.data)
+    euler = (0.3, 0.9, -1.2)
+    obj.rotation_euler = euler
+    bpy.context.view_layer.update()  # the depsgraph handler relights the moved object
+    turned = scenes.colors(obj.data)
+    assert np.abs(turned - still).max() > 0.05
+    # independent check: the same turned sphere baked afresh gives the same colours
+    fresh = scenes.smooth_sphere(segments=24, rings=12, rotation=euler, location=(4.0, 0.0, 0.0))
+    scenes.select_only(fresh)
+    assert bpy.ops.prt.bake(order=4, effects="UNSHADOWED") == {"FINISHED"}
+    np.testing.assert_allclose(turned, scenes.colors(fresh.data), rtol=1e-4, atol=1e-5)
+    # object and light turned together (about Z, the light's Mapping meaning): unchanged
+    obj.rotation_euler = (0.0, 0.0, 0.7)
+    scene.prt.rotation = (0.0, 0.0, -0.7)  # lookup turned back: the light turns with the object
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(scenes.colors(obj.data), still, rtol=1e-4, atol=1e-5)
+
+
+def test_keyframed_rotation_plays(scene):
+    obj = _baked_sphere(scene)
+    settings = scene.prt
+    settings.rotation = (0.0, 0.0, 0.0)
+    settings.keyframe_insert("rotation", frame=1)
+    settings.rotation = (0.0, 0.0, math.pi)
+    settings.keyframe_insert("rotation", frame=11)
+    scene.frame_set(6)
+    at_six = scenes.colors(obj.data)
+    angle = settings.rotation[2]
+    assert 0.2 < angle < math.pi - 0.2
+    scene.animation_data_clear()
+    settings.rotation = (0.0, 0.0, angle)
+    np.testing.assert_allclose(at_six, scenes.colors(obj.data), rtol=1e-4, atol=1e-5)
+
+
+def test_stale_bake_is_refused_live_and_others_still_relight(scene):
+    scenes.world_with_hdri(scene, "forest")
+    a = scenes.smooth_sphere(segments=16, rings=8)
+    b = scenes.smooth_sphere(segments=16, rings=8, location=(3.0, 0.0, 0.0))
+    scenes.select_only(a, b)
+    assert bpy.ops.prt.bake(order=3, effects="UNSHADOWED") == {"FINISHED"}
+    a_before, b_before = scenes.colors(a.data), scenes.colors(b.data)
+    b.data.vertices[0].co.z += 0.3
+    b.data.update()
+    bpy.context.view_layer.update()
+    scene.prt.strength = 3.0
+    np.testing.assert_allclose(scenes.colors(a.data), 3.0 * a_before, rtol=1e-5)
+    np.testing.assert_array_equal(scenes.colors(b.data), b_before)
+
+
+def _image(name, width, height, rgba, float_buffer=True):
+    image = bpy.data.images.new(name, width, height, float_buffer=float_buffer, alpha=True)
+    image.pixels.foreach_set(np.tile(np.asarray(rgba, np.float32), width * height))
+    return image
+
+
+@pytest.mark.parametrize("case", ["missing_file", "one_pixel", "byte_png", "alpha", "world_without_nodes"])
+def test_bad_lighting_never_raises_from_an_update(scene, tmp_path, case, capsys):
+    obj = _baked_sphere(scene, hdri="forest")
+    before = scenes.colors(obj.data)
+    if case == "missing_file":
+        image = bpy.data.images.new("Gone", 8, 4, float_buffer=True)
+        image.filepath = str(tmp_path / "gone.exr")
+        image.source = "FILE"
+        scene.prt.image = image
+        scene.prt.light_source = "IMAGE"  # refused: colours stay, a message is printed
+        np.testing.assert_array_equal(scenes.colors(obj.data), before)
+        assert "has no pixels" in capsys.readouterr().out
+    elif case == "one_pixel":
+        scene.prt.image = _image("Tiny", 1, 1, (0.5, 0.5, 0.5, 1.0))
+        scene.prt.light_source = "IMAGE"
+        np.testing.assert_allclose(scenes.colors(obj.data), 0.5, rtol=1e-4)
+    elif case == "byte_png":
+        path = str(tmp_path / "grey.png")
+        png = _image("Grey", 16, 8, (0.5, 0.5, 0.5, 1.0), float_buffer=False)
+        png.filepath_raw = path
+        png.file_format = "PNG"
+        png.save()
+        loaded = bpy.data.images.load(path)
+        assert not loaded.is_float
+        scene.prt.image = loaded
+        scene.prt.light_source = "IMAGE"
+        linear = ((round(0.5 * 255) / 255 + 0.055) / 1.055) ** 2.4  # sRGB 8-bit 0.5, decoded
+        np.testing.assert_allclose(scenes.colors(obj.data), linear, rtol=2e-3)
+    elif case == "alpha":
+        scene.prt.image = _image("Seethrough", 8, 4, (0.25, 0.25, 0.25, 0.0))
+        scene.prt.light_source = "IMAGE"  # alpha is not light: the RGB lights
+        np.testing.assert_allclose(scenes.colors(obj.data), 0.25, rtol=1e-4)
+    else:
+        world = bpy.data.worlds.new("Bare")
+        scenes._use_nodes(world)
+        world.node_tree.nodes.clear()
+        scene.world = world
+        scene.prt.strength = 0.7  # refused: no Background; colours stay
+        np.testing.assert_array_equal(scenes.colors(obj.data), before)
+        assert "no Background" in capsys.readouterr().out
+
+
+def test_preview_switches_the_view_and_back(scene):
+    views = [s for w in bpy.context.window_manager.windows for a in w.screen.areas
+             for s in a.spaces if s.type == "VIEW_3D"]
+    if not views:
+        pytest.skip("this headless session has no 3D view")
+    shading = views[0].shading
+    before = (shading.type, shading.color_type, shading.light)
+    assert bpy.ops.prt.preview() == {"FINISHED"}
+    assert (shading.type, shading.color_type, shading.light) == ("SOLID", "VERTEX", "FLAT")
+    assert bpy.ops.prt.preview() == {"FINISHED"}
+    assert (shading.type, shading.color_type, shading.light) == before
+
+
+def test_live_relight_leaves_the_users_active_colour_attribute(scene):
+    obj = _baked_sphere(scene)
+    mine = obj.data.color_attributes.new("Mine", "FLOAT_COLOR", "POINT")
+    obj.data.color_attributes.active_color = mine
+    scene.prt.strength = 1.5
+    bpy.context.view_layer.update()
+    assert obj.data.color_attributes.active_color_name == "Mine"
