@@ -3,7 +3,7 @@
 #   make test    build the extension, run all tests (Blender 5.0 as a module)
 #   make test-4.2  the Blender-side tests again under Blender 4.2 LTS
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder
-#   make bench   benchmarks (tests/bench: SH core, bake), printed and written to tests/bench/results
+#   make bench   benchmarks (tests/bench: SH core, bake, live relight), printed and written to tests/bench/results
 
 # bpy wheels exist for CPython 3.11 only
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -72,6 +72,7 @@ test-4.2: $(VENV42)/.installed $(ZIP)
 bench: $(VENV)/.installed
 	$(PY) tests/bench/sh_bench.py
 	$(PY) tests/bench/bake_bench.py
+	$(PY) tests/bench/relight_bench.py
 
 clean:
 	rm -rf dist out wheels

@@ -27,7 +27,11 @@ class _Entry:
     def __init__(self, mesh):
         rec = mesh.prt
         self.order, self.channels = rec.order, rec.channels
-        self.transfer = np.ascontiguousarray(mesh_io.read_transfer(mesh, rec.order, rec.channels))
+        transfer = mesh_io.read_transfer(mesh, rec.order, rec.channels)
+        # One contiguous (V, n2) block per channel: a relight is then one float32
+        # matrix-vector product per channel, the fastest form BLAS has for it.
+        self.channel_transfers = ([np.ascontiguousarray(transfer)] if rec.channels == 1 else
+                                  [np.ascontiguousarray(transfer[:, :, c]) for c in range(3)])
         self.positions = mesh_io.vertex_positions(mesh)
         self.rgba = np.ones((len(mesh.vertices), 4), dtype=np.float32)
         self.dirty = False
@@ -94,8 +98,12 @@ def relight_objects(scene, objects=None):
         except ValueError as err:
             problems.append(f"{obj.name}: {err}")
             continue
-        rgb = relight.radiance(entry.transfer, (local * gain).astype(np.float32))
-        entry.rgba[:, :3] = rgb
+        light32 = (local * gain).astype(np.float32)
+        if entry.channels == 1:
+            entry.rgba[:, :3] = entry.channel_transfers[0] @ light32
+        else:
+            for c, block in enumerate(entry.channel_transfers):
+                entry.rgba[:, c] = block @ light32[:, c]
         mesh_io.write_rgba(obj.data, entry.rgba)
         done.append(obj.name)
     return done, problems
@@ -114,6 +122,16 @@ def safe_relight(scene, objects=None, why="update"):
         print("PRT Bake: " + "; ".join(problems))
     _last_problems[key] = problems
     return problems
+
+
+def known_problem(obj) -> str:
+    """The last live relight's reason for refusing ``obj`` ('' if none): lets the panel
+    say "stale" without hashing the mesh while it draws."""
+    for problems in _last_problems.values():
+        for p in problems:
+            if p.startswith(f"{obj.name}:"):
+                return p
+    return ""
 
 
 # ---------------------------------------------------------------------- triggers

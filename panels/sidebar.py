@@ -6,7 +6,7 @@ negative-light readout comes from the lighting module's cache).
 
 import bpy
 
-from ..operators import lighting
+from ..operators import lighting, live
 
 
 class _PRTPanel:
@@ -85,7 +85,8 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         if not rec.is_baked:
             box.label(text=f"{obj.name}: needs a bake", icon="ERROR")
             return
-        if len(obj.data.vertices) != rec.vertex_count:  # the full hash is too slow to draw
+        problem = live.known_problem(obj)  # the full hash is too slow to compute in draw()
+        if len(obj.data.vertices) != rec.vertex_count or "re-bake" in problem:
             box.label(text=f"{obj.name}: stale, re-bake (the mesh changed)", icon="ERROR")
         col = box.column(align=True)
         col.label(text=f"{rec.effects}, order {rec.order}, {rec.channels} channel(s)", icon="CHECKMARK")

@@ -120,7 +120,12 @@ def test_background_bake_prints_progress(tmp_path):
         "mod = obj.modifiers.new('s', 'SUBSURF'); mod.levels = 3\n"
         "bpy.ops.object.modifier_apply(modifier='s')\n"
         "bpy.context.scene.world = bpy.data.worlds.new('W')\n"
-        "print(bpy.ops.prt.bake(order=4, rays=1024, bounces=1, effects='INTERREFLECTED'))\n"
+        "print(bpy.ops.prt.bake(order=4, rays=1024, bounces=1, effects='INTERREFLECTED'), flush=True)\n"
+        # bpy 4.2 as a module crashes at exit once a property update callback exists (a
+        # Blender bug, not in 5.0 or the Blender binary): leave as the README advises.
+        "import os\n"
+        "if bpy.app.version < (5, 0, 0) and not bpy.app.binary_path:\n"
+        "    sys.stdout.flush(); os._exit(0)\n"
     )
     run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]

@@ -45,14 +45,25 @@ def test_installed_extension_exposes_operators_and_settings(addon):
     assert {"light_source", "image", "rotation", "strength", "exposure"} <= set(bpy.types.Scene.bl_rna.properties["prt"].fixed_type.properties.keys())
 
 
+PANELS = ("PRT_PT_main", "PRT_PT_lighting", "PRT_PT_bake", "PRT_PT_display")
+OPERATORS = ("PRT_OT_bake", "PRT_OT_relight", "PRT_OT_preview")
+
+
+def live_handlers():
+    lists = (bpy.app.handlers.depsgraph_update_post, bpy.app.handlers.frame_change_post, bpy.app.handlers.load_post)
+    return sum(1 for handlers in lists for fn in handlers if fn.__module__.startswith(MODULE))
+
+
 def test_disable_and_enable_twice(addon):
     for _ in range(2):
         addon_utils.disable(MODULE, default_set=True)
         assert not hasattr(bpy.types.Scene, "prt") and not hasattr(bpy.types, "PRT_OT_bake")
-        assert not hasattr(bpy.types, "PRT_PT_main")
+        assert not any(hasattr(bpy.types, name) for name in PANELS + OPERATORS)
+        assert live_handlers() == 0
         addon_utils.enable(MODULE, default_set=True)
         assert hasattr(bpy.types.Scene, "prt") and hasattr(bpy.types.Mesh, "prt")
-        assert hasattr(bpy.types, "PRT_OT_bake") and hasattr(bpy.types, "PRT_PT_main")
+        assert all(hasattr(bpy.types, name) for name in PANELS + OPERATORS)
+        assert live_handlers() == 3
 
 
 def test_enabling_does_not_import_embreex(tmp_path):

@@ -197,3 +197,70 @@ def test_live_relight_leaves_the_users_active_colour_attribute(scene):
     scene.prt.strength = 1.5
     bpy.context.view_layer.update()
     assert obj.data.color_attributes.active_color_name == "Mine"
+
+
+def test_rgb_transfer_relights_live_per_channel(scene):
+    """Coloured albedo bakes three channels; the live path (one product per channel)
+    gives what the bake's own relight gives, and scales with strength."""
+    scenes.world_with_hdri(scene, "sunrise")
+    obj = scenes.suzanne(levels=0)
+    scenes.white_diffuse(obj, (0.9, 0.5, 0.2))
+    assert bpy.ops.prt.bake(order=3, rays=32, bounces=1, effects="INTERREFLECTED") == {"FINISHED"}
+    assert obj.data.prt.channels == 3
+    baked = scenes.colors(obj.data)
+    scene.prt.strength = 2.0
+    np.testing.assert_allclose(scenes.colors(obj.data), 2.0 * baked, rtol=1e-4, atol=1e-6)
+
+
+class _Layout:
+    """A stand-in for UILayout: records what a panel draws and checks that every
+    property it shows exists (a typo would otherwise only show in the UI)."""
+
+    def __init__(self, log):
+        self.log = log
+        self.use_property_split = self.use_property_decorate = self.active = self.enabled = True
+
+    def prop(self, data, name, **_):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **_):
+        self.log.append(("operator", idname))
+        module, op = idname.split(".")
+        rna = getattr(getattr(bpy.ops, module), op).get_rna_type()
+        log = self.log
+
+        class _Props:
+            def __setattr__(self, key, value):
+                assert key in rna.properties, f"{idname} has no property {key!r}"
+                log.append(("set", key))
+
+        return _Props()
+
+    def template_ID(self, data, name, **_):
+        assert name in data.bl_rna.properties
+        self.log.append(("template_ID", name))
+
+    def label(self, text="", **_):
+        self.log.append(("label", text))
+
+    def __getattr__(self, _name):  # row, column, box, split, separator...
+        return lambda *args, **kwargs: self
+
+
+@pytest.mark.parametrize("baked", [False, True])
+def test_every_panel_draws(scene, baked):
+    obj = _baked_sphere(scene) if baked else scenes.smooth_sphere(segments=8, rings=4)
+    bpy.context.view_layer.objects.active = obj
+    logs = {}
+    for name in PANELS:
+        log = logs[name] = []
+        panel = getattr(bpy.types, name)
+        holder = type("Holder", (), {"layout": _Layout(log), "_split": staticmethod(lambda layout: layout),
+                                      "_record": staticmethod(getattr(panel, "_record", lambda *a: None))})()
+        panel.draw(holder, bpy.context)
+        assert log, name
+    bake_labels = " ".join(t for kind, t in logs["PRT_PT_bake"] if kind == "label")
+    assert ("needs a bake" in bake_labels) is (not baked)
+    assert ("order 4" in bake_labels) is baked
+    assert ("operator", "prt.bake") in logs["PRT_PT_bake"]
