@@ -75,10 +75,6 @@ class Transport:
     def entries(self) -> int:
         return len(self.rows)
 
-    @property
-    def nbytes(self) -> int:
-        return self.rows.nbytes + self.cols.nbytes + self.weights.nbytes
-
     def apply(self, values: np.ndarray, map_fn=None) -> np.ndarray:
         """(count, ...) -> (count, ...): each row's weighted sum of the values it hits.
 

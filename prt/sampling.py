@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-__all__ = ["hemisphere_set", "spin_angles", "normal_angles", "normal_cos_sin", "frames", "world_directions"]
+__all__ = ["hemisphere_set", "spin_angles", "normal_cos_sin", "frames", "world_directions"]
 
 _PLASTIC = 1.32471795724474602596  # R2 sequence: x_k = frac(0.5 + k / g^(1, 2))
 _MASK64 = np.uint64(0xFFFFFFFFFFFFFFFF)
@@ -53,13 +53,6 @@ def spin_angles(seed: int, vertex_ids) -> np.ndarray:
     key = _splitmix64(np.full(ids.shape, int(seed) & 0xFFFFFFFFFFFFFFFF, dtype=np.uint64))
     h = _splitmix64(key ^ ids.astype(np.uint64))
     return (h >> np.uint64(11)).astype(np.float64) * (2.0 * math.pi / 2.0**53)
-
-
-def normal_angles(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Polar angle theta (from +Z) and azimuth phi of unit normals (V, 3)."""
-    theta = np.arctan2(np.hypot(normals[:, 0], normals[:, 1]), normals[:, 2])
-    phi = np.arctan2(normals[:, 1], normals[:, 0])
-    return theta, phi
 
 
 def normal_cos_sin(normals: np.ndarray):

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import bounce, raytrace, sampling, sh
 
-__all__ = ["SharedSet", "ChunkResult", "trace_slice"]
+__all__ = ["SharedSet", "SliceResult", "trace_slice"]
 
 _GRID = 2.0 ** -32
 
@@ -38,12 +38,12 @@ class SharedSet:
         self.cosine = band * zenith  # analytic local transfer of a white, open vertex
 
 
-class ChunkResult:
-    """What tracing rays [start, stop) of a chunk of vertices found.
+class SliceResult:
+    """What tracing rays [start, stop) of a slice of vertices found.
 
     ``blocked`` (V, n2): sum over blocked rays of y(d_k) (not yet divided by R);
     ``blocked_count`` (V,): how many rays were blocked; ``entries``: for bounces, the
-    transport entries (row in the chunk, col, weight) of the blocked rays, else None."""
+    transport entries (row in the slice, col, weight) of the blocked rays, else None."""
 
     def __init__(self, blocked, blocked_count, entries):
         self.blocked = blocked
@@ -52,7 +52,7 @@ class ChunkResult:
 
 
 def trace_slice(scene, positions, normals, frames_v, shared: SharedSet, start: int, stop: int,
-                receivers=None) -> ChunkResult:
+                receivers=None) -> SliceResult:
     """Trace rays ``start:stop`` of the shared set from each vertex of a slice, on the
     calling thread (callers run slices on ``scene``'s threads).
 
@@ -60,11 +60,11 @@ def trace_slice(scene, positions, normals, frames_v, shared: SharedSet, start: i
     ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries
     (rows relative to the slice)."""
     origins = scene.origins(positions, normals)
-    blocked, counts, entries = _trace_slice(scene, origins, frames_v, shared, start, stop, receivers, 0)
-    return ChunkResult(blocked, counts, entries)
+    blocked, counts, entries = _trace_slice(scene, origins, frames_v, shared, start, stop, receivers)
+    return SliceResult(blocked, counts, entries)
 
 
-def _trace_slice(scene, origins, frames_v, shared, start, stop, receivers, first_row):
+def _trace_slice(scene, origins, frames_v, shared, start, stop, receivers):
     local = shared.local[start:stop]
     rays_each = local.shape[0]
     dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
@@ -77,7 +77,7 @@ def _trace_slice(scene, origins, frames_v, shared, start, stop, receivers, first
         hit = tri >= 0
         flat = np.nonzero(hit)[0]
         blocked = hit.reshape(-1, rays_each)
-        rows = flat // rays_each + first_row
+        rows = flat // rays_each
         entries = bounce.entries_from_hits(rows, tri[flat], u[flat], v[flat], dirs[flat], receivers)
     else:
         blocked = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
