@@ -49,10 +49,13 @@ def forget(mesh=None):
         _cache.pop(mesh.as_pointer(), None)
 
 
-def _entry(obj):
-    """The cached transfer of ``obj``'s mesh, or a reason it cannot be relit."""
+def _entry(obj, verify=False):
+    """The cached transfer of ``obj``'s mesh, or a reason it cannot be relit. ``verify``
+    drops the cached copy and runs the full stale check (the Relight operator)."""
     mesh = obj.data
     key = mesh.as_pointer()
+    if verify:
+        _cache.pop(key, None)
     entry = _cache.get(key)
     if entry is not None and entry.dirty:
         entry.dirty = False
@@ -74,21 +77,40 @@ def _entry(obj):
     return entry, ""
 
 
-def relight_objects(scene, objects=None):
+def _one_user_per_mesh(objects):
+    """First object of each mesh, and warnings where a mesh's users are turned
+    differently (a mesh holds one set of colours)."""
+    users, problems = {}, []
+    for obj in objects:
+        users.setdefault(obj.data.as_pointer(), []).append(obj)
+    chosen = []
+    for group in users.values():
+        chosen.append(group[0])
+        r0 = np.array(group[0].matrix_world.to_3x3())
+        turned = [o.name for o in group[1:] if not np.allclose(np.array(o.matrix_world.to_3x3()), r0, atol=1e-6)]
+        if turned:
+            problems.append(f"{group[0].data.name}: shared with {', '.join(turned)}, which are turned differently; "
+                            f"its colours are lit for {group[0].name} (make the mesh single-user for each its own)")
+    return chosen, problems
+
+
+def relight_objects(scene, objects=None, verify=False):
     """Relight ``objects`` (default: every baked object) from the cache. Returns (names
-    relit, problems). Raises lighting.LightingError if the lighting cannot be read."""
+    relit, problems); an object that cannot be relit is skipped with its reason, the
+    others still relight. ``verify`` re-reads and fully re-checks every bake. Raises
+    lighting.LightingError if the lighting cannot be read."""
     objects = baked_objects(scene) if objects is None else objects
     if not objects:
         return [], []
     order = max(o.data.prt.order for o in objects)
-    light, _ = lighting.scene_light(scene, order)
+    light, note = lighting.scene_light(scene, order)
     gain = np.float32(2.0 ** scene.prt.exposure)
-    done, problems, seen = [], [], set()
+    objects, problems = _one_user_per_mesh(objects)
+    if "mended" in note:
+        problems.append(f"Lighting {note}")
+    done = []
     for obj in objects:
-        if obj.data.as_pointer() in seen:
-            continue
-        seen.add(obj.data.as_pointer())
-        entry, why = _entry(obj)
+        entry, why = _entry(obj, verify)
         if entry is None:
             problems.append(why)
             continue

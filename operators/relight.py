@@ -44,55 +44,14 @@ def colors_from_transfer(obj, transfer: np.ndarray, light_world: np.ndarray, exp
     return rgb
 
 
-def _one_user_per_mesh(objects):
-    """First object of each mesh, and warnings where a mesh's users are turned
-    differently (a mesh holds one set of colours)."""
-    users, problems = {}, []
-    for obj in objects:
-        users.setdefault(obj.data.as_pointer(), []).append(obj)
-    chosen = []
-    for group in users.values():
-        chosen.append(group[0])
-        r0 = np.array(group[0].matrix_world.to_3x3())
-        turned = [o.name for o in group[1:] if not np.allclose(np.array(o.matrix_world.to_3x3()), r0, atol=1e-6)]
-        if turned:
-            problems.append(f"{group[0].data.name}: shared with {', '.join(turned)}, which are turned differently; "
-                            f"its colours are lit for {group[0].name} (make the mesh single-user for each its own)")
-    return chosen, problems
-
-
 def relight_scene(scene, objects=None) -> tuple[list, list]:
-    """Relight ``objects`` (default: every baked object of the scene). Returns (names
-    relit, problems); an object that cannot be relit is skipped with its reason, the
-    others still relight. Raises lighting.LightingError when the lighting itself cannot
-    be read."""
-    objects = baked_objects(scene) if objects is None else objects
-    if not objects:
-        return [], []
-    order = max(o.data.prt.order for o in objects)
-    light, note = lighting.scene_light(scene, order)
-    objects, problems = _one_user_per_mesh(objects)
-    if "mended" in note:
-        problems.append(f"Lighting {note}")
-    done = []
-    for obj in objects:
-        why = write_problem(obj) or stale_reason(obj)
-        if why:
-            problems.append(why)
-            continue
-        rec = obj.data.prt
-        try:
-            transfer = mesh_io.read_transfer(obj.data, rec.order, rec.channels)
-            rgb = colors_from_transfer(obj, transfer, light, scene.prt.exposure)
-        except KeyError as missing:
-            problems.append(f"{obj.name}: transfer attribute {missing} is missing; re-bake")
-            continue
-        except ValueError as err:
-            problems.append(f"{obj.name}: {err}")
-            continue
-        mesh_io.write_colors(obj.data, rgb)
-        done.append(obj.name)
-    return done, problems
+    """Relight ``objects`` (default: every baked object of the scene), re-checking each
+    bake in full: the live path (``live.relight_objects``) with ``verify``. Returns
+    (names relit, problems). Raises lighting.LightingError when the lighting itself
+    cannot be read."""
+    from . import live  # live imports this module's helpers
+
+    return live.relight_objects(scene, objects, verify=True)
 
 
 class PRT_OT_relight(bpy.types.Operator):
