@@ -1,0 +1,65 @@
+"""The shared test models bake through ``bpy.ops.prt.bake`` at orders 2 to 8, finite.
+
+The teapot (open, non-manifold, degenerate pole triangles), the Stanford bunny (a scan
+with holes, 0.15 units across, 35,947 vertices) and fandisk (sharp creases, flat
+regions), from ``../shared/models`` beside the repository, imported as OBJ (no
+materials: Blender's default grey 0.8). Few rays, so it stays fast; every effects mode
+takes its turn over the orders. Under a uniform World of radiance 1 the colours must
+equal sqrt(4 pi) times the stored coefficient 0 and lie within [0, 0.8] (energy
+conservation: shadows only take light away, a bounce returns at most what was blocked).
+Then a sun HDRI relights the last bake: still finite.
+"""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+from installed import ROOT
+
+MODELS = ROOT.parent / "shared" / "models"
+ORDERS = range(2, 9)
+EFFECTS = ("INTERREFLECTED", "SHADOWED", "AUTO", "INTERREFLECTED", "UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+GREY = 0.8  # Blender's default surface, what a mesh without material bakes
+
+
+def _stored_transfer(mesh, order):
+    """(V, order**2) float32 from the _prt_ attributes, read here (not by the add-on)."""
+    names = sorted(a.name for a in mesh.attributes if a.name.startswith("_prt_"))
+    assert names == [f"_prt_{j:03d}" for j in range(order * order)]
+    out = np.empty((len(mesh.vertices), order * order), dtype=np.float32)
+    for j, name in enumerate(names):
+        attr = mesh.attributes[name]
+        assert attr.data_type == "FLOAT" and attr.domain == "POINT"  # grey albedo: one channel
+        attr.data.foreach_get("value", out[:, j])
+    return out
+
+
+@pytest.mark.parametrize("model", ["teapot", "stanford-bunny", "fandisk"])
+def test_shared_model_bakes_finite_at_orders_2_to_8(scene, model):
+    path = MODELS / f"{model}.obj"
+    assert path.is_file(), f"{path} is missing: the shared models live in ../shared/models beside the repository"
+    scenes.uniform_world(scene)
+    bpy.ops.wm.obj_import(filepath=str(path))
+    obj = bpy.context.selected_objects[0]
+    scenes.select_only(obj)
+    mesh = obj.data
+    assert len(mesh.materials) == 0
+    for order, effects in zip(ORDERS, EFFECTS):
+        assert bpy.ops.prt.bake(order=order, rays=16, bounces=2, effects=effects) == {"FINISHED"}, (order, effects)
+        transfer = _stored_transfer(mesh, order)
+        colours = scenes.colors(mesh)
+        where = f"{model}, order {order}, {effects} ({mesh.prt.effects})"
+        assert mesh.prt.is_baked and mesh.prt.order == order and mesh.prt.vertex_count == len(mesh.vertices), where
+        assert np.all(np.isfinite(transfer)) and np.all(np.isfinite(colours)), where
+        np.testing.assert_allclose(colours, np.repeat(transfer[:, :1], 3, axis=1) * math.sqrt(4.0 * math.pi),
+                                   rtol=1e-5, atol=1e-6, err_msg=where)
+        assert colours.min() >= -1e-6 and colours.max() <= GREY + 1e-5, (where, colours.min(), colours.max())
+        if effects != "UNSHADOWED":
+            assert colours.mean() < GREY - 1e-3, where  # the shadows are there
+    scenes.world_with_hdri(scene, "sunrise")  # sun of 34,560
+    assert bpy.ops.prt.relight() == {"FINISHED"}
+    lit = scenes.colors(mesh)
+    assert np.all(np.isfinite(lit)) and lit.max() > 0.1, model
