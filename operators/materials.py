@@ -9,6 +9,8 @@ node mix) is not evaluated: the slot bakes as Blender's default grey, 0.8, with 
 
 import numpy as np
 
+from .mesh_io import corner_vertices
+
 DEFAULT_ALBEDO = 0.8  # Blender's default surface
 
 
@@ -65,26 +67,35 @@ def _attribute_per_vertex(mesh, name, corner_vertex):
 
 
 def _corner_mean(values, corner_vertex, count):
-    total = np.zeros((count, values.shape[1]))
-    np.add.at(total, corner_vertex, values)
-    hits = np.bincount(corner_vertex, minlength=count)[:, None]
-    return np.where(hits > 0, total / np.maximum(hits, 1), DEFAULT_ALBEDO)
+    """(V, 3) mean of the corners' values (L, 3) at each vertex; DEFAULT_ALBEDO at a
+    vertex no face uses."""
+    hits = np.bincount(corner_vertex, minlength=count)
+    total = np.stack([np.bincount(corner_vertex, weights=values[:, c], minlength=count) for c in range(3)], axis=1)
+    return np.where(hits[:, None] > 0, total / np.maximum(hits, 1)[:, None], DEFAULT_ALBEDO)
+
+
+def _corner_slots(mesh, slot_count):
+    """(L,) material slot of each face corner, or None when every face uses slot 0."""
+    index = mesh.attributes.get("material_index")
+    if slot_count == 1 or index is None or index.domain != "FACE":
+        return None
+    face_slot = np.empty(len(mesh.polygons), dtype=np.int32)
+    index.data.foreach_get("value", face_slot)
+    loop_total = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_total", loop_total)
+    return np.repeat(np.clip(face_slot, 0, slot_count - 1), loop_total)
 
 
 def vertex_albedo(obj, mesh) -> tuple[np.ndarray, list]:
     """(V, 3) albedo of ``mesh`` (``obj``'s, evaluated or base) and notes."""
     count = len(mesh.vertices)
-    corner_vertex = np.empty(len(mesh.loops), dtype=np.int64)
-    mesh.loops.foreach_get("vertex_index", corner_vertex)
+    corner_vertex = corner_vertices(mesh)
     slots = [s.material for s in obj.material_slots] or [None]
     per_slot = [_slot_albedo(m) for m in slots]
     notes = sorted({n for _, _, n in per_slot if n})
-    face_slot = np.zeros(len(mesh.polygons), dtype=np.int64)
-    mesh.polygons.foreach_get("material_index", face_slot)
-    face_slot = np.clip(face_slot, 0, len(per_slot) - 1)
-    loop_total = np.empty(len(mesh.polygons), dtype=np.int64)
-    mesh.polygons.foreach_get("loop_total", loop_total)
-    corner_slot = np.repeat(face_slot, loop_total)
+    corner_slot = _corner_slots(mesh, len(per_slot))
+    if corner_slot is None:
+        corner_slot = np.zeros(len(corner_vertex), dtype=np.int32)
     corner_rgb = np.empty((len(corner_vertex), 3))
     for index, (color, attribute, _) in enumerate(per_slot):
         mask = corner_slot == index

@@ -42,9 +42,30 @@ class Geometry:
 
 
 def _vertex_array(mesh, prop: str) -> np.ndarray:
+    """(V, 3) float32 vertex ``co`` (local) or ``normal``. Blender's own arrays (the
+    ``position`` attribute, ``vertex_normals``) copy in one go; the vertex collection's
+    properties go item by item, about a hundred times slower, so they are the fallback."""
     arr = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-    mesh.vertices.foreach_get(prop, arr)
+    position = mesh.attributes.get("position") if prop == "co" else None
+    if position is not None and position.data_type == "FLOAT_VECTOR" and position.domain == "POINT":
+        position.data.foreach_get("vector", arr)
+    elif prop == "normal" and hasattr(mesh, "vertex_normals"):
+        mesh.vertex_normals.foreach_get("vector", arr)
+    else:
+        mesh.vertices.foreach_get(prop, arr)
     return arr.reshape(-1, 3)
+
+
+def corner_vertices(mesh) -> np.ndarray:
+    """(L,) int32: the vertex of each face corner (loop), from Blender's ``.corner_vert``
+    array where it is exposed (one copy), else from the loops."""
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    attr = mesh.attributes.get(".corner_vert")
+    if attr is not None and attr.data_type == "INT" and attr.domain == "CORNER" and len(attr.data) == len(corners):
+        attr.data.foreach_get("value", corners)
+    else:
+        mesh.loops.foreach_get("vertex_index", corners)
+    return corners
 
 
 def _triangles(mesh) -> np.ndarray:
@@ -57,20 +78,24 @@ def _triangles(mesh) -> np.ndarray:
 def geometry_hash(mesh) -> str:
     """Hash of the base mesh's vertex positions and face corners: changes when the mesh
     is edited, not when the object moves."""
-    corners = np.empty(len(mesh.loops), dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", corners)
     h = hashlib.blake2b(digest_size=12)
     h.update(_vertex_array(mesh, "co").tobytes())
-    h.update(corners.tobytes())
+    h.update(corner_vertices(mesh).tobytes())
     return h.hexdigest()
+
+
+def _transformed(points, matrix):
+    """(V, 3) float64 rows of ``points`` times ``matrix`` (3, 3): ``points @ matrix.T``
+    without BLAS, whose threads would stay busy-waiting on the cores the rays need next."""
+    return np.einsum("vj,ij->vi", points.astype(np.float64), matrix)
 
 
 def _world(obj, mesh):
     """World positions, unit world normals and validity of ``mesh``'s vertices."""
     world = np.array(obj.matrix_world, dtype=np.float64)
-    positions = _vertex_array(mesh, "co").astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+    positions = _transformed(_vertex_array(mesh, "co"), world[:3, :3]) + world[:3, 3]
     # Inverse transpose: right for normals under non-uniform scale.
-    n = _vertex_array(mesh, "normal").astype(np.float64) @ frames.normal_matrix(world).T
+    n = _transformed(_vertex_array(mesh, "normal"), frames.normal_matrix(world))
     length = np.linalg.norm(n, axis=1)
     valid = np.isfinite(length) & (length > 1e-8) & np.all(np.isfinite(positions), axis=1)
     n = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0)
@@ -106,7 +131,7 @@ def read_occluder(obj, depsgraph):
     mesh = evaluated.to_mesh()
     try:
         world = np.array(obj.matrix_world, dtype=np.float64)
-        positions = _vertex_array(mesh, "co").astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+        positions = _transformed(_vertex_array(mesh, "co"), world[:3, :3]) + world[:3, 3]
         return positions, _triangles(mesh)
     finally:
         evaluated.to_mesh_clear()

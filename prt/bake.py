@@ -45,6 +45,7 @@ EFFECTS = ("AUTO", "UNSHADOWED", "SHADOWED", "INTERREFLECTED")
 BOUNCE_CUTOFF = 0.005
 _BYTES_PER_RAY = 96  # directions, origins, hit records, blocked mask, while tracing
 _GREY = 1e-4
+_ROWS_PER_TURN = 4096  # rows turned to world space per task
 
 
 class BakeError(ValueError):
@@ -150,11 +151,12 @@ class Bake:
                 blocked, counts, entries = yield from self._trace(scene, shared, want_hits)
                 if s.effects == "AUTO" and not counts.any():
                     plan = ("cosine only", f"no ray of a {self._probe_rays()}-ray probe per vertex was blocked")
+            map_fn = scene.map if scene is not None else None
             if plan is not None:
-                direct = self._direct(np.zeros((self.active.size, n2)), channels)
+                direct = self._direct(np.zeros((self.active.size, n2)), channels, map_fn)
                 effects, reason, bounces = plan[0], plan[1], 0
             else:
-                direct = self._direct(blocked / s.rays, channels)
+                direct = self._direct(blocked / s.rays, channels, map_fn)
                 effects, reason, bounces = "shadows", "the mesh can occlude itself", 0
                 if not want_hits and s.effects == "AUTO" and s.bounces > 0:
                     reason = f"albedo at most {BOUNCE_CUTOFF:.1%}, so bounces cannot matter"
@@ -224,7 +226,10 @@ class Bake:
         s, g, a = self.settings, self.group, self.active
         blocked = np.zeros((a.size, s.order ** 2))
         counts = np.zeros(a.size, dtype=np.int64)
-        spins = sampling.spin_angles(s.seed, g.vertex_ids[a])
+        # Per vertex once, not per slice: float32 frames (directions are float32) and
+        # normalised origins.
+        frames_a = sampling.frames(g.normals[a], sampling.spin_angles(s.seed, g.vertex_ids[a])).astype(np.float32)
+        origins_a = scene.origins(g.positions[a], g.normals[a])
         receivers = None
         if want_hits:
             receivers = bounce.Receivers(g.triangles, geometry.triangle_normals(g.positions, g.triangles), s.rays)
@@ -233,11 +238,8 @@ class Bake:
         progress = 0.0
 
         def trace(rows, first, last):
-            verts = a[rows]
-            frames_v = sampling.frames(g.normals[verts], spins[rows])
             t = time.perf_counter()
-            found = visibility.trace_slice(scene, g.positions[verts], g.normals[verts], frames_v, shared,
-                                           first, last, receivers)
+            found = visibility.trace_slice(scene, origins_a[rows], frames_a[rows], shared, first, last, receivers)
             return rows, found, time.perf_counter() - t
 
         for rows, first, last in self._passes(counts):
@@ -272,14 +274,25 @@ class Bake:
 
     # ----------------------------------------------------------------- finish
 
-    def _direct(self, blocked_mean, channels):
-        """World-space direct transfer (A, n2[, 3]) from the blocked ray means."""
+    def _direct(self, blocked_mean, channels, map_fn=None):
+        """World-space direct transfer (A, n2[, 3]) from the blocked ray means.
+
+        Rows are turned in blocks, on ``map_fn``'s threads when given: each row's bits
+        depend on that row alone (``sh.rotate_zyz_cs`` is elementwise over rows)."""
         s, g, a = self.settings, self.group, self.active
         local = visibility.SharedSet(1, s.order).cosine[None, :] - blocked_mean
         local[~g.valid[a]] = 0.0
         polar, azimuth = sampling.normal_cos_sin(g.normals[a])
         spins = sampling.spin_angles(s.seed, g.vertex_ids[a])
-        white = sh.rotate_zyz_cs(local, azimuth, polar, (np.cos(spins), np.sin(spins)))
+        spin = (np.cos(spins), np.sin(spins))
+        white = np.empty_like(local)
+
+        def turn(block):
+            pick = [(c[block], t[block]) for c, t in (azimuth, polar, spin)]
+            white[block] = sh.rotate_zyz_cs(local[block], *pick)
+
+        blocks = [slice(lo, lo + _ROWS_PER_TURN) for lo in range(0, a.size, _ROWS_PER_TURN)]
+        (map_fn or (lambda fn, items: [fn(i) for i in items]))(turn, blocks)
         return _with_albedo(white, g.albedo[a], channels)
 
     def _bounce(self, transport, direct, channels, map_fn):

@@ -18,7 +18,7 @@ import numpy as np
 __all__ = ["RayScene", "RaytraceUnavailable", "EPSILON", "default_threads"]
 
 EPSILON = 2e-5          # origin offset, in scene diagonals
-RAYS_PER_TASK = 1 << 18  # embreex has a per-call cost; this amortises it
+RAYS_PER_TASK = 1 << 16  # embreex has a per-call cost; this amortises it
 
 
 class RaytraceUnavailable(RuntimeError):

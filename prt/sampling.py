@@ -89,8 +89,8 @@ def world_directions(frames_v: np.ndarray, local: np.ndarray) -> np.ndarray:
     Elementwise (no BLAS), so a direction's bits never depend on the batch it is in;
     each component is built contiguously, then interleaved once."""
     count, rays = frames_v.shape[0], local.shape[0]
-    f = frames_v.astype(np.float32)
-    l32 = local.astype(np.float32)
+    f = frames_v.astype(np.float32, copy=False)
+    l32 = local.astype(np.float32, copy=False)
     axes = [l32[None, :, j] for j in range(3)]
     component = np.empty((count, rays), dtype=np.float32)
     term = np.empty((count, rays), dtype=np.float32)

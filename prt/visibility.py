@@ -32,6 +32,7 @@ class SharedSet:
         self.rays = rays
         self.order = order
         self.local = sampling.hemisphere_set(rays)
+        self.local32 = self.local.astype(np.float32)
         self.table = np.round(sh.basis(self.local, order) / _GRID) * _GRID  # (R, n2), exact sums
         band = sh.per_coefficient(sh.clamped_cosine(order), order) / math.pi
         zenith = sh.basis(np.array([[0.0, 0.0, 1.0]]), order)[0]
@@ -51,26 +52,19 @@ class SliceResult:
         self.entries = entries
 
 
-def trace_slice(scene, positions, normals, frames_v, shared: SharedSet, start: int, stop: int,
+def trace_slice(scene, origins, frames_v, shared: SharedSet, start: int, stop: int,
                 receivers=None) -> SliceResult:
     """Trace rays ``start:stop`` of the shared set from each vertex of a slice, on the
     calling thread (callers run slices on ``scene``'s threads).
 
-    ``positions`` world (V, 3), ``normals`` unit (V, 3), ``frames_v`` (V, 3, 3);
+    ``origins`` (V, 3) normalised ray origins (``scene.origins``), ``frames_v`` (V, 3, 3)
+    vertex frames (float32 is enough: directions are built in float32);
     ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries
     (rows relative to the slice)."""
-    origins = scene.origins(positions, normals)
-    blocked, counts, entries = _trace_slice(scene, origins, frames_v, shared, start, stop, receivers)
-    return SliceResult(blocked, counts, entries)
-
-
-def _trace_slice(scene, origins, frames_v, shared, start, stop, receivers):
-    local = shared.local[start:stop]
+    local = shared.local32[start:stop]
     rays_each = local.shape[0]
     dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
-    ray_origins = np.empty((origins.shape[0], rays_each, 3), dtype=np.float32)
-    ray_origins[:] = origins[:, None, :]
-    ray_origins = ray_origins.reshape(-1, 3)
+    ray_origins = np.repeat(origins, rays_each, axis=0)
     entries = None
     if receivers is not None:
         tri, u, v = scene.closest_hits(ray_origins, dirs)
@@ -81,4 +75,7 @@ def _trace_slice(scene, origins, frames_v, shared, start, stop, receivers):
         entries = bounce.entries_from_hits(rows, tri[flat], u[flat], v[flat], dirs[flat], receivers)
     else:
         blocked = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
-    return blocked.astype(np.float64) @ shared.table[start:stop], blocked.sum(axis=1), entries
+    # einsum, not BLAS: slices run on every core already, and a threaded BLAS called from
+    # them would busy-wait on the cores the rays need. Exact either way (see SharedSet).
+    sums = np.einsum("vr,rc->vc", blocked.astype(np.float64), shared.table[start:stop])
+    return SliceResult(sums, np.count_nonzero(blocked, axis=1), entries)
