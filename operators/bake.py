@@ -81,6 +81,14 @@ def _occluders(context, targets, depsgraph):
     return np.concatenate(positions), np.concatenate(triangles)
 
 
+def object_mode_poll(cls, context, action: str) -> bool:
+    """An operator's poll: Object Mode only, and the status bar says so otherwise."""
+    if context.mode != "OBJECT":
+        cls.poll_message_set(f"Switch to Object Mode to {action}")
+        return False
+    return True
+
+
 class _Plan:
     """A bake prepared from the selection: the group handed to prt.bake, and how to
     split its rows back into objects."""
@@ -130,10 +138,7 @@ class PRT_OT_bake(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode to bake PRT")
-            return False
-        return True
+        return object_mode_poll(cls, context, "bake PRT")
 
     # ----------------------------------------------------------------- prepare
 

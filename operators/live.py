@@ -12,6 +12,7 @@ Nothing here raises into Blender: an update callback or handler that fails repor
 the console and leaves the colours as they were.
 """
 
+import contextlib
 import traceback
 
 import bpy
@@ -39,6 +40,20 @@ class _Entry:
 
 _cache: dict = {}
 _last_problems: dict = {}
+_paused = [0]
+
+
+@contextlib.contextmanager
+def paused():
+    """No live relight inside: for work whose changes are all undone before it ends
+    (the glTF export's temporary colours; setting an active colour tags the object as
+    moved). Flush the depsgraph (``view_layer.update()``) before leaving, so that the
+    updates those changes queued are spent while paused."""
+    _paused[0] += 1
+    try:
+        yield
+    finally:
+        _paused[0] -= 1
 
 
 def forget(mesh=None):
@@ -77,7 +92,7 @@ def _entry(obj, verify=False):
     return entry, ""
 
 
-def _one_user_per_mesh(objects):
+def one_user_per_mesh(objects):
     """First object of each mesh, and warnings where a mesh's users are turned
     differently (a mesh holds one set of colours)."""
     users, problems = {}, []
@@ -105,7 +120,7 @@ def relight_objects(scene, objects=None, verify=False):
     order = max(o.data.prt.order for o in objects)
     light, note = lighting.scene_light(scene, order)
     gain = np.float32(2.0 ** scene.prt.exposure)
-    objects, problems = _one_user_per_mesh(objects)
+    objects, problems = one_user_per_mesh(objects)
     if "mended" in note:
         problems.append(f"Lighting {note}")
     done = []
@@ -167,6 +182,8 @@ def on_light_change(settings, context):
 
 @persistent
 def on_depsgraph_update(scene, depsgraph):
+    if _paused[0]:
+        return
     moved = []
     for update in depsgraph.updates:
         data = update.id.original if hasattr(update.id, "original") else update.id
@@ -188,6 +205,8 @@ def on_depsgraph_update(scene, depsgraph):
 @persistent
 def on_frame_change(scene, depsgraph=None):
     """Keyframed lighting (rotation, strength, exposure) relights on every frame."""
+    if _paused[0]:
+        return
     settings = scene.prt
     state = (tuple(settings.rotation), settings.strength, settings.exposure)
     key = scene.as_pointer()
