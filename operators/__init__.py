@@ -5,9 +5,9 @@ Thin by design: read Blender data into arrays, call ``prt``, write arrays back.
 
 import bpy
 
-from . import bake, live, preview, properties, relight
+from . import bake, export_gltf, live, preview, properties, relight
 
-_CLASSES = bake.CLASSES + relight.CLASSES + preview.CLASSES
+_CLASSES = bake.CLASSES + relight.CLASSES + preview.CLASSES + export_gltf.CLASSES
 
 
 def register():
@@ -15,9 +15,11 @@ def register():
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
     live.register()
+    export_gltf.register()
 
 
 def unregister():
+    export_gltf.unregister()
     live.unregister()
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)

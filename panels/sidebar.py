@@ -106,6 +106,7 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
         layout.label(text="Colours: attribute 'PRT' (linear)", icon="GROUP_VCOL")
         layout.operator("prt.preview", icon="SHADING_SOLID")
         layout.operator("prt.relight", icon="FILE_REFRESH")
+        layout.operator("prt.export_gltf", text="Export glTF (.glb)", icon="EXPORT")
 
 
 CLASSES = (PRT_PT_main, PRT_PT_lighting, PRT_PT_bake, PRT_PT_display)
