@@ -3,6 +3,7 @@
 #   make test    build the extension, run all tests (Blender 5.0 as a module)
 #   make test-4.2  the Blender-side tests again under Blender 4.2 LTS
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder
+#   make node    the Node.js glTF readers the export tests use (tests/gltf, npm ci)
 #   make bench   benchmarks (tests/bench: SH core, bake, live relight), printed and written to tests/bench/results
 
 # bpy wheels exist for CPython 3.11 only
@@ -18,24 +19,32 @@ EMBREEX := embreex==4.4.0.post1
 WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_13_0_arm64 macosx_13_0_x86_64 win_amd64
 # pytest is rooted in tests/ (tests/pytest.ini): the repository root is the add-on package.
 PYTEST := -m pytest -c tests/pytest.ini --rootdir tests -q
+# The glTF export tests read the files with Node.js packages (the Khronos validator, gltf-transform).
+NODE_STAMP := tests/gltf/node_modules/.installed
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
-.PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv
+.PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv node
 all: test
 
 $(VENV)/.installed: tests/requirements-5.0.txt
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "Blender 4.2-5.0 as a module (bpy) needs Python 3.11; set PYTHON=/path/to/python3.11")'
-	$(PYTHON) -m venv $(VENV)
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check -r tests/requirements-5.0.txt
 	touch $@
 
 $(VENV42)/.installed: tests/requirements-4.2.txt
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "bpy 4.2 needs Python 3.11; set PYTHON=/path/to/python3.11")'
-	$(PYTHON) -m venv $(VENV42)
+	test -x $(VENV42)/bin/python || $(PYTHON) -m venv $(VENV42)
 	$(VENV42)/bin/pip install -q --disable-pip-version-check -r tests/requirements-4.2.txt
 	touch $@
 
 venv: $(VENV)/.installed
+
+$(NODE_STAMP): tests/gltf/package.json tests/gltf/package-lock.json
+	npm ci --prefix tests/gltf --no-audit --no-fund
+	touch $@
+
+node: $(NODE_STAMP)
 
 wheels/.downloaded: blender_manifest.toml | $(VENV)/.installed
 	mkdir -p wheels
@@ -60,13 +69,13 @@ demo: $(VENV)/.installed
 test-core: $(VENV)/.installed
 	$(PY) $(PYTEST) tests/core
 
-test-blender: $(VENV)/.installed $(ZIP)
+test-blender: $(VENV)/.installed $(ZIP) $(NODE_STAMP)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/blender
 
-test: $(VENV)/.installed $(ZIP)
+test: $(VENV)/.installed $(ZIP) $(NODE_STAMP)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/core tests/blender
 
-test-4.2: $(VENV42)/.installed $(ZIP)
+test-4.2: $(VENV42)/.installed $(ZIP) $(NODE_STAMP)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY42) $(PYTEST) tests/blender
 
 bench: $(VENV)/.installed

@@ -41,3 +41,23 @@ def scene(addon):
     bpy.ops.wm.read_homefile(use_empty=True)
     assert hasattr(bpy.types.Scene, "prt")
     return bpy.context.scene
+
+
+# Blender 4.2 as a Python module crashes at process exit once its glTF exporter has run
+# (a destructor calls into the finalised interpreter; fixed in 5.0, and the Blender
+# program is unaffected). The export tests run it in this process, so under 4.2 the
+# session ends with os._exit after pytest has reported everything, keeping its status.
+_MODULE_4_2 = not bpy.app.binary_path and bpy.app.version < (5, 0, 0)
+_exit_status = [0]
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _exit_status[0] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if _MODULE_4_2:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status[0])

@@ -26,7 +26,8 @@ def test_panels_are_registered_in_the_prt_tab(addon):
 
 def test_every_setting_and_operator_property_has_a_tooltip(addon):
     groups = [bpy.types.Scene.bl_rna.properties["prt"].fixed_type, bpy.types.Mesh.bl_rna.properties["prt"].fixed_type,
-              bpy.ops.prt.bake.get_rna_type(), bpy.ops.prt.relight.get_rna_type(), bpy.ops.prt.preview.get_rna_type()]
+              bpy.ops.prt.bake.get_rna_type(), bpy.ops.prt.relight.get_rna_type(), bpy.ops.prt.preview.get_rna_type(),
+              bpy.ops.prt.export_gltf.get_rna_type()]
     for rna in groups:
         for prop in rna.properties:
             if prop.identifier != "rna_type":
@@ -264,3 +265,4 @@ def test_every_panel_draws(scene, baked):
     assert ("needs a bake" in bake_labels) is (not baked)
     assert ("order 4" in bake_labels) is baked
     assert ("operator", "prt.bake") in logs["PRT_PT_bake"]
+    assert ("operator", "prt.export_gltf") in logs["PRT_PT_display"]

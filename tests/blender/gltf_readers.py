@@ -1,0 +1,121 @@
+"""Independent readers of the exported .glb for the export tests: pygltflib in Python,
+the Khronos validator and a @gltf-transform relight in Node (tests/gltf)."""
+
+import json
+import pathlib
+import shutil
+import subprocess
+
+import numpy as np
+import pygltflib
+import pytest
+from scipy.spatial import cKDTree
+
+from installed import ROOT
+
+NODE_DIR = ROOT / "tests" / "gltf"
+MODELS = ROOT.parent / "shared" / "models"
+
+# glTF (x, y, z) = Blender (x, z, -y): Blender (x, y, z) = glTF (x, -z, y).
+GLTF_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def model(name: str) -> pathlib.Path:
+    path = MODELS / name
+    if not path.is_file():
+        pytest.fail(f"{path} is missing: the test models live in shared/models beside the repository")
+    return path
+
+
+def node(script: str, *args) -> str:
+    """stdout of ``node tests/gltf/<script> args``; fails (never skips) without the
+    Node packages, which `make test` installs."""
+    if shutil.which("node") is None:
+        pytest.fail("node is not on PATH: install Node.js 18 or later, then run `make test`")
+    for package in ("gltf-validator", "@gltf-transform/core"):
+        if not (NODE_DIR / "node_modules" / package).is_dir():
+            pytest.fail(f"tests/gltf/node_modules/{package} is missing: run `make test` "
+                        "(it runs `npm ci --prefix tests/gltf`)")
+    run = subprocess.run(["node", str(NODE_DIR / script), *map(str, args)], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return run.stdout
+
+
+def validate(*paths) -> list:
+    """The Khronos glTF-Validator's report of each file: errors, warnings, messages."""
+    return json.loads(node("validate.mjs", *paths))
+
+
+def node_relight(path, angle: float, tmp_path) -> dict:
+    """tests/gltf/relight.mjs: per node name, (glTF positions, COLOR_0, relit RGB)."""
+    out = tmp_path / "relit.json"
+    node("relight.mjs", path, angle, out)
+    result = {}
+    for n in json.loads(out.read_text())["nodes"]:
+        parts = [[np.array(p[k], dtype=np.float64).reshape(-1, 3) for k in ("positions", "color0", "relit")]
+                 for p in n["primitives"]]
+        result[n["name"]] = tuple(np.concatenate(cols) for cols in zip(*parts))
+    return result
+
+
+class Glb:
+    """A .glb read with pygltflib: accessors as numpy arrays, by node name."""
+
+    def __init__(self, path):
+        self.gltf = pygltflib.GLTF2().load(str(path))
+        self.blob = self.gltf.binary_blob()
+
+    _COMPONENTS = {5126: np.float32, 5123: np.uint16, 5121: np.uint8, 5125: np.uint32}
+    _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+
+    def accessor(self, index: int) -> np.ndarray:
+        acc = self.gltf.accessors[index]
+        view = self.gltf.bufferViews[acc.bufferView]
+        dtype = np.dtype(self._COMPONENTS[acc.componentType])
+        width = self._WIDTH[acc.type]
+        stride = view.byteStride or dtype.itemsize * width
+        start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+        raw = np.frombuffer(self.blob, dtype=np.uint8, count=stride * (acc.count - 1) + dtype.itemsize * width,
+                            offset=start)
+        rows = np.lib.stride_tricks.as_strided(raw, shape=(acc.count, dtype.itemsize * width), strides=(stride, 1))
+        values = np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width).astype(np.float64)
+        if acc.normalized:
+            values /= np.iinfo(dtype).max
+        return values
+
+    def nodes(self) -> dict:
+        return {n.name: n for n in self.gltf.nodes if n.mesh is not None}
+
+    def attribute(self, node_name: str, name: str) -> np.ndarray:
+        """One attribute of every primitive of the node's mesh, stacked."""
+        mesh = self.gltf.meshes[self.nodes()[node_name].mesh]
+        return np.concatenate([self.accessor(vars(p.attributes)[name]) for p in mesh.primitives])
+
+    def custom_attributes(self, node_name: str) -> set:
+        mesh = self.gltf.meshes[self.nodes()[node_name].mesh]
+        return {k for p in mesh.primitives for k, v in vars(p.attributes).items() if k.startswith("_") and v is not None}
+
+    def extras(self, node_name: str) -> dict:
+        return self.nodes()[node_name].extras or {}
+
+
+def to_blender(gltf_vectors: np.ndarray) -> np.ndarray:
+    return gltf_vectors @ GLTF_TO_BLENDER.T
+
+
+def matched(positions, values, blender_positions, blender_values, tol: float = 1e-5) -> np.ndarray:
+    """Blender's values for each vertex of a file, by position (both object-local in
+    Blender's axes: convert glTF positions with ``to_blender``): glTF splits vertices at
+    seams, so several map to one. Where Blender has more than one vertex at a position
+    (Suzanne does), the one closest in value."""
+    positions = np.asarray(positions, dtype=np.float64)
+    k = min(4, len(blender_positions))
+    dist, index = cKDTree(blender_positions).query(positions, k=k)
+    dist, index = dist.reshape(len(positions), k), index.reshape(len(positions), k)
+    reach = tol * max(np.abs(blender_positions).max(), 1e-9)
+    assert dist[:, 0].max() <= reach, f"a vertex of the file is {dist[:, 0].max():.3g} from every Blender vertex"
+    candidates = np.asarray(blender_values)[index]  # (N, k, C)
+    gap = np.abs(candidates - np.asarray(values)[:, None, :]).max(axis=2)
+    gap[dist > reach] = np.inf
+    return candidates[np.arange(len(positions)), gap.argmin(axis=1)]
