@@ -1,5 +1,5 @@
 """The README's first command stays true: the demo writes a baked .blend, a .glb with
-COLOR_0, and a picture. Run in a subprocess, as `make demo` runs it."""
+COLOR_0 and the transfer, and a picture. Run in a subprocess, as `make demo` runs it."""
 
 import json
 import pathlib
@@ -32,7 +32,9 @@ def test_demo_writes_blend_glb_and_png(tmp_path):
     assert (tmp_path / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     gltf = _glb_json(tmp_path / "demo.glb")
     attributes = gltf["meshes"][0]["primitives"][0]["attributes"]
-    assert "COLOR_0" in attributes and "POSITION" in attributes
+    assert {"COLOR_0", "POSITION", "_PRT_000", "_PRT_024"} <= set(attributes)
+    prt = gltf["nodes"][0]["extras"]["prt"]
+    assert prt["format"] == "prt-bake" and prt["order"] == 5 and len(prt["light"]["local"]) == 25
 
 
 def test_demo_blend_keeps_the_bake(tmp_path):

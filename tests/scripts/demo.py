@@ -1,7 +1,8 @@
 """The main job: a headless PRT bake of Suzanne under a bundled HDRI.
 
-Writes ``<output>/demo.blend`` (the baked scene), ``demo.glb`` (Blender's glTF exporter,
-the relit colours as COLOR_0) and ``demo.png`` (a Cycles render of the baked colours),
+Writes ``<output>/demo.blend`` (the baked scene), ``demo.glb`` (``bpy.ops.prt.export_gltf``:
+the relit colours as COLOR_0, the transfer as _PRT attributes) and ``demo.png`` (a Cycles
+render of the baked colours),
 and prints what it did with timings. Runs either way pipelines call Blender:
 
     python tests/scripts/demo.py --output out              # Blender as a module (bpy)
@@ -124,8 +125,11 @@ def render(scene, path, samples, width):
 
 
 def export_glb(path):
-    bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=True,
-                              export_vertex_color="ACTIVE", export_materials="NONE")
+    """PRT Bake's glTF export: COLOR_0 the relit colours (clamped), plus the transfer and
+    the light a runtime needs to relight them."""
+    result = bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True)
+    if result != {"FINISHED"}:
+        raise SystemExit(f"glTF export failed: {result}")
 
 
 def main(argv=None):
