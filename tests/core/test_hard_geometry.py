@@ -14,7 +14,8 @@ What must hold, whatever the mesh (independent of the engine's own numbers):
 * under a uniform sky of radiance 1 every vertex returns between 0 and its albedo (energy
   conservation: shadows only remove light, bounces return at most what was blocked);
 * UNSHADOWED is the closed form albedo / pi * A_l * y_lm(n) (scipy's basis, A_l = pi,
-  2 pi / 3, pi / 4, 0).
+  2 pi / 3, pi / 4, 0) wherever the normal is a clear direction (|n| >= 1e-6; a shorter
+  one, such as a degenerate face's 1e-16, the bake may call unusable).
 """
 
 import math
@@ -131,6 +132,8 @@ def _case(seed):
 def _problems(seed):
     kind, p, n, t, albedo, rng = _case(seed)
     usable = np.all(np.isfinite(p), axis=1) & np.all(np.isfinite(n), axis=1) & (np.abs(n).max(axis=1) > 0.0)
+    with np.errstate(all="ignore"):
+        clear = usable & (np.linalg.norm(np.where(usable[:, None], n, 0.0), axis=1) >= 1e-6)
     problems = []
     for effects in EFFECTS:
         settings = bake.Settings(order=int(rng.integers(1, 5)), rays=int(rng.choice([1, 3, 8, 16])),
@@ -161,10 +164,10 @@ def _problems(seed):
         if light.min() < -1e-9 or np.any(light > top + 1e-6):
             problems.append(f"{where}: uniform-sky radiance {light.min():.3g}..{light.max():.3g} outside [0, albedo]")
         if effects == "UNSHADOWED":
-            cosine = ref.basis(n[usable], settings.order) / math.pi * A_L[ref.lm(settings.order)[0]][None, :]
-            a = albedo[usable]
+            cosine = ref.basis(n[clear], settings.order) / math.pi * A_L[ref.lm(settings.order)[0]][None, :]
+            a = albedo[clear]
             want = cosine * a[:, :1] if tr.ndim == 2 else cosine[:, :, None] * a[:, None, :]
-            if not np.allclose(tr[usable], want, rtol=0, atol=1e-12):
+            if not np.allclose(tr[clear], want, rtol=0, atol=1e-12):
                 problems.append(f"{where}: cosine transfer is not albedo / pi A_l y_lm(n)")
     return problems
 
