@@ -162,9 +162,11 @@ class Bake:
                     reason = f"albedo at most {BOUNCE_CUTOFF:.1%}, so bounces cannot matter"
                 if want_hits and s.bounces > 0:
                     rows, cols, weights = entries
-                    position = np.empty(len(g.positions), dtype=np.int64)
-                    position[self.active] = np.arange(self.active.size)  # vertex -> row
-                    transport = bounce.Transport(self.active.size, [(rows, position[cols], weights)])
+                    if not np.array_equal(self.active, np.arange(self.active.size)):
+                        position = np.empty(len(g.positions), dtype=np.int64)
+                        position[self.active] = np.arange(self.active.size)  # vertex -> row
+                        cols = position[cols]
+                    transport = bounce.Transport(self.active.size, [(rows, cols, weights)])
                     direct, bounces, reason = self._bounce(transport, direct, channels, scene.map)
                     effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
         finally:  # also when the caller stops the bake early
@@ -232,7 +234,10 @@ class Bake:
         origins_a = scene.origins(g.positions[a], g.normals[a])
         receivers = None
         if want_hits:
-            receivers = bounce.Receivers(g.triangles, geometry.triangle_normals(g.positions, g.triangles), s.rays)
+            # Normals in the scene's normalised frame: their size no longer depends on the
+            # mesh's (float32 would overflow or underflow at 1e20 or 1e-21 units).
+            normals = geometry.triangle_normals(scene.normalise(g.positions), g.triangles)
+            receivers = bounce.Receivers(g.triangles, sh.lengths_and_units(normals)[1], s.rays)
         parts = []
         planned = a.size * s.rays  # AUTO: an upper bound until the probe says more
         progress = 0.0
@@ -371,6 +376,23 @@ def _checked_settings(s: Settings) -> Settings:
     return s
 
 
+def _checked_triangles(triangles, count: int, name: str, indexed: str) -> np.ndarray:
+    """(F, 3) int64 from an (F, 3) (or flat 3F) array of whole numbers indexing ``count``
+    points, else BakeError naming ``name``."""
+    t = np.asarray(triangles) if triangles is not None else None
+    if t is None or t.dtype == object or not (np.issubdtype(t.dtype, np.integer) or np.issubdtype(t.dtype, np.floating)):
+        raise BakeError(f"{name} must be an (F, 3) array of vertex indices, got {type(triangles).__name__}")
+    if not ((t.ndim == 2 and t.shape[1] == 3) or (t.ndim == 1 and t.size % 3 == 0)):
+        raise BakeError(f"{name} must be an (F, 3) array of vertex indices (three corners per triangle), "
+                        f"got shape {t.shape}")
+    if np.issubdtype(t.dtype, np.floating) and not np.all(np.isfinite(t) & (t == np.round(t))):
+        raise BakeError(f"{name} must hold whole vertex indices; some are fractional or not finite")
+    t = t.astype(np.int64).reshape(-1, 3)
+    if t.size and (t.min() < 0 or t.max() >= count):
+        raise BakeError(f"{name} must index the {count} {indexed}")
+    return t
+
+
 def _checked_group(g: Group) -> Group:  # noqa: C901 (one check per field)
     p = np.asarray(g.positions, dtype=np.float64)
     count = p.shape[0] if p.ndim == 2 else -1
@@ -381,9 +403,7 @@ def _checked_group(g: Group) -> Group:  # noqa: C901 (one check per field)
     n = np.asarray(g.normals, dtype=np.float64)
     if n.shape != p.shape:
         raise BakeError(f"normals must have the shape of positions {p.shape}, got {n.shape}")
-    t = np.asarray(g.triangles, dtype=np.int64).reshape(-1, 3)
-    if t.size and (t.min() < 0 or t.max() >= count):
-        raise BakeError(f"triangles must index the {count} positions")
+    t = _checked_triangles(g.triangles, count, "triangles", "positions")
     albedo = np.asarray(g.albedo, dtype=np.float64)
     if albedo.ndim == 0:
         albedo = np.full((count, 3), float(albedo))
@@ -391,8 +411,8 @@ def _checked_group(g: Group) -> Group:  # noqa: C901 (one check per field)
         albedo = np.repeat(albedo[:, None], 3, axis=1)
     if albedo.shape != (count, 3) or not np.all(np.isfinite(albedo)) or albedo.min() < 0 or albedo.max() > 1:
         raise BakeError("albedo must be a number, (V,) or (V, 3), finite and within [0, 1]")
-    length = np.linalg.norm(n, axis=1)
-    valid = np.isfinite(length) & (length > 1e-8) & np.all(np.isfinite(p), axis=1)
+    length, unit = sh.lengths_and_units(n)
+    valid = np.isfinite(length) & (length > 0) & np.all(np.isfinite(unit), axis=1) & np.all(np.isfinite(p), axis=1)
     if g.valid is not None:
         valid &= np.asarray(g.valid, dtype=bool)
     ids = np.arange(count, dtype=np.int64) if g.vertex_ids is None else np.asarray(g.vertex_ids, dtype=np.int64)
@@ -406,9 +426,7 @@ def _checked_group(g: Group) -> Group:  # noqa: C901 (one check per field)
     occ_p, occ_t = g.occluder_positions, g.occluder_triangles
     if occ_t is not None:
         occ_p = np.asarray(occ_p, dtype=np.float64).reshape(-1, 3)
-        occ_t = np.asarray(occ_t, dtype=np.int64).reshape(-1, 3)
-        if occ_t.size and (occ_t.min() < 0 or occ_t.max() >= len(occ_p)):
-            raise BakeError("occluder_triangles must index occluder_positions")
-    n = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0)
+        occ_t = _checked_triangles(occ_t, len(occ_p), "occluder_triangles", "occluder_positions")
+    n = np.where(valid[:, None], unit, 0.0)
     return Group(p, n, t, albedo, valid, ids, occ_p, occ_t, active)
 

@@ -18,6 +18,8 @@ import numpy as np
 
 __all__ = ["Receivers", "Transport", "entries_from_hits"]
 
+_ENTRIES_PER_BLOCK = 1 << 15  # a block's indices, weights and scratch: about 0.5 MB
+
 
 class Receivers:
     """What turning hits into entries needs: receiver triangles (Fr, 3), their
@@ -57,19 +59,21 @@ class Transport:
 
     def __init__(self, count: int, parts):
         """``count`` receivers; ``parts``: (row, col, weight) triples of chunks, given in
-        increasing row order (chunks are vertex ranges)."""
+        increasing row order (chunks are vertex ranges). A single part is used as is."""
         parts = [p for p in parts if len(p[0])]
         self.count = count
-        if parts:
-            self.rows = np.concatenate([p[0] for p in parts])
-            self.cols = np.concatenate([p[1] for p in parts])
-            self.weights = np.concatenate([p[2] for p in parts])
-            if np.any(self.rows[1:] < self.rows[:-1]):
-                raise ValueError("transport entries must come in increasing row order")
+        if len(parts) == 1:
+            self.rows, self.cols, self.weights = parts[0]
+        elif parts:
+            self.rows, self.cols, self.weights = (np.concatenate([p[i] for p in parts]) for i in range(3))
         else:
             self.rows = self.cols = np.zeros(0, dtype=np.int64)
             self.weights = np.zeros(0, dtype=np.float32)
-        self._starts = None
+        self.cols = self.cols.astype(np.int64, copy=False)  # int64 indices gather fastest
+        self.weights = self.weights.astype(np.float32, copy=False)
+        if np.any(self.rows[1:] < self.rows[:-1]):
+            raise ValueError("transport entries must come in increasing row order")
+        self._blocks = None
 
     @property
     def entries(self) -> int:
@@ -78,27 +82,43 @@ class Transport:
     def apply(self, values: np.ndarray, map_fn=None) -> np.ndarray:
         """(count, ...) -> (count, ...): each row's weighted sum of the values it hits.
 
-        One column (coefficient, channel) at a time: a 1-D gather, a multiply and a 1-D
-        ``reduceat`` stream through memory, where a 2-D reduceat would run millions of
-        tiny inner loops. ``map_fn(fn, items)`` may run columns on several threads; each
-        row's sum is taken in entry order either way."""
+        Entries go in blocks of whole rows, small enough that a block's columns, weights
+        and scratch stay in cache while every value column (coefficient, channel) passes
+        through them: a 1-D gather, a multiply and a 1-D ``reduceat`` each. Streaming all
+        entries once per column instead is bound by memory, and a 2-D reduceat runs
+        millions of tiny inner loops. ``map_fn(fn, items)`` may run blocks on several
+        threads (they write disjoint rows); each row's sum is taken in entry order
+        either way."""
         out = np.zeros((self.count,) + values.shape[1:])
         if not self.entries:
             return out
         columns = np.ascontiguousarray(values.reshape(self.count, -1).T, dtype=np.float32)
-        starts = self._row_starts()
-        targets = self.rows[starts]
         flat = out.reshape(self.count, -1)
 
-        def one(j):
-            gathered = columns[j][self.cols]
-            gathered *= self.weights
-            flat[targets, j] = np.add.reduceat(gathered, starts)
+        def one(block):
+            lo, hi, starts, targets = block
+            cols, weights = self.cols[lo:hi], self.weights[lo:hi]
+            scratch = np.empty(hi - lo, dtype=np.float32)
+            sums = np.empty(len(starts), dtype=np.float32)
+            for j in range(columns.shape[0]):
+                np.take(columns[j], cols, out=scratch)
+                np.multiply(scratch, weights, out=scratch)
+                np.add.reduceat(scratch, starts, out=sums)
+                flat[targets, j] = sums
 
-        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, range(columns.shape[0]))
+        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, self._row_blocks())
         return out
 
-    def _row_starts(self) -> np.ndarray:
-        if self._starts is None:
-            self._starts = np.flatnonzero(np.r_[True, self.rows[1:] != self.rows[:-1]])
-        return self._starts
+    def _row_blocks(self):
+        """(first entry, end entry, row starts relative to the block, target rows) of
+        blocks of about ``_ENTRIES_PER_BLOCK`` entries, cut only where a row begins."""
+        if self._blocks is None:
+            starts = np.flatnonzero(np.r_[True, self.rows[1:] != self.rows[:-1]])
+            cuts = np.unique(np.searchsorted(starts, np.arange(0, self.entries, _ENTRIES_PER_BLOCK)))
+            bounds = np.r_[cuts, len(starts)]
+            self._blocks = []
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                lo = int(starts[a])
+                hi = int(starts[b]) if b < len(starts) else self.entries
+                self._blocks.append((lo, hi, starts[a:b] - lo, self.rows[starts[a:b]]))
+        return self._blocks

@@ -15,9 +15,11 @@ __all__ = ["triangle_normals", "is_convex"]
 
 
 def triangle_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Unnormalised right-handed normals (F, 3): (v1 - v0) x (v2 - v0)."""
+    """Unnormalised right-handed normals (F, 3): (v1 - v0) x (v2 - v0); NaN where a
+    corner is not finite (quietly: such vertices are reported where they are read)."""
     p = positions[triangles]
-    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
 
 
 def _components(count: int, a: np.ndarray, b: np.ndarray) -> int:

@@ -33,6 +33,7 @@ __all__ = [
     "check_order",
     "order_of",
     "unit_vectors",
+    "lengths_and_units",
     "rotate_zyz",
     "rotate_zyz_cs",
     "rotate_all",
@@ -114,11 +115,31 @@ def unit_vectors(vectors, name: str = "dirs", allow_single: bool = True, min_len
         raise ValueError(f"{name} must be an (N, 3) array of vectors, got shape {np.shape(vectors)}")
     if not np.all(np.isfinite(d)):
         raise ValueError(f"{name} contains NaN or Inf; every vector must be finite")
-    length = np.linalg.norm(d, axis=1)
+    length, unit = lengths_and_units(d)
     zero = length < min_length
     if np.any(zero):
         raise ValueError(f"{name} has {int(np.count_nonzero(zero))} zero-length vectors; every one must be non-zero")
-    return d / length[:, None]
+    return unit
+
+
+def lengths_and_units(vectors: np.ndarray):
+    """((N,) lengths, (N, 3) unit rows) of (N, 3) float64 vectors, right for any length
+    a float64 holds (zero rows stay zero; NaN stays NaN). ``np.linalg.norm`` squares
+    first, so it overflows past about 1e154 and underflows below 1e-154: such rows are
+    measured scaled by their largest component instead (the others keep its bits)."""
+    with np.errstate(invalid="ignore"):
+        length = np.linalg.norm(vectors, axis=1)
+        unit = vectors / np.where(length > 0, length, 1.0)[:, None]
+        odd = (length < 1e-150) | (length > 1e150)
+        if np.any(odd):
+            rows = vectors[odd]
+            big = np.max(np.abs(rows), axis=1)
+            scaled = rows / np.where(big > 0, big, 1.0)[:, None]
+            short = np.linalg.norm(scaled, axis=1)
+            with np.errstate(over="ignore"):
+                length[odd] = big * short
+            unit[odd] = scaled / np.where(short > 0, short, 1.0)[:, None]
+    return length, unit
 
 
 def _legendre_rows(z: np.ndarray, s: np.ndarray, order: int) -> np.ndarray:
