@@ -322,6 +322,9 @@ class Bake:
                 share = float(np.mean(previous[:, 0]) / max(np.mean(total[:, 0]), 1e-300))
             total += previous
         plural = "s" if s.bounces != 1 else ""
+        if s.effects == "AUTO":
+            return total, s.bounces, (f"stopped at the {s.bounces}-bounce limit, though the last added {share:.1%} "
+                                      "of the light (raise Bounces for more)")
         return total, s.bounces, f"{s.bounces} bounce{plural} asked for (the last added {share:.1%} of the light)"
 
 

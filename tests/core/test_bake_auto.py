@@ -103,9 +103,10 @@ def test_auto_stops_bouncing_where_the_closed_form_says(cap_degrees):
     assert res.effects == f"shadows + {want} bounces"
     ordinal = {3: "3rd", 4: "4th"}[want + 1]
     assert f"a {ordinal} bounce would add" in res.reason, res.reason
-    # asking for fewer than AUTO would do is obeyed
+    # asking for fewer than AUTO would do is obeyed, and the reason says it was the limit
     res = run(meshes.bowl(cap, rings=6, segments=24), 1.0, effects="AUTO", bounces=1)
     assert res.bounces == 1
+    assert "stopped at the 1-bounce limit" in res.reason and "asked for" not in res.reason, res.reason
 
 
 def test_interreflected_does_every_bounce_asked_for():
