@@ -9,6 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
+import gltf_readers
 import scenes
 from gltf_readers import Glb, matched, model, node_relight, to_blender, validate
 from installed import MODULE
@@ -408,3 +409,9 @@ def test_in_file_export_menu_and_on_the_panel(addon):
     props = bpy.ops.prt.export_gltf.get_rna_type().properties
     assert props["include_transfer"].default is False and props["use_selection"].default is True
     assert props["exposure"].default == 0.0
+
+
+def test_missing_node_packages_fail_and_say_to_run_make(monkeypatch, tmp_path):
+    monkeypatch.setattr(gltf_readers, "NODE_DIR", tmp_path)  # a checkout without npm ci
+    with pytest.raises(pytest.fail.Exception, match="run `make test`"):
+        validate(tmp_path / "any.glb")
