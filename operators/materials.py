@@ -7,6 +7,8 @@ colour; a vertex the mean of its faces' (corners'). Anything else (an image text
 node mix) is not evaluated: the slot bakes as Blender's default grey, 0.8, with a note.
 """
 
+import warnings
+
 import numpy as np
 
 from .mesh_io import corner_vertices
@@ -14,8 +16,17 @@ from .mesh_io import corner_vertices
 DEFAULT_ALBEDO = 0.8  # Blender's default surface
 
 
+def _uses_nodes(material) -> bool:
+    """``Material.use_nodes``, read without Blender 5's deprecation warning (from Blender
+    6 every material uses nodes; until then a material without them shows its
+    ``diffuse_color``)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return material.use_nodes
+
+
 def _surface_shader(material):
-    tree = material.node_tree if material.use_nodes else None
+    tree = material.node_tree if _uses_nodes(material) else None
     if tree is None:
         return None
     outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
@@ -31,7 +42,7 @@ def _slot_albedo(material):
         return np.full(3, DEFAULT_ALBEDO), None, ""
     shader = _surface_shader(material)
     if shader is None:
-        if not material.use_nodes:
+        if not _uses_nodes(material):
             return np.array(material.diffuse_color[:3], dtype=np.float64), None, ""
         return np.full(3, DEFAULT_ALBEDO), None, f"material '{material.name}' has no surface shader; baked as grey 0.8"
     socket = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}.get(shader.bl_idname)

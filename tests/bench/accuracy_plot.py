@@ -1,0 +1,228 @@
+"""The accuracy report's picture and summary, from the CSVs ``accuracy.py`` writes.
+
+``plot(folder)`` -> ``accuracy.png``: (a) median and (b) 95th-percentile error against
+bake time, log-log, one curve per SH order across ray counts, Cycles' curve across sample
+counts beside them and AUTO's choice marked; (c) bounces: error against time; (d) the
+sun problem: 95th-percentile error by order on the sun HDRIs, with each ringing window.
+``summary(folder, seconds)`` -> ``accuracy.md``: what the plot says, and the points an
+artist should use. Errors are per-vertex |PRT - Cycles| over the mean radiance; a
+curve's point is the median over every (model, HDRI) scene of that statistic.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import pathlib
+
+import numpy as np
+
+SUN_HDRIS = ("sunrise", "sunset")
+
+
+def _read(path: pathlib.Path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _num(rows, key):
+    return np.array([float(r[key]) for r in rows])
+
+
+def _curve(rows, by):
+    """{value of ``by``: (median seconds, median of error_median, median of error_p95)}."""
+    out = {}
+    for value in sorted({int(r[by]) for r in rows}):
+        pick = [r for r in rows if int(r[by]) == value]
+        out[value] = (float(np.median(_num(pick, "seconds"))), float(np.median(_num(pick, "error_median"))),
+                      float(np.median(_num(pick, "error_p95"))))
+    return out
+
+
+def _split(rows):
+    """(PRT shadow-grid rows: bounces 0, Cycles rows)."""
+    return ([r for r in rows if r["method"] == "prt" and int(r["bounces"]) == 0],
+            [r for r in rows if r["method"] == "cycles"])
+
+
+def plot(folder: pathlib.Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = _read(folder / "accuracy.csv")
+    auto = _read(folder / "accuracy_auto.csv")
+    windows = _read(folder / "accuracy_windows.csv")
+    shadow_grid, cycles = _split(rows)
+    fig, axes = plt.subplots(2, 2, figsize=(13, 10))
+    for ax, stat, title in ((axes[0, 0], 1, "(a) median error"), (axes[0, 1], 2, "(b) 95th-percentile error")):
+        colours = matplotlib.colormaps["viridis"]
+        orders = sorted({int(r["order"]) for r in shadow_grid})
+        for i, order in enumerate(orders):
+            curve = _curve([r for r in shadow_grid if int(r["order"]) == order], "rays")
+            xs, ys = [v[0] for v in curve.values()], [100 * v[stat] for v in curve.values()]
+            ax.plot(xs, ys, "o-", color=colours(i / max(len(orders) - 1, 1)), label=f"PRT order {order}")
+            if i == len(orders) - 1:
+                for rays, x, y in zip(curve, xs, ys):
+                    ax.annotate(f"{rays} rays", (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7)
+        if cycles:
+            curve = _curve(cycles, "rays")
+            xs, ys = [v[0] for v in curve.values()], [100 * v[stat] for v in curve.values()]
+            ax.plot(xs, ys, "s--", color="tab:red", label="Cycles bake (per lighting)")
+            for samples, x, y in zip(curve, xs, ys):
+                ax.annotate(f"{samples} spp", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7,
+                            color="tab:red")
+        if auto:
+            x, y = float(np.median(_num(auto, "seconds"))), 100 * float(np.median(_num(auto, ("error_median",
+                                                                                             "error_p95")[stat - 1])))
+            ax.plot([x], [y], "*", ms=16, color="tab:orange", label="AUTO (defaults)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("seconds (PRT: bake once, relight in ms; Cycles: every lighting)")
+        ax.set_ylabel("per-vertex error / mean radiance (%)")
+        ax.set_title(f"{title}, shadows only, median over models x 8 HDRIs")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    _plot_bounces(axes[1, 0], rows)
+    _plot_sun(axes[1, 1], shadow_grid, windows)
+    fig.suptitle("PRT Bake: what accuracy costs in time (ground truth: Cycles diffuse bakes, 2048 samples)")
+    fig.tight_layout()
+    tmp = folder / "accuracy.tmp.png"
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, folder / "accuracy.png")
+    plt.close(fig)
+
+
+def _plot_bounces(ax, rows):
+    """Per bounce-grid scene at its largest order and ray count; bounce 0 is the shadow
+    grid's point for the same scene and setting."""
+    prt = [r for r in rows if r["method"] == "prt"]
+    bounced = [r for r in prt if int(r["bounces"]) > 0]
+    order = str(max(int(r["order"]) for r in bounced))
+    rays = str(max(int(r["rays"]) for r in bounced))
+    for scene in sorted({(r["model"], r["hdri"]) for r in bounced}):
+        pick = sorted((r for r in prt if (r["model"], r["hdri"], r["order"], r["rays"]) == (*scene, order, rays)),
+                      key=lambda r: int(r["bounces"]))
+        xs, ys = _num(pick, "seconds"), 100 * _num(pick, "error_median")
+        line, = ax.plot(xs, ys, "o-", label=f"{scene[0]}, {scene[1]}")
+        for r, x, y in zip(pick, xs, ys):
+            ax.annotate(r["bounces"], (x, y), textcoords="offset points", xytext=(3, 3), fontsize=8,
+                        color=line.get_color())
+    ax.set_title(f"(c) bounces 0-3 (numbers), order {order}, {rays} rays")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("bake seconds")
+    ax.set_ylabel("median error / mean radiance (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6)
+
+
+def _plot_sun(ax, shadow_grid, windows):
+    """95th-percentile error by order: sun HDRIs with each window (the windows' own
+    bakes), and the other HDRIs at the same ray count for comparison."""
+    rays = int(windows[0]["rays"]) if windows else max(int(r["rays"]) for r in shadow_grid)
+    other = [r for r in shadow_grid if int(r["rays"]) == rays and r["hdri"] not in SUN_HDRIS]
+    if other:
+        curve = _curve(other, "order")
+        ax.plot(list(curve), [100 * v[2] for v in curve.values()], "k:", marker="o",
+                label="other HDRIs, no window")
+    for window in sorted({r["window"] for r in windows}, key=lambda w: (w != "NONE", w)):
+        pick = [r for r in windows if r["window"] == window]
+        orders = sorted({int(r["order"]) for r in pick})
+        ax.plot(orders, [100 * float(np.median([float(r["error_p95"]) for r in pick if int(r["order"]) == o]))
+                         for o in orders], "o-" if window == "NONE" else "o--",
+                color="k" if window == "NONE" else None,
+                label="sun HDRIs, " + ("no window" if window == "NONE" else f"{window.lower()} window"))
+    ax.set_title(f"(d) the sun problem ({rays} rays): hard shadows are not low-frequency")
+    ax.set_yscale("log")
+    ax.set_xlabel("SH order")
+    ax.set_ylabel("95th-percentile error / mean radiance (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+# ----------------------------------------------------------------------- summary
+
+def cycles_seconds_for(error, cycles_curve):
+    """Seconds Cycles needs for ``error`` (median), log-log interpolated over its sample
+    counts; None if even its most samples do not reach it."""
+    pts = sorted(cycles_curve.values())  # by seconds
+    secs = np.array([p[0] for p in pts])
+    errs = np.array([p[1] for p in pts])
+    if error >= errs[0]:
+        return float(secs[0])
+    if error < errs.min():
+        return None
+    for i in range(1, len(pts)):
+        if errs[i] <= error:
+            t = (math.log(error) - math.log(errs[i - 1])) / (math.log(errs[i]) - math.log(errs[i - 1]))
+            return float(math.exp(math.log(secs[i - 1]) + t * (math.log(secs[i]) - math.log(secs[i - 1]))))
+    return None
+
+
+def summary(folder: pathlib.Path, seconds: float):
+    rows = _read(folder / "accuracy.csv")
+    auto = _read(folder / "accuracy_auto.csv")
+    windows = _read(folder / "accuracy_windows.csv")
+    shadow_grid, cycles = _split(rows)
+    cycles_curve = _curve(cycles, "rays") if cycles else {}
+    lines = ["# What accuracy costs in time", "",
+             "![accuracy](accuracy.png)", "",
+             f"Regenerated by `tests/bench/accuracy.py report` in {seconds / 60:.0f} min (references stored in "
+             "`tests/bench/references/`, rendered once by `accuracy.py references`). Error: per-vertex "
+             "|PRT - Cycles| over the mean radiance, against Cycles diffuse bakes at 2048 samples; each figure "
+             "below is the median over every model and HDRI.", ""]
+    lines += ["| order | rays | bake s | relight ms | median error | p95 error | Cycles s for the same median |",
+              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for order, rays in _recommended(shadow_grid):
+        pick = [r for r in shadow_grid if int(r["order"]) == order and int(r["rays"]) == rays]
+        med, p95 = float(np.median(_num(pick, "error_median"))), float(np.median(_num(pick, "error_p95")))
+        secs = float(np.median(_num(pick, "seconds")))
+        relight = float(np.median(_num(pick, "relight_ms")))
+        need = cycles_seconds_for(med, cycles_curve) if cycles_curve else None
+        need_text = f"{need:.1f}" if need is not None else "more than its 1024 samples"
+        lines.append(f"| {order} | {rays} | {secs:.2f} | {relight:.1f} | {100 * med:.2f} % | {100 * p95:.2f} % | "
+                     f"{need_text} |")
+    if auto:
+        med = float(np.median(_num(auto, "error_median")))
+        chosen = sorted({r["chosen"] for r in auto})
+        lines += ["", f"AUTO at the defaults (order 5, 256 rays) chose {', '.join(chosen)}: median error "
+                      f"{100 * med:.2f} % in {float(np.median(_num(auto, 'seconds'))):.2f} s (the star on the plot)."]
+    lines += ["", _sun_sentence(shadow_grid, windows), ""]
+    tmp = folder / "accuracy.tmp.md"
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, folder / "accuracy.md")
+
+
+def _recommended(shadow_grid):
+    """The (order, rays) points worth naming: the cheapest per order whose median error
+    is within 10 % of that order's best (more rays buy nothing past it)."""
+    out = []
+    for order in sorted({int(r["order"]) for r in shadow_grid}):
+        curve = _curve([r for r in shadow_grid if int(r["order"]) == order], "rays")
+        best = min(v[1] for v in curve.values())
+        out.append((order, min(r for r, v in curve.items() if v[1] <= 1.1 * best)))
+    return out
+
+
+def _sun_sentence(shadow_grid, windows):
+    if not windows:
+        return ""
+    top = max(int(r["order"]) for r in windows)
+    rays = int(windows[0]["rays"])
+
+    def p95(rows):
+        return 100 * float(np.median([float(r["error_p95"]) for r in rows]))
+
+    sun = [r for r in windows if r["window"] == "NONE" and int(r["order"]) == top]
+    other = [r for r in shadow_grid if r["hdri"] not in SUN_HDRIS and int(r["order"]) == top and
+             int(r["rays"]) == rays]
+    text = (f"The sun problem: at order {top} and {rays} rays the 95th-percentile error is {p95(sun):.1f} % under "
+            f"the sun HDRIs ({', '.join(SUN_HDRIS)}) against {p95(other):.1f} % under the others: a small sun's hard "
+            "shadow is not low-frequency, and more bands converge slowly.")
+    parts = [f"{w.lower()} {p95([r for r in windows if r['window'] == w and int(r['order']) == top]):.1f} %"
+             for w in sorted({r["window"] for r in windows} - {"NONE"})]
+    if parts:
+        text += " The ringing windows, same order, 95th percentile: " + ", ".join(parts) + "."
+    return text
