@@ -299,6 +299,7 @@ def window_rows(grid: Grid, log=print):
         scene = fresh_scene()
         obj = load_model(model)
         hdris = [h for h in grid.hdris if h in SUN_HDRIS] or list(grid.hdris[:1])
+        set_hdri(scene, hdris[0])
         references = {h: load_reference(model, h, 0, obj) for h in hdris}
         rays = WINDOW_RAYS if WINDOW_RAYS in grid.rays else max(grid.rays)
         for order in grid.orders:

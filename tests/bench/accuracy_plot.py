@@ -181,7 +181,10 @@ def summary(folder: pathlib.Path, seconds: float):
         secs = float(np.median(_num(pick, "seconds")))
         relight = float(np.median(_num(pick, "relight_ms")))
         need = cycles_seconds_for(med, cycles_curve) if cycles_curve else None
-        need_text = f"{need:.1f}" if need is not None else "more than its 1024 samples"
+        if not cycles_curve:
+            need_text = "not measured"
+        else:
+            need_text = f"{need:.1f}" if need is not None else f"more than its {max(cycles_curve)} samples"
         lines.append(f"| {order} | {rays} | {secs:.2f} | {relight:.1f} | {100 * med:.2f} % | {100 * p95:.2f} % | "
                      f"{need_text} |")
     if auto:
