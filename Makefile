@@ -4,6 +4,8 @@
 #   make test-4.2  the Blender-side tests again under Blender 4.2 LTS
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder
 #   make node    the Node.js glTF readers the export tests use (tests/gltf, npm ci)
+#   make figure7 docs/figure7.png: the seed's Figure 7 (three PRT bakes of Suzanne and Cycles)
+#   make accuracy  docs/accuracy.{csv,png,md}: error against time (renders missing Cycles references first)
 #   make bench   benchmarks (tests/bench: SH core, bake, live relight), printed and written to tests/bench/results
 
 # bpy wheels exist for CPython 3.11 only
@@ -23,7 +25,7 @@ PYTEST := -m pytest -c tests/pytest.ini --rootdir tests -q
 NODE_STAMP := tests/gltf/node_modules/.installed
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
-.PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv node
+.PHONY: all demo test test-core test-blender test-4.2 build wheels bench clean venv node figure7 accuracy
 all: test
 
 $(VENV)/.installed: tests/requirements-5.0.txt
@@ -77,6 +79,13 @@ test: $(VENV)/.installed $(ZIP) $(NODE_STAMP)
 
 test-4.2: $(VENV42)/.installed $(ZIP) $(NODE_STAMP)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY42) $(PYTEST) tests/blender
+
+figure7: $(VENV)/.installed
+	$(PY) tests/scripts/figure7.py --output docs/figure7.png
+
+accuracy: $(VENV)/.installed
+	$(PY) tests/bench/accuracy.py references
+	$(PY) tests/bench/accuracy.py report
 
 bench: $(VENV)/.installed
 	$(PY) tests/bench/sh_bench.py
