@@ -192,7 +192,8 @@ def summary(folder: pathlib.Path, seconds: float):
         chosen = sorted({r["chosen"] for r in auto})
         lines += ["", f"AUTO at the defaults (order 5, 256 rays) chose {', '.join(chosen)}: median error "
                       f"{100 * med:.2f} % in {float(np.median(_num(auto, 'seconds'))):.2f} s (the star on the plot)."]
-    lines += ["", _sun_sentence(shadow_grid, windows), ""]
+    lines += ["", _speed_sentence(shadow_grid, cycles_curve), "", _bounce_sentence(rows), "",
+              _sun_sentence(shadow_grid, windows), ""]
     tmp = folder / "accuracy.tmp.md"
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, folder / "accuracy.md")
@@ -207,6 +208,43 @@ def _recommended(shadow_grid):
         best = min(v[1] for v in curve.values())
         out.append((order, min(r for r, v in curve.items() if v[1] <= 1.1 * best)))
     return out
+
+
+def _speed_sentence(shadow_grid, cycles_curve):
+    """What the curves say, at the default order 5 and 256 rays (or the nearest point)."""
+    order = 5 if any(int(r["order"]) == 5 for r in shadow_grid) else max(int(r["order"]) for r in shadow_grid)
+    rays = 256 if any(int(r["rays"]) == 256 for r in shadow_grid) else max(int(r["rays"]) for r in shadow_grid)
+    pick = [r for r in shadow_grid if int(r["order"]) == order and int(r["rays"]) == rays]
+    med = float(np.median(_num(pick, "error_median")))
+    secs = float(np.median(_num(pick, "seconds")))
+    relight = float(np.median(_num(pick, "relight_ms")))
+    text = (f"What the plot says: error falls with the order much more than with the rays (past a few hundred "
+            f"rays the truncation of the SH dominates). At order {order} and {rays} rays PRT bakes in {secs:.2f} s "
+            f"to a median error of {100 * med:.1f} %, once, and then relights any rotation or HDRI in "
+            f"{relight:.1f} ms")
+    need = cycles_seconds_for(med, cycles_curve) if cycles_curve else None
+    if need is not None:
+        text += f"; a Cycles bake needs {need:.1f} s for the same median error, and a new bake for every lighting"
+    return text + "."
+
+
+def _bounce_sentence(rows):
+    bounced = [r for r in rows if r["method"] == "prt" and int(r["bounces"]) > 0]
+    if not bounced:
+        return ""
+    order = max(int(r["order"]) for r in bounced)
+    rays = max(int(r["rays"]) for r in bounced)
+    scenes = {(r["model"], r["hdri"]) for r in bounced}
+    by = {}
+    for r in rows:
+        if (r["method"] == "prt" and (r["model"], r["hdri"]) in scenes and int(r["order"]) == order
+                and int(r["rays"]) == rays):
+            by.setdefault(int(r["bounces"]), []).append(r)
+    parts = [f"{b}: {100 * float(np.median(_num(by[b], 'error_median'))):.1f} % in "
+             f"{float(np.median(_num(by[b], 'seconds'))):.2f} s" for b in sorted(by)]
+    return (f"Bounces, against references with as many diffuse bounces (order {order}, {rays} rays, median over "
+            f"{len(scenes)} scenes): " + "; ".join(parts) + ". Each bounce's reference is another scene, so the "
+            "error stays at the level the order allows while the light it adds is captured.")
 
 
 def _sun_sentence(shadow_grid, windows):
