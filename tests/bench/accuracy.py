@@ -72,8 +72,8 @@ GRID = Grid(models=("suzanne", "spot", "homer", "fandisk"), hdris=HDRIS, orders=
             bounce_counts=(0, 1, 2, 3), bounce_orders=(4, 6), bounce_rays=(256, 1024),
             cycles_samples=(16, 64, 256, 1024), cycles_hdris=("forest", "sunrise"),
             windows=("NONE", "HANNING", "LANCZOS", "SLOAN"))
-QUICK = Grid(models=("suzanne", "spot"), hdris=("forest", "sunrise"), orders=(3, 5), rays=(64, 256),
-             bounce_models=("suzanne",), bounce_hdris=("forest",), bounce_counts=(0, 1), bounce_orders=(5,),
+QUICK = Grid(models=("suzanne", "spot"), hdris=("forest", "sunrise"), orders=(4, 6), rays=(64, 256),
+             bounce_models=("suzanne",), bounce_hdris=("forest",), bounce_counts=(0, 1), bounce_orders=(4,),
              bounce_rays=(256,), cycles_samples=(), cycles_hdris=(), windows=("NONE", "HANNING"))
 
 

@@ -69,7 +69,8 @@ def plot(folder: pathlib.Path):
         if cycles:
             curve = _curve(cycles, "rays")
             xs, ys = [v[0] for v in curve.values()], [100 * v[stat] for v in curve.values()]
-            ax.plot(xs, ys, "s--", color="tab:red", label="Cycles bake (per lighting)")
+            hdris = ", ".join(sorted({r["hdri"] for r in cycles}))
+            ax.plot(xs, ys, "s--", color="tab:red", label=f"Cycles bake, {hdris} (per lighting)")
             for samples, x, y in zip(curve, xs, ys):
                 ax.annotate(f"{samples} spp", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7,
                             color="tab:red")
@@ -173,18 +174,23 @@ def summary(folder: pathlib.Path, seconds: float):
              "`tests/bench/references/`, rendered once by `accuracy.py references`). Error: per-vertex "
              "|PRT - Cycles| over the mean radiance, against Cycles diffuse bakes at 2048 samples; each figure "
              "below is the median over every model and HDRI.", ""]
-    lines += ["| order | rays | bake s | relight ms | median error | p95 error | Cycles s for the same median |",
+    lines += ["| order | rays | bake s | relight ms | median error | p95 error | Cycles s for PRT's median on its scenes |",
               "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for order, rays in _recommended(shadow_grid):
         pick = [r for r in shadow_grid if int(r["order"]) == order and int(r["rays"]) == rays]
         med, p95 = float(np.median(_num(pick, "error_median"))), float(np.median(_num(pick, "error_p95")))
         secs = float(np.median(_num(pick, "seconds")))
         relight = float(np.median(_num(pick, "relight_ms")))
-        need = cycles_seconds_for(med, cycles_curve) if cycles_curve else None
+        need = cycles_seconds_for(_median_on(pick, cycles), cycles_curve) if cycles_curve else None
+        fewest = min(cycles_curve) if cycles_curve else None
         if not cycles_curve:
             need_text = "not measured"
+        elif need is None:
+            need_text = f"more than its {max(cycles_curve)} samples"
+        elif _median_on(pick, cycles) >= cycles_curve[fewest][1]:
+            need_text = f"<= {need:.1f} ({fewest} samples do better)"
         else:
-            need_text = f"{need:.1f}" if need is not None else f"more than its {max(cycles_curve)} samples"
+            need_text = f"{need:.1f}"
         lines.append(f"| {order} | {rays} | {secs:.2f} | {relight:.1f} | {100 * med:.2f} % | {100 * p95:.2f} % | "
                      f"{need_text} |")
     if auto:
@@ -192,7 +198,7 @@ def summary(folder: pathlib.Path, seconds: float):
         chosen = sorted({r["chosen"] for r in auto})
         lines += ["", f"AUTO at the defaults (order 5, 256 rays) chose {', '.join(chosen)}: median error "
                       f"{100 * med:.2f} % in {float(np.median(_num(auto, 'seconds'))):.2f} s (the star on the plot)."]
-    lines += ["", _speed_sentence(shadow_grid, cycles_curve), "", _bounce_sentence(rows), "",
+    lines += ["", _speed_sentence(shadow_grid, cycles, cycles_curve), "", _bounce_sentence(rows), "",
               _sun_sentence(shadow_grid, windows), ""]
     tmp = folder / "accuracy.tmp.md"
     tmp.write_text("\n".join(lines) + "\n")
@@ -210,7 +216,13 @@ def _recommended(shadow_grid):
     return out
 
 
-def _speed_sentence(shadow_grid, cycles_curve):
+def _median_on(prt_rows, cycles):
+    """PRT's median error over the scenes Cycles' sweep covers (the fair comparison)."""
+    scenes = {(r["model"], r["hdri"]) for r in cycles}
+    return float(np.median([float(r["error_median"]) for r in prt_rows if (r["model"], r["hdri"]) in scenes]))
+
+
+def _speed_sentence(shadow_grid, cycles, cycles_curve):
     """What the curves say, at the default order 5 and 256 rays (or the nearest point)."""
     order = 5 if any(int(r["order"]) == 5 for r in shadow_grid) else max(int(r["order"]) for r in shadow_grid)
     rays = 256 if any(int(r["rays"]) == 256 for r in shadow_grid) else max(int(r["rays"]) for r in shadow_grid)
@@ -222,9 +234,10 @@ def _speed_sentence(shadow_grid, cycles_curve):
             f"rays the truncation of the SH dominates). At order {order} and {rays} rays PRT bakes in {secs:.2f} s "
             f"to a median error of {100 * med:.1f} %, once, and then relights any rotation or HDRI in "
             f"{relight:.1f} ms")
-    need = cycles_seconds_for(med, cycles_curve) if cycles_curve else None
+    need = cycles_seconds_for(_median_on(pick, cycles), cycles_curve) if cycles_curve else None
     if need is not None:
-        text += f"; a Cycles bake needs {need:.1f} s for the same median error, and a new bake for every lighting"
+        text += (f"; a Cycles bake needs {need:.1f} s for the median error PRT reaches on the same scenes, and a new "
+                 "bake for every lighting")
     return text + "."
 
 
