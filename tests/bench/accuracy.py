@@ -39,7 +39,6 @@ sys.path.insert(0, str(ROOT / "tests" / "scripts"))
 sys.path.insert(0, str(ROOT / "tests" / "blender"))
 
 REFERENCES = ROOT / "tests" / "bench" / "references"
-MODELS_DIR = ROOT.parent / "shared" / "models"
 DOCS = ROOT / "docs"
 HDRIS = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
 SUN_HDRIS = ("sunrise", "sunset")  # a small sun of tens of thousands
@@ -106,7 +105,8 @@ def load_model(name: str):
     if name == "suzanne":
         obj = scenes.suzanne(levels=2, rotation=(0.3, 0.0, 0.5), albedo=ALBEDO)
     else:
-        bpy.ops.wm.obj_import(filepath=str(MODELS_DIR / f"{name}.obj"))
+        import shared_models
+        bpy.ops.wm.obj_import(filepath=str(shared_models.path(f"{name}.obj")))
         obj = bpy.context.selected_objects[0]
         bpy.context.view_layer.objects.active = obj
         if obj.data.has_custom_normals:

@@ -5,6 +5,7 @@ import json
 import pathlib
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pygltflib
@@ -14,17 +15,18 @@ from scipy.spatial import cKDTree
 from installed import ROOT
 
 NODE_DIR = ROOT / "tests" / "gltf"
-MODELS = ROOT.parent / "shared" / "models"
+sys.path.insert(0, str(ROOT / "tests" / "scripts"))
+import shared_models  # noqa: E402
 
 # glTF (x, y, z) = Blender (x, z, -y): Blender (x, y, z) = glTF (x, -z, y).
 GLTF_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def model(name: str) -> pathlib.Path:
-    path = MODELS / name
-    if not path.is_file():
-        pytest.fail(f"{path} is missing: the test models live in shared/models beside the repository")
-    return path
+    try:
+        return shared_models.path(name)
+    except FileNotFoundError as err:
+        pytest.fail(str(err))
 
 
 def node(script: str, *args) -> str:

@@ -11,6 +11,7 @@ Then a sun HDRI relights the last bake: still finite.
 """
 
 import math
+import sys
 
 import bpy
 import numpy as np
@@ -19,7 +20,8 @@ import pytest
 import scenes
 from installed import ROOT
 
-MODELS = ROOT.parent / "shared" / "models"
+sys.path.insert(0, str(ROOT / "tests" / "scripts"))
+import shared_models  # noqa: E402
 ORDERS = range(2, 9)
 EFFECTS = ("INTERREFLECTED", "SHADOWED", "AUTO", "INTERREFLECTED", "UNSHADOWED", "SHADOWED", "INTERREFLECTED")
 GREY = 0.8  # Blender's default surface, what a mesh without material bakes
@@ -39,8 +41,7 @@ def _stored_transfer(mesh, order):
 
 @pytest.mark.parametrize("model", ["teapot", "stanford-bunny", "fandisk"])
 def test_shared_model_bakes_finite_at_orders_2_to_8(scene, model):
-    path = MODELS / f"{model}.obj"
-    assert path.is_file(), f"{path} is missing: the shared models live in ../shared/models beside the repository"
+    path = shared_models.path(f"{model}.obj")
     scenes.uniform_world(scene)
     bpy.ops.wm.obj_import(filepath=str(path))
     obj = bpy.context.selected_objects[0]

@@ -43,9 +43,9 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "blender"))
 import demo  # noqa: E402  (Steps, ensure_addon, make_suzanne, emission_from_colors, exit_module_safely)
 import scenes  # noqa: E402  (white_diffuse, world_with_hdri, select_only, colors)
+import shared_models  # noqa: E402
 
 ROOT = HERE.parents[1]
-SHARED_MODELS = ROOT.parent / "shared" / "models"
 BACKGROUND = 0.03  # linear grey behind the object, as shown (the exposure is undone for it)
 EXPOSED_MEAN = 0.35  # the default exposure shows the reference's mean radiance at this (sRGB about 0.63)
 LABEL_HEIGHT = 56  # pixels of the label strip above the panels
@@ -106,7 +106,7 @@ def make_model(args):
     else:
         path = pathlib.Path(args.model)
         if not path.suffix:
-            path = SHARED_MODELS / f"{args.model}.obj"
+            path = shared_models.folder() / f"{args.model}.obj"
         if not path.is_file():
             raise FigureError(f"No model {args.model!r}: {path} does not exist")
         bpy.ops.wm.obj_import(filepath=str(path))
