@@ -12,9 +12,8 @@ geometry hash so a changed model or importer is refused instead of compared.
 
 The grid (``GRID``): four models of at most ~8k vertices under all eight bundled HDRIs,
 shadows only, at every order and ray count; bounces 0-3 on two models under two HDRIs
-(one with a small bright sun); Cycles itself at 16-1024 samples (another seed) on every
-model under two of the HDRIs (one with a sun), which is what an artist would do instead,
-once per lighting. For each
+(one with a small bright sun); Cycles itself at 16-1024 samples (another seed) on the
+same shadow scenes, which is what an artist would do instead, once per lighting. For each
 point: bake (or render) seconds, relight milliseconds, and the per-vertex error over the
 mean radiance (median and 95th percentile). The ringing windows are measured on the sun
 HDRIs. ``--quick`` runs a subset against the stored references (CI's check).
@@ -69,7 +68,7 @@ class Grid:
 GRID = Grid(models=("suzanne", "spot", "homer", "fandisk"), hdris=HDRIS, orders=(2, 3, 4, 5, 6, 8),
             rays=(64, 128, 256, 512, 1024, 2048), bounce_models=("suzanne", "homer"), bounce_hdris=("forest", "sunrise"),
             bounce_counts=(0, 1, 2, 3), bounce_orders=(4, 6), bounce_rays=(256, 1024),
-            cycles_samples=(16, 64, 256, 1024), cycles_hdris=("forest", "sunrise"),
+            cycles_samples=(16, 64, 256, 1024), cycles_hdris=HDRIS,
             windows=("NONE", "HANNING", "LANCZOS", "SLOAN"))
 QUICK = Grid(models=("suzanne", "spot"), hdris=("forest", "sunrise"), orders=(4, 6), rays=(64, 256),
              bounce_models=("suzanne",), bounce_hdris=("forest",), bounce_counts=(0, 1), bounce_orders=(4,),
@@ -274,9 +273,8 @@ def bounce_rows(grid: Grid, log=print):
 
 def cycles_rows(grid: Grid, log=print):
     """Cycles at each sample count (seed 1; the references used seed 0) on the shadow
-    scenes of ``cycles_hdris`` (one plain, one with a sun: the sweep costs two thirds of
-    a reference per scene, so all eight would double the report's hour): what an artist
-    would bake instead, again for every change of lighting."""
+    scenes of ``cycles_hdris``: what an artist would bake instead, again for every
+    change of lighting."""
     rows = []
     for model in grid.models if grid.cycles_samples else ():
         scene = fresh_scene()

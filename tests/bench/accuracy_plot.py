@@ -69,8 +69,9 @@ def plot(folder: pathlib.Path):
         if cycles:
             curve = _curve(cycles, "rays")
             xs, ys = [v[0] for v in curve.values()], [100 * v[stat] for v in curve.values()]
-            hdris = ", ".join(sorted({r["hdri"] for r in cycles}))
-            ax.plot(xs, ys, "s--", color="tab:red", label=f"Cycles bake, {hdris} (per lighting)")
+            hdris = sorted({r["hdri"] for r in cycles})
+            which = "" if set(hdris) >= {r["hdri"] for r in shadow_grid} else f", {', '.join(hdris)}"
+            ax.plot(xs, ys, "s--", color="tab:red", label=f"Cycles bake{which} (per lighting)")
             for samples, x, y in zip(curve, xs, ys):
                 ax.annotate(f"{samples} spp", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7,
                             color="tab:red")
