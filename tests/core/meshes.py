@@ -215,9 +215,9 @@ def box(lo, hi):
     return positions, _unit(corners - 0.5), triangles
 
 
-def floor_with_box(size=20, extent=4.0, box_half=0.3, box_height=0.6):
-    """A flat floor (front +Z) of size x size vertices on [-extent, extent]^2 with a small
-    closed box standing on its middle: most floor vertices see open sky."""
+def _floor(size, extent):
+    """A flat square grid of size x size vertices on [-extent, extent]^2 at z = 0 and its
+    triangles, front +Z: (positions (size^2, 3), triangles)."""
     x = np.linspace(-extent, extent, size)
     xx, yy = np.meshgrid(x, x, indexing="ij")
     floor = np.stack([xx, yy, np.zeros_like(xx)], axis=-1).reshape(-1, 3)
@@ -226,7 +226,13 @@ def floor_with_box(size=20, extent=4.0, box_half=0.3, box_height=0.6):
         for j in range(size - 1):
             a, b, c, d = i * size + j, (i + 1) * size + j, i * size + j + 1, (i + 1) * size + j + 1
             tris += [[a, b, d], [a, d, c]]
-    floor_t = orient(floor, tris, np.tile([0.0, 0.0, 1.0], (len(tris), 1)))
+    return floor, orient(floor, tris, np.tile([0.0, 0.0, 1.0], (len(tris), 1)))
+
+
+def floor_with_box(size=20, extent=4.0, box_half=0.3, box_height=0.6):
+    """A flat floor (front +Z) of size x size vertices on [-extent, extent]^2 with a small
+    closed box standing on its middle: most floor vertices see open sky."""
+    floor, floor_t = _floor(size, extent)
     bp, bn, bt = box([-box_half, -box_half, 0.0], [box_half, box_half, box_height])
     positions = np.vstack([floor, bp])
     normals = np.vstack([np.tile([0.0, 0.0, 1.0], (len(floor), 1)), bn])
@@ -238,15 +244,7 @@ def floor_and_ceiling(size=12, extent=1.0, height=0.5, ceiling_half=0.6, ceiling
     and above it, at ``height``, a 2-triangle square ceiling of half-width
     ``ceiling_half``, its front face (and vertex normals) down towards the floor, or up.
     Returns (positions, normals, triangles, number of floor vertices)."""
-    x = np.linspace(-extent, extent, size)
-    xx, yy = np.meshgrid(x, x, indexing="ij")
-    floor = np.stack([xx, yy, np.zeros_like(xx)], axis=-1).reshape(-1, 3)
-    tris = []
-    for i in range(size - 1):
-        for j in range(size - 1):
-            a, b, c, d = i * size + j, (i + 1) * size + j, i * size + j + 1, (i + 1) * size + j + 1
-            tris += [[a, b, d], [a, d, c]]
-    floor_t = orient(floor, tris, np.tile([0.0, 0.0, 1.0], (len(tris), 1)))
+    floor, floor_t = _floor(size, extent)
     s = ceiling_half
     ceiling = np.array([[-s, -s, height], [s, -s, height], [s, s, height], [-s, s, height]])
     down = -1.0 if ceiling_faces_down else 1.0
