@@ -1,8 +1,8 @@
 // Serve the viewer (this folder, three.js from its node_modules) on 127.0.0.1 and print
 // the URL; with a .glb path, the URL opens it.
 //   node serve.mjs [file.glb] [--port N]
-// The given file is served at /model.glb; nothing outside this folder and that file is
-// reachable. No network beyond the loopback: the page works offline.
+// The given file is served at /model.glb (and, for the tests, each of ``files`` at its own
+// URL path); nothing outside this folder and those files is reachable. No network beyond the loopback: the page works offline.
 import { createServer } from "node:http";
 import { readFile, stat } from "node:fs/promises";
 import { extname, join, normalize, resolve, sep } from "node:path";
@@ -32,12 +32,16 @@ function localPath(urlPath) {
   return path;
 }
 
-export async function startServer({ file = "", port = 0 } = {}) {
+/** Serve the viewer; ``file`` at /model.glb, and ``files`` ({"/url/path.glb": local path})
+ *  each at its URL path. Resolves to {server, url}; url opens ``file`` when given. */
+export async function startServer({ file = "", files = {}, port = 0 } = {}) {
   const model = file ? resolve(file) : "";
-  if (model) await stat(model); // a missing file is an error now, not a 404 later
+  const served = new Map(Object.entries(files).map(([url, local]) => [url, resolve(local)]));
+  if (model) served.set("/model.glb", model);
+  for (const local of served.values()) await stat(local); // a missing file is an error now, not a 404 later
   const server = createServer(async (req, res) => {
     const urlPath = new URL(req.url, "http://localhost").pathname;
-    const path = urlPath === "/model.glb" && model ? model : localPath(urlPath === "/" ? "/index.html" : urlPath);
+    const path = served.get(urlPath) || localPath(urlPath === "/" ? "/index.html" : urlPath);
     try {
       if (!path) throw Object.assign(new Error("outside the viewer"), { code: "ENOENT" });
       const body = await readFile(path);

@@ -15,6 +15,7 @@ import model_files
 from installed import ROOT
 
 NODE_DIR = ROOT / "tests" / "gltf"
+VIEWER_DIR = ROOT / "viewer"
 
 # glTF (x, y, z) = Blender (x, z, -y): Blender (x, y, z) = glTF (x, -z, y).
 GLTF_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -27,19 +28,34 @@ def model(name: str) -> pathlib.Path:
         pytest.fail(str(err))
 
 
-def node(script: str, *args) -> str:
+_PACKAGES = {NODE_DIR: ("gltf-validator", "@gltf-transform/core", "@gltf-transform/extensions", "puppeteer-core"),
+             VIEWER_DIR: ("three",)}
+
+
+def node(script: str, *args, timeout: float = 300) -> str:
     """stdout of ``node tests/gltf/<script> args``; fails (never skips) without the
     Node packages, which `make test` installs."""
     if shutil.which("node") is None:
         pytest.fail("node is not on PATH: install Node.js 18 or later, then run `make test`")
-    for package in ("gltf-validator", "@gltf-transform/core", "@gltf-transform/extensions"):
-        if not (NODE_DIR / "node_modules" / package).is_dir():
-            pytest.fail(f"tests/gltf/node_modules/{package} is missing: run `make test` "
-                        "(it runs `npm ci --prefix tests/gltf`)")
+    for folder, packages in _PACKAGES.items():
+        for package in packages:
+            if not (folder / "node_modules" / package).is_dir():
+                where = folder.relative_to(ROOT)
+                pytest.fail(f"{where}/node_modules/{package} is missing: run `make test` "
+                            f"(it runs `npm ci --prefix {where}`)")
     run = subprocess.run(["node", str(NODE_DIR / script), *map(str, args)], capture_output=True, text=True,
-                         timeout=300)
+                         timeout=timeout)
     assert run.returncode == 0, run.stderr[-3000:]
     return run.stdout
+
+
+def browser_viewer(job: dict, tmp_path) -> dict:
+    """tests/gltf/viewer.mjs: ``job``'s files opened in the browser viewer (viewer/) in
+    headless Chromium; its report (see the script). Fails when Chromium is missing."""
+    job_path, out = tmp_path / "viewer-job.json", tmp_path / "viewer-out.json"
+    job_path.write_text(json.dumps(job, default=str))
+    node("viewer.mjs", job_path, out, timeout=900)
+    return json.loads(out.read_text())
 
 
 def validate(*paths) -> list:

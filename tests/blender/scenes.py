@@ -83,6 +83,13 @@ def colors(mesh, name="PRT") -> np.ndarray:
     return out.reshape(-1, 4)[:, :3].astype(np.float64)
 
 
+def positions(mesh) -> np.ndarray:
+    """(V, 3) float64 vertex positions, object-local."""
+    out = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", out)
+    return out.reshape(-1, 3).astype(np.float64)
+
+
 def attribute_snapshot(mesh) -> dict:
     """Every attribute's name, type, domain and bytes: compare to prove nothing changed."""
     snap = {}

@@ -79,10 +79,7 @@ def export(path, **kwargs):
     return Glb(path)
 
 
-def positions(mesh) -> np.ndarray:
-    out = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-    mesh.vertices.foreach_get("co", out)
-    return out.reshape(-1, 3).astype(np.float64)
+positions = scenes.positions
 
 
 def transfer(mesh) -> np.ndarray:

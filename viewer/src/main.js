@@ -76,6 +76,7 @@ async function start() {
   window.prtViewer.vertexPositions = (index) => viewer.vertexPositions(index);
   window.prtViewer.info = () => ({ ...viewer.info(), simd });
   window.prtViewer.message = () => $("message").textContent;
+  window.prtViewer.benchmark = (updates) => viewer.benchmark(updates);
   const file = new URLSearchParams(location.search).get("file");
   if (file) await load(file, file).catch(() => {});
   else say("Drop a .glb exported by PRT Bake (with Include Transfer), or pick one above");

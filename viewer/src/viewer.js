@@ -100,6 +100,7 @@ export class PrtViewer {
     this.scene = new THREE.Scene();
     this.meshes = []; // every mesh of the file, in the file's order: {object, name, prt?}
     this.lights = [];
+    this.lightDirections = null;
     this.rotation = 0;
     this.exposure = 0;
     this.lastRelightMs = 0;
@@ -240,6 +241,7 @@ export class PrtViewer {
     this.root = this.sky = null;
     this.meshes = [];
     this.lights = [];
+    this.lightDirections = null;
     this.record = null;
   }
 
@@ -255,8 +257,15 @@ export class PrtViewer {
     this.render();
   }
 
-  /** Relight every PRT mesh for the current rotation, move the lights and the sky. */
+  /** Relight for the current rotation and draw. */
   update() {
+    this.relight();
+    this.render();
+  }
+
+  /** Relight every PRT mesh for the current rotation, move the lights and the sky; its
+   *  time (performance.now(), milliseconds) is info().relightMs. */
+  relight() {
     const start = performance.now();
     if (this.record) {
       const [a, b] = this.record.rotation;
@@ -265,6 +274,7 @@ export class PrtViewer {
       // world = M(R^T) environment (SH); a light's direction world = R^T environment.
       const world = sh.apply(sh.rotation(sh.transpose(R), order), this.record.environment);
       const directions = this.record.lights.map((l) => (l.turns ? sh.times(sh.transpose(R), l.directionEnvironment) : l.directionWorld));
+      this.lightDirections = directions;
       for (const { prt } of this.meshes) {
         if (!prt) continue;
         const Q = sh.transpose(sh.multiply(R, prt.frame)); // local = M(O^T R^T) environment
@@ -287,7 +297,29 @@ export class PrtViewer {
       });
     }
     this.lastRelightMs = performance.now() - start;
-    this.render();
+  }
+
+  /** Milliseconds per relight over ``updates`` turns of the environment (after 5 to warm
+   *  up; nothing drawn): with the WebAssembly kernel where it loaded, then with the
+   *  JavaScript loop on the same data, as the baseline. */
+  benchmark(updates = 60) {
+    const products = this.meshes.filter((m) => m.prt).flatMap((m) => [m.prt.relighter.main, m.prt.relighter.bounced])
+      .filter(Boolean);
+    const kernels = products.map((p) => p.run);
+    const turns = () => Array.from({ length: updates + 5 }, (_, i) => {
+      this.rotation = (2 * Math.PI * i) / updates;
+      this.relight();
+      return this.lastRelightMs;
+    }).slice(5);
+    const result = { updates, wasm: kernels.length && kernels.every(Boolean) ? turns() : null };
+    products.forEach((p) => { p.run = null; });
+    try {
+      result.javascript = turns();
+    } finally {
+      products.forEach((p, i) => { p.run = kernels[i]; });
+    }
+    this.update();
+    return { ...result, ...this.info() };
   }
 
   render() {
@@ -316,7 +348,11 @@ export class PrtViewer {
       rotation: this.rotation, exposure: this.exposure, relightMs: this.lastRelightMs,
       kernel: this.meshes.some((m) => m.prt && m.prt.relighter.simd) ? "wasm-simd" : "javascript",
       version: this.record ? this.record.version : null,
-      lights: this.lights.map(({ light }) => ({ node: light.node, source: light.source, turns: light.turns })),
+      // direction: toward the light, Blender's world axes, for the current rotation
+      lights: this.lights.map(({ light }, i) => ({
+        node: light.node, source: light.source, turns: light.turns, irradiance: light.irradiance,
+        direction: this.lightDirections ? this.lightDirections[i] : null,
+      })),
       meshes: this.meshes.map((m) => ({
         name: m.name, prt: Boolean(m.prt), vertices: m.object.geometry.attributes.position.count,
         order: m.prt ? m.prt.record.order : null, channels: m.prt ? m.prt.record.channels : null,

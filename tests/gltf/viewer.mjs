@@ -1,0 +1,103 @@
+// The browser viewer (viewer/) in a real browser: headless Chromium from the system's
+// packages, driven by puppeteer-core (no browser download).
+//   node viewer.mjs job.json out.json
+// job.json: {"loads": [{"file": path, "angles": [radians...], "exposure": stops|null,
+//                       "screenshots": [path|null per angle], "screenshot": path|null}],
+//            "bench": {"file": path, "updates": N}|null}
+// Each load gets a fresh page: the file is served at its own URL and loaded through
+// window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors,
+// the lights (info().lights) and a screenshot if asked; "screenshot" is taken last. out.json per load: the summary or the error, the page's message, info(),
+// each mesh's positions and colours per angle, and any page errors. "bench" turns the
+// environment N times and reports the relight's milliseconds (performance.now() in the
+// page) with the WebAssembly kernel and with the JavaScript loop, in the same page.
+// Chromium: $PRT_CHROMIUM, else chromium / chromium-browser / google-chrome on PATH.
+import { readFile, writeFile } from "node:fs/promises";
+import { existsSync } from "node:fs";
+import { delimiter, join } from "node:path";
+import puppeteer from "puppeteer-core";
+import { startServer } from "../../viewer/serve.mjs";
+
+const [jobPath, outPath] = process.argv.slice(2);
+const job = JSON.parse(await readFile(jobPath, "utf8"));
+
+function chromium() {
+  if (process.env.PRT_CHROMIUM) return process.env.PRT_CHROMIUM;
+  for (const dir of (process.env.PATH || "").split(delimiter)) {
+    for (const name of ["chromium", "chromium-browser", "google-chrome"]) {
+      if (existsSync(join(dir, name))) return join(dir, name);
+    }
+  }
+  console.error("No Chromium: install it (Debian: apt-get install chromium) or set PRT_CHROMIUM to its path");
+  process.exit(2);
+}
+
+// Software WebGL (SwiftShader through ANGLE): no GPU or display needed.
+const ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+  "--ignore-gpu-blocklist", "--disable-dev-shm-usage"];
+
+const files = {};
+(job.loads || []).forEach((l, i) => { files[`/files/${i}.glb`] = l.file; });
+if (job.bench) files["/files/bench.glb"] = job.bench.file;
+const { server, url } = await startServer({ files, port: 0 });
+const browser = await puppeteer.launch({ executablePath: chromium(), headless: true, args: ARGS });
+
+async function openPage() {
+  const page = await browser.newPage();
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(e.message));
+  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+  await page.setViewport({ width: 640, height: 480 });
+  await page.goto(url, { waitUntil: "load" });
+  await page.evaluate("window.prtViewer.ready");
+  return { page, errors };
+}
+
+async function runLoad(load, i) {
+  const { page, errors } = await openPage();
+  const result = { file: load.file, errors };
+  try {
+    result.summary = await page.evaluate((u) => window.prtViewer.load(u), `/files/${i}.glb`);
+  } catch (err) {
+    result.error = String(err.message || err);
+  }
+  result.message = await page.evaluate(() => window.prtViewer.message());
+  if (result.summary) {
+    if (load.exposure !== null && load.exposure !== undefined) await page.evaluate((s) => window.prtViewer.setExposure(s), load.exposure);
+    result.meshes = result.summary.meshes.map((m, index) => ({ ...m, index, colors: [], relightMs: [] }));
+    for (const m of result.meshes) m.positions = await page.evaluate((k) => window.prtViewer.vertexPositions(k), m.index);
+    result.lights = [];
+    for (const [k, angle] of (load.angles || []).entries()) {
+      const info = await page.evaluate((a) => window.prtViewer.setRotation(a), angle);
+      for (const m of result.meshes) {
+        m.colors.push(m.prt ? await page.evaluate((j) => window.prtViewer.vertexColors(j), m.index) : null);
+        m.relightMs.push(info.relightMs);
+      }
+      result.lights.push(info.lights);
+      if (load.screenshots && load.screenshots[k]) await page.screenshot({ path: load.screenshots[k] });
+    }
+    result.info = await page.evaluate(() => window.prtViewer.info());
+  }
+  if (load.screenshot) await page.screenshot({ path: load.screenshot });
+  await page.close();
+  return result;
+}
+
+// In the page: the same relight timed with the kernel and with the JavaScript loop
+// (Product.run = null), N turns each, after a few to warm up.
+async function runBench({ updates = 60 }) {
+  const { page, errors } = await openPage();
+  await page.evaluate(() => window.prtViewer.load("/files/bench.glb"));
+  const figures = await page.evaluate((n) => window.prtViewer.benchmark(n), updates);
+  await page.close();
+  return { ...figures, errors, userAgent: await browser.userAgent() };
+}
+
+const out = { browser: await browser.version(), loads: [] };
+try {
+  for (const [i, load] of (job.loads || []).entries()) out.loads.push(await runLoad(load, i));
+  if (job.bench) out.bench = await runBench(job.bench);
+} finally {
+  await browser.close();
+  server.close();
+}
+await writeFile(outPath, JSON.stringify(out));
