@@ -58,6 +58,17 @@ def browser_viewer(job: dict, tmp_path) -> dict:
     return json.loads(out.read_text())
 
 
+def not_blank(png) -> bool:
+    """A screenshot with something in it: the middle (where the viewer frames the file)
+    differs from the top and bottom edges, and shows a spread of values."""
+    from matplotlib import image as mpimg
+    rgb = mpimg.imread(str(png))[:, :, :3].astype(np.float64)
+    h, w = rgb.shape[:2]
+    middle = rgb[h // 3: 2 * h // 3, w // 3: 2 * w // 3]
+    border = np.concatenate([rgb[:8].reshape(-1, 3), rgb[-8:].reshape(-1, 3)])
+    return bool(np.abs(middle.mean(axis=(0, 1)) - border.mean(axis=0)).max() > 0.02 and middle.std() > 0.01)
+
+
 def validate(*paths) -> list:
     """The Khronos glTF-Validator's report of each file: errors, warnings, messages."""
     return json.loads(node("validate.mjs", *paths))

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from gltf_readers import Glb, matched, node_relight, to_blender, validate
+from gltf_readers import Glb, browser_viewer, matched, node_relight, not_blank, to_blender, validate
 from installed import MODULE, ROOT, zip_path
 
 SUBDIVISIONS, SAMPLES, RESOLUTION = 1, 2, 96
@@ -226,6 +226,40 @@ def test_glb_relights_from_the_file_alone_as_blender_does(demo, reopened, tmp_pa
         assert agree[~clear_here].mean() < 0.9  # where a light is hidden, the shadowless file is brighter
     other_way = node_relight(path, -TURN, tmp_path)["Suzanne"][2]
     assert np.abs(other_way - expected).max() > 0.02  # the comparison can fail
+
+
+def test_the_browser_viewer_relights_the_demo_as_blender_does(demo, reopened, tmp_path):
+    """demo.glb in the browser viewer at TURN: its bright lights become three.js lights;
+    the page's colours plus each light's direct light (albedo / pi * E * max(n . l, 0),
+    which three.js draws with its shadow maps) are Blender's relight at TURN wherever
+    Blender's own BVH says nothing hides the lights."""
+    path = demo.folder / "demo.glb"
+    job = {"loads": [{"file": path, "angles": [TURN], "screenshot": tmp_path / "viewer.png"}]}
+    (load,) = browser_viewer(job, tmp_path)["loads"]
+    assert load["errors"] == [] and "error" not in load and load["message"] == "", load
+    glb = Glb(path)
+    prt = glb.extras("Suzanne")["prt"]
+    (lights,) = load["lights"]
+    assert load["info"]["version"] == 2 and len(lights) == len(prt["lights"]) >= 1
+    (mesh,) = load["meshes"]
+    page = np.array(mesh["colors"][0]).reshape(-1, 3)
+    # Suzanne is not turned: its frame is the world's, in which the lights' directions are.
+    normals = glb.attribute("Suzanne", prt["normal_attribute"].upper())
+    albedo = glb.attribute("Suzanne", prt["albedo_attribute"].upper())
+    direct = sum(albedo / np.pi * np.maximum(normals @ np.array(light["direction"]), 0.0)[:, None]
+                 * np.array(light["irradiance"]) for light in lights)
+    blender = reopened.arrays["turned"].astype(np.float64) / 2.0 ** prt["exposure"]
+    blender_positions = reopened.arrays["positions"].astype(np.float64)
+    local = to_blender(np.array(mesh["positions"]).reshape(-1, 3))
+    expected = matched(local, page + direct, blender_positions, blender)
+    near = cKDTree(blender_positions).query_ball_point(local, 1e-6)
+    clear = reopened.arrays["clear_turned"]
+    clear_here = np.array([bool(clear[list(i)].all()) for i in near])
+    agree = np.all(np.abs(page + direct - expected) <= 1e-4 * np.abs(expected) + 1e-4 * np.abs(blender).mean(),
+                   axis=1)
+    assert 0.3 < clear_here.mean() and agree[clear_here].mean() > 0.99, agree[clear_here].mean()
+    assert agree[~clear_here].mean() < 0.9  # where Blender's BVH hides a light, the page's sum is brighter
+    assert not_blank(tmp_path / "viewer.png")
 
 
 # ---------------------------------------------------------------- demo.png

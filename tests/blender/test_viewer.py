@@ -14,7 +14,7 @@ import pytest
 from matplotlib import image as mpimg
 
 import scenes
-from gltf_readers import browser_viewer, matched, to_blender
+from gltf_readers import browser_viewer, matched, not_blank, to_blender
 from installed import MODULE
 
 EXPOSURE = 1.0  # the viewer's colours are before exposure: Blender's divided by 2^exposure
@@ -160,16 +160,6 @@ def _mesh(load, name):
     return mesh
 
 
-def _not_blank(png):
-    """A picture with something in it: the middle (where the viewer frames the file)
-    differs from the border, and shows a spread of values."""
-    rgb = mpimg.imread(str(png))[:, :, :3].astype(np.float64)
-    h, w = rgb.shape[:2]
-    middle = rgb[h // 3: 2 * h // 3, w // 3: 2 * w // 3]
-    border = np.concatenate([rgb[:8].reshape(-1, 3), rgb[-8:].reshape(-1, 3)])
-    return np.abs(middle.mean(axis=(0, 1)) - border.mean(axis=0)).max() > 0.02 and middle.std() > 0.01
-
-
 # ---------------------------------------------------------------- relit like Blender
 
 @pytest.mark.parametrize("case", sorted(BUILDERS))
@@ -205,7 +195,7 @@ def test_several_objects_and_both_transfer_widths_arrive(viewed):
 
 @pytest.mark.parametrize("case", sorted(BUILDERS))
 def test_each_file_is_pictured(viewed, case):
-    assert _not_blank(viewed["folder"] / f"{case}.png")
+    assert not_blank(viewed["folder"] / f"{case}.png")
 
 
 def test_the_relight_is_timed_in_the_page(viewed):
@@ -269,4 +259,4 @@ def test_a_file_without_prt_data_shows_as_three_js_shows_it(viewed):
     load = viewed["report"]["plain"]
     assert "No PRT data" in load["message"] and load["errors"] == []
     assert load["meshes"] and not any(m["prt"] for m in load["meshes"])
-    assert _not_blank(viewed["folder"] / "plain.png")
+    assert not_blank(viewed["folder"] / "plain.png")

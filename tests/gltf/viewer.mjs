@@ -2,12 +2,15 @@
 // packages, driven by puppeteer-core (no browser download).
 //   node viewer.mjs job.json out.json
 // job.json: {"loads": [{"file": path, "angles": [radians...], "exposure": stops|null,
-//                       "screenshots": [path|null per angle], "screenshot": path|null}],
+//                       "screenshots": [path|null per angle], "screenshot": path|null,
+//                       "viewport": {width, height}, "camera": {position, target, fov} (glTF axes),
+//                       "hidePanel": bool}],
 //            "bench": {"file": path, "updates": N}|null}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors,
-// the lights (info().lights) and a screenshot if asked; "screenshot" is taken last. out.json per load: the summary or the error, the page's message, info(),
-// each mesh's positions and colours per angle, and any page errors. "bench" turns the
+// the lights (info().lights) and a screenshot if asked; "screenshot" is taken last.
+// out.json per load: the summary or the error, the page's message, info(), each mesh's
+// positions and colours per angle, and any page errors. "bench" turns the
 // environment N times and reports the relight's milliseconds (performance.now() in the
 // page) with the WebAssembly kernel and with the JavaScript loop, in the same page.
 // Chromium: $PRT_CHROMIUM, else chromium / chromium-browser / google-chrome on PATH.
@@ -41,19 +44,19 @@ if (job.bench) files["/files/bench.glb"] = job.bench.file;
 const { server, url } = await startServer({ files, port: 0 });
 const browser = await puppeteer.launch({ executablePath: chromium(), headless: true, args: ARGS });
 
-async function openPage() {
+async function openPage(viewport = { width: 640, height: 480 }) {
   const page = await browser.newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(e.message));
   page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
-  await page.setViewport({ width: 640, height: 480 });
+  await page.setViewport(viewport);
   await page.goto(url, { waitUntil: "load" });
   await page.evaluate("window.prtViewer.ready");
   return { page, errors };
 }
 
 async function runLoad(load, i) {
-  const { page, errors } = await openPage();
+  const { page, errors } = await openPage(load.viewport);
   const result = { file: load.file, errors };
   try {
     result.summary = await page.evaluate((u) => window.prtViewer.load(u), `/files/${i}.glb`);
@@ -63,6 +66,8 @@ async function runLoad(load, i) {
   result.message = await page.evaluate(() => window.prtViewer.message());
   if (result.summary) {
     if (load.exposure !== null && load.exposure !== undefined) await page.evaluate((s) => window.prtViewer.setExposure(s), load.exposure);
+    if (load.camera) await page.evaluate((c) => window.prtViewer.setCamera(c), load.camera);
+    if (load.hidePanel) await page.evaluate(() => { document.getElementById("panel").style.display = "none"; });
     result.meshes = result.summary.meshes.map((m, index) => ({ ...m, index, colors: [], relightMs: [] }));
     for (const m of result.meshes) m.positions = await page.evaluate((k) => window.prtViewer.vertexPositions(k), m.index);
     result.lights = [];

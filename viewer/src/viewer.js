@@ -234,6 +234,17 @@ export class PrtViewer {
     this.controls.update();
   }
 
+  /** Look from ``position`` at ``target`` (glTF world axes: Y up) with a vertical field
+   *  of view of ``fov`` degrees, as a Blender camera would (see tests/scripts/viewer_figure.py). */
+  setCamera({ position, target, fov }) {
+    this.camera.position.set(...position);
+    this.controls.target.set(...target);
+    if (fov) this.camera.fov = fov;
+    this.camera.updateProjectionMatrix();
+    this.controls.update();
+    this.render();
+  }
+
   clear() {
     if (this.root) this.scene.remove(this.root);
     if (this.sky) this.scene.remove(this.sky);
