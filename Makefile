@@ -5,6 +5,7 @@
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder
 #   make node    the Node.js packages: the tests' glTF readers and browser driver (tests/gltf), the viewer's three.js (viewer)
 #   make view    the browser viewer on 127.0.0.1 (viewer/; FILE=out/demo.glb opens that file)
+#   make viewer-figure  docs/viewer.png: the demo's Suzanne in the browser viewer beside Blender's render
 #   make figure7 docs/figure7.png: the seed's Figure 7 (three PRT bakes of Suzanne and Cycles)
 #   make accuracy  docs/accuracy.{csv,png,md}: error against time (renders missing Cycles references first)
 #   make bench   benchmarks (tests/bench: SH core, bake, live relight, modifiers), printed and written to tests/bench/results
@@ -33,7 +34,7 @@ NODE_STAMP := tests/gltf/node_modules/.installed
 VIEWER_STAMP := viewer/node_modules/.installed
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
-.PHONY: view all demo test test-core test-blender test-4.2 build wheels bench clean venv node figure7 accuracy lint
+.PHONY: chromium view viewer-figure all demo test test-core test-blender test-4.2 build wheels bench clean venv node figure7 accuracy lint
 all: test
 
 $(VENV)/.installed: tests/requirements-5.0.txt
@@ -59,6 +60,10 @@ node: $(NODE_STAMP) $(VIEWER_STAMP)
 $(VIEWER_STAMP): viewer/package.json viewer/package-lock.json
 	npm ci --prefix viewer --no-audit --no-fund
 	touch $@
+
+# Headless Chromium for the viewer's tests: the system's, or apt-get's (never a download).
+chromium:
+	@bash tests/scripts/ensure_chromium.sh
 
 # The browser viewer on 127.0.0.1 (prints the URL); FILE=some.glb opens it.
 view: $(VIEWER_STAMP)
@@ -88,19 +93,25 @@ demo: $(VENV)/.installed
 test-core: $(VENV)/.installed
 	$(PY) $(PYTEST) tests/core
 
-test-blender: $(VENV)/.installed $(ZIP) $(NODE_STAMP)
+test-blender: $(VENV)/.installed $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/blender
 
-test: $(VENV)/.installed $(ZIP) $(NODE_STAMP)
+test: $(VENV)/.installed $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/core tests/blender
 
-test-4.2: $(VENV42)/.installed $(ZIP) $(NODE_STAMP)
+test-4.2: $(VENV42)/.installed $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
 	PRT_ZIP=$(abspath $(ZIP)) $(PY42) $(PYTEST) tests/blender
 
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 	$(PY) tests/scripts/check_pins.py
+
+out/demo.glb out/demo.blend:
+	$(MAKE) demo
+
+viewer-figure: $(VENV)/.installed $(NODE_STAMP) $(VIEWER_STAMP) chromium out/demo.glb out/demo.blend
+	$(SCRIPT) tests/scripts/viewer_figure.py --demo out --output docs/viewer.png
 
 figure7: $(VENV)/.installed
 	$(SCRIPT) tests/scripts/figure7.py --output docs/figure7.png
@@ -114,6 +125,7 @@ bench: $(VENV)/.installed
 	$(SCRIPT) tests/bench/bake_bench.py
 	$(SCRIPT) tests/bench/relight_bench.py
 	$(SCRIPT) tests/bench/modifiers_bench.py
+	$(SCRIPT) tests/bench/viewer_bench.py
 
 clean:
 	rm -rf dist out wheels

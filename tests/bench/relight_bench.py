@@ -25,7 +25,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 UPDATES = 60
 
 
-def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE"):
+def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE", smooth=False):
+    """The 100,002-vertex UV sphere baked at order 5; ``smooth`` shades it smooth, so a
+    glTF export keeps one vertex per vertex (flat faces split every corner)."""
     import bpy
 
     import demo
@@ -33,6 +35,8 @@ def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE
     demo.ensure_addon()
     bpy.ops.mesh.primitive_uv_sphere_add(segments=400, ring_count=251)  # 100,002 vertices
     obj = bpy.context.active_object
+    if smooth:
+        obj.data.shade_smooth()
     mat = bpy.data.materials.new("Albedo")
     mat.use_nodes = True
     mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*color, 1.0)

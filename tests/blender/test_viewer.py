@@ -4,8 +4,10 @@ environment are Blender's own relight at that turn (matched by position, as the 
 test does); bright lights arrive as three.js lights where Blender has them; bad files
 get a message on the page. One browser run serves the whole module."""
 
+import json
 import math
 import shutil
+import subprocess
 import sys
 
 import bpy
@@ -14,7 +16,7 @@ import pytest
 from matplotlib import image as mpimg
 
 import scenes
-from gltf_readers import browser_viewer, matched, not_blank, to_blender
+from gltf_readers import VIEWER_DIR, browser_viewer, matched, node, not_blank, to_blender
 from installed import MODULE
 
 EXPOSURE = 1.0  # the viewer's colours are before exposure: Blender's divided by 2^exposure
@@ -111,9 +113,9 @@ def _bad_files(folder, good):
     shutil.copy(good, newer)
 
     def bump(document):
-        for node in document["nodes"]:
-            if "prt" in node.get("extras", {}):
-                node["extras"]["prt"]["version"] = 99
+        for entry in document["nodes"]:
+            if "prt" in entry.get("extras", {}):
+                entry["extras"]["prt"]["version"] = 99
 
     gltf.rewrite_glb_json(str(newer), bump)
     (folder / "text.glb").write_text("this is not a glTF file\n")
@@ -260,3 +262,21 @@ def test_a_file_without_prt_data_shows_as_three_js_shows_it(viewed):
     assert "No PRT data" in load["message"] and load["errors"] == []
     assert load["meshes"] and not any(m["prt"] for m in load["meshes"])
     assert not_blank(viewed["folder"] / "plain.png")
+
+
+# ---------------------------------------------------------------- the relight kernel
+
+def test_the_relight_kernel_sums_as_float64_does(tmp_path):
+    """tests/gltf/kernel.mjs: the WebAssembly kernel and the JavaScript loop against a
+    float64 sum, grey and RGB, orders 1, 2 and 5, counts around its four-vertex passes."""
+    node("kernel.mjs", tmp_path / "kernel.json")
+    report = json.loads((tmp_path / "kernel.json").read_text())
+    assert report["simd"] and len(report["cases"]) == 54
+    for case in report["cases"]:
+        assert case["simd"] and case["wasmError"] < 1e-6 and case["jsError"] < 1e-6, case
+
+
+def test_relight_wasm_is_what_relight_wat_assembles_to():
+    run = subprocess.run(["node", str(VIEWER_DIR / "build-wasm.mjs"), "--check"], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr

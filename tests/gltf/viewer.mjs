@@ -5,12 +5,12 @@
 //                       "screenshots": [path|null per angle], "screenshot": path|null,
 //                       "viewport": {width, height}, "camera": {position, target, fov} (glTF axes),
 //                       "hidePanel": bool}],
-//            "bench": {"file": path, "updates": N}|null}
+//            "benches": [{"file": path, "updates": N}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors,
 // the lights (info().lights) and a screenshot if asked; "screenshot" is taken last.
 // out.json per load: the summary or the error, the page's message, info(), each mesh's
-// positions and colours per angle, and any page errors. "bench" turns the
+// positions and colours per angle, and any page errors. Each bench turns the
 // environment N times and reports the relight's milliseconds (performance.now() in the
 // page) with the WebAssembly kernel and with the JavaScript loop, in the same page.
 // Chromium: $PRT_CHROMIUM, else chromium / chromium-browser / google-chrome on PATH.
@@ -40,7 +40,7 @@ const ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--en
 
 const files = {};
 (job.loads || []).forEach((l, i) => { files[`/files/${i}.glb`] = l.file; });
-if (job.bench) files["/files/bench.glb"] = job.bench.file;
+(job.benches || []).forEach((b, i) => { files[`/files/bench-${i}.glb`] = b.file; });
 const { server, url } = await startServer({ files, port: 0 });
 const browser = await puppeteer.launch({ executablePath: chromium(), headless: true, args: ARGS });
 
@@ -89,18 +89,18 @@ async function runLoad(load, i) {
 
 // In the page: the same relight timed with the kernel and with the JavaScript loop
 // (Product.run = null), N turns each, after a few to warm up.
-async function runBench({ updates = 60 }) {
+async function runBench({ updates = 60 }, i) {
   const { page, errors } = await openPage();
-  await page.evaluate(() => window.prtViewer.load("/files/bench.glb"));
+  await page.evaluate((u) => window.prtViewer.load(u), `/files/bench-${i}.glb`);
   const figures = await page.evaluate((n) => window.prtViewer.benchmark(n), updates);
   await page.close();
   return { ...figures, errors, userAgent: await browser.userAgent() };
 }
 
-const out = { browser: await browser.version(), loads: [] };
+const out = { browser: await browser.version(), loads: [], benches: [] };
 try {
   for (const [i, load] of (job.loads || []).entries()) out.loads.push(await runLoad(load, i));
-  if (job.bench) out.bench = await runBench(job.bench);
+  for (const [i, bench] of (job.benches || []).entries()) out.benches.push(await runBench(bench, i));
 } finally {
   await browser.close();
   server.close();

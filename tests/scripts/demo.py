@@ -120,7 +120,9 @@ def emission_from_colors(obj, attribute="PRT"):
     obj.data.materials.append(mat)
 
 
-def render(scene, path, samples, width):
+def render(scene, path, samples, width, view_transform="AgX"):
+    """Cycles, through demo.py's camera; AgX (Blender's default) compresses the sky-lit
+    highlights above 1, Standard shows linear values as they are (as the browser viewer does)."""
     cam_data = bpy.data.cameras.new("Camera")
     cam = bpy.data.objects.new("Camera", cam_data)
     scene.collection.objects.link(cam)
@@ -134,7 +136,7 @@ def render(scene, path, samples, width):
     scene.render.resolution_x = width
     scene.render.resolution_y = width * 3 // 4
     scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = "AgX"  # Blender's default: compresses the sky-lit highlights (> 1)
+    scene.view_settings.view_transform = view_transform
     scene.render.image_settings.file_format = "PNG"
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)

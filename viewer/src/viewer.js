@@ -278,6 +278,7 @@ export class PrtViewer {
    *  time (performance.now(), milliseconds) is info().relightMs. */
   relight() {
     const start = performance.now();
+    let kernelMs = 0;
     if (this.record) {
       const [a, b] = this.record.rotation;
       const R = sh.eulerXYZ([a, b, this.rotation]);
@@ -298,7 +299,9 @@ export class PrtViewer {
             for (let j = 0; j < y.length; j++) for (let c = 0; c < 3; c++) lightsLocal[j][c] += y[j] * prt.record.lights[i].irradiance[c];
           });
         }
+        const product = performance.now();
         prt.relighter.relight(local, lightsLocal);
+        kernelMs += performance.now() - product;
         prt.radiance.needsUpdate = true;
       }
       if (this.sky) this.sky.material.uniforms.coefficients.value.forEach((v, j) => v.set(...world[j]));
@@ -308,6 +311,7 @@ export class PrtViewer {
       });
     }
     this.lastRelightMs = performance.now() - start;
+    this.lastKernelMs = kernelMs; // the products alone; the rest is the SH rotations
   }
 
   /** Milliseconds per relight over ``updates`` turns of the environment (after 5 to warm
@@ -317,15 +321,19 @@ export class PrtViewer {
     const products = this.meshes.filter((m) => m.prt).flatMap((m) => [m.prt.relighter.main, m.prt.relighter.bounced])
       .filter(Boolean);
     const kernels = products.map((p) => p.run);
+    const kernel = [];
     const turns = () => Array.from({ length: updates + 5 }, (_, i) => {
       this.rotation = (2 * Math.PI * i) / updates;
       this.relight();
+      kernel.push(this.lastKernelMs);
       return this.lastRelightMs;
     }).slice(5);
     const result = { updates, wasm: kernels.length && kernels.every(Boolean) ? turns() : null };
+    result.wasmKernel = kernel.splice(0).slice(5);
     products.forEach((p) => { p.run = null; });
     try {
       result.javascript = turns();
+      result.javascriptKernel = kernel.slice(5);
     } finally {
       products.forEach((p, i) => { p.run = kernels[i]; });
     }
