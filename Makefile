@@ -8,7 +8,7 @@
 #   make viewer-figure  docs/viewer.png: the demo's Suzanne in the browser viewer beside Blender's render
 #   make figure7 docs/figure7.png: the seed's Figure 7 (three PRT bakes of Suzanne and Cycles)
 #   make accuracy  docs/accuracy.{csv,png,md}: error against time (renders missing Cycles references first)
-#   make bench   benchmarks (tests/bench: SH core, bake, live relight, modifiers), printed and written to tests/bench/results
+#   make bench   benchmarks (tests/bench: SH core, bake, live relight, modifiers, the viewer in Chromium), printed and written to tests/bench/results
 #   make lint    ruff (pyproject.toml), mypy on the typed core prt/, and the one embreex pin
 
 # bpy wheels exist for CPython 3.11 only
