@@ -151,8 +151,11 @@ def viewed(addon, tmp_path_factory):
                   "screenshots": [folder / "sun-right.png", folder / "sun-left.png"]})
     loads += [{"file": p, "angles": [], "screenshot": folder / f"{n}.png"} for n, p in bad.items()]
     loads.append({"file": plain, "angles": [], "screenshot": folder / "plain.png"})
+    given = cases["suzanne"]["path"]
+    loads += [{"file": given, "angles": [ANGLES[0]], "via": "pick", "ui": True},
+              {"file": given, "angles": [ANGLES[0]], "via": "drop"}]
     report = browser_viewer({"loads": loads}, folder)
-    names = [*cases, "sunrise", *bad, "plain"]
+    names = [*cases, "sunrise", *bad, "plain", "picked", "dropped"]
     return {"cases": cases, "sunrise": sunrise, "report": dict(zip(names, report["loads"], strict=True)),
             "folder": folder, "browser": report["browser"]}
 
@@ -207,6 +210,23 @@ def test_the_relight_is_timed_in_the_page(viewed):
         times = [t for m in viewed["report"][case]["meshes"] for t in m["relightMs"]]
         assert all(0.0 <= t < 1000.0 for t in times)
         print(f"{case}: relight {np.median(times):.2f} ms in {viewed['browser']}")
+
+
+def test_a_picked_or_dropped_file_relights_as_one_opened_by_url(viewed):
+    by_url = viewed["report"]["suzanne"]["meshes"][0]["colors"][0]
+    for how in ("picked", "dropped"):
+        load = viewed["report"][how]
+        assert load["errors"] == [] and "error" not in load and load["message"] == "", load
+        assert load["meshes"][0]["colors"][0] == by_url
+
+
+def test_the_controls_turn_the_environment_and_set_the_exposure(viewed):
+    """A left-button drag over a quarter of the canvas turns the environment a quarter
+    turn; the Turn slider at 90 degrees is pi / 2 (and says so); Exposure at -1.5 is -1.5."""
+    ui = viewed["report"]["picked"]["ui"]
+    assert ui["dragged"] - ui["before"] == pytest.approx(math.pi / 2, abs=0.02)
+    assert ui["slid"] == pytest.approx(math.pi / 2) and ui["shown"] == "90.0°"
+    assert ui["exposure"] == -1.5
 
 
 # ---------------------------------------------------------------- bright lights

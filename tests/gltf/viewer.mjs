@@ -4,7 +4,7 @@
 // job.json: {"loads": [{"file": path, "angles": [radians...], "exposure": stops|null,
 //                       "screenshots": [path|null per angle], "screenshot": path|null,
 //                       "viewport": {width, height}, "camera": {position, target, fov} (glTF axes),
-//                       "hidePanel": bool}],
+//                       "hidePanel": bool, "via": "url"|"pick"|"drop", "ui": bool}],
 //            "benches": [{"file": path, "updates": N}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors,
@@ -55,14 +55,56 @@ async function openPage(viewport = { width: 640, height: 480 }) {
   return { page, errors };
 }
 
+// The file as a user gives it: "url" (prtViewer.load), "pick" (the file input) or "drop"
+// (a drop event carrying it, as a file dragged from the desktop).
+async function loadInto(page, load, url) {
+  if (load.via === "pick") {
+    await (await page.$("#file")).uploadFile(load.file);
+  } else if (load.via === "drop") {
+    await page.evaluate(async (u) => {
+      const file = new File([await (await fetch(u)).blob()], "dropped.glb");
+      const data = new DataTransfer();
+      data.items.add(file);
+      document.dispatchEvent(new DragEvent("drop", { dataTransfer: data, bubbles: true, cancelable: true }));
+    }, url);
+  } else {
+    return page.evaluate((u) => window.prtViewer.load(u), url);
+  }
+  await page.waitForFunction(() => window.prtViewer.loading);
+  const summary = await page.evaluate(() => window.prtViewer.loading);
+  if (summary.error) throw new Error(summary.error);
+  return summary;
+}
+
+// The controls, as a user moves them: a left-button drag over a quarter of the canvas's
+// width, the Turn slider set to 90 degrees, the Exposure slider to -1.5.
+async function driveControls(page) {
+  const before = (await page.evaluate(() => window.prtViewer.info())).rotation;
+  const box = await (await page.$("#view")).boundingBox();
+  const y = box.y + box.height / 2, x = box.x + box.width / 2;
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  await page.mouse.move(x + box.width / 4, y, { steps: 5 });
+  await page.mouse.up();
+  const dragged = (await page.evaluate(() => window.prtViewer.info())).rotation;
+  const slide = (id, value) => page.$eval(id, (el, v) => { el.value = v; el.dispatchEvent(new Event("input")); }, value);
+  await slide("#rotation", "90");
+  const slid = (await page.evaluate(() => window.prtViewer.info())).rotation;
+  await slide("#exposure", "-1.5");
+  const exposure = (await page.evaluate(() => window.prtViewer.info())).exposure;
+  const shown = await page.$eval("#rotation-value", (el) => el.textContent);
+  return { before, dragged, slid, exposure, shown };
+}
+
 async function runLoad(load, i) {
   const { page, errors } = await openPage(load.viewport);
   const result = { file: load.file, errors };
   try {
-    result.summary = await page.evaluate((u) => window.prtViewer.load(u), `/files/${i}.glb`);
+    result.summary = await loadInto(page, load, `/files/${i}.glb`);
   } catch (err) {
     result.error = String(err.message || err);
   }
+  if (result.summary && load.ui) result.ui = await driveControls(page);
   result.message = await page.evaluate(() => window.prtViewer.message());
   if (result.summary) {
     if (load.exposure !== null && load.exposure !== undefined) await page.evaluate((s) => window.prtViewer.setExposure(s), load.exposure);

@@ -28,7 +28,13 @@ function showState() {
     : `${info.meshes.length} mesh(es), none with PRT data`;
 }
 
-async function load(source, label) {
+function load(source, label) {
+  const loading = loadNow(source, label);
+  window.prtViewer.loading = loading.catch((err) => ({ error: err.message })); // the last load, however started
+  return loading;
+}
+
+async function loadNow(source, label) {
   say(`Loading ${label}...`);
   try {
     const summary = await viewer.load(source);
