@@ -28,8 +28,11 @@ def model(name: str) -> pathlib.Path:
         pytest.fail(str(err))
 
 
-_PACKAGES = {NODE_DIR: ("gltf-validator", "@gltf-transform/core", "@gltf-transform/extensions", "puppeteer-core"),
-             VIEWER_DIR: ("three",)}
+def _packages() -> list:
+    """(folder as `make` names it, folder now, the packages the tests need there)."""
+    return [("tests/gltf", NODE_DIR, ("gltf-validator", "@gltf-transform/core", "@gltf-transform/extensions",
+                                      "puppeteer-core")),
+            ("viewer", VIEWER_DIR, ("three",))]
 
 
 def node(script: str, *args, timeout: float = 300) -> str:
@@ -37,10 +40,9 @@ def node(script: str, *args, timeout: float = 300) -> str:
     Node packages, which `make test` installs."""
     if shutil.which("node") is None:
         pytest.fail("node is not on PATH: install Node.js 18 or later, then run `make test`")
-    for folder, packages in _PACKAGES.items():
+    for where, folder, packages in _packages():
         for package in packages:
             if not (folder / "node_modules" / package).is_dir():
-                where = folder.relative_to(ROOT)
                 pytest.fail(f"{where}/node_modules/{package} is missing: run `make test` "
                             f"(it runs `npm ci --prefix {where}`)")
     run = subprocess.run(["node", str(NODE_DIR / script), *map(str, args)], capture_output=True, text=True,

@@ -476,7 +476,8 @@ def test_in_file_export_menu_and_on_the_panel(addon):
     assert props["exposure"].default == 0.0
 
 
-def test_missing_node_packages_fail_and_say_to_run_make(monkeypatch, tmp_path):
-    monkeypatch.setattr(gltf_readers, "NODE_DIR", tmp_path)  # a checkout without npm ci
+@pytest.mark.parametrize("folder", ["NODE_DIR", "VIEWER_DIR"])
+def test_missing_node_packages_fail_and_say_to_run_make(monkeypatch, tmp_path, folder):
+    monkeypatch.setattr(gltf_readers, folder, tmp_path)  # a checkout without npm ci there
     with pytest.raises(pytest.fail.Exception, match="run `make test`"):
         validate(tmp_path / "any.glb")
