@@ -213,6 +213,7 @@ class PRT_OT_bake(bpy.types.Operator):
                 raise BakeInputError(f"{obj.name}: {err}") from err
             notes.extend(geom.notes)
             geom.pose = shown.pose(obj, context.scene.frame_current)
+            geom.signature = shown.signature(obj)
             if geom.pose:
                 notes.append(f"{obj.name}: baked in {geom.pose} (re-bake for another pose)")
             missing = int(np.count_nonzero(~geom.valid))
@@ -264,6 +265,7 @@ class PRT_OT_bake(bpy.types.Operator):
                 self.report({"INFO"}, f"{obj.name}: applied {applied} into the mesh, so every shown vertex is "
                                       f"baked ({len(mesh.vertices):,})")
                 geom.geometry_hash = mesh_io.geometry_hash(mesh)
+                geom.signature = shown.signature(obj)  # no modifiers left to change
             mesh_io.write_transfer(mesh, transfer, albedo, bounced, normals)
             mesh_io.write_colors(mesh, rgb)
             live.forget(mesh)
@@ -281,6 +283,7 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.shadowed = result.shadowed
             rec.shown_vertices = geom.shown
             rec.pose = geom.pose
+            rec.shown_signature = geom.signature
             rec.bake_matrix = [float(x) for row in obj.matrix_world for x in row]
             rec.group = plan.record
             rec.is_baked = True

@@ -1,7 +1,7 @@
 """Which objects hold a bake, and why one cannot be written, relit or exported now.
 
 The leaf of the Blender layer: every operator and the live relight ask here, and it
-imports no other operator module (only ``mesh_io``), so nothing in the layer imports in
+imports no other operator module (only ``mesh_io`` and ``shown``), so nothing in the layer imports in
 a circle. A problem is data: a ``Problem`` with a ``Kind``, the object's name and a
 sentence for the user. Code decides on the kind; only people read the text.
 """
@@ -11,7 +11,8 @@ import enum
 
 import numpy as np
 
-from . import mesh_io
+from ..prt import frames
+from . import mesh_io, shown
 
 
 class Kind(enum.Enum):
@@ -25,6 +26,7 @@ class Kind(enum.Enum):
     MISSING_TRANSFER = "missing transfer"  # a _prt_ attribute is gone
     BAD_MATRIX = "bad matrix"        # the object's matrix is singular
     SHARED_MESH = "shared mesh"      # users of one mesh turned differently (a warning)
+    RESHAPED = "reshaped"            # modifiers, shape keys or non-uniform scale changed since the bake (a warning)
     PROPERTY_CLASH = "property clash"  # a custom property where the export writes its own
     BAD_PIXELS = "bad pixels"        # the lighting image was mended where it matters (a warning)
     LIGHTING = "lighting"            # the scene's lighting cannot be read
@@ -78,6 +80,31 @@ def stale_problem(obj):
     if mesh_io.geometry_hash(obj.data) != rec.geometry_hash:
         return Problem(Kind.STALE, obj.name, f"{obj.name}: the mesh was edited since its bake; re-bake")
     return None
+
+
+def reshaped_problem(obj):
+    """A RESHAPED warning when the surface ``obj`` shows is no longer the one baked
+    though its base mesh is: its modifiers' settings or shape keys (``shown.signature``),
+    or its non-uniform scale or shear (``frames.stretch`` of its matrix against the
+    bake's). The colours still relight, lit for the surface as baked. None for bakes
+    made before the signature was recorded."""
+    rec = obj.data.prt
+    if not rec.shown_signature:
+        return None
+    changed = []
+    if shown.signature(obj) != rec.shown_signature:
+        changed.append("its modifiers or shape keys")
+    try:
+        baked_at = np.array(rec.bake_matrix, dtype=np.float64).reshape(4, 4)
+        if np.abs(frames.stretch(np.array(obj.matrix_world)) - frames.stretch(baked_at)).max() > 1e-5:
+            changed.append("its non-uniform scale")
+    except ValueError:
+        pass  # a singular matrix: BAD_MATRIX says so
+    if not changed:
+        return None
+    return Problem(Kind.RESHAPED, obj.name,
+                   f"{obj.name}: {' and '.join(changed)} changed since the bake, so the colours are lit for the "
+                   "surface as baked; re-bake to light what is shown")
 
 
 def one_user_per_mesh(objects) -> tuple[list, list]:

@@ -22,7 +22,7 @@ from bpy.app.handlers import persistent
 
 from ..prt import frames, relight
 from . import lighting, mesh_io, shadows
-from .baked import Kind, Problem, baked_objects, one_user_per_mesh, stale_problem, write_problem
+from .baked import Kind, Problem, baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
 
@@ -83,6 +83,10 @@ def make_surface(normals: np.ndarray, albedo: np.ndarray, bounced: np.ndarray | 
 
 
 _cache: dict = {}
+# Object pointer -> its RESHAPED warning or None: it can change only when the object's
+# geometry or transform does, which the depsgraph handler sees, so a turn of the light
+# (the hot path) does not hash the modifier stack again.
+_reshaped: dict = {}
 _last_problems: dict = {}
 _paused = [0]
 
@@ -103,6 +107,7 @@ def paused():
 def forget(mesh=None):
     """Drop the cached transfer of ``mesh`` (all meshes, and every group's ray scene, if
     None): after a bake, or a file opened."""
+    _reshaped.clear()
     if mesh is None:
         _cache.clear()
         shadows.forget()
@@ -166,6 +171,10 @@ def relight_objects(scene, objects=None, verify=False):
                 continue
         mesh_io.write_rgba(obj.data, entry.rgba)
         done.append(obj.name)
+        key = obj.as_pointer()
+        if key not in _reshaped:
+            _reshaped[key] = reshaped_problem(obj)
+        problems += [p for p in (_reshaped[key],) if p]
     return done, problems
 
 
@@ -235,12 +244,12 @@ def safe_relight(scene, objects=None, why="update"):
     return problems
 
 
-def known_problem(obj):
-    """The last live relight's ``Problem`` with ``obj`` (None if none): lets the panel
-    say "stale" without hashing the mesh while it draws."""
+def known_problem(obj, kinds=None):
+    """The last live relight's ``Problem`` with ``obj`` (of one of ``kinds``, if given;
+    None if none): lets the panel say "stale" without hashing the mesh while it draws."""
     for problems in _last_problems.values():
         for p in problems:
-            if p.name == obj.name:
+            if p.name == obj.name and (kinds is None or p.kind in kinds):
                 return p
     return None
 
@@ -268,6 +277,7 @@ def on_depsgraph_update(scene, depsgraph):
             if entry is not None:
                 entry.dirty = True
         elif isinstance(data, bpy.types.Object) and data.type == "MESH" and data.data.prt.is_baked:
+            _reshaped.pop(data.as_pointer(), None)
             if update.is_updated_geometry:
                 entry = _cache.get(data.data.as_pointer())
                 if entry is not None:

@@ -47,6 +47,7 @@ class Geometry:
         self.geometry_hash = geometry_hash
         self.notes = notes
         self.pose = ""  # the pose the bake saw, in words (shown.pose), set by the bake
+        self.signature = ""  # its modifiers' settings and shape keys (shown.signature), set by the bake
         self.rows = np.arange(len(positions)) if rows is None else rows
 
     @property

@@ -11,6 +11,7 @@ leaves keys unmatched: there is then no correspondence to bake through.
 """
 
 import contextlib
+import hashlib
 
 import numpy as np
 
@@ -72,8 +73,9 @@ def base_rows(keys: np.ndarray, shown) -> np.ndarray | None:
 
 def pose(obj, frame: int) -> str:
     """The pose a bake of ``obj`` sees, in words ('' when nothing poses it): the shape
-    keys that move it and the armatures bending it, at ``frame``. A later pose is not
-    detected as stale (the base mesh is unchanged): the record keeps what was baked."""
+    keys that move it and the armatures bending it, at ``frame``. Later shape key values
+    are caught by ``signature`` (a RESHAPED warning); a later armature pose is not: the
+    record keeps what was baked."""
     parts = []
     keys = obj.data.shape_keys
     if keys is not None and len(keys.key_blocks) > 1:
@@ -85,3 +87,46 @@ def pose(obj, frame: int) -> str:
     rigs = [m.object.name for m in obj.modifiers if m.type == "ARMATURE" and m.show_viewport and m.object]
     parts += [f"armature '{name}'" for name in rigs]
     return f"the pose at frame {frame}: {'; '.join(parts)}" if parts else ""
+
+
+# Modifier settings that change how it is drawn or listed, not the surface it makes.
+_UI_ONLY = frozenset({"name", "show_expanded", "show_in_editmode", "show_on_cage", "show_render", "is_active",
+                      "use_pin_to_last", "persistent_uid", "is_override_data_editable", "use_apply_on_spline",
+                      "show_group_selector", "show_manage_panel"})
+
+
+def _plain(value):
+    """A setting's value as something repr() writes the same way each time."""
+    if isinstance(value, float):
+        return round(value, 6)
+    if isinstance(value, (str, int, bool)) or value is None:
+        return value
+    if hasattr(value, "bl_rna"):  # a pointer to another datablock or struct: its name
+        return getattr(value, "name", type(value).__name__)
+    if isinstance(value, (set, frozenset)):
+        return tuple(sorted(value))
+    try:
+        return tuple(_plain(v) for v in value)  # vectors, colours, arrays
+    except TypeError:
+        return repr(value)
+
+
+def _modifier(mod) -> tuple:
+    settings = [(p.identifier, _plain(getattr(mod, p.identifier))) for p in mod.bl_rna.properties
+                if not p.is_readonly and p.type != "COLLECTION" and p.identifier not in _UI_ONLY]
+    if mod.type == "NODES":  # a node group's inputs live in the modifier's custom properties
+        settings += sorted((k, repr(mod[k])) for k in mod.keys())
+    return mod.type, settings
+
+
+def signature(obj) -> str:
+    """A hash of what decides the surface ``obj`` shows beyond its base mesh: the settings
+    of every modifier shown in the viewport, in order, and the shape keys' values. An
+    armature's pose is not in it (the record names the pose in words)."""
+    parts: list = [_modifier(m) for m in obj.modifiers if m.show_viewport]
+    keys = obj.data.shape_keys
+    if keys is not None:
+        parts.append(("shape keys", obj.show_only_shape_key, obj.active_shape_key_index if obj.show_only_shape_key
+                      else -1, [(k.name, round(k.value, 6), k.mute, k.relative_key.name, k.vertex_group)
+                                for k in keys.key_blocks]))
+    return hashlib.blake2b(repr(parts).encode(), digest_size=12).hexdigest()

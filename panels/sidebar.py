@@ -115,10 +115,12 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         if not rec.is_baked:
             box.label(text=f"{obj.name}: needs a bake", icon="ERROR")
             return
-        problem = live.known_problem(obj)  # the full hash is too slow to compute in draw()
-        if len(obj.data.vertices) != rec.vertex_count or (problem and problem.kind in (Kind.STALE,
-                                                                                        Kind.MISSING_TRANSFER)):
+        # the full hash is too slow to compute in draw(): the last relight's findings
+        if len(obj.data.vertices) != rec.vertex_count or live.known_problem(obj, (Kind.STALE, Kind.MISSING_TRANSFER)):
             box.label(text=f"{obj.name}: stale, re-bake (the mesh changed)", icon="ERROR")
+        elif live.known_problem(obj, (Kind.RESHAPED,)):
+            box.label(text=f"{obj.name}: shows another surface than baked (modifiers, shape keys or scale); "
+                           "re-bake", icon="MODIFIER")
         col = box.column(align=True)
         col.label(text=f"{rec.effects}, order {rec.order}, {rec.channels} channel(s)", icon="CHECKMARK")
         for part in rec.reason.split("; "):

@@ -55,6 +55,16 @@ def rotation_part(matrix: npt.ArrayLike) -> np.ndarray:
     return q * np.sign(np.linalg.det(q))
 
 
+def stretch(matrix: npt.ArrayLike) -> np.ndarray:
+    """The shape the linear part of ``matrix`` gives an object, without its rotation,
+    mirror or overall size: S / det(S)^(1/3), where matrix = Q S (polar decomposition, S
+    symmetric positive definite, in the object's axes). Two matrices have the same
+    stretch exactly when one is the other turned, mirrored and scaled uniformly, which
+    leave a bake's shadows as they are; a non-uniform scale or a shear does not."""
+    _, s, vt = _svd_of_invertible(matrix)
+    return (vt.T * s) @ vt / np.cbrt(np.prod(s))
+
+
 def normal_matrix(matrix: npt.ArrayLike) -> np.ndarray:
     """Inverse transpose of the linear part: turns local normals into world normals."""
     u, s, vt = _svd_of_invertible(matrix)

@@ -126,6 +126,61 @@ def test_shape_keys_bake_the_pose_shown(scene, capfd):
     assert obj.data.prt.pose == ""
 
 
+def _reshaped(scene, obj):
+    """The RESHAPED warning of a relight of ``obj`` (None without one); the colours are
+    relit either way."""
+    operators = sys.modules[MODULE].operators
+    bpy.context.view_layer.update()  # the object's matrix, as Blender evaluates it before a relight
+    done, problems = operators.live.relight_objects(scene, [obj])
+    assert done == [obj.name], problems
+    found = [p for p in problems if p.kind is operators.baked.Kind.RESHAPED]
+    return found[0].text if found else None
+
+
+def test_a_changed_modifier_shape_key_or_stretch_is_reported_and_undoing_it_clears_it(scene):
+    """The base mesh stays as baked, but the surface shown does not: a modifier's setting,
+    one turned off, a shape key's value, a non-uniform scale each bring a RESHAPED
+    warning (the colours still relight); putting it back clears it, and turning, moving
+    or scaling the object uniformly never raises it."""
+    scenes.uniform_world(scene)
+    obj = _suzanne("SUBSURF")
+    obj.shape_key_add(name="Basis")
+    key = obj.shape_key_add(name="Smile")
+    key.value = 1.0
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert _reshaped(scene, obj) is None
+    obj.rotation_euler = (0.3, 0.2, 1.0)
+    obj.location = (1.0, 2.0, 3.0)
+    obj.scale = (2.0, 2.0, 2.0)
+    assert _reshaped(scene, obj) is None
+    subsurf = obj.modifiers["Subsurf"]
+    for owner, setting, changed, baked in ((subsurf, "levels", 1, 2), (subsurf, "show_viewport", False, True),
+                                           (key, "value", 0.5, 1.0)):
+        setattr(owner, setting, changed)
+        assert "its modifiers or shape keys changed since the bake" in (_reshaped(scene, obj) or ""), setting
+        setattr(owner, setting, baked)
+        assert _reshaped(scene, obj) is None, setting
+    subsurf.show_expanded = False  # how the stack is drawn is not the surface
+    assert _reshaped(scene, obj) is None
+    obj.scale = (2.0, 2.0, 3.0)
+    assert "its non-uniform scale changed since the bake" in (_reshaped(scene, obj) or "")
+    obj.scale = (4.0, 4.0, 4.0)
+    assert _reshaped(scene, obj) is None
+
+
+def test_an_applied_bake_is_not_reshaped_and_a_bake_without_a_signature_never_is(scene):
+    scenes.uniform_world(scene)
+    obj = _suzanne("SUBSURF", "SOLIDIFY")
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED", apply_modifiers=True) == {"FINISHED"}
+    assert not obj.modifiers and _reshaped(scene, obj) is None
+    obj.modifiers.new("Later", "SUBSURF")
+    assert "modifiers or shape keys" in (_reshaped(scene, obj) or "")
+    obj.data.prt.shown_signature = ""  # as a bake from before the signature was recorded
+    assert _reshaped(scene, obj) is None
+
+
 def test_an_armature_bakes_the_pose_shown_and_the_record_names_it(scene):
     """A bone turned 90 degrees bends a column's top ring: the shown surface, not the rest
     mesh, is baked (its normals turn with the bone), and the record names the rig."""

@@ -109,3 +109,23 @@ def test_rotation_part_of_a_mirrored_object_turns_with_it(mirror):
     for r in turns[1:]:
         np.testing.assert_allclose(r.T @ frames.rotation_part(r @ mirror), first, atol=1e-9)
     assert np.linalg.det(first) > 0
+
+
+def test_stretch_is_scipys_polar_factor_without_its_size():
+    """frames.stretch against scipy.linalg.polar (right factor, M = U P), divided by
+    det(P)^(1/3); turning, mirroring or scaling uniformly leaves it, a non-uniform scale
+    or a shear does not."""
+    from scipy.linalg import polar
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        m = rng.normal(size=(3, 3))
+        _, p = polar(m, side="right")
+        np.testing.assert_allclose(frames.stretch(m), p / np.cbrt(np.linalg.det(p)), atol=1e-12)
+        turned = 2.7 * Rotation.random(random_state=rng).as_matrix() @ m
+        np.testing.assert_allclose(frames.stretch(turned), frames.stretch(m), atol=1e-12)
+        mirrored = np.diag([-1.0, 1.0, 1.0]) @ m
+        np.testing.assert_allclose(frames.stretch(mirrored), frames.stretch(m), atol=1e-12)
+        assert np.abs(frames.stretch(m @ np.diag([1.0, 1.0, 1.3])) - frames.stretch(m)).max() > 0.01
+    np.testing.assert_allclose(frames.stretch(np.diag([3.0, 3.0, 3.0])), np.eye(3), atol=1e-15)
+    with pytest.raises(ValueError, match="singular"):
+        frames.stretch(np.diag([1.0, 0.0, 1.0]))
