@@ -25,11 +25,18 @@ function parseArgs(argv) {
   return args;
 }
 
-/** The file a request path names inside ROOT, or null (outside it, or hidden). */
+/** The file a request path names inside ROOT, or null (outside it, hidden below it, or
+ *  not a valid URL path). */
 function localPath(urlPath) {
-  const path = normalize(join(ROOT, decodeURIComponent(urlPath)));
-  if (!path.startsWith(ROOT) || path.split(sep).some((part) => part.startsWith(".") && part.length > 1)) return null;
-  return path;
+  let decoded;
+  try {
+    decoded = decodeURIComponent(urlPath);
+  } catch {
+    return null;
+  }
+  const path = normalize(join(ROOT, decoded));
+  if (!path.startsWith(ROOT)) return null;
+  return path.slice(ROOT.length).split(sep).some((part) => part.startsWith(".")) ? null : path;
 }
 
 /** Serve the viewer; ``file`` at /model.glb, and ``files`` ({"/url/path.glb": local path})

@@ -62,7 +62,32 @@ def build_tilted(scene):
     return [obj], (0.2, -0.1)
 
 
-BUILDERS = {"suzanne": build_suzanne, "group": build_group, "tilted": build_tilted}
+def build_orders(scene):
+    """Two objects baked apart, at orders 3 and 5, in one file: each relights at its own."""
+    _forest(scene)
+    monkey = scenes.suzanne(levels=0)
+    _bake([monkey], order=3, effects="SHADOWED", rays=32)
+    ball = scenes.smooth_sphere(segments=24, rings=12, location=(2.0, 0.0, 0.0))
+    _bake([ball], order=5, effects="UNSHADOWED")
+    return [monkey, ball], (0.0, 0.0)
+
+
+def build_linked(scene):
+    """A linked duplicate, turned another way: two glTF nodes share one mesh, and each
+    relights in its own frame. Blender lights a shared mesh for one user, so after the
+    export the twin gets a copy of the mesh and Blender's relight of it is the reference."""
+    _forest(scene)
+    first = scenes.suzanne(levels=0, rotation=(0.0, 0.0, 0.4))
+    _bake([first], order=4, effects="SHADOWED", rays=32)
+    twin = first.copy()
+    twin.name = "Twin"
+    scene.collection.objects.link(twin)
+    twin.location, twin.rotation_euler = (2.5, 0.0, 0.0), (0.0, 0.3, 1.4)
+    return [first, twin], (0.0, 0.0), lambda: setattr(twin, "data", first.data.copy())
+
+
+BUILDERS = {"suzanne": build_suzanne, "group": build_group, "tilted": build_tilted, "orders": build_orders,
+            "linked": build_linked}
 
 
 def _blender_colors(scene, objects, tilt, angle):
@@ -131,11 +156,13 @@ def viewed(addon, tmp_path_factory):
     for name, build in BUILDERS.items():
         bpy.ops.wm.read_homefile(use_empty=True)
         scene = bpy.context.scene
-        objects, tilt = build(scene)
+        objects, tilt, *after_export = build(scene)
         scene.prt.exposure = EXPOSURE
         scene.prt.rotation = (*tilt, TURN)
         scenes.select_only(*objects)
         path = _export(folder / f"{name}.glb")
+        for fix in after_export:
+            fix()
         cases[name] = {"path": path, "positions": {o.name: scenes.positions(o.data) for o in objects},
                        "blender": [_blender_colors(scene, objects, tilt, a) for a in ANGLES]}
         if name == "suzanne":
@@ -300,3 +327,15 @@ def test_relight_wasm_is_what_relight_wat_assembles_to():
     run = subprocess.run(["node", str(VIEWER_DIR / "build-wasm.mjs"), "--check"], capture_output=True, text=True,
                          timeout=120)
     assert run.returncode == 0, run.stderr
+
+
+def test_the_viewers_polar_factor_is_scipys(tmp_path):
+    """tests/gltf/frames.mjs: the frame the viewer gives a mesh under shear or unequal
+    scale (its node matrix's orthogonal polar factor) is scipy.linalg.polar's."""
+    from scipy.linalg import polar
+    node("frames.mjs", tmp_path / "frames.json")
+    cases = json.loads((tmp_path / "frames.json").read_text())
+    assert len(cases) == 50
+    for case in cases:
+        u, _ = polar(np.array(case["matrix"]))
+        np.testing.assert_allclose(case["polar"], u, atol=1e-12)

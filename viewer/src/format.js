@@ -31,6 +31,7 @@ export function readPrt(extras, name) {
   if (!Array.isArray(rotation) || rotation.length !== 3 || !rotation.every(Number.isFinite)) fail("light.rotation_euler_xyz is not 3 angles");
   const lights = prt.version >= 2 && Array.isArray(prt.lights) ? prt.lights : [];
   lights.forEach((l, i) => {
+    if (!l || typeof l !== "object") fail(`lights[${i}] is not a light`);
     if (!isRows([l.direction_world], 1) || !isRows([l.irradiance], 1)) fail(`lights[${i}] lacks its direction or irradiance`);
     if (l.turns_with_environment && !isRows([l.direction_environment], 1)) fail(`lights[${i}] lacks direction_environment`);
   });
@@ -68,11 +69,12 @@ export function packTransfer(record, attributes, name, names = record.attributes
   const packed = new Float32Array(count * n2 * width + 4); // + 4: the SIMD kernel reads one float past the end
   columns.forEach((a, j) => {
     if (a.count !== count) throw new PrtFormatError(`${name}: transfer attributes of different lengths`);
-    const src = a.array, stride = a.isInterleavedBufferAttribute ? a.data.stride : width;
-    const offset = a.isInterleavedBufferAttribute ? a.offset : 0;
-    for (let v = 0; v < count; v++) {
-      for (let c = 0; c < width; c++) packed[(v * n2 + j) * width + c] = src[v * stride + offset + c];
+    if (a.normalized || a.isInterleavedBufferAttribute) { // getComponent maps integers to [-1, 1] and strides
+      for (let v = 0; v < count; v++) for (let c = 0; c < width; c++) packed[(v * n2 + j) * width + c] = a.getComponent(v, c);
+      return;
     }
+    const src = a.array; // float32, tightly packed: PRT Bake's own files, the fast way
+    for (let v = 0; v < count; v++) for (let c = 0; c < width; c++) packed[(v * n2 + j) * width + c] = src[v * width + c];
   });
   return { packed, count };
 }

@@ -15,7 +15,7 @@ let viewer = null;
 
 function showState() {
   const info = viewer.info();
-  const turn = ((degrees(info.rotation) + 540) % 360) - 180;
+  const turn = ((((degrees(info.rotation) + 180) % 360) + 360) % 360) - 180; // in [-180, 180)
   $("rotation").value = turn;
   $("rotation-value").textContent = `${turn.toFixed(1)}°`;
   $("exposure").value = info.exposure;

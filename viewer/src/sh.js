@@ -117,3 +117,28 @@ export function eulerXYZ([a, b, c]) {
 // glTF (x, y, z) is Blender (x, -z, y); Blender (x, y, z) is glTF (x, z, -y).
 export const gltfToBlender = ([x, y, z]) => [x, -z, y];
 export const blenderToGltf = ([x, y, z]) => [x, z, -y];
+
+export const det3 = (G) => G[0][0] * (G[1][1] * G[2][2] - G[1][2] * G[2][1])
+  - G[0][1] * (G[1][0] * G[2][2] - G[1][2] * G[2][0]) + G[0][2] * (G[1][0] * G[2][1] - G[1][1] * G[2][0]);
+
+/** The orthogonal factor of a 3x3 matrix's polar decomposition (Newton's iteration
+ *  Q <- (Q + Q^-T) / 2, from Q scaled to unit size): right under shear, where normalising
+ *  the columns is not. */
+export function polarFactor(M) {
+  let Q = M.map((r) => r.slice());
+  for (let k = 0; k < 60; k++) {
+    const d = det3(Q);
+    // Q^-T = cofactor(Q) / det
+    const cof = [0, 1, 2].map((i) => [0, 1, 2].map((j) => {
+      const r = [0, 1, 2].filter((x) => x !== i), c = [0, 1, 2].filter((x) => x !== j);
+      return ((i + j) % 2 ? -1 : 1) * (Q[r[0]][c[0]] * Q[r[1]][c[1]] - Q[r[0]][c[1]] * Q[r[1]][c[0]]);
+    }));
+    // Scaled Newton (Higham): converges in a handful of steps even for very unequal scales.
+    const gamma = Math.cbrt(Math.abs(1 / d));
+    const next = Q.map((r, i) => r.map((x, j) => 0.5 * (gamma * x + cof[i][j] / (gamma * d))));
+    const change = Math.max(...next.flatMap((r, i) => r.map((x, j) => Math.abs(x - Q[i][j]))));
+    Q = next;
+    if (change < 1e-15) break;
+  }
+  return Q;
+}

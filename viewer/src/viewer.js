@@ -15,20 +15,15 @@ import { Relighter } from "./relight.js";
 // Blender (x, y, z) -> glTF (x, z, -y), as a matrix acting on Blender column vectors.
 const C = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
 
-/** A mesh's world rotation in Blender's axes (rows): the orthogonal part of its glTF
- *  world matrix (columns normalised; a mirrored one's is minus it), as PRT Bake's frame. */
+/** A mesh's world rotation in Blender's axes (rows): the orthogonal factor of its glTF
+ *  world matrix's polar decomposition (a mirrored one's is minus it), as PRT Bake's
+ *  frame (prt.frames.rotation_part). */
 function blenderRotation(object) {
   const e = object.matrixWorld.elements; // column-major
-  const cols = [0, 1, 2].map((j) => {
-    const v = [e[4 * j], e[4 * j + 1], e[4 * j + 2]];
-    const n = Math.hypot(...v) || 1;
-    return v.map((x) => x / n);
-  });
-  const G = [0, 1, 2].map((i) => [0, 1, 2].map((j) => cols[j][i]));
-  const det = G[0][0] * (G[1][1] * G[2][2] - G[1][2] * G[2][1]) - G[0][1] * (G[1][0] * G[2][2] - G[1][2] * G[2][0])
-    + G[0][2] * (G[1][0] * G[2][1] - G[1][1] * G[2][0]);
-  const B = sh.multiply(sh.transpose(C), sh.multiply(G, C));
-  return det < 0 ? B.map((r) => r.map((x) => -x)) : B;
+  const G = [0, 1, 2].map((i) => [0, 1, 2].map((j) => e[4 * j + i]));
+  const Q = sh.polarFactor(G);
+  const B = sh.multiply(sh.transpose(C), sh.multiply(Q, C));
+  return sh.det3(G) < 0 ? B.map((r) => r.map((x) => -x)) : B;
 }
 
 function prtMaterial(old) {
@@ -96,6 +91,7 @@ export class PrtViewer {
     this.camera = new THREE.PerspectiveCamera(35, 1, 0.01, 1000);
     this.controls = new OrbitControls(this.camera, canvas);
     this.controls.mouseButtons = { LEFT: null, MIDDLE: THREE.MOUSE.DOLLY, RIGHT: THREE.MOUSE.ROTATE };
+    this.controls.touches = { ONE: null, TWO: THREE.TOUCH.DOLLY_ROTATE }; // one finger turns the light
     this.controls.addEventListener("change", () => this.render());
     this.scene = new THREE.Scene();
     this.meshes = []; // every mesh of the file, in the file's order: {object, name, prt?}
@@ -137,17 +133,23 @@ export class PrtViewer {
     const root = gltf.scene;
     root.updateMatrixWorld(true);
     const problems = [];
-    root.traverse((object) => {
-      if (!object.isMesh) return;
-      const entry = { object, name: object.name, prt: null };
-      try {
-        entry.prt = this.prepare(object);
-      } catch (err) {
-        if (!(err instanceof PrtFormatError)) throw err;
-        problems.push(err.message);
-      }
-      this.meshes.push(entry);
-    });
+    const isNode = (o) => gltf.parser.associations.get(o)?.nodes !== undefined;
+    try {
+      root.traverse((object) => {
+        if (!object.isMesh) return;
+        const entry = { object, name: object.name, prt: null };
+        try {
+          entry.prt = this.prepare(object, isNode);
+        } catch (err) {
+          if (!(err instanceof PrtFormatError)) throw err;
+          problems.push(err.message);
+        }
+        this.meshes.push(entry);
+      });
+    } catch (err) {
+      this.clear(); // nothing half-built stays on the page
+      throw new LoadError(`This file could not be shown (${err.message || err}); export it again with PRT Bake`);
+    }
     this.scene.add(root);
     this.root = root;
     const prt = this.meshes.filter((m) => m.prt);
@@ -169,34 +171,50 @@ export class PrtViewer {
     return { ...this.info(), problems };
   }
 
-  /** The relight of one mesh, or null when its node has no extras.prt. */
-  prepare(object) {
-    let holder = object;
-    while (holder && !(holder.userData && holder.userData.prt && holder.userData.prt.format === "prt-bake")) holder = holder.parent;
-    if (!holder) return null;
-    const record = readPrt(holder.userData, holder.name || object.name);
-    const geometry = object.geometry, attrs = geometry.attributes;
+  /** The relight of one mesh, or null when its glTF node has no extras.prt. ``isNode``
+   *  tells a glTF node from the groups three.js adds for a mesh's primitives: the walk
+   *  up from a primitive stops at its own node, so a child never takes its parent's. */
+  prepare(object, isNode) {
+    let node = object;
+    while (node && !isNode(node)) node = node.parent;
+    const prt = node && node.userData && node.userData.prt;
+    if (!prt || prt.format !== "prt-bake") return null;
+    const record = readPrt(node.userData, node.name || object.name);
+    const source = object.geometry, attrs = source.attributes;
     const transfer = packTransfer(record, attrs, object.name);
     const bounce = record.bounce.length && record.lights.length ? packTransfer(record, attrs, object.name, record.bounce) : null;
     const relighter = new Relighter(record, transfer, bounce);
     const count = transfer.count;
+    if (record.albedo && !attrs[record.albedo]) {
+      throw new PrtFormatError(`${object.name}: the albedo attribute ${record.albedo.toUpperCase()} is missing`);
+    }
     const albedo = record.albedo && attrs[record.albedo];
     const color = new Float32Array(count * 3).fill(1);
     if (albedo) for (let v = 0; v < count; v++) for (let c = 0; c < 3; c++) color[3 * v + c] = albedo.getComponent(v, c);
-    for (const name of Object.keys(attrs)) if (name.startsWith("_prt_")) geometry.deleteAttribute(name); // GPU memory
+    // A geometry of this mesh's own (nodes sharing a glTF mesh share three.js's geometry,
+    // and each gets its own light), with the file's attributes but the transfer, which
+    // the relight now holds (no GPU memory for it).
+    const geometry = new THREE.BufferGeometry();
+    for (const [name, attribute] of Object.entries(attrs)) if (!name.startsWith("_prt_")) geometry.setAttribute(name, attribute);
+    geometry.setIndex(source.index);
+    for (const group of source.groups) geometry.addGroup(group.start, group.count, group.materialIndex);
+    object.geometry = geometry;
     geometry.setAttribute("color", new THREE.BufferAttribute(color, 3));
     const radiance = new THREE.BufferAttribute(relighter.radiance, 3); // the relight writes it in place
     radiance.setUsage(THREE.DynamicDrawUsage);
     geometry.setAttribute("prtRadiance", radiance);
     object.material = prtMaterial(Array.isArray(object.material) ? object.material[0] : object.material);
     object.castShadow = object.receiveShadow = true;
-    return { record, relighter, radiance, frame: blenderRotation(object) };
+    return { record, relighter, radiance, frame: blenderRotation(object), source };
   }
 
   addSky() {
     const box = new THREE.Box3().setFromObject(this.root);
-    const radius = Math.max(box.getSize(new THREE.Vector3()).length(), 1) * 50;
-    this.sky = new THREE.Mesh(new THREE.SphereGeometry(radius, 64, 32), skyMaterial(this.record.order));
+    // Inside the camera's far plane (frame(): 200 x the size), however small the model.
+    const radius = (box.getSize(new THREE.Vector3()).length() || 1) * 50;
+    // Up to order 10 (100 uniforms): higher orders would pass many GPUs' uniform limit, and
+    // the sky is a backdrop; the relight uses every order.
+    this.sky = new THREE.Mesh(new THREE.SphereGeometry(radius, 64, 32), skyMaterial(Math.min(this.record.order, 10)));
     this.sky.position.copy(box.getCenter(new THREE.Vector3()));
     this.sky.renderOrder = -1;
     this.scene.add(this.sky);
@@ -245,10 +263,29 @@ export class PrtViewer {
     this.render();
   }
 
+  /** Remove the file shown, and free what it held on the GPU. */
   clear() {
-    if (this.root) this.scene.remove(this.root);
-    if (this.sky) this.scene.remove(this.sky);
-    for (const { three } of this.lights) this.scene.remove(three, three.target);
+    if (this.root) {
+      this.scene.remove(this.root);
+      this.root.traverse((o) => {
+        if (o.geometry) o.geometry.dispose();
+        for (const m of [o.material].flat()) {
+          if (!m) continue;
+          for (const value of Object.values(m)) if (value && value.isTexture) value.dispose();
+          m.dispose();
+        }
+      });
+    }
+    for (const { prt } of this.meshes) if (prt) prt.source.dispose();
+    if (this.sky) {
+      this.scene.remove(this.sky);
+      this.sky.geometry.dispose();
+      this.sky.material.dispose();
+    }
+    for (const { three } of this.lights) {
+      this.scene.remove(three, three.target);
+      three.dispose(); // its shadow map
+    }
     this.root = this.sky = null;
     this.meshes = [];
     this.lights = [];
@@ -290,12 +327,12 @@ export class PrtViewer {
       for (const { prt } of this.meshes) {
         if (!prt) continue;
         const Q = sh.transpose(sh.multiply(R, prt.frame)); // local = M(O^T R^T) environment
-        const local = sh.apply(sh.rotation(Q, order), prt.record.environment);
+        const local = sh.apply(sh.rotation(Q, prt.record.order), prt.record.environment);
         let lightsLocal = null;
         if (directions.length && prt.record.bounce.length) {
           lightsLocal = Array.from({ length: prt.record.n2 }, () => [0, 0, 0]);
           directions.forEach((d, i) => {
-            const y = sh.basis(sh.times(sh.transpose(prt.frame), d), order);
+            const y = sh.basis(sh.times(sh.transpose(prt.frame), d), prt.record.order);
             for (let j = 0; j < y.length; j++) for (let c = 0; c < 3; c++) lightsLocal[j][c] += y[j] * prt.record.lights[i].irradiance[c];
           });
         }
