@@ -115,8 +115,10 @@ def test_a_cycle_is_found(tree):
 
 
 def test_the_baked_module_is_a_leaf():
-    """operators/baked.py imports no other operator module but the mesh glue."""
-    assert import_graph(ROOT)["operators.baked"] <= {"operators.mesh_io", "prt"} | {
+    """operators/baked.py imports no other operator module but the mesh glue (mesh_io
+    and the shown surface under it, which imports no operator module)."""
+    assert import_graph(ROOT)["operators.shown"] <= {"prt"} | {m for m in import_graph(ROOT) if m.startswith("prt.")}
+    assert import_graph(ROOT)["operators.baked"] <= {"operators.mesh_io", "operators.shown", "prt"} | {
         m for m in import_graph(ROOT) if m.startswith("prt.")}
 
 
