@@ -84,7 +84,8 @@ def stale_problem(obj):
 
 def reshaped_problem(obj):
     """A RESHAPED warning when the surface ``obj`` shows is no longer the one baked
-    though its base mesh is: its modifiers' settings or shape keys (``shown.signature``),
+    though its base mesh is: its modifiers' settings, an armature's pose or shape keys
+    (``shown.signature``),
     or its non-uniform scale or shear (``frames.stretch`` of its matrix against the
     bake's). The colours still relight, lit for the surface as baked. None for bakes
     made before the signature was recorded."""

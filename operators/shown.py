@@ -73,9 +73,8 @@ def base_rows(keys: np.ndarray, shown) -> np.ndarray | None:
 
 def pose(obj, frame: int) -> str:
     """The pose a bake of ``obj`` sees, in words ('' when nothing poses it): the shape
-    keys that move it and the armatures bending it, at ``frame``. Later shape key values
-    are caught by ``signature`` (a RESHAPED warning); a later armature pose is not: the
-    record keeps what was baked."""
+    keys that move it and the armatures bending it, at ``frame``. A later pose is caught
+    by ``signature`` (a RESHAPED warning); the record keeps what was baked."""
     parts = []
     keys = obj.data.shape_keys
     if keys is not None and len(keys.key_blocks) > 1:
@@ -111,19 +110,31 @@ def _plain(value):
         return repr(value)
 
 
-def _modifier(mod) -> tuple:
+def _pose(obj, rig) -> tuple:
+    """Where an armature modifier's rig holds each bone (armature space, constraints
+    included), and the rig's place relative to ``obj``: what bends the surface."""
+    if rig is None or rig.type != "ARMATURE" or rig.pose is None:
+        return ()
+    relative = np.array(obj.matrix_world.inverted_safe() @ rig.matrix_world, dtype=np.float64)
+    bones = [(b.name, np.round(np.array(b.matrix, dtype=np.float64), 6).tobytes()) for b in rig.pose.bones]
+    return np.round(relative, 6).tobytes(), bones
+
+
+def _modifier(obj, mod) -> tuple:
     settings = [(p.identifier, _plain(getattr(mod, p.identifier))) for p in mod.bl_rna.properties
                 if not p.is_readonly and p.type != "COLLECTION" and p.identifier not in _UI_ONLY]
     if mod.type == "NODES":  # a node group's inputs live in the modifier's custom properties
         settings += sorted((k, repr(mod[k])) for k in mod.keys())
+    if mod.type == "ARMATURE":
+        settings.append(("pose", _pose(obj, mod.object)))
     return mod.type, settings
 
 
 def signature(obj) -> str:
     """A hash of what decides the surface ``obj`` shows beyond its base mesh: the settings
-    of every modifier shown in the viewport, in order, and the shape keys' values. An
-    armature's pose is not in it (the record names the pose in words)."""
-    parts: list = [_modifier(m) for m in obj.modifiers if m.show_viewport]
+    of every modifier shown in the viewport, in order (an armature's with its rig's pose
+    and place), and the shape keys' values."""
+    parts: list = [_modifier(obj, m) for m in obj.modifiers if m.show_viewport]
     keys = obj.data.shape_keys
     if keys is not None:
         parts.append(("shape keys", obj.show_only_shape_key, obj.active_shape_key_index if obj.show_only_shape_key

@@ -212,6 +212,17 @@ def test_an_armature_bakes_the_pose_shown_and_the_record_names_it(scene):
     rest = _transfer(column.data, 2)
     assert np.abs(bent[top] - rest[top]).max() > 0.1  # the bent top's normals turned with the bone
     assert column.data.prt.pose == "the pose at frame 1: armature 'Rig'"  # a rest pose is still the rig's
+    # A new pose, or the rig moved against the column, is another surface: RESHAPED; the
+    # two moved together is not.
+    assert _reshaped(scene, column) is None
+    rig.pose.bones["Top"].rotation_euler = (0.5, 0.0, 0.0)
+    assert "its modifiers or shape keys changed" in (_reshaped(scene, column) or "")
+    rig.pose.bones["Top"].rotation_euler = (0.0, 0.0, 0.0)
+    assert _reshaped(scene, column) is None
+    rig.location = (0.3, 0.0, 0.0)
+    assert "its modifiers or shape keys changed" in (_reshaped(scene, column) or "")
+    column.location = (0.3, 0.0, 1.0)  # where the rig went: together again
+    assert _reshaped(scene, column) is None
 
 
 @pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="the aims were measured with Blender 5.0")

@@ -180,7 +180,7 @@ def viewed(addon, tmp_path_factory):
     loads.append({"file": plain, "angles": [], "screenshot": folder / "plain.png"})
     given = cases["suzanne"]["path"]
     loads += [{"file": given, "angles": [ANGLES[0]], "via": "pick", "ui": True},
-              {"file": given, "angles": [ANGLES[0]], "via": "drop"}]
+              {"file": given, "angles": [ANGLES[0]], "via": "drop", "overtaken": True}]
     report = browser_viewer({"loads": loads}, folder)
     names = [*cases, "sunrise", *bad, "plain", "picked", "dropped"]
     return {"cases": cases, "sunrise": sunrise, "report": dict(zip(names, report["loads"], strict=True)),
@@ -245,6 +245,11 @@ def test_a_picked_or_dropped_file_relights_as_one_opened_by_url(viewed):
         load = viewed["report"][how]
         assert load["errors"] == [] and "error" not in load and load["message"] == "", load
         assert load["meshes"][0]["colors"][0] == by_url
+
+
+def test_of_two_loads_at_once_the_later_is_shown(viewed):
+    first, second = viewed["report"]["dropped"]["overtaken"]
+    assert first.startswith("rejected: another file was opened") and second == "fulfilled: "
 
 
 def test_the_controls_turn_the_environment_and_set_the_exposure(viewed):

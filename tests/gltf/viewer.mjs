@@ -4,7 +4,8 @@
 // job.json: {"loads": [{"file": path, "angles": [radians...], "exposure": stops|null,
 //                       "screenshots": [path|null per angle], "screenshot": path|null,
 //                       "viewport": {width, height}, "camera": {position, target, fov} (glTF axes),
-//                       "hidePanel": bool, "via": "url"|"pick"|"drop", "ui": bool}],
+//                       "hidePanel": bool, "via": "url"|"pick"|"drop", "ui": bool,
+//                       "overtaken": bool (first open it twice at once)}],
 //            "benches": [{"file": path, "updates": N}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors,
@@ -99,6 +100,12 @@ async function driveControls(page) {
 async function runLoad(load, i) {
   const { page, errors } = await openPage(load.viewport);
   const result = { file: load.file, errors };
+  if (load.overtaken) { // the same file opened twice at once: the first is overtaken
+    result.overtaken = await page.evaluate(async (u) => {
+      const settled = await Promise.allSettled([window.prtViewer.load(u), window.prtViewer.load(u)]);
+      return settled.map((r) => `${r.status}: ${r.reason ? r.reason.message : ""}`);
+    }, `/files/${i}.glb`);
+  }
   try {
     result.summary = await loadInto(page, load, `/files/${i}.glb`);
   } catch (err) {

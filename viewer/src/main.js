@@ -1,7 +1,7 @@
 // The page: the controls, dropped or picked files, messages, and window.prtViewer, the
 // scripting surface the tests drive.
 import { loadKernel } from "./relight.js";
-import { PrtViewer } from "./viewer.js";
+import { PrtViewer, SupersededError } from "./viewer.js";
 
 const $ = (id) => document.getElementById(id);
 const degrees = (radians) => (radians * 180) / Math.PI;
@@ -42,7 +42,7 @@ async function loadNow(source, label) {
     showState();
     return summary;
   } catch (err) {
-    say(`${label}: ${err.message}`, true);
+    if (!(err instanceof SupersededError)) say(`${label}: ${err.message}`, true);
     throw err;
   }
 }

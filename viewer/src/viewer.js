@@ -79,6 +79,8 @@ function skyMaterial(order) {
 }
 
 export class LoadError extends Error {}
+/** A load that a later one overtook: the later file is the one shown. */
+export class SupersededError extends LoadError {}
 
 export class PrtViewer {
   constructor(canvas) {
@@ -116,6 +118,7 @@ export class PrtViewer {
   /** Load a .glb (URL or ArrayBuffer); resolves to a summary, rejects with LoadError or
    *  PrtFormatError whose message says what is wrong with the file. */
   async load(source) {
+    const ticket = (this.loads = (this.loads || 0) + 1);
     let data = source;
     if (typeof source === "string") {
       const response = await fetch(source);
@@ -129,6 +132,7 @@ export class PrtViewer {
       throw new LoadError(`This is not a glTF file this viewer can read (${err.message || err}); `
         + "export it again with File > Export > PRT Bake glTF (.glb)");
     }
+    if (ticket !== this.loads) throw new SupersededError("another file was opened while this one loaded");
     this.clear();
     const root = gltf.scene;
     root.updateMatrixWorld(true);
