@@ -271,9 +271,15 @@ def run_exporter(path: str, options: dict) -> None:
 
 
 def write_glb(path: str, options: dict, looks: gltf.Looks) -> None:
-    """Blender's exporter into ``path``, then every material made unlit as ``looks`` says."""
+    """Blender's exporter into ``path``, then every material made unlit as ``looks`` says
+    and the lights made optional (COLOR_0 holds their light already)."""
     run_exporter(path, options)
-    gltf.rewrite_glb_json(path, lambda document: gltf.show_unlit(document, looks))
+
+    def edit(document):
+        gltf.show_unlit(document, looks)
+        gltf.lights_optional(document)
+
+    gltf.rewrite_glb_json(path, edit)
 
 
 def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None) -> None:

@@ -11,6 +11,8 @@
   ``unlit_problem(...)``: every exported mesh shown unlit (``KHR_materials_unlit``) as
   COLOR_0 times its base colour: white where COLOR_0 is the radiance, the material's
   texture or colour where it is the light arriving.
+* ``lights_optional(gltf)``: KHR_lights_punctual used but not required (COLOR_0 holds
+  the lights' light already).
 * ``target_path(path)``, ``write_atomically(path, write, check)``: a .glb is written to a
   temporary file beside the target, checked, then renamed over it, so a failure never
   leaves a half-written file or touches an existing one.
@@ -33,7 +35,7 @@ from . import frames, relight, sh
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "EXTRAS_KEY", "GltfError", "Color0", "ExportedLight", "color_0",
            "clamp_report", "extras", "read_glb_json", "missing_from_export", "missing_lights", "Looks", "UNLIT",
-           "show_unlit", "rewrite_glb_json", "unlit_problem", "target_path", "write_atomically"]
+           "show_unlit", "lights_optional", "rewrite_glb_json", "unlit_problem", "target_path", "write_atomically"]
 
 FORMAT = "prt-bake"
 FORMAT_VERSION = 2
@@ -317,6 +319,21 @@ def show_unlit(document: dict, looks: Looks) -> None:
     used = document.setdefault("extensionsUsed", [])
     if UNLIT not in used:
         used.append(UNLIT)
+
+
+LIGHTS = "KHR_lights_punctual"
+
+
+def lights_optional(document: dict) -> None:
+    """Take KHR_lights_punctual out of ``extensionsRequired`` (Blender's exporter puts it
+    there): COLOR_0 already holds every light's light, so a viewer without the extension
+    shows the file as baked, and should not refuse it. It stays in ``extensionsUsed``. In
+    place."""
+    required = [name for name in document.get("extensionsRequired", []) if name != LIGHTS]
+    if required:
+        document["extensionsRequired"] = required
+    else:
+        document.pop("extensionsRequired", None)
 
 
 def unlit_problem(document: dict, node_name: str, textured: Collection[str] = ()) -> str:

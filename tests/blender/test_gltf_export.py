@@ -238,6 +238,9 @@ def test_bright_lights_leave_as_directional_lights_and_relight_from_the_file(sce
     path = tmp_path / "sun.glb"
     glb = export(path, include_transfer=True)
     assert validate(path)[0]["errors"] == 0
+    # COLOR_0 holds the sun's light already: a viewer without lights shows the bake
+    assert "KHR_lights_punctual" in glb.gltf.extensionsUsed
+    assert "KHR_lights_punctual" not in (glb.gltf.extensionsRequired or [])
     prt = glb.extras(obj.name)["prt"]
     (entry,) = prt["lights"]
     np.testing.assert_allclose(entry["direction_world"], sun.direction, atol=1e-12)

@@ -274,6 +274,18 @@ def test_show_unlit_whitens_the_meshes_whose_colours_are_radiance():
     assert document["extensionsUsed"].count(gltf.UNLIT) == 1
 
 
+@pytest.mark.parametrize("required, left", [(["KHR_lights_punctual"], None),
+                                            (["KHR_draco_mesh_compression", "KHR_lights_punctual"],
+                                             ["KHR_draco_mesh_compression"]), (None, None)])
+def test_lights_are_made_optional_and_nothing_else_changes(required, left):
+    document = {"extensionsUsed": ["KHR_lights_punctual"]}
+    if required is not None:
+        document["extensionsRequired"] = list(required)
+    gltf.lights_optional(document)
+    assert document.get("extensionsRequired") == left
+    assert document["extensionsUsed"] == ["KHR_lights_punctual"]
+
+
 def test_unlit_problem_names_what_a_node_lacks():
     document = _exported()
     assert gltf.unlit_problem(document, "Crate", {"Wood"}) == "an unlit material for Crate"
