@@ -107,14 +107,21 @@ def _slot_albedo(material) -> _Source:
 
 def gltf_base_color(material) -> tuple[np.ndarray | None, bool, str]:
     """How a glTF material holds ``material``'s albedo as its base colour: (linear RGB
-    factor, False, '') for a constant colour; (1, True, '') for an Image Texture on a
-    Principled BSDF's Base Color (the texture Blender's exporter writes); (None, False,
-    why not) for anything else."""
+    factor, False, '') for a constant colour; (1, True, '') for an 8-bit sRGB Image
+    Texture on a Principled BSDF's Base Color (the texture Blender's exporter writes);
+    (None, False, why not) for anything else."""
     source = _slot_albedo(material)
     name = f"material '{material.name}'" if material is not None else ""
     if source.color is not None:
         return source.color, False, ""
     if source.texture is not None and surface_shader(material).bl_idname == "ShaderNodeBsdfPrincipled":
+        image = source.texture.image
+        space = image.colorspace_settings.name
+        if image.is_float or image.colorspace_settings.is_data or space != "sRGB":
+            # Blender's exporter writes the file's own bytes, which glTF decodes as sRGB.
+            return None, False, (f"{name} takes its Base Color from the image '{image.name}' in the colour space "
+                                 f"{space}{' (float)' if image.is_float else ''}, which glTF's base colour (8-bit "
+                                 "sRGB) cannot hold as it is")
         return np.ones(3), True, ""
     if source.texture is not None:
         return None, False, f"{name} takes its texture into a Diffuse BSDF, which glTF's exporter cannot write"

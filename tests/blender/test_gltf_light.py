@@ -204,6 +204,34 @@ def test_colours_glTF_cannot_hold_leave_as_radiance_on_white(scene, tmp_path, ca
         assert np.abs(color_0 - matched(positions, color_0, _positions(obj.data), light)).max() <= 1 / 255 + 1e-6
 
 
+@pytest.mark.parametrize("colorspace, float_buffer", [("Non-Color", False), ("Linear Rec.709", False),
+                                                     ("sRGB", True)])
+def test_a_texture_glTF_would_decode_wrongly_leaves_as_radiance_on_white(scene, tmp_path, capfd, colorspace,
+                                                                        float_buffer):
+    """glTF decodes a base colour texture as 8-bit sRGB; Blender's exporter writes the
+    file's own bytes. A Non-Color or linear image, or a float one, would be shown with
+    other colours than PRT baked: it leaves as radiance on white, and the report says why."""
+    obj = scenes.suzanne(levels=0)
+    image = scenes.image("data", 64, 64, scenes.smooth_rgb(64, 64), float_buffer=float_buffer, colorspace=colorspace)
+    _principled(obj, "Data", image=image)
+    _bake_under_forest(scene, obj)
+    radiance = _radiance(scene, obj)
+    scene.prt.color_output = "LIGHT"
+    capfd.readouterr()
+    scenes.select_only(obj)
+    assert bpy.ops.prt.export_gltf(filepath=str(tmp_path / "data.glb")) == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert f"from the image 'data' in the colour space {colorspace}" in out, out
+    glb = Glb(tmp_path / "data.glb")
+    material = _material(glb, obj.name)
+    assert material.pbrMetallicRoughness.baseColorTexture is None
+    assert material.pbrMetallicRoughness.baseColorFactor == pytest.approx([1.0, 1.0, 1.0, 1.0])
+    color_0 = glb.attribute(obj.name, "COLOR_0")[:, :3]
+    positions = to_blender(glb.attribute(obj.name, "POSITION"))
+    want = matched(positions, color_0, _positions(obj.data), np.clip(radiance, 0.0, 1.0))
+    assert np.abs(color_0 - want).max() <= 1 / 255 + 1e-6
+
+
 def test_radiance_mode_writes_no_material_of_the_users_and_shows_unlit(scene, textured, tmp_path):
     obj, _ = textured
     scene.prt.color_output = "RADIANCE"
