@@ -210,8 +210,9 @@ def _directional(entry, obj, light, rotation):
         local = rotation.T @ bright.direction
         visible = entry.visible(obj, local) if obj.data.prt.shadowed else None
         if visible is None and obj.data.prt.shadowed:
-            problem = Problem(Kind.NO_SHADOWS, obj.name, f"{obj.name}: the objects baked with it were renamed or "
-                                                         "removed, so its bright lights cast no shadow; re-bake")
+            problem = Problem(Kind.NO_SHADOWS, obj.name, f"{obj.name}: an object baked with it was removed (or a "
+                                                         "scene occluder renamed), so its bright lights cast no "
+                                                         "shadow; re-bake")
         directional.append(relight.DirectionalLight(bright.direction, bright.irradiance, visible))
     return directional, problem
 

@@ -72,14 +72,25 @@ def _occluder_geometry(name, matrix_rows):
     return positions, mesh_io.triangles(obj.data)
 
 
+def _members(record: dict) -> list | None:
+    """The group's members now: the objects whose mesh holds this group's bake (its key),
+    so a member renamed since is still found. Where the key picks more objects than the
+    group had (a member's mesh shared since), the ones named as at the bake; None when
+    one is gone."""
+    holders = [o for o in bpy.data.objects if o.type == "MESH" and o.data.prt.is_baked and o.data.prt.group
+               and json.loads(o.data.prt.group).get("key") == record["key"]]
+    if len(holders) == len(record["members"]):
+        return holders
+    named = [o for o in holders if o.name in record["members"]]
+    return named if len(named) == len(record["members"]) else None
+
+
 def _build(record: dict):
     """The group's scene from its record, or None when a member no longer holds this
     bake or an occluder is gone (renamed or removed): its shadows could not be the
     bake's."""
-    members = [o for o in (bpy.data.objects.get(n) for n in record["members"])
-               if o is not None and o.type == "MESH" and o.data.prt.is_baked
-               and json.loads(o.data.prt.group or "{}").get("key") == record["key"]]
-    if len(members) != len(record["members"]):
+    members = _members(record)
+    if members is None:
         return None
     depsgraph = bpy.context.evaluated_depsgraph_get()
     parts = [_member_geometry(o, depsgraph) for o in members]

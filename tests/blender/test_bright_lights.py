@@ -261,8 +261,8 @@ def test_a_sun_lamp_against_cycles_then_turned_without_a_rebake(scene):
 
 def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(scene, tmp_path):
     """After the file is saved and opened again, the lights' shadows come from the group
-    rebuilt from the bake records, as they were; an object of the group renamed away
-    leaves the others lit without shadows, and says so."""
+    rebuilt from the bake records, as they were; a member renamed is still found by its
+    bake record; one deleted leaves the others lit without shadows, and says so."""
     floor, box = _floor_and_box(scene)
     names = floor.name, box.name  # the objects are gone once the file is opened again
     assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16) == {"FINISHED"}
@@ -279,6 +279,11 @@ def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(s
     np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
     bpy.data.objects[names[1]].name = "Renamed"
     _operators().shadows.forget()  # as opening the file again does
+    done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
+    assert done == [floor.name] and problems == []
+    np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
+    bpy.data.objects.remove(bpy.data.objects["Renamed"])
+    _operators().shadows.forget()
     done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
     assert done == [floor.name]
     assert [p.kind for p in problems] == [_operators().baked.Kind.NO_SHADOWS]
