@@ -163,12 +163,13 @@ def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=N
                     rows)
 
 
-def read_occluder(obj, depsgraph):
-    """World positions (P, 3) and triangles (F, 3) of ``obj``'s evaluated mesh."""
+def read_occluder(obj, depsgraph, matrix=None):
+    """World positions (P, 3) and triangles (F, 3) of ``obj``'s evaluated mesh (the
+    surface its modifiers show), at its world matrix or ``matrix`` (4x4)."""
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.to_mesh()
     try:
-        world = np.array(obj.matrix_world, dtype=np.float64)
+        world = np.array(obj.matrix_world if matrix is None else matrix, dtype=np.float64)
         positions = _transformed(_vertex_array(mesh, "co"), world[:3, :3]) + world[:3, 3]
         return positions, triangles(mesh)
     finally:

@@ -63,13 +63,13 @@ def _member_geometry(obj, depsgraph):
     return geom.positions, np.where(geom.valid[:, None], geom.normals, 0.0), geom.triangles, geom.rows
 
 
-def _occluder_geometry(name, matrix_rows):
+def _occluder_geometry(name, matrix_rows, depsgraph):
+    """A scene occluder as the bake read it: the surface its modifiers show, at its
+    bake-time matrix (None if it is gone)."""
     obj = bpy.data.objects.get(name)
     if obj is None or obj.type != "MESH":
         return None
-    matrix = np.array(matrix_rows, dtype=np.float64).reshape(4, 4)
-    positions = mesh_io.vertex_positions(obj.data).astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
-    return positions, mesh_io.triangles(obj.data)
+    return mesh_io.read_occluder(obj, depsgraph, np.array(matrix_rows, dtype=np.float64).reshape(4, 4))
 
 
 def _members(record: dict) -> list | None:
@@ -96,7 +96,7 @@ def _build(record: dict):
     parts = [_member_geometry(o, depsgraph) for o in members]
     offsets = np.cumsum([0] + [len(p[0]) for p in parts])
     triangles = np.concatenate([p[2] + o for p, o in zip(parts, offsets, strict=False)])
-    occluders = [g for g in (_occluder_geometry(n, m) for n, m in record["occluders"]) if g is not None]
+    occluders = [g for g in (_occluder_geometry(n, m, depsgraph) for n, m in record["occluders"]) if g is not None]
     if len(occluders) != len(record["occluders"]):
         return None
     occ_p = occ_t = None

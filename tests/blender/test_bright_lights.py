@@ -291,6 +291,33 @@ def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(s
     assert (scenes.colors(floor.data) > before + 1e-3).any()
 
 
+def test_a_scene_occluders_modifiers_shadow_after_the_group_is_rebuilt(scene):
+    """A scene occluder (not baked) with an Array modifier: the bake's lights shadow the
+    floor with every copy the modifier shows, and so does the group rebuilt from the
+    records (as after a reopen), not with its base mesh alone."""
+    scenes.uniform_world(scene, strength=0.0)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=64, y_subdivisions=64, size=4.0)
+    floor = bpy.context.active_object
+    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
+    bpy.ops.mesh.primitive_cube_add(size=0.6, location=(-1.2, 0.0, 0.5))
+    pillars = bpy.context.active_object
+    array = pillars.modifiers.new("Array", "ARRAY")
+    array.count, array.relative_offset_displace = 3, (2.0, 0.0, 0.0)  # copies at x = -1.2, 0, 1.2
+    scenes.select_only(floor)
+    assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16, use_scene_occluders=True) == {"FINISHED"}
+    _sun_lamp(scene, (0.0, 0.0, 1.0), 5.0)  # straight down: each copy shadows the floor under it
+    bpy.context.view_layer.update()
+    before = scenes.colors(floor.data)
+    positions = scenes.positions(floor.data)
+    for x in (-1.2, 0.0, 1.2):  # the floor under each copy is in shadow
+        below = (np.abs(positions[:, 0] - x) < 0.2) & (np.abs(positions[:, 1]) < 0.2)
+        assert before[below].max() < 0.5 * before.max(), x
+    _operators().shadows.forget()  # as opening the file again does
+    done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
+    assert done == [floor.name] and problems == []
+    np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
+
+
 @pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="the references were rendered with Blender 5.0's meshes")
 def test_a_sunny_hdri_with_bounces_against_the_stored_cycles_reference(addon):
     """Suzanne under sunrise.exr with one bounce, against the stored 2,048-sample Cycles
