@@ -88,12 +88,13 @@ def reshaped_problem(obj):
     (``shown.signature``),
     or its non-uniform scale or shear (``frames.stretch`` of its matrix against the
     bake's). The colours still relight, lit for the surface as baked. None for bakes
-    made before the signature was recorded."""
+    made before the signature was recorded. Renaming what a modifier points to reads as
+    a change (settings hold pointers by name)."""
     rec = obj.data.prt
     if not rec.shown_signature:
         return None
     changed = []
-    if shown.signature(obj) != rec.shown_signature:
+    if shown.same_surface(rec.shown_signature, shown.signature(obj)) is False:
         changed.append("its modifiers or shape keys")
     try:
         baked_at = np.array(rec.bake_matrix, dtype=np.float64).reshape(4, 4)

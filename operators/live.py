@@ -83,9 +83,11 @@ def make_surface(normals: np.ndarray, albedo: np.ndarray, bounced: np.ndarray | 
 
 
 _cache: dict = {}
-# Object pointer -> its RESHAPED warning or None: it can change only when the object's
-# geometry or transform does, which the depsgraph handler sees, so a turn of the light
-# (the hot path) does not hash the modifier stack again.
+# Object pointer -> its last RESHAPED warning or None. A relight for a change of the
+# light alone (the hot path: the rotation, strength, exposure, Sun lamps) reuses it;
+# every other relight (a move, a frame, the Relight operator, a script) reads the
+# modifier stack, pose and scale again. (The depsgraph cannot tell a modifier's change
+# from the relight's own colour writes: both are geometry updates of the object.)
 _reshaped: dict = {}
 _last_problems: dict = {}
 _paused = [0]
@@ -145,12 +147,13 @@ def _entry(obj, verify=False, writing=True):
     return entry, None
 
 
-def relight_objects(scene, objects=None, verify=False):
+def relight_objects(scene, objects=None, verify=False, light_changed=False):
     """Relight ``objects`` (default: every baked object) from the cache. Returns (names
     relit, ``Problem`` list); an object that cannot be relit is skipped with its
     problem, the others still relight. ``verify`` re-reads and fully re-checks every
-    bake (the Relight operator). Raises lighting.LightingError if the lighting cannot be
-    read."""
+    bake (the Relight operator); ``light_changed``: only the light changed since the last
+    relight, so each object's RESHAPED answer is the last one. Raises
+    lighting.LightingError if the lighting cannot be read."""
     objects = baked_objects(scene) if objects is None else objects
     if not objects:
         return [], []
@@ -171,11 +174,21 @@ def relight_objects(scene, objects=None, verify=False):
                 continue
         mesh_io.write_rgba(obj.data, entry.rgba)
         done.append(obj.name)
-        key = obj.as_pointer()
-        if key not in _reshaped:
-            _reshaped[key] = reshaped_problem(obj)
-        problems += [p for p in (_reshaped[key],) if p]
+        problems += [p for p in (_reshaped_warning(obj, reuse=light_changed),) if p]
     return done, problems
+
+
+def _reshaped_warning(obj, reuse: bool):
+    """``reshaped_problem`` of ``obj`` (the last one when ``reuse`` and there is one); a
+    failure to read the stack is reported on the console, never in the way of the relight."""
+    key = obj.as_pointer()
+    if not reuse or key not in _reshaped:
+        try:
+            _reshaped[key] = reshaped_problem(obj)
+        except Exception:  # noqa: BLE001 - a warning must not stop the relight
+            traceback.print_exc()
+            _reshaped[key] = None
+    return _reshaped[key]
 
 
 def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only: bool = False):
@@ -230,10 +243,10 @@ def object_colors(obj, light, exposure: float, light_only: bool = False):
     return rgb, problem
 
 
-def safe_relight(scene, objects=None, why="update"):
+def safe_relight(scene, objects=None, why="update", light_changed=False):
     """relight_objects for callbacks: never raises; prints new problems once."""
     try:
-        _, problems = relight_objects(scene, objects)
+        _, problems = relight_objects(scene, objects, light_changed=light_changed)
     except lighting.LightingError as err:
         problems = [Problem(Kind.LIGHTING, "", str(err))]
     except Exception:  # noqa: BLE001 - a callback must not raise into Blender
@@ -261,7 +274,7 @@ def on_light_change(settings, context):
     """Update callback of the lighting properties."""
     scene = settings.id_data
     if isinstance(scene, bpy.types.Scene):
-        safe_relight(scene, why="lighting changed")
+        safe_relight(scene, why="lighting changed", light_changed=True)
 
 
 @persistent
@@ -278,7 +291,6 @@ def on_depsgraph_update(scene, depsgraph):
             if entry is not None:
                 entry.dirty = True
         elif isinstance(data, bpy.types.Object) and data.type == "MESH" and data.data.prt.is_baked:
-            _reshaped.pop(data.as_pointer(), None)
             if update.is_updated_geometry:
                 entry = _cache.get(data.data.as_pointer())
                 if entry is not None:
@@ -286,7 +298,7 @@ def on_depsgraph_update(scene, depsgraph):
             if update.is_updated_transform:
                 moved.append(data)
     if lamps and scene.prt.use_sun_lamps:
-        safe_relight(scene, why="Sun lamps changed")
+        safe_relight(scene, why="Sun lamps changed", light_changed=True)
     elif moved:
         safe_relight(scene, moved, why="objects moved")
 

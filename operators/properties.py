@@ -153,7 +153,7 @@ class PRT_BakeRecord(bpy.types.PropertyGroup):
                          description="The pose the bake saw (shape keys, armatures, frame), '' when none posed it")
     shown_signature: StringProperty(
         name="Shown Signature", default="",
-        description="Hash of the modifiers' settings and shape keys at bake time, to say when the surface shown "
+        description="The modifiers' settings and shape keys at bake time (JSON), to say when the surface shown "
                     "has changed ('' for bakes before it was recorded)")
     shown_vertices: IntProperty(name="Shown Vertices", default=0, min=0,
                                 description="Vertices of the surface the modifiers showed at bake time")

@@ -20,6 +20,7 @@ from ..prt import frames, sunlight
 from . import mesh_io
 
 _groups: dict = {}  # group key -> (GroupShadows, {object name: (first row, vertex count)})
+_outsiders: set = set()  # (group key, object name): holds the group's bake but is not in it (a copy)
 
 
 def bake_matrix(rec) -> np.ndarray:
@@ -47,7 +48,8 @@ def keep(group_json: str, shadows: sunlight.GroupShadows, objects, rows) -> None
 
 
 def forget(key=None) -> None:
-    """Drop one group's ray scene (all of them if None)."""
+    """Drop one group's ray scene (all of them if None), and what is known of outsiders."""
+    _outsiders.clear()
     for k in list(_groups) if key is None else [key]:
         entry = _groups.pop(k, None)
         if entry is not None:
@@ -73,16 +75,18 @@ def _occluder_geometry(name, matrix_rows, depsgraph):
 
 
 def _members(record: dict) -> list | None:
-    """The group's members now: the objects whose mesh holds this group's bake (its key),
-    so a member renamed since is still found. Where the key picks more objects than the
-    group had (a member's mesh shared since), the ones named as at the bake; None when
-    one is gone."""
+    """The group's members now, or None when one is gone. Those named as at the bake,
+    when all still hold this group's bake (its key); else the objects holding it, so a
+    member renamed since is still found, provided they are as many as the group had and
+    no two hold the same geometry (a copy of a member, or a twin sharing its mesh, also
+    holds the key: it cannot stand in for a member that is gone)."""
     holders = [o for o in bpy.data.objects if o.type == "MESH" and o.data.prt.is_baked and o.data.prt.group
                and json.loads(o.data.prt.group).get("key") == record["key"]]
-    if len(holders) == len(record["members"]):
-        return holders
     named = [o for o in holders if o.name in record["members"]]
-    return named if len(named) == len(record["members"]) else None
+    if len(named) == len(record["members"]):
+        return named
+    distinct = len({o.data.prt.geometry_hash for o in holders}) == len(holders)
+    return holders if len(holders) == len(record["members"]) and distinct else None
 
 
 def _build(record: dict):
@@ -116,10 +120,13 @@ def for_object(obj):
     if not rec.shadowed or not rec.group:
         return None
     record = json.loads(rec.group)
+    if (record["key"], obj.name) in _outsiders:
+        return None
     entry = _groups.get(record["key"])
     if entry is None or obj.name not in entry[1]:
         entry = _build(record)
         if entry is None or obj.name not in entry[1]:
+            _outsiders.add((record["key"], obj.name))  # not rebuilt again on every relight
             return None
         forget(record["key"])
         _groups[record["key"]] = entry

@@ -12,6 +12,7 @@ leaves keys unmatched: there is then no correspondence to bake through.
 
 import contextlib
 import hashlib
+import json
 
 import numpy as np
 
@@ -88,14 +89,20 @@ def pose(obj, frame: int) -> str:
     return f"the pose at frame {frame}: {'; '.join(parts)}" if parts else ""
 
 
-# Modifier settings that change how it is drawn or listed, not the surface it makes.
-_UI_ONLY = frozenset({"name", "show_expanded", "show_in_editmode", "show_on_cage", "show_render", "is_active",
-                      "use_pin_to_last", "persistent_uid", "is_override_data_editable", "use_apply_on_spline",
-                      "show_group_selector", "show_manage_panel"})
+# Modifier settings that change how it is drawn, listed or rendered, not the surface
+# the viewport shows (with the prefixes below: show_*, but show_viewport, open_*, render_*).
+_UI_ONLY = frozenset({"name", "is_active", "use_pin_to_last", "persistent_uid", "is_override_data_editable",
+                      "use_apply_on_spline", "ui_type", "bake_target", "bake_directory"})
+_UI_PREFIXES = ("show_", "open_", "render_")
+
+
+def _shapes_surface(identifier: str) -> bool:
+    return identifier == "show_viewport" or not (identifier in _UI_ONLY or identifier.startswith(_UI_PREFIXES))
 
 
 def _plain(value):
-    """A setting's value as something repr() writes the same way each time."""
+    """A setting's value as JSON holds it, the same way each time: floats rounded,
+    pointers by name, arrays (ID property arrays too) as lists."""
     if isinstance(value, float):
         return round(value, 6)
     if isinstance(value, (str, int, bool)) or value is None:
@@ -103,41 +110,71 @@ def _plain(value):
     if hasattr(value, "bl_rna"):  # a pointer to another datablock or struct: its name
         return getattr(value, "name", type(value).__name__)
     if isinstance(value, (set, frozenset)):
-        return tuple(sorted(value))
+        return sorted(value)
+    if hasattr(value, "to_dict"):  # an ID property group
+        return _plain(value.to_dict())
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
     try:
-        return tuple(_plain(v) for v in value)  # vectors, colours, arrays
+        return [_plain(v) for v in value]  # vectors, colours, arrays
     except TypeError:
         return repr(value)
 
 
-def _pose(obj, rig) -> tuple:
-    """Where an armature modifier's rig holds each bone (armature space, constraints
-    included), and the rig's place relative to ``obj``: what bends the surface."""
+def _pose(obj, rig) -> str:
+    """A hash of where an armature modifier's rig holds each deforming bone (armature
+    space, constraints included) and of the rig's place relative to ``obj``: what bends
+    the surface."""
     if rig is None or rig.type != "ARMATURE" or rig.pose is None:
-        return ()
-    relative = np.array(obj.matrix_world.inverted_safe() @ rig.matrix_world, dtype=np.float64)
-    bones = [(b.name, np.round(np.array(b.matrix, dtype=np.float64), 6).tobytes()) for b in rig.pose.bones]
-    return np.round(relative, 6).tobytes(), bones
+        return ""
+    h = hashlib.blake2b(digest_size=12)
+    h.update(np.round(np.array(obj.matrix_world.inverted_safe() @ rig.matrix_world, dtype=np.float64), 6).tobytes())
+    for bone in rig.pose.bones:
+        if bone.bone.use_deform:
+            h.update(bone.name.encode())
+            h.update(np.round(np.array(bone.matrix, dtype=np.float64), 6).tobytes())
+    return h.hexdigest()
 
 
-def _modifier(obj, mod) -> tuple:
-    settings = [(p.identifier, _plain(getattr(mod, p.identifier))) for p in mod.bl_rna.properties
-                if not p.is_readonly and p.type != "COLLECTION" and p.identifier not in _UI_ONLY]
+def _modifier(obj, mod) -> dict:
+    settings = {p.identifier: _plain(getattr(mod, p.identifier)) for p in mod.bl_rna.properties
+                if not p.is_readonly and p.type != "COLLECTION" and _shapes_surface(p.identifier)}
     if mod.type == "NODES":  # a node group's inputs live in the modifier's custom properties
-        settings += sorted((k, repr(mod[k])) for k in mod.keys())
+        settings.update({f"input {k}": _plain(mod[k]) for k in mod.keys()})
     if mod.type == "ARMATURE":
-        settings.append(("pose", _pose(obj, mod.object)))
-    return mod.type, settings
+        settings["pose"] = _pose(obj, mod.object)
+    return {"type": mod.type, "settings": settings}
 
 
 def signature(obj) -> str:
-    """A hash of what decides the surface ``obj`` shows beyond its base mesh: the settings
+    """What decides the surface ``obj`` shows beyond its base mesh, as JSON: the settings
     of every modifier shown in the viewport, in order (an armature's with its rig's pose
-    and place), and the shape keys' values."""
-    parts: list = [_modifier(obj, m) for m in obj.modifiers if m.show_viewport]
+    and place), and the shape keys' values. Compare two with ``same_surface``."""
     keys = obj.data.shape_keys
+    shape_keys = None
     if keys is not None:
-        parts.append(("shape keys", obj.show_only_shape_key, obj.active_shape_key_index if obj.show_only_shape_key
-                      else -1, [(k.name, round(k.value, 6), k.mute, k.relative_key.name, k.vertex_group)
-                                for k in keys.key_blocks]))
-    return hashlib.blake2b(repr(parts).encode(), digest_size=12).hexdigest()
+        shape_keys = [obj.show_only_shape_key, obj.active_shape_key_index if obj.show_only_shape_key else -1,
+                      [[k.name, round(k.value, 6), k.mute, k.relative_key.name, k.vertex_group]
+                       for k in keys.key_blocks]]
+    return json.dumps({"modifiers": [_modifier(obj, m) for m in obj.modifiers if m.show_viewport],
+                       "shape_keys": shape_keys}, sort_keys=True)
+
+
+def same_surface(baked: str, now: str) -> bool | None:
+    """Whether two signatures describe the same surface: the same modifiers in the same
+    order, equal in every setting both name (another Blender version may list settings
+    the other does not), and the same shape keys. None when ``baked`` is not one (a bake
+    from before signatures were recorded)."""
+    try:
+        a, b = json.loads(baked), json.loads(now)
+    except ValueError:
+        return None
+    if not isinstance(a, dict) or "modifiers" not in a:
+        return None
+    if a.get("shape_keys") != b.get("shape_keys") or len(a["modifiers"]) != len(b["modifiers"]):
+        return False
+    for x, y in zip(a["modifiers"], b["modifiers"], strict=True):
+        common = x["settings"].keys() & y["settings"].keys()
+        if x["type"] != y["type"] or any(x["settings"][k] != y["settings"][k] for k in common):
+            return False
+    return True

@@ -283,6 +283,9 @@ def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(s
     assert done == [floor.name] and problems == []
     np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
     bpy.data.objects.remove(bpy.data.objects["Renamed"])
+    stand_in = floor.copy()  # a copy of the floor holds the group's bake too: it cannot stand in for the box
+    stand_in.data = floor.data.copy()
+    scene.collection.objects.link(stand_in)
     _operators().shadows.forget()
     done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
     assert done == [floor.name]

@@ -2,6 +2,7 @@
 base vertices get the transfer of their points on it (or, with apply_modifiers, every
 shown vertex is baked)."""
 
+import json
 import sys
 
 import bpy
@@ -167,6 +168,57 @@ def test_a_changed_modifier_shape_key_or_stretch_is_reported_and_undoing_it_clea
     assert "its non-uniform scale changed since the bake" in (_reshaped(scene, obj) or "")
     obj.scale = (4.0, 4.0, 4.0)
     assert _reshaped(scene, obj) is None
+
+
+def test_the_warning_is_read_once_while_only_the_light_turns(scene, monkeypatch):
+    """The relight's own colour writes are geometry updates too: they keep the object's
+    RESHAPED answer, so turning the light does not read the stack again; a change of a
+    modifier does."""
+    live = sys.modules[MODULE].operators.live
+    calls = []
+    real = live.reshaped_problem
+    monkeypatch.setattr(live, "reshaped_problem", lambda obj: calls.append(obj.name) or real(obj))
+    scenes.uniform_world(scene)
+    obj = _suzanne("SUBSURF")
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    for angle in (0.1, 0.2, 0.3, 0.4, 0.5):
+        scene.prt.rotation = (0.0, 0.0, angle)  # relights live
+        bpy.context.view_layer.update()
+    assert len(calls) == 1, calls
+    obj.modifiers["Subsurf"].levels = 1
+    assert "modifiers or shape keys" in (_reshaped(scene, obj) or "")
+    assert len(calls) == 2
+
+
+def test_what_the_viewport_does_not_show_is_not_a_change_and_node_inputs_are(scene):
+    """Render levels and panel states are not the viewport's surface; a geometry-nodes
+    input vector is; and settings one Blender version lists and the other does not are
+    compared only where both have them."""
+    scenes.uniform_world(scene)
+    obj = _suzanne("SUBSURF")
+    tree = _geometry_nodes("GeometryNodeTransform")
+    socket = tree.interface.new_socket("Offset", in_out="INPUT", socket_type="NodeSocketVector")
+    group_input = next(n for n in tree.nodes if n.bl_idname == "NodeGroupInput")
+    transform = next(n for n in tree.nodes if n.bl_idname == "GeometryNodeTransform")
+    tree.links.new(group_input.outputs[socket.name], transform.inputs["Translation"])
+    nodes = obj.modifiers.new("GN", "NODES")
+    nodes.node_group = tree
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert _reshaped(scene, obj) is None
+    obj.modifiers["Subsurf"].render_levels = 4
+    assert _reshaped(scene, obj) is None
+    nodes[socket.identifier] = (0.0, 0.0, 0.5)
+    assert "modifiers or shape keys" in (_reshaped(scene, obj) or "")
+    shown = sys.modules[MODULE].operators.shown
+    baked = obj.data.prt.shown_signature
+    record = json.loads(baked)
+    record["modifiers"][0]["settings"]["a setting only another version has"] = 1
+    assert shown.same_surface(json.dumps(record), baked) is True
+    record["modifiers"][0]["settings"]["levels"] = 7
+    assert shown.same_surface(json.dumps(record), baked) is False
+    assert shown.same_surface("0a1b2c", baked) is None  # not a signature: no opinion
 
 
 def test_an_applied_bake_is_not_reshaped_and_a_bake_without_a_signature_never_is(scene):
