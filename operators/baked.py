@@ -97,8 +97,8 @@ def reshaped_problem(obj):
     if shown.same_surface(rec.shown_signature, shown.signature(obj)) is False:
         changed.append("its modifiers or shape keys")
     try:
-        baked_at = np.array(rec.bake_matrix, dtype=np.float64).reshape(4, 4)
-        if np.abs(frames.stretch(np.array(obj.matrix_world)) - frames.stretch(baked_at)).max() > 1e-5:
+        baked_at = frames.stretch(mesh_io.bake_matrix(rec))
+        if np.abs(frames.stretch(np.array(obj.matrix_world)) - baked_at).max() > 1e-5:
             changed.append("its non-uniform scale")
     except ValueError:
         pass  # a singular matrix: BAD_MATRIX says so

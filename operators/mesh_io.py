@@ -89,6 +89,11 @@ def triangles(mesh) -> np.ndarray:
     return tris.reshape(-1, 3)
 
 
+def bake_matrix(rec) -> np.ndarray:
+    """The 4x4 world matrix a bake record (``Mesh.prt``) keeps of its object (rows)."""
+    return np.array(rec.bake_matrix, dtype=np.float64).reshape(4, 4)
+
+
 def geometry_hash(mesh) -> str:
     """Hash of the base mesh's vertex positions and face corners: changes when the mesh
     is edited, not when the object moves."""

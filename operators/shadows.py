@@ -23,11 +23,6 @@ _groups: dict = {}  # group key -> (GroupShadows, {object name: (first row, vert
 _outsiders: set = set()  # (group key, object name): holds the group's bake but is not in it (a copy)
 
 
-def bake_matrix(rec) -> np.ndarray:
-    """The 4x4 world matrix a bake record keeps (rows)."""
-    return np.array(rec.bake_matrix, dtype=np.float64).reshape(4, 4)
-
-
 def new_record(objects, occluders) -> str:
     """The group JSON for a bake of ``objects`` (in order: their rows) with the scene's
     ``occluders``, each with its world matrix now."""
@@ -61,7 +56,7 @@ def _member_geometry(obj, depsgraph):
     triangles) and the rows of its written vertices on it, as the bake read them."""
     geom = mesh_io.read_geometry(obj, depsgraph, lambda o, m, d: (np.zeros((len(m.vertices), 3)), []),
                                  every_shown=obj.data.prt.shown_vertices == len(obj.data.vertices),
-                                 matrix=bake_matrix(obj.data.prt))
+                                 matrix=mesh_io.bake_matrix(obj.data.prt))
     return geom.positions, np.where(geom.valid[:, None], geom.normals, 0.0), geom.triangles, geom.rows
 
 
@@ -130,4 +125,4 @@ def for_object(obj):
             return None
         forget(record["key"])
         _groups[record["key"]] = entry
-    return entry[0], entry[1][obj.name], frames.rotation_part(bake_matrix(rec))
+    return entry[0], entry[1][obj.name], frames.rotation_part(mesh_io.bake_matrix(rec))

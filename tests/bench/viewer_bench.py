@@ -13,11 +13,11 @@ Prints a table and writes tests/bench/results/viewer_bench.json.
 
 import json
 import pathlib
-import subprocess
 import tempfile
 
 import bpy
 import numpy as np
+import viewer_driver
 from relight_bench import scene_with_mesh
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -39,10 +39,7 @@ def main():
             assert obj.data.prt.channels == (1 if label == "grey" else 3)
             files[label] = export(tmp / f"{label}.glb")
         job = {"loads": [], "benches": [{"file": str(p), "updates": UPDATES} for p in files.values()]}
-        (tmp / "job.json").write_text(json.dumps(job))
-        subprocess.run(["node", str(ROOT / "tests/gltf/viewer.mjs"), str(tmp / "job.json"), str(tmp / "out.json")],
-                       check=True)
-        report = json.loads((tmp / "out.json").read_text())
+        report = viewer_driver.run(job, tmp)
     figures, rows = {"browser": report["browser"], "aim_ms": AIM_MS}, []
     for label, bench in zip(files, report["benches"], strict=True):
         assert not bench["errors"], bench["errors"]

@@ -14,22 +14,20 @@ Prints the median and 95th-percentile difference over the object's pixels.
 """
 
 import argparse
-import json
 import math
 import pathlib
-import subprocess
 import sys
 import tempfile
 
 import bpy
 import numpy as np
+import viewer_driver
 from mathutils import Vector
 
 from prt.gltf import read_glb_json
 
 import demo
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 WIDTH = 800
 
 
@@ -44,13 +42,16 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
-def blender_render(blend, path, samples, exposure, hide_object=False):
-    """Cycles through demo.py's camera, Standard view; returns the camera's glTF pose."""
+def blender_render(blend, path, background, samples, exposure):
+    """Cycles through demo.py's camera, Standard view, into ``path``, then the same
+    without Suzanne into ``background``; returns the camera's glTF pose."""
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     scene = bpy.context.scene
     scene.view_settings.exposure = exposure
-    bpy.data.objects["Suzanne"].hide_render = hide_object
     demo.render(scene, path, samples, WIDTH, view_transform="Standard")
+    bpy.data.objects["Suzanne"].hide_render = True
+    scene.render.filepath = str(background)
+    bpy.ops.render.render(write_still=True)
     cam = scene.camera
     # Blender (x, y, z) is glTF (x, z, -y); the camera looks along its -Z.
     x, y, z = cam.location
@@ -69,10 +70,7 @@ def viewer_screenshot(glb, camera, height, exposure, path, folder):
     job = {"loads": [{"file": str(glb), "angles": [], "camera": camera, "viewport": {"width": WIDTH, "height": height},
                       "exposure": prt_exposure + exposure,
                       "hidePanel": True, "screenshot": str(path)}]}
-    (folder / "job.json").write_text(json.dumps(job))
-    subprocess.run(["node", str(ROOT / "tests/gltf/viewer.mjs"), str(folder / "job.json"), str(folder / "out.json")],
-                   check=True)
-    (load,) = json.loads((folder / "out.json").read_text())["loads"]
+    (load,) = viewer_driver.run(job, folder)["loads"]
     if "error" in load or load["errors"]:
         raise SystemExit(f"the viewer failed on {glb}: {load.get('error')} {load['errors']}")
     return load
@@ -111,8 +109,8 @@ def main(argv=None):
             raise SystemExit(f"{folder / name} is missing: run `make demo` first")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        camera, height = blender_render(folder / "demo.blend", tmp / "blender.png", args.samples, args.exposure)
-        blender_render(folder / "demo.blend", tmp / "background.png", args.samples, args.exposure, hide_object=True)
+        camera, height = blender_render(folder / "demo.blend", tmp / "blender.png", tmp / "background.png",
+                                        args.samples, args.exposure)
         viewer_screenshot(folder / "demo.glb", camera, height, args.exposure, tmp / "viewer.png", tmp)
         median, p95 = compose(tmp / "blender.png", tmp / "viewer.png", tmp / "background.png", output)
     print(f"wrote {output}: over the object, median {median:.1f}/255, p95 {p95:.1f}/255 apart")
