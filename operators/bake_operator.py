@@ -246,9 +246,10 @@ class PRT_OT_bake(bpy.types.Operator):
             directional = [relight.DirectionalLight(
                 b.direction, b.irradiance, group_shadows.visible(b.direction, rows) if group_shadows else None)
                 for b in plan.light.lights]
-            rgb = relight.relit_colors(transfer, plan.light.coefficients, geom.rotation, context.scene.prt.exposure,
+            rgb = relight.relit_colors(transfer, plan.light.unturned, geom.rotation, context.scene.prt.exposure,
                                        lights=directional, surface=surface,
-                                       light_only=context.scene.prt.color_output == "LIGHT")
+                                       light_only=context.scene.prt.color_output == "LIGHT",
+                                       light_frame=plan.light.frame)
             out.append((transfer, bounced, albedo, normals, rgb))
         return out, group_shadows
 

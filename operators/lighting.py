@@ -9,6 +9,7 @@ world space, with where they came from and what was mended on the way.
 """
 
 import dataclasses
+import functools
 import math
 import os
 import warnings
@@ -76,13 +77,18 @@ def _file_stamp(image):
         return None
 
 
+def _image_key(image, order: int, max_lights: int) -> tuple:
+    """What a projection of ``image`` depends on: the image, its file and its state."""
+    return (image.name_full, image.filepath_raw, image.source, image.colorspace_settings.name,
+            _file_stamp(image), tuple(image.size), image.is_dirty, order, max_lights)
+
+
 def project_image(image, order: int, max_lights: int = 0) -> tuple[np.ndarray, envmap.Mended, tuple]:
     """SH coefficients (order**2, 3) of an equirect image, what was mended on the way,
     and up to ``max_lights`` bright lights taken out first (``prt.lights``; the
     coefficients are then the residual's), in the image's frame; cached per (image,
     file, size, order, max_lights)."""
-    key = (image.name_full, image.filepath_raw, image.source, image.colorspace_settings.name,
-           _file_stamp(image), tuple(image.size), image.is_dirty, order, max_lights)
+    key = _image_key(image, order, max_lights)
     hit = _projection_cache.get(key)
     if hit is None:
         # An 8K HDRI holds far more than order**2 coefficients can: reduce it first (exact
@@ -251,17 +257,27 @@ class BrightLight:
 class SceneLight:
     """The scene's light as PRT sees it.
 
-    ``coefficients`` (order**2, 3) SH radiance, world space (Blender's axes), strength
-    and window applied, exposure not, without the bright ``lights`` (extracted from the
-    HDRI, and Sun lamps); ``source`` the PRT light source ("WORLD" or "IMAGE");
-    ``image`` the name of the image lit by ('' for a uniform colour); ``mended`` what the
-    image's projection had to mend."""
+    ``unturned`` (order**2, 3) SH radiance in the image's own frame, strength and
+    window applied, exposure not, without the bright ``lights`` (extracted from the
+    HDRI, and Sun lamps, world space); ``frame`` (3x3) turns it into world space
+    (Blender's axes): the World's Mapping and the panel's rotation, which the relight
+    composes with each object's own turn (``relight.relit_colors(light_frame=)``), so
+    the light is turned once per object; ``coefficients`` the world-space radiance;
+    ``source`` the PRT light source ("WORLD" or "IMAGE"); ``image`` the name of the
+    image lit by ('' for a uniform colour); ``mended`` what the image's projection had
+    to mend."""
 
-    coefficients: np.ndarray
+    unturned: np.ndarray
     source: str
     image: str = ""
     mended: envmap.Mended = envmap.Mended()
     lights: tuple[BrightLight, ...] = ()
+    frame: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+
+    @functools.cached_property
+    def coefficients(self) -> np.ndarray:
+        """(order**2, 3) SH radiance, world space: ``unturned`` turned by ``frame``."""
+        return sh.rotate(self.unturned, self.frame)
 
     def problem(self):
         """A BAD_PIXELS warning where mending changed the light enough to matter
@@ -318,17 +334,35 @@ def _scene_light(scene, order: int) -> SceneLight:
     lamps = sun_lamps(scene) if settings.use_sun_lamps else ()
     if wl.image is None:
         return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps)
-    max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
-    coeffs, mended, found = project_image(wl.image, order, max_lights)
-    coeffs = coeffs * sh.per_coefficient(window_factors(settings, order), order)[:, None]
+    coeffs, mended, found = _windowed_image(wl.image, order, settings, strength)
     # The scene shows f(R w) with R the lookup rotation: the image turned by R^T, so a
     # light at d in the image is at R^T d in the world.
-    lookup = wl.lookup_rotation @ panel_rotation
-    light = sh.rotation(lookup.T, order) @ coeffs * strength
-    extracted = tuple(BrightLight(lookup.T @ f.direction, f.irradiance * strength, f.angle, f.share,
+    to_world = (wl.lookup_rotation @ panel_rotation).T
+    extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
                                   f"a light of '{wl.image.name}'") for f in found)
+    light = SceneLight(coeffs, settings.light_source, wl.image.name, mended, extracted + lamps, to_world)
     _last_light[scene.as_pointer()] = [light, None]
-    return SceneLight(light, settings.light_source, wl.image.name, mended, extracted + lamps)
+    return light
+
+
+_windowed_cache: dict = {}
+
+
+def _windowed_image(image, order: int, settings, strength: float):
+    """``project_image`` with the window and strength applied, in the image's frame:
+    (coefficients, mended, found lights), kept until the image, its projection's inputs,
+    the window or the strength change (not the rotation: a turn reuses it)."""
+    max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
+    key = (_image_key(image, order, max_lights), settings.window, float(settings.window_strength), strength)
+    hit = _windowed_cache.get(key)
+    if hit is None:
+        coeffs, mended, found = project_image(image, order, max_lights)
+        coeffs = coeffs * sh.per_coefficient(window_factors(settings, order), order)[:, None] * strength
+        coeffs.setflags(write=False)
+        if len(_windowed_cache) >= _CACHE_LIMIT:
+            _windowed_cache.clear()
+        hit = _windowed_cache[key] = (coeffs, mended, found)
+    return hit
 
 
 def _visible(obj, scene) -> bool:
@@ -379,5 +413,5 @@ def cached_negative_share(scene):
     if last is None:
         return None
     if last[1] is None:
-        last[1] = envmap.negative_share(last[0])
+        last[1] = envmap.negative_share(last[0].coefficients)
     return last[1]

@@ -211,8 +211,8 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
                               "its suns and Sun lamps")
         if surface is not None:
             directional, problem = _directional(entry, obj, light, rotation)
-    relight.relit_colors(entry.transfer, light.coefficients, rotation, exposure, out=out, lights=directional,
-                         surface=surface, light_only=light_only and surface is not None)
+    relight.relit_colors(entry.transfer, light.unturned, rotation, exposure, out=out, lights=directional,
+                         surface=surface, light_only=light_only and surface is not None, light_frame=light.frame)
     return problem
 
 

@@ -26,6 +26,7 @@ negative).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -57,6 +58,12 @@ class Surface:
     albedo: np.ndarray
     normals: np.ndarray
     bounced: PackedTransfer | None = None
+
+    @functools.cached_property
+    def albedo_over_pi(self) -> np.ndarray:
+        """albedo / pi, float64 (V, C) or (V, 1): the direct light's factor, made once."""
+        a = np.asarray(self.albedo, dtype=np.float64)
+        return (a.reshape(-1, 1) if a.ndim == 1 else a) / np.pi
 
 
 class PackedTransfer:
@@ -132,14 +139,18 @@ def radiance(transfer: npt.ArrayLike | PackedTransfer, light: npt.ArrayLike,
 
 def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.ArrayLike, object_rotation: npt.ArrayLike,
                  exposure: float = 0.0, out: np.ndarray | None = None, lights: Sequence[DirectionalLight] = (),
-                 surface: Surface | None = None, light_only: bool = False) -> np.ndarray:
+                 surface: Surface | None = None, light_only: bool = False,
+                 light_frame: npt.ArrayLike | None = None) -> np.ndarray:
     """Linear RGB (V, C) float32 of a mesh whose ``transfer`` (array or
     ``PackedTransfer``, in the object's frame) is lit by world-space SH radiance
     ``light_world`` (n2 or more, C) and directional ``lights`` (world space; they need
     the mesh's ``surface``), for the object's world rotation ``object_rotation`` (3x3,
-    local to world), times 2^``exposure`` (stops). The gain goes into the light, in
-    float64, before the float32 product; the lights' radiance is added in float64, then
-    rounded once."""
+    local to world), times 2^``exposure`` (stops). ``light_frame`` (3x3, default
+    identity): ``light_world`` is given in another frame, the world light being it
+    turned by ``light_frame`` (an environment's image with its Mapping and the panel's
+    rotation); the two turns are composed, so the light is turned once. The gain goes
+    into the light, in float64, before the float32 product; the lights' radiance is
+    added in float64, then rounded once."""
     packed = transfer if isinstance(transfer, PackedTransfer) else PackedTransfer(np.asarray(transfer, np.float32))
     n2 = packed.coefficients
     world = np.asarray(light_world, dtype=np.float64)
@@ -150,14 +161,18 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     if not np.isfinite(exposure):
         raise ValueError(f"exposure must be a finite number of stops, got {exposure!r}")
     sh.order_of(world.shape[0], "light_world")
-    local = light_in_local_frame(world[:n2], object_rotation)
-    colors = radiance(packed, (local * 2.0 ** exposure).astype(np.float32), out=out)
     if (lights or light_only) and surface is None:
         raise ValueError("directional lights and light_only need the mesh's surface (albedo, normals)")
+    rotation = np.asarray(object_rotation, dtype=np.float64)
+    if rotation.shape != (3, 3):
+        raise ValueError(f"object_rotation must be 3x3, got shape {rotation.shape}")
+    turn = rotation.T if light_frame is None else rotation.T @ np.asarray(light_frame, dtype=np.float64)
+    local = light_in_local_frame(world[:n2], turn.T)
+    gain = 2.0 ** exposure
+    colors = radiance(packed, (local * gain).astype(np.float32), out=out)
     if lights:
         assert surface is not None
-        rotation = np.asarray(object_rotation, dtype=np.float64)
-        colors += (lights_radiance(surface, lights, rotation) * 2.0 ** exposure).astype(colors.dtype)
+        np.add(colors, lights_radiance(surface, lights, rotation, gain), out=colors, casting="unsafe")
     if light_only:
         assert surface is not None
         albedo = np.broadcast_to(surface.albedo, colors.shape)
@@ -165,20 +180,30 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     return colors
 
 
-def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object_rotation: np.ndarray) -> np.ndarray:
-    """(V, C) float64 radiance the directional ``lights`` add to a mesh: each one's exact
-    direct light, and, where the bake has bounces, their bounced light through
-    ``surface.bounced`` evaluated at their directions (clamped at zero)."""
-    total = np.zeros((len(surface.normals), np.shape(lights[0].irradiance)[0]))
-    bounced_light = None
-    for light in lights:
-        local = object_rotation.T @ np.asarray(light.direction, dtype=np.float64)
-        total += directional_radiance(surface.normals, surface.albedo, local, light.irradiance, light.visible)
-        if surface.bounced is not None:
-            # A light of irradiance E from direction d has SH coefficients E y(d).
-            term = sh.basis(local, surface.bounced.order)[0][:, None] * np.asarray(light.irradiance)[None, :]
-            bounced_light = term if bounced_light is None else bounced_light + term
-    if surface.bounced is not None and bounced_light is not None:
+def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object_rotation: np.ndarray,
+                    gain: float = 1.0) -> np.ndarray:
+    """(V, C) float64 radiance the directional ``lights`` add to a mesh, times ``gain``:
+    each one's exact direct light, and, where the bake has bounces, their bounced light
+    through ``surface.bounced`` evaluated at their directions (clamped at zero).
+
+    All lights in one pass: the cosines of every light (V, K) from one product with the
+    normals, clamped and shadowed, then one (V, K) x (K, C) product with the
+    irradiances, so a light adds a column, not a pass over the vertices."""
+    rotation = np.asarray(object_rotation, dtype=np.float64)
+    local = np.array([rotation.T @ np.asarray(light.direction, dtype=np.float64) for light in lights])  # (K, 3)
+    irradiance = np.array([np.asarray(light.irradiance, dtype=np.float64) for light in lights]) * gain  # (K, C)
+    if not (np.all(np.isfinite(local)) and np.all(np.isfinite(irradiance))):
+        raise ValueError("light directions and irradiances must be finite")
+    cos = surface.normals @ local.T
+    np.maximum(cos, 0.0, out=cos)
+    for k, light in enumerate(lights):
+        if light.visible is not None:
+            cos[:, k] *= light.visible
+    total = cos @ irradiance
+    total *= surface.albedo_over_pi
+    if surface.bounced is not None:
+        # A light of irradiance E from direction d has SH coefficients E y(d).
+        bounced_light = sh.basis(local, surface.bounced.order).T @ irradiance
         total += np.maximum(radiance(surface.bounced, bounced_light), 0.0)
     return total
 
@@ -191,11 +216,11 @@ def light_in_local_frame(light_world: npt.ArrayLike, object_rotation: npt.ArrayL
     l = np.asarray(light_world, dtype=np.float64)
     if l.ndim not in (1, 2) or not np.all(np.isfinite(l)):
         raise ValueError(f"light_world must be finite (n2,) or (n2, C) coefficients, got shape {l.shape}")
-    order = sh.order_of(l.shape[0], "light_world")
+    sh.order_of(l.shape[0], "light_world")
     r = np.asarray(object_rotation, dtype=np.float64)
     if r.shape != (3, 3):
         raise ValueError(f"object_rotation must be 3x3, got shape {r.shape}")
-    return sh.rotation(r.T, order) @ l
+    return sh.rotate(l, r.T)
 
 
 def directional_radiance(normals: npt.ArrayLike, albedo: npt.ArrayLike, direction: npt.ArrayLike,

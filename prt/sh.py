@@ -45,6 +45,7 @@ __all__ = [
     "rotate_zyz",
     "rotate_zyz_cs",
     "rotate_all",
+    "rotate",
     "basis",
     "legendre",
     "azimuthal",
@@ -372,6 +373,81 @@ def rotation(R: npt.ArrayLike, order: int) -> np.ndarray:
             lo = l * l
             out[:, lo:lo + 2 * l + 1, lo:lo + 2 * l + 1] = band * sign[:, None] * sign[None, :]
     return out[0] if single else out
+
+
+def rotate(coeffs: npt.ArrayLike, R: npt.ArrayLike) -> np.ndarray:
+    """``rotation(R, order) @ coeffs`` for one coefficient block (n2,) or (n2, C), without
+    building the matrix: the live relight turns one light per object and change, and at
+    order 5 the matrix costs ten times the turn.
+
+    R = Rz(a) Ry(b) Rz(c) makes M(R) = Z(a) X Z(b) X^T Z(c) with X = M(Rx(-90 deg)) (one
+    constant matrix per order) and Z turns that mix only each band's (m, -m) pairs. The
+    angles come from atan2, which is exact only while sin(b) is not small, so a rotation
+    with |R[2, 2]| > 1/2 is turned as (R A^T) A with A = Rx(-90 deg), whose b lies in
+    [30, 150] degrees. float64; agrees with ``rotation`` to rounding (about 1e-15)."""
+    c = np.asarray(coeffs, dtype=np.float64)
+    if c.ndim not in (1, 2) or not np.all(np.isfinite(c)):
+        raise ValueError(f"coeffs must be finite (n2,) or (n2, C), got shape {c.shape}")
+    order = order_of(c.shape[0], "coeffs")
+    r = _one_rotation(R)
+    block = c.reshape(c.shape[0], -1)
+    if order > 1:
+        x = _x90_matrix(order)
+        if abs(r[2, 2]) > 0.5:
+            block = x @ block
+            r = r @ _RX_MINUS_90.T
+        alpha, beta, gamma = _zyz_angles(r)
+        block = _turned_z(x @ _turned_z(x.T @ _turned_z(block, gamma), beta), alpha)
+    return block.reshape(c.shape)
+
+
+def _one_rotation(R: npt.ArrayLike) -> np.ndarray:
+    """R as a float64 3x3 proper rotation (checked as ``rotation`` checks it, without
+    its SVD snap: the angles ``rotate`` takes from R always make an exact SH rotation)."""
+    r = np.asarray(R, dtype=np.float64)
+    if r.shape != (3, 3):
+        raise ValueError(f"R must be one 3x3 rotation matrix, got shape {np.shape(R)}")
+    if not np.all(np.isfinite(r)):
+        raise ValueError("R contains NaN or Inf; it must be a finite rotation matrix")
+    err = float(np.abs(r.T @ r - np.eye(3)).max())
+    det = (r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1]) - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
+           + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0]))
+    if err > 1e-4 or det < 0.0:
+        why = "a reflection (determinant < 0)" if det < 0 else f"not orthogonal (|R^T R - I| = {err:.2g})"
+        raise ValueError(f"R must be a proper rotation matrix, but it is {why}; remove scale and mirroring first")
+    return r
+
+
+_RX_MINUS_90 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+@functools.lru_cache(maxsize=None)
+def _x90_matrix(order: int) -> np.ndarray:
+    m = rotation(_RX_MINUS_90, order)
+    m.setflags(write=False)
+    return m
+
+
+def _zyz_angles(r: np.ndarray) -> tuple[float, float, float]:
+    """(a, b, c) with r = Rz(a) Ry(b) Rz(c); well conditioned for sin(b) >= 1/2."""
+    beta = math.atan2(math.hypot(r[0, 2], r[1, 2]), r[2, 2])
+    return math.atan2(r[1, 2], r[0, 2]), beta, math.atan2(r[2, 1], -r[2, 0])
+
+
+@functools.lru_cache(maxsize=None)
+def _z_pairs(order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per coefficient j = l(l+1) + m: |m|, the index of its partner l(l+1) - m, and the
+    sign its partner's sine term takes (- for m > 0, + for m < 0, 0 for m = 0)."""
+    l, m = _lm_table(order)
+    base = l * (l + 1)
+    return np.abs(m).astype(np.float64), base - m, -np.sign(m).astype(np.float64)
+
+
+def _turned_z(block: np.ndarray, angle: float) -> np.ndarray:
+    """``rotation_z(angle) @ block`` for (n2, C) ``block``, elementwise."""
+    m, partner, sign = _z_pairs(order_of(block.shape[0], "coeffs"))
+    angles = m * angle
+    return np.cos(angles)[:, None] * block + (sign * np.sin(angles))[:, None] * block[partner]
 
 
 def rotation_z(angle: float, order: int) -> np.ndarray:

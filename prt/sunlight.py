@@ -44,28 +44,50 @@ class GroupShadows:
         usable = np.all(np.isfinite(p), axis=1) & (np.linalg.norm(n, axis=1) > 0.5)
         self.usable = usable
         self.origins = self.scene.origins(np.where(usable[:, None], p, 0.0), n)
+        self._gathered: dict = {}
 
     def visible(self, direction: npt.ArrayLike, rows: npt.ArrayLike | None = None) -> np.ndarray:
         """(R,) bool for the vertices ``rows`` (indices; default all): whether each faces
-        ``direction`` (unit, toward the light) and its ray toward it hits nothing. Rays go
-        out in large slices on the scene's threads."""
+        ``direction`` (unit, toward the light) and its ray toward it hits nothing. The
+        rays go out in equal slices, as many as the scene has threads (more for a very
+        large batch), so every core traces an equal share."""
         d = sh.unit_vectors(direction, "direction")[0]
-        picked = np.arange(self.count) if rows is None else np.asarray(rows, dtype=np.int64).ravel()
-        facing = self.usable[picked] & (self.normals[picked] @ d > 0.0)
-        out = np.zeros(picked.size, dtype=bool)
+        normals, usable, origins = self._receivers(rows)
+        facing = normals @ d > 0.0
+        facing &= usable
+        out = np.zeros(len(facing), dtype=bool)
         lit = np.flatnonzero(facing)
         if lit.size == 0:
             return out
-        d32 = d.astype(np.float32)
-        step = raytrace.RAYS_PER_TASK
-        slices = [lit[lo:lo + step] for lo in range(0, lit.size, step)]
+        ray_origins = origins[lit]
+        ray_dirs = np.empty_like(ray_origins)
+        ray_dirs[:] = d.astype(np.float32)
+        pieces = self.scene.threads * max(1, -(-lit.size // (self.scene.threads * raytrace.RAYS_PER_TASK)))
+        bounds = np.linspace(0, lit.size, min(pieces, lit.size) + 1).astype(np.int64)
+        slices = [slice(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
 
-        def trace(chunk: np.ndarray) -> np.ndarray:
-            return ~self.scene.occluded(self.origins[picked[chunk]], np.broadcast_to(d32, (chunk.size, 3)))
+        def trace(part: slice) -> np.ndarray:
+            return self.scene.occluded(ray_origins[part], ray_dirs[part])
 
-        for chunk, clear in zip(slices, self.scene.map(trace, slices), strict=True):
-            out[chunk] = clear
+        blocked = np.concatenate(self.scene.map(trace, slices))
+        out[lit] = ~blocked
         return out
+
+    def _receivers(self, rows: npt.ArrayLike | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Normals, usable flags and ray origins of ``rows``, gathered once per rows array
+        (the relight asks with the same array on every turn)."""
+        if rows is None:
+            return self.normals, self.usable, self.origins
+        hit = self._gathered.get(id(rows))
+        if hit is not None and hit[0] is rows:
+            return hit[1]
+        picked = np.asarray(rows, dtype=np.int64).ravel()
+        gathered = (np.ascontiguousarray(self.normals[picked]), self.usable[picked],
+                    np.ascontiguousarray(self.origins[picked]))
+        if len(self._gathered) >= 16:
+            self._gathered.clear()
+        self._gathered[id(rows)] = (rows, gathered)  # the array kept, so its id is not reused
+        return gathered
 
     def close(self) -> None:
         self.scene.close()

@@ -233,3 +233,37 @@ def test_light_only_is_the_light_arriving(rng):
     assert light[0, 0] == 0.0 and abs(light[0, 1] - 1.0) < 1e-6
     with pytest.raises(ValueError, match="surface"):
         relight.relit_colors(T, L, np.eye(3), light_only=True)
+
+
+# --------------------------------------------------------- directional lights, all at once
+
+@pytest.mark.parametrize("channels", [1, 3])
+@pytest.mark.parametrize("bounces", [False, True])
+def test_lights_radiance_is_each_light_summed_by_a_loop(rng, channels, bounces):
+    """Several lights, some shadowed, one below every normal's horizon, relit in one
+    pass, equal the sum over lights and vertices of albedo / pi E max(n . l, 0) vis,
+    plus, with bounces, max(bounced . sum_k E_k y(R^T d_k), 0) with scipy's basis."""
+    count, order = 40, 4
+    normals = ref.random_directions(rng, count)
+    normals[3] = 0.0  # a vertex with no normal is never lit directly
+    albedo = rng.uniform(0.1, 0.9, (count, channels))
+    R = Rotation.random(rng=rng).as_matrix()
+    directions = ref.random_directions(rng, 3)
+    irradiance = rng.uniform(0.5, 30.0, (3, channels))
+    visible = [None, rng.random(count) > 0.4, np.zeros(count, bool)]
+    bounced = rng.standard_normal((count, order * order) + ((channels,) if channels > 1 else ())) * 0.1
+    lights = [relight.DirectionalLight(d, e, v) for d, e, v in zip(directions, irradiance, visible, strict=True)]
+    surface = relight.Surface(albedo, normals, relight.PackedTransfer(bounced) if bounces else None)
+    got = relight.lights_radiance(surface, lights, R, gain=2.0)
+    want = np.zeros((count, channels))
+    for v in range(count):
+        coeffs = np.zeros((order * order, channels))
+        for d, e, vis in zip(directions, irradiance, visible, strict=True):
+            local = R.T @ d
+            seen = 1.0 if vis is None else float(vis[v])
+            want[v] += albedo[v] / math.pi * e * max(float(normals[v] @ local), 0.0) * seen
+            coeffs += ref.basis(local[None], order)[0][:, None] * e[None, :]
+        if bounces:
+            b = bounced[v] if channels > 1 else bounced[v][:, None]
+            want[v] += np.maximum(np.einsum("jc,jc->c", np.broadcast_to(b, coeffs.shape), coeffs), 0.0)
+    np.testing.assert_allclose(got, 2.0 * want, rtol=1e-12, atol=1e-12)

@@ -198,3 +198,51 @@ def test_float32_rotation_still_gives_orthogonal_matrix():
     M = sh.rotation(R, 20)
     np.testing.assert_allclose(M @ M.T, np.eye(400), rtol=0, atol=1e-10)
     np.testing.assert_allclose(M, sh.rotation(R.astype(np.float64), 20), rtol=0, atol=1e-5)
+
+
+# ------------------------------------------------- sh.rotate: one block, no matrix built
+
+_POSES = {
+    "identity": np.eye(3),
+    "about z": ref.rot_z(0.7),
+    "about z by pi": ref.rot_z(math.pi),
+    "x by pi": ref.rot_x(math.pi),
+    "y by pi": ref.rot_y(math.pi),
+    "x by pi/2": ref.rot_x(math.pi / 2),
+    "near z, tilted 1e-9": ref.rot_z(0.3) @ ref.rot_x(1e-9),
+    "near flipped, tilted 1e-9": ref.rot_x(math.pi - 1e-9) @ ref.rot_z(1.1),
+    "z row at the 1/2 switch": ref.rot_x(math.pi / 3) @ ref.rot_z(0.4),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_POSES))
+@pytest.mark.parametrize("order", [1, 2, 5, 12])
+def test_rotate_turns_as_the_identity_says(name, order):
+    """basis(R d) . rotate(c, R) == basis(d) . c with scipy's basis, at the poses where
+    Euler angles degenerate (the ones rotate switches frames at) and random ones."""
+    R = _POSES[name]
+    rng = np.random.default_rng(order)
+    d = ref.random_directions(rng, 64)
+    c = rng.standard_normal((order * order, 3))
+    lhs = ref.basis(d @ R.T, order) @ sh.rotate(c, R)
+    rhs = ref.basis(d, order) @ c
+    assert np.abs(lhs - rhs).max() <= 1e-10 * max(1.0, np.abs(rhs).max())
+
+
+@pytest.mark.parametrize("order", [3, 6, 9])
+def test_rotate_is_the_rotation_matrix_times_the_block(order):
+    rng = np.random.default_rng(order)
+    for R in _random_rotations(7 + order, 50):
+        c = rng.standard_normal(order * order)
+        np.testing.assert_allclose(sh.rotate(c, R), sh.rotation(R, order) @ c, rtol=0, atol=1e-13)
+
+
+def test_rotate_refuses_what_rotation_refuses():
+    with pytest.raises(ValueError, match="proper rotation"):
+        sh.rotate(np.ones(9), np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(ValueError, match="3x3"):
+        sh.rotate(np.ones(9), np.eye(4))
+    with pytest.raises(ValueError, match="finite"):
+        sh.rotate(np.full(9, np.nan), np.eye(3))
+    with pytest.raises(ValueError):
+        sh.rotate(np.ones(8), np.eye(3))
