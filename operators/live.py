@@ -198,7 +198,7 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
     made (BAD_MATRIX, ``out`` untouched) or lack the bright lights or the albedo (a bake
     from before them: then the SH part alone, as radiance), else None."""
     try:
-        rotation = frames.rotation_part(obj.matrix_world)
+        rotation = object_rotation(obj)
     except ValueError as err:
         return Problem(Kind.BAD_MATRIX, obj.name, f"{obj.name}: {err}")
     directional, surface, problem = [], None, None
@@ -214,6 +214,24 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
     relight.relit_colors(entry.transfer, light.unturned, rotation, exposure, out=out, lights=directional,
                          surface=surface, light_only=light_only and surface is not None, light_frame=light.frame)
     return problem
+
+
+_rotations: dict = {}  # world matrix bytes -> its rotation part
+
+
+def object_rotation(obj) -> np.ndarray:
+    """``frames.rotation_part`` of ``obj``'s world matrix, kept by the matrix's bytes
+    (a turn of the light leaves every object's matrix as it was)."""
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    key = matrix.tobytes()
+    rotation = _rotations.get(key)
+    if rotation is None:
+        rotation = frames.rotation_part(matrix)  # raises ValueError for a singular matrix: not kept
+        rotation.setflags(write=False)
+        if len(_rotations) >= 256:
+            _rotations.clear()
+        _rotations[key] = rotation
+    return rotation
 
 
 def _directional(entry, obj, light, rotation):
@@ -281,11 +299,15 @@ def on_light_change(settings, context):
 def on_depsgraph_update(scene, depsgraph):
     if _paused[0]:
         return
-    moved, lamps = [], False
+    moved, lamps, world = [], False, False
     for update in depsgraph.updates:
         data = update.id.original if hasattr(update.id, "original") else update.id
         if isinstance(data, bpy.types.Light) or (isinstance(data, bpy.types.Object) and data.type == "LIGHT"):
             lamps = True  # a Sun lamp turned, or its strength, colour or visibility changed
+        elif isinstance(data, bpy.types.World) and scene.prt.light_source == "WORLD" and data == scene.world:
+            world = True  # the World's nodes changed: its image, strength or Mapping
+        elif isinstance(data, bpy.types.Image) and _lit_by_image(scene, data):
+            world = True  # the image lit by changed (reloaded, edited)
         elif isinstance(data, bpy.types.Mesh) and update.is_updated_geometry:
             entry = _cache.get(data.as_pointer())
             if entry is not None:
@@ -297,10 +319,22 @@ def on_depsgraph_update(scene, depsgraph):
                     entry.dirty = True
             if update.is_updated_transform:
                 moved.append(data)
-    if lamps and scene.prt.use_sun_lamps:
+    if world:
+        safe_relight(scene, why="the World changed", light_changed=True)
+    elif lamps and scene.prt.use_sun_lamps:
         safe_relight(scene, why="Sun lamps changed", light_changed=True)
     elif moved:
         safe_relight(scene, moved, why="objects moved")
+
+
+def _lit_by_image(scene, image) -> bool:
+    """Whether the scene's PRT light is read from ``image``."""
+    if scene.prt.light_source == "IMAGE":
+        return scene.prt.image == image
+    try:
+        return lighting.read_world(scene.world).image == image
+    except lighting.LightingError:
+        return False
 
 
 @persistent

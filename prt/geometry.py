@@ -38,11 +38,20 @@ def component_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         label = new
 
 
-def _components(count: int, a: np.ndarray, b: np.ndarray) -> int:
-    """Number of connected components of the vertices 0..count-1 that edges (a, b) use."""
-    used = np.zeros(count, dtype=bool)
-    used[a] = used[b] = True
-    return int(np.unique(component_labels(count, a, b)[used]).size)
+def _one_body(face_of_twin: np.ndarray) -> bool:
+    """Whether the faces of a closed manifold are all one connected surface, given for
+    each directed edge (3 per face, in face order) the face across it. Labels spread to
+    the smallest face index across edges, with pointer jumping: a few rounds of
+    gathers, no sort and no scattered ``ufunc.at``."""
+    count = len(face_of_twin) // 3
+    label = np.arange(count)
+    across = [np.ascontiguousarray(face_of_twin[k::3]) for k in range(3)]
+    while True:
+        new = np.minimum(np.minimum(label, label[across[0]]), np.minimum(label[across[1]], label[across[2]]))
+        new = new[new]
+        if np.array_equal(new, label):
+            return bool(np.all(label == 0))
+        label = new
 
 
 def is_convex(positions: npt.ArrayLike, triangles: npt.ArrayLike, tolerance: float = 1e-6) -> tuple[bool, str]:
@@ -52,34 +61,40 @@ def is_convex(positions: npt.ArrayLike, triangles: npt.ArrayLike, tolerance: flo
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     if len(t) < 4:
         return False, "fewer than 4 triangles"
-    if not np.all(np.isfinite(p[np.unique(t)])):
+    used = np.zeros(p.shape[0], dtype=bool)
+    used[t.ravel()] = True
+    corners = p[used]
+    if not np.all(np.isfinite(corners)):
         return False, "non-finite vertices"
-    size = float(np.linalg.norm(p[t].reshape(-1, 3).max(axis=0) - p[t].reshape(-1, 3).min(axis=0))) or 1.0
-    # Directed edges a->b of every face; a closed manifold has each once, with its twin b->a.
+    size = float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0))) or 1.0
+    # Directed edges a->b of every face; a closed manifold has each once, with its twin
+    # b->a: each undirected edge then appears exactly twice, once each way.
     a = t.ravel()
-    b = np.roll(t, -1, axis=1).ravel()
-    opposite = np.roll(t, -2, axis=1).ravel()
-    face = np.repeat(np.arange(len(t)), 3)
+    b = t[:, [1, 2, 0]].ravel()
+    opposite = t[:, [2, 0, 1]].ravel()
     n = p.shape[0]
-    key = a * n + b
-    twin_key = b * n + a
-    order = np.argsort(key)
-    if np.any(np.diff(key[order]) == 0):
+    undirected = np.minimum(a, b) * n + np.maximum(a, b)
+    order = np.argsort(undirected, kind="stable")
+    sorted_keys = undirected[order]
+    starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+    counts = np.diff(np.r_[starts, len(sorted_keys)])
+    pairs = starts[counts == 2]
+    if np.any(counts > 2) or np.any(a[order[pairs]] == a[order[pairs + 1]]):
         return False, "not manifold (an edge is used twice in one direction)"
-    where = np.searchsorted(key[order], twin_key)
-    where = np.minimum(where, len(key) - 1)
-    twin = order[where]
-    if np.any(key[twin] != twin_key):
+    if np.any(counts == 1):
         return False, "not closed (it has open edges)"
+    twin = np.empty_like(order)
+    twin[order[0::2]] = order[1::2]
+    twin[order[1::2]] = order[0::2]
     normals = triangle_normals(p, t)
     length = np.linalg.norm(normals, axis=1)
     good = length > 1e-12 * size * size
     unit = np.where(good[:, None], normals / np.where(good, length, 1.0)[:, None], 0.0)
     # The twin face's far corner must not rise above this face's plane.
-    height = np.einsum("ij,ij->i", unit[face], p[opposite[twin]] - p[a])
+    height = np.einsum("ij,ij->i", np.repeat(unit, 3, axis=0), p[opposite[twin]] - p[a])
     if np.any(height > tolerance * size):
         return False, "not convex (it has a concave edge)"
-    if _components(n, a, b) != 1:
+    if not _one_body(twin // 3):
         return False, "several separate parts"
     return True, "convex"
 

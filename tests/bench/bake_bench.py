@@ -26,6 +26,7 @@ import sys
 import time
 
 import numpy as np
+import provenance
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -104,6 +105,44 @@ def bake_seconds(effects, bounces=0):
     return seconds, obj.data.prt.summary
 
 
+def sphere(segments, rings):
+    """A smooth UV sphere under a uniform World: convex, so AUTO needs no ray."""
+    import bpy
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    import demo
+    demo.ensure_addon()
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings)
+    obj = bpy.context.active_object
+    obj.data.shade_smooth()
+    bpy.context.scene.world = bpy.data.worlds.new("Uniform")
+    return obj
+
+
+def fixed_costs():
+    """The bake's fixed costs (issue 17), on convex UV spheres of about 10k, 32k and 100k
+    vertices: AUTO, which finds the sphere convex and traces nothing, and a shadowed
+    bake with 1 ray (all of a bake but its tracing), each against a shadowed bake with
+    256 rays (aim: AUTO <= 0.2 of it). Best of three each."""
+    import bpy
+
+    def bake(effects, rays):
+        return best_of(3, lambda: timed(lambda: bpy.ops.prt.bake(order=ORDER, rays=rays, bounces=0,
+                                                                  effects=effects)))[0]
+
+    rows, figures = [], []
+    for segments, rings in ((100, 101), (200, 160), (400, 251)):
+        verts = len(sphere(segments, rings).data.vertices)
+        auto, one_ray, shadowed = bake("AUTO", RAYS), bake("SHADOWED", 1), bake("SHADOWED", RAYS)
+        figures.append({"vertices": verts, "auto_seconds": auto, "one_ray_seconds": one_ray,
+                        "shadowed_seconds": shadowed, "auto_over_shadowed": auto / shadowed})
+        rows.append((f"sphere {verts:,} vertices: AUTO (convex, no ray)", auto,
+                     f"{auto / shadowed:.2f} of the shadowed bake (aim <= 0.2)"))
+        rows.append((f"sphere {verts:,} vertices: shadows, 1 ray", one_ray,
+                     f"the fixed cost; {one_ray / verts * 1e6:.1f} us/vertex"))
+        rows.append((f"sphere {verts:,} vertices: shadows, {RAYS} rays", shadowed, ""))
+    return rows, figures
+
+
 def _peak_rss_bytes() -> int:
     """This process's peak resident memory. VmHWM, not ru_maxrss: on Linux ru_maxrss
     survives exec, so a child would report its parent's peak."""
@@ -163,6 +202,9 @@ def main():
     rows.append(("Cycles AO bake, 256 samples", cycles, f"(b) {cycles / ours:.1f} x our bake (aim >= 10)"))
     figures.update(cycles_ao_seconds=cycles, cycles_over_ours=cycles / ours)
 
+    fixed_rows, figures["fixed_costs"] = fixed_costs()
+    rows += fixed_rows
+
     sizes = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
     scaling = []
     for count in sizes:
@@ -175,9 +217,11 @@ def main():
                      f"{run['seconds'] / run['vertices'] * 1e6:.1f} us/vertex"))
     figures["scaling"] = scaling
 
-    print(f"{'benchmark':<48} {'seconds':>8}  note")
+    print(f"{'benchmark':<52} {'seconds':>8}  note")
     for name, secs, note in rows:
-        print(f"{name:<48} {secs:8.2f}  {note}")
+        print(f"{name:<52} {secs:8.2f}  {note}")
+    print(provenance.line())
+    figures["provenance"] = provenance.record()
     out = ROOT / "tests" / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
     (out / "bake_bench.json").write_text(json.dumps(figures, indent=1))

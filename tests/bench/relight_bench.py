@@ -3,13 +3,16 @@ runs its update callback, which relights every baked object.
 
     make bench            (the Makefile runs it with tests/scripts on PYTHONPATH)
 
-A 100k-vertex mesh baked at order 5, with grey (1-channel) and coloured (RGB) transfer.
-Aims (issue 4): <= 3 ms per update with scalar transfer, <= 6 ms with RGB. Baseline in
-the same process: numpy's matrix product alone for the same arrays (the floor).
-Then the same mesh baked with shadows under sunrise.exr (issue 11): each rotation turns
-the extracted sun, so its shadows are traced again (one ray per vertex facing it): aim
-<= 40 ms (20 ms the goal); with light_extraction NONE the path stays within 3 ms.
-Prints a table and writes tests/bench/results/relight_bench.json.
+Two meshes of about 100k vertices, baked at order 5: the bench's UV sphere (100,002
+vertices, convex) and a bumpy height field (99,856 vertices, non-convex, so a low sun's
+shadow rays really are blocked in its valleys). Aims (issue 17), per rotation:
+  - no lights, grey transfer: <= 2.5 ms (goal 2.0, the product plus the write); RGB <= 6;
+  - forest.exr's three extracted lights on an unshadowed bake: <= the no-light time + 1.5;
+  - sunrise.exr's extracted sun with shadows on the field: <= 20 ms.
+Baselines in the same process: numpy's product alone for the same arrays (the floor),
+and raw embreex tracing the relight's own shadow rays (the same origins and directions,
+two threads, arrays built beforehand) beside the relight path's rays per second.
+Prints a table and writes tests/bench/results/relight_bench.json with its provenance.
 """
 
 import json
@@ -19,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+import provenance
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -64,33 +68,129 @@ def time_updates(scene):
     return np.array(times[5:]) * 1e3  # ms; the first few warm the caches
 
 
+def bumpy_field(hdri="sunrise", effects="SHADOWED", extraction="AUTO", side=316):
+    """A side x side height field (99,856 vertices), z = 0.08 sin(12 x) cos(9 y) on the
+    unit square, shaded smooth, baked at order 5 with 16 rays."""
+    import bpy
+
+    import demo
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    demo.ensure_addon()
+    x, y = np.meshgrid(np.linspace(0.0, 1.0, side), np.linspace(0.0, 1.0, side))
+    positions = np.stack([x, y, 0.08 * np.sin(12.0 * x) * np.cos(9.0 * y)], axis=-1).reshape(-1, 3)
+    idx = np.arange(side * side).reshape(side, side)
+    quads = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], axis=-1).reshape(-1, 4)
+    mesh = bpy.data.meshes.new("Field")
+    mesh.vertices.add(len(positions))
+    mesh.vertices.foreach_set("co", positions.astype(np.float32).ravel())
+    mesh.loops.add(quads.size)
+    mesh.loops.foreach_set("vertex_index", quads.astype(np.int32).ravel())
+    mesh.polygons.add(len(quads))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, quads.size, 4, dtype=np.int32))
+    mesh.update(calc_edges=True)
+    mesh.shade_smooth()
+    obj = bpy.data.objects.new("Field", mesh)
+    scene = bpy.context.scene
+    scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    mat = bpy.data.materials.new("Albedo")
+    mesh.materials.append(mat)
+    import scenes
+    scenes.world_with_hdri(scene, hdri)
+    scene.prt.light_extraction = extraction
+    assert bpy.ops.prt.bake(order=5, effects=effects, rays=16) == {"FINISHED"}
+    return scene, obj
+
+
+def product_floor(vertices, channels):
+    """numpy's product alone for the relight's arrays: one (V, 25) x (25, 3) product for
+    grey transfer, one (V, 25) x (25,) per channel for RGB (ms, best of 20)."""
+    rng = np.random.default_rng(0)
+    blocks = [rng.random((vertices, 25), dtype=np.float32) for _ in range(channels)]
+    light = rng.random((25, 3), dtype=np.float32)
+    best = math.inf
+    for _ in range(20):
+        t = time.perf_counter()
+        if channels == 1:
+            blocks[0] @ light
+        else:
+            for c, block in enumerate(blocks):
+                block @ light[:, c]
+        best = min(best, time.perf_counter() - t)
+    return best * 1e3
+
+
+def ray_throughput(scene, obj, turns=20):
+    """Shadow rays per second of the relight path (``GroupShadows.visible`` toward the
+    extracted sun at ``turns`` turns of the environment) and of raw embreex on the
+    same rays in the same process (two threads, each half of them, arrays ready)."""
+    import concurrent.futures
+    prt_bake = sys.modules["prt_bake"]
+    group, rows, _ = prt_bake.operators.shadows.for_object(obj)
+    sun = prt_bake.operators.lighting.scene_light(scene, 5).lights[0].direction
+    ours = raw = rays = 0.0
+    embree = group.scene._scene
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        for i in range(turns):
+            a = 2.0 * math.pi * i / turns
+            turn = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+            d = turn @ sun
+            t = time.perf_counter()
+            group.visible(d, rows)
+            ours += time.perf_counter() - t
+            facing = np.flatnonzero(group.usable[rows] & (group.normals[rows] @ d > 0.0))
+            origins = np.ascontiguousarray(group.origins[rows][facing])
+            dirs = np.ascontiguousarray(np.broadcast_to(d.astype(np.float32), origins.shape))
+            half = len(origins) // 2
+            parts = [(origins[:half], dirs[:half]), (origins[half:], dirs[half:])]
+            t = time.perf_counter()
+            list(pool.map(lambda p: embree.run(p[0], p[1], query="OCCLUDED"), parts))
+            raw += time.perf_counter() - t
+            rays += len(origins)
+    return rays / ours, rays / raw, rays / turns
+
+
 def main():
     rows, figures = [], {}
-    for label, color, aim in (("scalar", (0.8, 0.8, 0.8), 3.0), ("rgb", (0.9, 0.5, 0.2), 6.0)):
-        scene, obj = scene_with_mesh(color)
-        assert obj.data.prt.channels == (1 if label == "scalar" else 3)
-        ms = time_updates(scene)
-        channels = 1 if label == "scalar" else 3
-        transfer = np.ones((len(obj.data.vertices), 25 * channels), np.float32)
-        light = np.ones((25 * channels, 3), np.float32)
-        t = time.perf_counter()
-        for _ in range(20):
-            transfer @ light  # the one product a relight cannot avoid
-        floor = (time.perf_counter() - t) / 20 * 1e3
-        rows.append((f"relight 100k vertices, order 5, {label} transfer", float(np.median(ms)), float(ms.min()),
-                     f"aim <= {aim:.0f} ms; numpy product alone {floor:.2f} ms"))
-        figures[label] = {"median_ms": float(np.median(ms)), "best_ms": float(ms.min()), "floor_ms": floor}
-    for extraction, aim in (("AUTO", "aim <= 40 ms (goal 20 ms)"), ("NONE", "aim <= 3 ms")):
-        scene, obj = scene_with_mesh((0.8, 0.8, 0.8), "sunrise", "SHADOWED", extraction)
-        lights = len(sys.modules["prt_bake"].operators.lighting.scene_light(scene, 5).lights)
-        ms = time_updates(scene)
-        label = f"relight 100k, shadows, sunrise, {lights} light(s), extraction {extraction}"
+
+    def row(key, label, ms, aim):
         rows.append((label, float(np.median(ms)), float(ms.min()), aim))
-        figures[f"sunrise_{extraction.lower()}"] = {"median_ms": float(np.median(ms)), "best_ms": float(ms.min()),
-                                                    "lights": lights}
-    print(f"{'benchmark':<64} {'median ms':>9} {'best ms':>8}  note")
+        figures[key] = {"median_ms": float(np.median(ms)), "best_ms": float(ms.min())}
+
+    for label, color, aim in (("grey", (0.8, 0.8, 0.8), 2.5), ("rgb", (0.9, 0.5, 0.2), 6.0)):
+        scene, obj = scene_with_mesh(color)
+        channels = obj.data.prt.channels
+        assert channels == (1 if label == "grey" else 3)
+        floor = product_floor(len(obj.data.vertices), channels)
+        row(f"sphere_{label}", f"sphere, forest, no lights, {label}", time_updates(scene),
+            f"aim <= {aim:.1f} ms; numpy product alone {floor:.2f} ms")
+        figures[f"sphere_{label}"]["floor_ms"] = floor
+    no_lights = figures["sphere_grey"]["median_ms"]
+    scene, obj = scene_with_mesh((0.8, 0.8, 0.8), extraction="AUTO")
+    lights = len(sys.modules["prt_bake"].operators.lighting.scene_light(scene, 5).lights)
+    row("sphere_forest_auto", f"sphere, forest AUTO: {lights} lights, unshadowed", time_updates(scene),
+        f"aim <= {no_lights + 1.5:.2f} ms (no lights + 1.5)")
+    for extraction, aim in (("AUTO", "aim <= 40 ms (goal 20)"), ("NONE", "aim <= 2.5 ms")):
+        scene, obj = scene_with_mesh((0.8, 0.8, 0.8), "sunrise", "SHADOWED", extraction)
+        row(f"sphere_sunrise_{extraction.lower()}", f"sphere, sunrise {extraction}, shadows baked",
+            time_updates(scene), aim)
+    for extraction, aim in (("AUTO", "aim <= 20 ms"), ("NONE", "aim <= 2.5 ms")):
+        scene, obj = bumpy_field(extraction=extraction)
+        row(f"field_sunrise_{extraction.lower()}", f"bumpy field, sunrise {extraction}, shadows baked",
+            time_updates(scene), aim)
+    scene, obj = bumpy_field()
+    ours, raw, per_turn = ray_throughput(scene, obj)
+    figures["field_shadow_rays"] = {"relight_rays_per_second": ours, "raw_embreex_rays_per_second": raw,
+                                    "rays_per_turn": per_turn}
+    print(f"{'benchmark (100k vertices, order 5, ms per rotation)':<52} {'median':>7} {'best':>7}  note")
     for name, med, best, note in rows:
-        print(f"{name:<64} {med:9.2f} {best:8.2f}  {note}")
+        print(f"{name:<52} {med:7.2f} {best:7.2f}  {note}")
+    print(f"{'shadow rays, bumpy field: relight path':<52} {ours / 1e6:7.2f} M rays/s "
+          f"({per_turn:,.0f} rays a turn); raw embreex on the same rays {raw / 1e6:.2f} M rays/s "
+          f"({ours / raw:.0%} of raw)")
+    print(provenance.line())
+    figures["provenance"] = provenance.record()
     out = ROOT / "tests" / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
     (out / "relight_bench.json").write_text(json.dumps(figures, indent=1))
