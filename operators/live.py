@@ -304,19 +304,13 @@ def on_depsgraph_update(scene, depsgraph):
         data = update.id.original if hasattr(update.id, "original") else update.id
         if isinstance(data, bpy.types.Light) or (isinstance(data, bpy.types.Object) and data.type == "LIGHT"):
             lamps = True  # a Sun lamp turned, or its strength, colour or visibility changed
-        elif isinstance(data, bpy.types.World) and scene.prt.light_source == "WORLD" and data == scene.world:
-            world = True  # the World's nodes changed: its image, strength or Mapping
-        elif isinstance(data, bpy.types.Image) and _lit_by_image(scene, data):
-            world = True  # the image lit by changed (reloaded, edited)
+        elif isinstance(data, (bpy.types.World, bpy.types.Image)):
+            world = world or _lights_scene(scene, data)
         elif isinstance(data, bpy.types.Mesh) and update.is_updated_geometry:
-            entry = _cache.get(data.as_pointer())
-            if entry is not None:
-                entry.dirty = True
+            _mark_dirty(data)
         elif isinstance(data, bpy.types.Object) and data.type == "MESH" and data.data.prt.is_baked:
             if update.is_updated_geometry:
-                entry = _cache.get(data.data.as_pointer())
-                if entry is not None:
-                    entry.dirty = True
+                _mark_dirty(data.data)
             if update.is_updated_transform:
                 moved.append(data)
     if world:
@@ -325,6 +319,20 @@ def on_depsgraph_update(scene, depsgraph):
         safe_relight(scene, why="Sun lamps changed", light_changed=True)
     elif moved:
         safe_relight(scene, moved, why="objects moved")
+
+
+def _mark_dirty(mesh) -> None:
+    entry = _cache.get(mesh.as_pointer())
+    if entry is not None:
+        entry.dirty = True
+
+
+def _lights_scene(scene, data) -> bool:
+    """Whether ``data`` (a World or an Image) is what the scene's PRT light is read from:
+    its World's nodes (image, strength, Mapping) or the image lit by (reloaded, edited)."""
+    if isinstance(data, bpy.types.World):
+        return scene.prt.light_source == "WORLD" and data == scene.world
+    return _lit_by_image(scene, data)
 
 
 def _lit_by_image(scene, image) -> bool:
