@@ -60,6 +60,11 @@ class Surface:
     bounced: PackedTransfer | None = None
 
     @functools.cached_property
+    def normals_t(self) -> np.ndarray:
+        """The normals as (3, V) float64 rows, made once."""
+        return np.ascontiguousarray(np.asarray(self.normals, dtype=np.float64).T)
+
+    @functools.cached_property
     def albedo_over_pi(self) -> np.ndarray:
         """albedo / pi, float64 (V, C) or (V, 1): the direct light's factor, made once."""
         a = np.asarray(self.albedo, dtype=np.float64)
@@ -170,13 +175,18 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     local = light_in_local_frame(world[:n2], turn.T)
     gain = 2.0 ** exposure
     colors = radiance(packed, (local * gain).astype(np.float32), out=out)
+    # Channel by channel: an (V, 3) view of (V, 4) RGBA is 3 floats a row, which numpy
+    # walks ten times slower than one channel's column.
     if lights:
         assert surface is not None
-        np.add(colors, lights_radiance(surface, lights, rotation, gain), out=colors, casting="unsafe")
+        extra = lights_radiance(surface, lights, rotation, gain).T  # (C, V), contiguous rows
+        for c in range(colors.shape[1]):
+            np.add(colors[:, c], extra[c], out=colors[:, c], casting="unsafe")
     if light_only:
         assert surface is not None
         albedo = np.broadcast_to(surface.albedo, colors.shape)
-        colors[...] = np.divide(colors, albedo, out=np.zeros(colors.shape), where=albedo > 0.0)
+        for c in range(colors.shape[1]):
+            colors[:, c] = np.divide(colors[:, c], albedo[:, c], out=np.zeros(len(colors)), where=albedo[:, c] > 0.0)
     return colors
 
 
@@ -194,18 +204,20 @@ def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object
     irradiance = np.array([np.asarray(light.irradiance, dtype=np.float64) for light in lights]) * gain  # (K, C)
     if not (np.all(np.isfinite(local)) and np.all(np.isfinite(irradiance))):
         raise ValueError("light directions and irradiances must be finite")
-    cos = surface.normals @ local.T
+    # Light-major (K, V) and channel-major (C, V): every row is a contiguous stream.
+    cos = local @ surface.normals_t
     np.maximum(cos, 0.0, out=cos)
     for k, light in enumerate(lights):
         if light.visible is not None:
-            cos[:, k] *= light.visible
-    total = cos @ irradiance
-    total *= surface.albedo_over_pi
+            cos[k] *= light.visible
+    total = irradiance.T @ cos
+    total *= surface.albedo_over_pi.T
     if surface.bounced is not None:
         # A light of irradiance E from direction d has SH coefficients E y(d).
-        bounced_light = sh.basis(local, surface.bounced.order).T @ irradiance
-        total += np.maximum(radiance(surface.bounced, bounced_light), 0.0)
-    return total
+        bounced = radiance(surface.bounced, sh.basis(local, surface.bounced.order).T @ irradiance)
+        for c in range(total.shape[0]):
+            total[c] += np.maximum(bounced[:, c], 0.0)
+    return total.T
 
 
 def light_in_local_frame(light_world: npt.ArrayLike, object_rotation: npt.ArrayLike) -> np.ndarray:
