@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -20,12 +22,12 @@ def euler_xyz(angles: npt.ArrayLike) -> np.ndarray:
     a = np.asarray(angles, dtype=np.float64)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"angles must be three finite radians (X, Y, Z), got {angles!r}")
-    cx, cy, cz = np.cos(a)
-    sx, sy, sz = np.sin(a)
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    cx, cy, cz = (math.cos(float(x)) for x in a)
+    sx, sy, sz = (math.sin(float(x)) for x in a)
+    # Rz @ Ry @ Rx written out: the live relight makes one per turn of the light.
+    return np.array([[cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],
+                     [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
+                     [-sy, cy * sx, cy * cx]])
 
 
 def _linear_part(matrix: npt.ArrayLike) -> np.ndarray:

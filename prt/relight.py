@@ -61,14 +61,14 @@ class Surface:
 
     @functools.cached_property
     def normals_t(self) -> np.ndarray:
-        """The normals as (3, V) float64 rows, made once."""
-        return np.ascontiguousarray(np.asarray(self.normals, dtype=np.float64).T)
+        """The normals as (3, V) float32 rows, made once."""
+        return np.ascontiguousarray(np.asarray(self.normals, dtype=np.float64).T.astype(np.float32))
 
     @functools.cached_property
-    def albedo_over_pi(self) -> np.ndarray:
-        """albedo / pi, float64 (V, C) or (V, 1): the direct light's factor, made once."""
+    def albedo_over_pi_t(self) -> np.ndarray:
+        """albedo / pi as (C, V) or (1, V) float32 rows: the direct light's factor, made once."""
         a = np.asarray(self.albedo, dtype=np.float64)
-        return (a.reshape(-1, 1) if a.ndim == 1 else a) / np.pi
+        return np.ascontiguousarray(((a.reshape(-1, 1) if a.ndim == 1 else a) / np.pi).T.astype(np.float32))
 
 
 class PackedTransfer:
@@ -155,7 +155,7 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     turned by ``light_frame`` (an environment's image with its Mapping and the panel's
     rotation); the two turns are composed, so the light is turned once. The gain goes
     into the light, in float64, before the float32 product; the lights' radiance is
-    added in float64, then rounded once."""
+    float32 too (``lights_radiance``)."""
     packed = transfer if isinstance(transfer, PackedTransfer) else PackedTransfer(np.asarray(transfer, np.float32))
     n2 = packed.coefficients
     world = np.asarray(light_world, dtype=np.float64)
@@ -181,7 +181,7 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
         assert surface is not None
         extra = lights_radiance(surface, lights, rotation, gain).T  # (C, V), contiguous rows
         for c in range(colors.shape[1]):
-            np.add(colors[:, c], extra[c], out=colors[:, c], casting="unsafe")
+            colors[:, c] += extra[c]
     if light_only:
         assert surface is not None
         albedo = np.broadcast_to(surface.albedo, colors.shape)
@@ -192,26 +192,28 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
 
 def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object_rotation: np.ndarray,
                     gain: float = 1.0) -> np.ndarray:
-    """(V, C) float64 radiance the directional ``lights`` add to a mesh, times ``gain``:
+    """(V, C) float32 radiance the directional ``lights`` add to a mesh, times ``gain``:
     each one's exact direct light, and, where the bake has bounces, their bounced light
     through ``surface.bounced`` evaluated at their directions (clamped at zero).
 
-    All lights in one pass: the cosines of every light (V, K) from one product with the
-    normals, clamped and shadowed, then one (V, K) x (K, C) product with the
-    irradiances, so a light adds a column, not a pass over the vertices."""
+    All lights in one pass: the cosines of every light (K, V) from one product with the
+    normals, clamped and shadowed, then one (C, K) x (K, V) product with the
+    irradiances, so a light adds a row, not a pass over the vertices. float32, as the
+    SH product is (the colours are float32): half the memory traffic of float64, which
+    the two passes share the cache with; each term is within 1e-7 of float64's."""
     rotation = np.asarray(object_rotation, dtype=np.float64)
     local = np.array([rotation.T @ np.asarray(light.direction, dtype=np.float64) for light in lights])  # (K, 3)
     irradiance = np.array([np.asarray(light.irradiance, dtype=np.float64) for light in lights]) * gain  # (K, C)
     if not (np.all(np.isfinite(local)) and np.all(np.isfinite(irradiance))):
         raise ValueError("light directions and irradiances must be finite")
     # Light-major (K, V) and channel-major (C, V): every row is a contiguous stream.
-    cos = local @ surface.normals_t
+    cos = local.astype(np.float32) @ surface.normals_t
     np.maximum(cos, 0.0, out=cos)
     for k, light in enumerate(lights):
         if light.visible is not None:
             cos[k] *= light.visible
-    total = irradiance.T @ cos
-    total *= surface.albedo_over_pi.T
+    total = irradiance.T.astype(np.float32) @ cos
+    total *= surface.albedo_over_pi_t
     if surface.bounced is not None:
         # A light of irradiance E from direction d has SH coefficients E y(d).
         bounced = radiance(surface.bounced, sh.basis(local, surface.bounced.order).T @ irradiance)

@@ -266,4 +266,5 @@ def test_lights_radiance_is_each_light_summed_by_a_loop(rng, channels, bounces):
         if bounces:
             b = bounced[v] if channels > 1 else bounced[v][:, None]
             want[v] += np.maximum(np.einsum("jc,jc->c", np.broadcast_to(b, coeffs.shape), coeffs), 0.0)
-    np.testing.assert_allclose(got, 2.0 * want, rtol=1e-12, atol=1e-12)
+    assert got.dtype == np.float32
+    np.testing.assert_allclose(got, 2.0 * want, rtol=1e-6, atol=1e-6 * np.abs(want).max())
