@@ -40,18 +40,26 @@ def component_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _one_body(face_of_twin: np.ndarray) -> bool:
     """Whether the faces of a closed manifold are all one connected surface, given for
-    each directed edge (3 per face, in face order) the face across it. Labels spread to
-    the smallest face index across edges, with pointer jumping: a few rounds of
-    gathers, no sort and no scattered ``ufunc.at``."""
+    each directed edge (3 per face, in face order) the face across it. Union by
+    hooking: every edge joining two trees hangs the larger root under the smaller
+    (any one of them where several compete: a root only ever points to a smaller
+    index, so no cycle forms), then every face jumps to its root; a few rounds, each a
+    handful of gathers and one scatter, whatever the mesh's diameter."""
     count = len(face_of_twin) // 3
-    label = np.arange(count)
-    across = [np.ascontiguousarray(face_of_twin[k::3]) for k in range(3)]
+    parent = np.arange(count)
+    here = np.repeat(np.arange(count), 3)
     while True:
-        new = np.minimum(np.minimum(label, label[across[0]]), np.minimum(label[across[1]], label[across[2]]))
-        new = new[new]
-        if np.array_equal(new, label):
-            return bool(np.all(label == 0))
-        label = new
+        a, b = parent[here], parent[face_of_twin]
+        split = a != b
+        if not split.any():
+            return bool(np.all(parent == 0))
+        lo, hi = np.minimum(a[split], b[split]), np.maximum(a[split], b[split])
+        parent[hi] = lo
+        while True:  # every face to its root
+            up = parent[parent]
+            if np.array_equal(up, parent):
+                break
+            parent = up
 
 
 def is_convex(positions: npt.ArrayLike, triangles: npt.ArrayLike, tolerance: float = 1e-6) -> tuple[bool, str]:

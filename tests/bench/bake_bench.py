@@ -3,7 +3,9 @@
     make bench             (all three benchmarks; the Makefile's $(SCRIPT) runs this one as
                            tests/bench/bake_bench.py [--quick] with the helpers' PYTHONPATH)
 
-In one process, on Suzanne with 3 subdivision levels (31,658 vertices), order 5, 256 rays:
+In one process, on Suzanne with 3 subdivision levels (31,658 vertices), order 5, 256 rays
+(then the fixed costs on convex ico spheres: AUTO, which traces nothing there, and a bake
+with 1 ray, each against the shadowed bake with 256; aim AUTO <= 0.2 of it):
   (a) our shadows-only bake (the whole operator: reading the mesh, building the BVH,
       tracing, projecting, writing) against raw embreex tracing the same rays in the same
       scene (occlusion queries only, same threads, arrays built beforehand): aim <= 1.25;
@@ -105,13 +107,15 @@ def bake_seconds(effects, bounces=0):
     return seconds, obj.data.prt.summary
 
 
-def sphere(segments, rings):
-    """A smooth UV sphere under a uniform World: convex, so AUTO needs no ray."""
+def sphere(subdivisions):
+    """A smooth ico sphere under a uniform World: convex, so AUTO needs no ray. (Not a
+    UV sphere: Blender makes a fine one's vertices up to 7e-6 off the radius, in float32,
+    which the exact convexity test rightly calls concave, so AUTO probes it.)"""
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
     import demo
     demo.ensure_addon()
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings)
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=subdivisions)
     obj = bpy.context.active_object
     obj.data.shade_smooth()
     bpy.context.scene.world = bpy.data.worlds.new("Uniform")
@@ -119,8 +123,8 @@ def sphere(segments, rings):
 
 
 def fixed_costs():
-    """The bake's fixed costs (issue 17), on convex UV spheres of about 10k, 32k and 100k
-    vertices: AUTO, which finds the sphere convex and traces nothing, and a shadowed
+    """The bake's fixed costs (issue 17), on convex ico spheres of 10,242, 40,962 and
+    163,842 vertices: AUTO, which finds the sphere convex and traces nothing, and a shadowed
     bake with 1 ray (all of a bake but its tracing), each against a shadowed bake with
     256 rays (aim: AUTO <= 0.2 of it). Best of three each."""
     import bpy
@@ -130,8 +134,8 @@ def fixed_costs():
                                                                   effects=effects)))[0]
 
     rows, figures = [], []
-    for segments, rings in ((100, 101), (200, 160), (400, 251)):
-        verts = len(sphere(segments, rings).data.vertices)
+    for subdivisions in (6, 7, 8):
+        verts = len(sphere(subdivisions).data.vertices)
         auto, one_ray, shadowed = bake("AUTO", RAYS), bake("SHADOWED", 1), bake("SHADOWED", RAYS)
         figures.append({"vertices": verts, "auto_seconds": auto, "one_ray_seconds": one_ray,
                         "shadowed_seconds": shadowed, "auto_over_shadowed": auto / shadowed})
