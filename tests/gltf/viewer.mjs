@@ -141,6 +141,10 @@ async function runLoad(load, i) {
 async function runBench({ updates = 60 }, i) {
   const { page, errors } = await openPage();
   await page.evaluate((u) => window.prtViewer.load(u), `/files/bench-${i}.glb`);
+  // Let the first frames finish drawing: the software GPU (SwiftShader) rasterises them
+  // on the same two cores, and a relight timed beside it measures the two at once.
+  await page.evaluate(() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done))));
+  await new Promise((done) => setTimeout(done, 1500));
   const figures = await page.evaluate((n) => window.prtViewer.benchmark(n), updates);
   await page.close();
   return { ...figures, errors, userAgent: await browser.userAgent() };

@@ -48,7 +48,13 @@ class Product {
 
   /** out = transfer . rows (n2 rows of [r, g, b]). */
   apply(rows) {
-    for (let j = 0; j < this.n2; j++) this.light.set([rows[j][0], rows[j][1], rows[j][2], 0], 4 * j);
+    const L = this.light;
+    for (let j = 0, l = 0; j < this.n2; j++, l += 4) {
+      L[l] = rows[j][0];
+      L[l + 1] = rows[j][1];
+      L[l + 2] = rows[j][2];
+      L[l + 3] = 0;
+    }
     if (this.run) this.run(this.offsets.t, this.offsets.l, this.offsets.o, this.count, this.n2);
     else this.applyJs();
     return this.out;
@@ -78,7 +84,8 @@ export class Relighter {
     this.count = transfer.count;
     this.main = new Product(transfer.packed, transfer.count, record.n2, record.channels);
     this.bounced = bounce ? new Product(bounce.packed, bounce.count, record.n2, record.channels) : null;
-    this.radiance = new Float32Array(transfer.count * 3);
+    // The product's own output is the radiance (no copy per relight: 1.2 MB at 100k).
+    this.radiance = this.main.out;
     this.simd = Boolean(this.main.run);
   }
 
@@ -86,13 +93,10 @@ export class Relighter {
    *  plus max(bounce . lightsLocal, 0) where the lights bounce (rows summed over the
    *  lights: sum_i E_i y_j(l_i); null without lights). The returned array is reused. */
   relight(local, lightsLocal = null) {
-    const main = this.main.apply(local);
-    if (!this.bounced || !lightsLocal) {
-      this.radiance.set(main);
-      return this.radiance;
-    }
-    const extra = this.bounced.apply(lightsLocal), out = this.radiance;
-    for (let i = 0; i < out.length; i++) out[i] = main[i] + Math.max(extra[i], 0);
+    const out = this.main.apply(local);
+    if (!this.bounced || !lightsLocal) return out;
+    const extra = this.bounced.apply(lightsLocal);
+    for (let i = 0; i < out.length; i++) out[i] += Math.max(extra[i], 0);
     return out;
   }
 }
