@@ -52,8 +52,13 @@ class GroupShadows:
         rays go out in equal slices, as many as the scene has threads (more for a very
         large batch), so every core traces an equal share."""
         d = sh.unit_vectors(direction, "direction")[0]
-        normals, usable, origins = self._receivers(rows)
-        facing = normals @ d > 0.0
+        normal_rows, usable, origins = self._receivers(rows)
+        # Not normals @ d: a BLAS call leaves its threads spinning on the cores the rays
+        # are about to need (a tenth of the rays' time here).
+        facing = normal_rows[0] * d[0]
+        facing += normal_rows[1] * d[1]
+        facing += normal_rows[2] * d[2]
+        facing = facing > 0.0
         facing &= usable
         out = np.zeros(len(facing), dtype=bool)
         lit = np.flatnonzero(facing)
@@ -74,19 +79,18 @@ class GroupShadows:
         return out
 
     def _receivers(self, rows: npt.ArrayLike | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Normals, usable flags and ray origins of ``rows``, gathered once per rows array
-        (the relight asks with the same array on every turn)."""
-        if rows is None:
-            return self.normals, self.usable, self.origins
-        hit = self._gathered.get(id(rows))
+        """Normals as (3, R) rows, usable flags and ray origins of ``rows``, gathered
+        once per rows array (the relight asks with the same array on every turn)."""
+        key = None if rows is None else id(rows)
+        hit = self._gathered.get(key)
         if hit is not None and hit[0] is rows:
             return hit[1]
-        picked = np.asarray(rows, dtype=np.int64).ravel()
-        gathered = (np.ascontiguousarray(self.normals[picked]), self.usable[picked],
+        picked = np.arange(self.count) if rows is None else np.asarray(rows, dtype=np.int64).ravel()
+        gathered = (np.ascontiguousarray(self.normals[picked].T), self.usable[picked],
                     np.ascontiguousarray(self.origins[picked]))
         if len(self._gathered) >= 16:
             self._gathered.clear()
-        self._gathered[id(rows)] = (rows, gathered)  # the array kept, so its id is not reused
+        self._gathered[key] = (rows, gathered)  # the array kept, so its id is not reused
         return gathered
 
     def close(self) -> None:

@@ -124,7 +124,8 @@ def product_floor(vertices, channels):
 def ray_throughput(scene, obj, turns=20):
     """Shadow rays per second of the relight path (``GroupShadows.visible`` toward the
     extracted sun at ``turns`` turns of the environment) and of raw embreex on the
-    same rays in the same process (two threads, each half of them, arrays ready)."""
+    same rays in the same process (two threads, each half of them, arrays ready; no
+    BLAS call just before either, whose threads would spin beside the rays)."""
     import concurrent.futures
     prt_bake = sys.modules["prt_bake"]
     group, rows, _ = prt_bake.operators.shadows.for_object(obj)
@@ -139,7 +140,8 @@ def ray_throughput(scene, obj, turns=20):
             t = time.perf_counter()
             group.visible(d, rows)
             ours += time.perf_counter() - t
-            facing = np.flatnonzero(group.usable[rows] & (group.normals[rows] @ d > 0.0))
+            n = group.normals[rows]
+            facing = np.flatnonzero(group.usable[rows] & (n[:, 0] * d[0] + n[:, 1] * d[1] + n[:, 2] * d[2] > 0.0))
             origins = np.ascontiguousarray(group.origins[rows][facing])
             dirs = np.ascontiguousarray(np.broadcast_to(d.astype(np.float32), origins.shape))
             half = len(origins) // 2
