@@ -55,9 +55,24 @@ class BakeError(ValueError):
     """The bake cannot be done as asked; the message says why and what to do."""
 
 
+@dataclasses.dataclass(frozen=True)
+class Surface:
+    """The surface receivers sample when they are not its vertices (texels of a
+    lightmap): world ``positions`` (P, 3), ``triangles`` (F, 3) indexing them, and
+    ``gather`` (a ``bounce.Gather``): the receivers whose transfer a ray that hits
+    triangle f at barycentrics b reads, for bounces."""
+
+    positions: npt.ArrayLike
+    triangles: npt.ArrayLike
+    gather: bounce.Gather
+
+
 @dataclasses.dataclass
 class Group:
     """World-space receivers (V vertices, triangles indexing them) and occluders.
+    With a ``surface`` the receivers are points sampling it (texels) and ``triangles``
+    is empty: rays meet the surface's triangles, and a bounce reads the receivers
+    ``surface.gather`` names (AUTO then treats no receiver as locally convex).
 
     ``normals`` unit, ``valid`` marks vertices with a usable normal and position (the
     others get zero transfer); ``albedo`` a number, (V,) or (V, 3) in [0, 1]; ``vertex_ids``
@@ -73,6 +88,7 @@ class Group:
     occluder_positions: npt.ArrayLike | None = None
     occluder_triangles: npt.ArrayLike | None = None
     active: npt.ArrayLike | None = None
+    surface: Surface | None = None
 
 
 class _CheckedGroup(Group):
@@ -89,6 +105,8 @@ class _CheckedGroup(Group):
     vertex_ids: np.ndarray
     occluder_triangles: np.ndarray | None
     active: np.ndarray
+    surface_positions: np.ndarray  # the triangles' corners: positions, or the surface's
+    surface_triangles: np.ndarray
 
 
 @dataclasses.dataclass
@@ -210,21 +228,21 @@ class Bake:
             return "cosine only", "cosine only was asked for"
         if not g.valid[self.active].any():
             return "cosine only", "no vertex has a usable position and normal"
-        if len(g.triangles) == 0 and g.occluder_triangles is None:
+        if len(g.surface_triangles) == 0 and g.occluder_triangles is None:
             return "cosine only", "there are no triangles to cast shadows"
         if s.effects == "AUTO" and g.occluder_triangles is None:
-            convex, _ = geometry.is_convex(g.positions, g.triangles)
+            convex, _ = geometry.is_convex(g.surface_positions, g.surface_triangles)
             if convex:
                 return "cosine only", "the mesh is convex, so nothing can occlude it"
         return None
 
     def _scene(self) -> raytrace.RayScene:
         g = self.group
-        positions, triangles = g.positions, g.triangles
+        positions, triangles = g.surface_positions, g.surface_triangles
         if g.occluder_triangles is not None and len(g.occluder_triangles):
             assert g.occluder_positions is not None  # checked along with the triangles
             positions = np.concatenate([positions, g.occluder_positions])
-            triangles = np.concatenate([triangles, g.occluder_triangles + len(g.positions)])
+            triangles = np.concatenate([triangles, g.occluder_triangles + len(g.surface_positions)])
         return raytrace.RayScene(positions, triangles, threads=self.settings.threads)
 
     def _probe_rays(self) -> int:
@@ -242,7 +260,8 @@ class Bake:
         yield everyone, 0, probe
         if probe < s.rays:
             g = self.group
-            convex = geometry.locally_convex(g.positions, g.normals, g.triangles)[self.active]
+            convex = (np.zeros(self.active.size, dtype=bool) if g.surface is not None else
+                      geometry.locally_convex(g.positions, g.normals, g.triangles)[self.active])
             yield np.nonzero((counts > 0) | ~convex)[0], probe, s.rays
 
     def _trace(self, scene: raytrace.RayScene, shared: visibility.SharedSet,
@@ -265,8 +284,9 @@ class Bake:
         if want_hits:
             # Normals in the scene's normalised frame: their size no longer depends on the
             # mesh's (float32 would overflow or underflow at 1e20 or 1e-21 units).
-            normals = geometry.triangle_normals(scene.normalise(g.positions), g.triangles)
-            receivers = bounce.Receivers(g.triangles, sh.lengths_and_units(normals)[1], s.rays)
+            normals = geometry.triangle_normals(scene.normalise(g.surface_positions), g.surface_triangles)
+            receivers = bounce.Receivers(g.surface_triangles, sh.lengths_and_units(normals)[1], s.rays,
+                                         None if g.surface is None else g.surface.gather)
         parts: list[bounce.Entries] = []
         planned = a.size * s.rays  # AUTO: an upper bound until the probe says more
         progress = 0.0
@@ -462,5 +482,19 @@ def _checked_group(g: Group) -> _CheckedGroup:
         occ_p = np.asarray(occ_p, dtype=np.float64).reshape(-1, 3)
         occ_t = _checked_triangles(occ_t, len(occ_p), "occluder_triangles", "occluder_positions")
     n = np.where(valid[:, None], unit, 0.0)
-    return _CheckedGroup(p, n, t, albedo, valid, ids, occ_p, occ_t, active)
+    checked = _CheckedGroup(p, n, t, albedo, valid, ids, occ_p, occ_t, active, g.surface)
+    checked.surface_positions, checked.surface_triangles = _checked_surface(g.surface, p, t)
+    return checked
+
+
+def _checked_surface(surface: Surface | None, positions: np.ndarray,
+                     triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The triangles rays meet and their corners: the group's own, or its surface's."""
+    if surface is None:
+        return positions, triangles
+    if len(triangles):
+        raise BakeError("A group with a surface (texel receivers) takes its triangles from the surface; "
+                        "leave triangles empty")
+    p = np.asarray(surface.positions, dtype=np.float64).reshape(-1, 3)
+    return p, _checked_triangles(surface.triangles, len(p), "surface.triangles", "surface positions")
 

@@ -4,7 +4,8 @@ Bounce b adds, at vertex v, the light of bounce b-1 leaving the points its block
 hit: T_b(v) = albedo(v) (1/R) sum_k T_{b-1}(h_vk), with T at a hit interpolated from its
 triangle's vertices by barycentrics (the cosine-weighted pdf cancels the cosine and the
 1/pi). No new rays. Stored as a sparse operator: entries (row v, column u, weight), three
-per hit (the triangle's corners), rows in increasing order and each row's entries in ray
+per hit (the triangle's corners; for texel receivers, the texels a bilinear read at the
+hit's lightmap UV takes), rows in increasing order and each row's entries in ray
 order, so a row's sum is taken in one fixed order however the bake was chunked. The
 gather runs in float32 (the transfer is stored in float32; the sum order is fixed).
 
@@ -19,7 +20,7 @@ from typing import Protocol, TypeVar
 
 import numpy as np
 
-__all__ = ["Receivers", "Transport", "entries_from_hits"]
+__all__ = ["Gather", "Receivers", "Transport", "entries_from_hits"]
 
 _ENTRIES_PER_BLOCK = 1 << 15  # a block's indices, weights and scratch: about 0.5 MB
 
@@ -36,14 +37,29 @@ class MapFn(Protocol):
     def __call__(self, fn: Callable[[_T], _R], items: Iterable[_T], /) -> list[_R]: ...
 
 
+Gather = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""``gather(faces (H,), barycentric (H, 3) float32)`` -> (receiver columns (H, k), weights
+(H, k) float32 summing to 1 per hit): whose transfer a hit on a receiver triangle reads."""
+
+
 class Receivers:
     """What turning hits into entries needs: receiver triangles (Fr, 3), their
-    geometric normals, and the rays per vertex."""
+    geometric normals, the rays per receiver, and where a hit reads the transfer: the
+    triangle's corners by barycentrics (receivers are the triangles' vertices), or
+    ``gather`` (receivers that sample the surface, such as texels)."""
 
-    def __init__(self, triangles: np.ndarray, normals: np.ndarray, rays: int) -> None:
+    def __init__(self, triangles: np.ndarray, normals: np.ndarray, rays: int, gather: Gather | None = None) -> None:
         self.triangles = triangles.astype(np.int32)
         self.normals = normals.astype(np.float32)
         self.rays = rays
+        self.gather = gather
+
+    def columns(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(columns (H, k), weights (H, k)) of hits on ``faces`` at ``bary``."""
+        if self.gather is None:
+            return self.triangles[faces], bary
+        cols, weights = self.gather(faces, bary)
+        return np.asarray(cols), np.asarray(weights, dtype=np.float32)
 
 
 def entries_from_hits(rows: np.ndarray, triangles: np.ndarray, u: np.ndarray, v: np.ndarray, dirs: np.ndarray,
@@ -60,13 +76,14 @@ def entries_from_hits(rows: np.ndarray, triangles: np.ndarray, u: np.ndarray, v:
     facing = np.einsum("ij,ij->i", receivers.normals[faces], dirs[idx]) < 0.0
     idx, faces = idx[facing], faces[facing]
     bu, bv = u[idx], v[idx]
-    bary = np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0)
-    bary *= np.float32(1.0 / receivers.rays) / np.maximum(bary.sum(axis=1, keepdims=True), np.float32(1e-30))
-    row = np.repeat(rows[idx].astype(np.int64), 3)
-    col = receivers.triangles[faces].ravel().astype(np.int64)
+    cols, weights = receivers.columns(faces, np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0))
+    weights = weights * (np.float32(1.0 / receivers.rays)
+                         / np.maximum(weights.sum(axis=1, keepdims=True), np.float32(1e-30)))
+    row = np.repeat(rows[idx].astype(np.int64), cols.shape[1])
+    col = cols.ravel().astype(np.int64)
     key = row << 32 | col
     unique, inverse = np.unique(key, return_inverse=True)
-    weight = np.bincount(inverse.ravel(), weights=bary.ravel()).astype(np.float32)
+    weight = np.bincount(inverse.ravel(), weights=weights.ravel()).astype(np.float32)
     return unique >> 32, (unique & 0xFFFFFFFF).astype(np.int32), weight
 
 

@@ -16,6 +16,9 @@ image rows); its centre is ((i + 0.5), (j + 0.5)) / resolution. Flat index j * r
 * ``gutter_sources(covered)``: for every texel, the covered texel it copies (itself if
   covered, else a nearest one by jump flooding), so any per-texel array is dilated by
   one gather and no bilinear or mipmapped read at a chart's edge meets an empty texel.
+* ``texel_group(...)``: a ``bake.Group`` whose receivers are a mesh's texels, for the
+  bake engine: rays meet the mesh's triangles, and a bounce reads the texels a bilinear
+  read at the hit's lightmap UV takes (``TexelGather``).
 """
 
 from __future__ import annotations
@@ -26,7 +29,10 @@ from collections.abc import Iterator
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["TexelSamples", "sample", "check_uv", "chart_labels", "gutter_sources", "MAX_CANDIDATES"]
+from . import bake
+
+__all__ = ["TexelSamples", "sample", "check_uv", "chart_labels", "gutter_sources", "TexelGather", "texel_group",
+           "MAX_CANDIDATES"]
 
 MAX_CANDIDATES = 1 << 22  # (triangle, texel) pairs looked at in one pass: bounds the memory
 _INSIDE = 1e-9  # texels: a centre this far inside an edge (or further) is inside
@@ -318,3 +324,49 @@ def _shifted(seed: np.ndarray, dx: int, dy: int) -> np.ndarray:
 def _distance2(seed: np.ndarray, xx: np.ndarray, yy: np.ndarray, width: int) -> np.ndarray:
     d = (seed % width - xx) ** 2 + (seed // width - yy) ** 2
     return np.where(seed >= 0, d, np.iinfo(np.int64).max)
+
+
+class TexelGather:
+    """``bounce.Gather`` for texel receivers: a hit's lightmap UV (its triangle's corner
+    UVs by barycentrics) read bilinearly from the texel grid, each of the four texels
+    through its gutter source, so every weight lands on a covered texel's receiver row
+    and the four still sum to 1."""
+
+    def __init__(self, uv: npt.ArrayLike, samples: TexelSamples) -> None:
+        self.uv = np.asarray(uv, dtype=np.float32)
+        self.resolution = samples.resolution
+        row_of_texel = np.full(self.resolution * self.resolution, -1, dtype=np.int64)
+        row_of_texel[samples.texels] = np.arange(len(samples.texels))
+        self.rows = row_of_texel[gutter_sources(samples.covered()).ravel()]
+
+    def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        res = self.resolution
+        at = np.einsum("hk,hkd->hd", bary, self.uv[faces]) * np.float32(res) - np.float32(0.5)
+        low = np.floor(at)
+        frac = at - low
+        x0, y0 = (np.clip(low[:, k].astype(np.int64), 0, res - 1) for k in (0, 1))
+        x1, y1 = np.minimum(x0 + 1, res - 1), np.minimum(y0 + 1, res - 1)
+        fx, fy = frac[:, 0], frac[:, 1]
+        cols = self.rows[np.stack([y0 * res + x0, y0 * res + x1, y1 * res + x0, y1 * res + x1], axis=1)]
+        weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
+        return cols, weights.astype(np.float32)
+
+
+def texel_group(positions: npt.ArrayLike, triangles: npt.ArrayLike, uv: npt.ArrayLike, corner_normals: npt.ArrayLike,
+                corner_albedo: npt.ArrayLike, resolution: int, **occluders: npt.ArrayLike) -> tuple[bake.Group,
+                                                                                                     TexelSamples]:
+    """A ``bake.Group`` whose receivers are the texels of a mesh's lightmap: world
+    ``positions`` (P, 3) and ``triangles`` (F, 3), per-corner ``uv`` (F, 3, 2), shading
+    normals (F, 3, 3) and albedo (F, 3, 3) or a number; ``occluders`` as ``bake.Group``
+    takes them. Each texel's sample point, normal and albedo are its triangle's, blended
+    by the sample's barycentrics; its rays are seeded by its flat texel index. Returns
+    the group and the samples (which row is which texel)."""
+    samples = sample(uv, resolution)
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    albedo = np.asarray(corner_albedo, dtype=np.float64)
+    texel_albedo = samples.interpolate(albedo) if albedo.ndim == 3 else albedo
+    group = bake.Group(samples.interpolate(p[t]), samples.interpolate(corner_normals), np.zeros((0, 3), np.int64),
+                       texel_albedo, vertex_ids=samples.texels,
+                       surface=bake.Surface(p, t, TexelGather(uv, samples)), **occluders)
+    return group, samples
