@@ -7,10 +7,19 @@ named ``*_operator`` each hold one operator; the others are the glue they share
 
 import bpy
 
-from . import bake_operator, export_operator, live, material_operator, preview_operator, properties, relight_operator
+from . import (
+    bake_operator,
+    export_operator,
+    lightmap_operator,
+    live,
+    material_operator,
+    preview_operator,
+    properties,
+    relight_operator,
+)
 
 _CLASSES = (bake_operator.CLASSES + relight_operator.CLASSES + preview_operator.CLASSES + material_operator.CLASSES
-            + export_operator.CLASSES)
+            + export_operator.CLASSES + lightmap_operator.CLASSES)
 
 
 def register():
