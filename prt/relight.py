@@ -212,8 +212,7 @@ def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object
     for k, light in enumerate(lights):
         if light.visible is not None:
             cos[k] *= light.visible
-    total = irradiance.T.astype(np.float32) @ cos
-    total *= surface.albedo_over_pi_t
+    total = (irradiance.T.astype(np.float32) @ cos) * surface.albedo_over_pi_t  # grey light, RGB albedo: RGB
     if surface.bounced is not None:
         # A light of irradiance E from direction d has SH coefficients E y(d).
         bounced = radiance(surface.bounced, sh.basis(local, surface.bounced.order).T @ irradiance)

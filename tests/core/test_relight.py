@@ -268,3 +268,13 @@ def test_lights_radiance_is_each_light_summed_by_a_loop(rng, channels, bounces):
             want[v] += np.maximum(np.einsum("jc,jc->c", np.broadcast_to(b, coeffs.shape), coeffs), 0.0)
     assert got.dtype == np.float32
     np.testing.assert_allclose(got, 2.0 * want, rtol=1e-6, atol=1e-6 * np.abs(want).max())
+
+
+def test_a_grey_light_on_a_coloured_albedo_lights_each_channel(rng):
+    normals = ref.random_directions(rng, 10)
+    albedo = rng.uniform(0.1, 0.9, (10, 3))
+    d = np.array([0.0, 0.0, 1.0])
+    got = relight.lights_radiance(relight.Surface(albedo, normals), [relight.DirectionalLight(d, np.array([2.0]))],
+                                  np.eye(3))
+    want = albedo / math.pi * 2.0 * np.maximum(normals @ d, 0.0)[:, None]
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
