@@ -25,41 +25,33 @@ def triangle_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray
 
 def component_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(count,) label of each of the nodes 0..count-1 joined by edges (a, b): the
-    smallest node index of its connected component (an isolated node is its own)."""
+    smallest node index of its connected component (an isolated node is its own).
+
+    Union by hooking: every edge joining two trees hangs the larger root under the
+    smaller (any one of them where several compete: a root only ever points to a smaller
+    index, so no cycle forms, and a component's smallest node stays its root), then every
+    node jumps to its root; a few rounds, each a handful of gathers and one scatter,
+    whatever the graph's diameter."""
     label = np.arange(count)
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
     while True:
-        low = np.minimum(label[a], label[b])
-        new = label.copy()
-        np.minimum.at(new, a, low)
-        np.minimum.at(new, b, low)
-        new = new[new]  # pointer jumping: converge in a few rounds, not the diameter
-        if np.array_equal(new, label):
+        ra, rb = label[a], label[b]
+        split = ra != rb
+        if not split.any():
             return label
-        label = new
+        label[np.maximum(ra[split], rb[split])] = np.minimum(ra[split], rb[split])
+        while True:  # every node to its root
+            up = label[label]
+            if np.array_equal(up, label):
+                break
+            label = up
 
 
 def _one_body(face_of_twin: np.ndarray) -> bool:
     """Whether the faces of a closed manifold are all one connected surface, given for
-    each directed edge (3 per face, in face order) the face across it. Union by
-    hooking: every edge joining two trees hangs the larger root under the smaller
-    (any one of them where several compete: a root only ever points to a smaller
-    index, so no cycle forms), then every face jumps to its root; a few rounds, each a
-    handful of gathers and one scatter, whatever the mesh's diameter."""
+    each directed edge (3 per face, in face order) the face across it."""
     count = len(face_of_twin) // 3
-    parent = np.arange(count)
-    here = np.repeat(np.arange(count), 3)
-    while True:
-        a, b = parent[here], parent[face_of_twin]
-        split = a != b
-        if not split.any():
-            return bool(np.all(parent == 0))
-        lo, hi = np.minimum(a[split], b[split]), np.maximum(a[split], b[split])
-        parent[hi] = lo
-        while True:  # every face to its root
-            up = parent[parent]
-            if np.array_equal(up, parent):
-                break
-            parent = up
+    return bool(np.all(component_labels(count, np.repeat(np.arange(count), 3), face_of_twin) == 0))
 
 
 def is_convex(positions: npt.ArrayLike, triangles: npt.ArrayLike, tolerance: float = 1e-6) -> tuple[bool, str]:

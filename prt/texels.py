@@ -29,7 +29,7 @@ from collections.abc import Iterator
 import numpy as np
 import numpy.typing as npt
 
-from . import bake
+from . import bake, geometry
 
 __all__ = ["TexelSamples", "sample", "check_uv", "chart_labels", "gutter_sources", "TexelGather", "texel_group",
            "MAX_CANDIDATES"]
@@ -205,19 +205,7 @@ def chart_labels(uv: npt.ArrayLike) -> np.ndarray:
     face = np.repeat(np.arange(count), 3)
     order = np.argsort(edge, kind="stable")
     same = edge[order][1:] == edge[order][:-1]
-    label = np.arange(count)
-    left, right = face[order][:-1][same], face[order][1:][same]
-    while True:  # hook the larger root under the smaller, then jump to roots
-        ra, rb = label[left], label[right]
-        split = ra != rb
-        if not split.any():
-            return label
-        label[np.maximum(ra[split], rb[split])] = np.minimum(ra[split], rb[split])
-        while True:
-            up = label[label]
-            if np.array_equal(up, label):
-                break
-            label = up
+    return geometry.component_labels(count, face[order][:-1][same], face[order][1:][same])
 
 
 def check_uv(uv: npt.ArrayLike, resolution: int, name: str = "the UV map") -> str | None:

@@ -51,3 +51,16 @@ def test_too_few_or_broken_triangles_are_not():
     p = p.copy()
     p[0, 0] = np.nan
     assert geometry.is_convex(p, t) == (False, "non-finite vertices")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_component_labels_are_scipys_components_named_by_their_smallest_node(seed):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    rng = np.random.default_rng(seed)
+    count = 500
+    a, b = rng.integers(0, count, 400), rng.integers(0, count, 400)
+    got = geometry.component_labels(count, a, b)
+    _, theirs = connected_components(coo_matrix((np.ones(400), (a, b)), shape=(count, count)), directed=False)
+    smallest = {c: np.flatnonzero(theirs == c).min() for c in np.unique(theirs)}
+    np.testing.assert_array_equal(got, [smallest[c] for c in theirs])
