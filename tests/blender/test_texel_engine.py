@@ -92,8 +92,8 @@ def _texel_floor(scene, floor, cube, order=6, rays=512, bounces=4):
                    for b in light.lights]
     surface = prt.relight.Surface(np.full((len(normals), 3), 0.8), normals,
                                   prt.relight.PackedTransfer(baked.bounced.astype(np.float32)))
-    radiance = prt.relight.relit_colors(baked.transfer.astype(np.float32), light.unturned, np.eye(3), lights=directional,
-                                        surface=surface, light_frame=light.frame)
+    radiance = prt.relight.relit_colors(baked.transfer.astype(np.float32), light.unturned, np.eye(3),
+                                        lights=directional, surface=surface, light_frame=light.frame)
     x, y = samples.texels % ATLAS, samples.texels // ATLAS
     on_floor = (x < FLOOR_TEXELS) & (y < FLOOR_TEXELS)
     image = np.full((FLOOR_TEXELS, FLOOR_TEXELS, 3), np.nan)
