@@ -74,9 +74,10 @@ def _checked_uv(uv: npt.ArrayLike, resolution: int) -> np.ndarray:
 
 
 def _candidates(texel_uv: np.ndarray, resolution: int, first: int,
-                last: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                last: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(triangle, texel x, texel y) of every texel in the bounding boxes of triangles
-    ``first`` .. ``last - 1`` (texel units)."""
+    ``first`` .. ``last - 1`` (texel units), a triangle's texels in one run, and the
+    runs' lengths."""
     tri = texel_uv[first:last]
     lo = np.clip(np.floor(tri.min(axis=1)).astype(np.int64), 0, resolution - 1)
     hi = np.clip(np.ceil(tri.max(axis=1)).astype(np.int64) - 1, 0, resolution - 1)
@@ -85,8 +86,8 @@ def _candidates(texel_uv: np.ndarray, resolution: int, first: int,
     counts = width * (hi[:, 1] - lo[:, 1] + 1)
     owner = np.repeat(np.arange(first, last), counts)
     k = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
-    local = owner - first
-    return owner, lo[local, 0] + k % width[local], lo[local, 1] + k // width[local]
+    w = np.repeat(width, counts)
+    return owner, np.repeat(lo[:, 0], counts) + k % w, np.repeat(lo[:, 1], counts) + k // w, counts
 
 
 def _bbox_counts(texel_uv: np.ndarray, resolution: int) -> np.ndarray:
@@ -140,22 +141,29 @@ def _barycentric(corners: np.ndarray, point: np.ndarray) -> np.ndarray:
 
 
 def _touching(texel_uv: np.ndarray, resolution: int, first: int, last: int) -> tuple[np.ndarray, ...]:
-    """The (triangle, flat texel, centre inside, centre, corners, centre strictly
-    inside) of one batch's pairs
-    whose texel footprint the triangle covers some of (separating axes: the box's two
-    and the three edge normals; triangles of no area cover nothing)."""
-    owner, x, y = _candidates(texel_uv, resolution, first, last)
-    corners = texel_uv[owner]
-    normal, offset, area2 = _edge_terms(corners)
-    centre = np.stack([x + 0.5, y + 0.5], axis=1)
-    height = np.einsum("nkd,nd->nk", normal, centre) - offset  # > 0: outside that edge
-    reach = 0.5 * np.abs(normal).sum(axis=-1)
-    scale = np.sqrt(np.einsum("nkd,nkd->nk", normal, normal))
-    # Strictly: a triangle that meets a texel only along its border covers none of it.
-    keep = np.all(height < reach - _INSIDE * scale, axis=1) & (np.abs(area2) > 0.0)
-    inside = np.all(height <= _INSIDE * scale, axis=1)  # on an edge counts: either side may take it
-    strictly = np.all(height <= -_INSIDE * scale, axis=1)
-    return owner[keep], (y * resolution + x)[keep], inside[keep], centre[keep], corners[keep], strictly[keep]
+    """The (triangle, flat texel, centre inside, centre strictly inside) of one batch's
+    pairs whose texel footprint the triangle covers some of (separating axes: the box's
+    two and the three edge normals, unit, so heights are in texels; triangles of no area
+    cover nothing). Each triangle's terms are made once and repeated along its run."""
+    owner, x, y, counts = _candidates(texel_uv, resolution, first, last)
+    normal, offset, area2 = _edge_terms(texel_uv[first:last])
+    length = np.sqrt(np.einsum("fkd,fkd->fk", normal, normal))
+    unit = normal / np.maximum(length, 1e-300)[..., None]
+    offset = offset / np.maximum(length, 1e-300)
+    reach = 0.5 * np.abs(unit).sum(axis=-1)
+    cx, cy = x + 0.5, y + 0.5
+    keep = np.repeat(np.abs(area2) > 0.0, counts)
+    inside = np.ones(len(owner), dtype=bool)
+    strictly = np.ones(len(owner), dtype=bool)
+    for k in range(3):
+        height = np.repeat(unit[:, k, 0], counts) * cx  # > 0: outside edge k
+        height += np.repeat(unit[:, k, 1], counts) * cy
+        height -= np.repeat(offset[:, k], counts)
+        # Strictly: a triangle that meets a texel only along its border covers none of it.
+        keep &= height < np.repeat(reach[:, k], counts) - _INSIDE
+        inside &= height <= _INSIDE  # on an edge counts: either side may take it
+        strictly &= height <= -_INSIDE
+    return owner[keep], (y * resolution + x)[keep], inside[keep], strictly[keep]
 
 
 def sample(uv: npt.ArrayLike, resolution: int) -> TexelSamples:
@@ -166,12 +174,14 @@ def sample(uv: npt.ArrayLike, resolution: int) -> TexelSamples:
     texel_uv = _checked_uv(uv, resolution) * resolution
     keys, tris, points, flags = [], [], [], []
     for first, last in _batches(texel_uv, resolution):
-        owner, texel, inside, centre, corners, _ = _touching(texel_uv, resolution, first, last)
-        point = centre.copy()
-        out = ~inside
-        if out.any():
-            point[out] = _closest_point(corners[out], centre[out])
-        distance = np.sqrt(np.sum((point - centre) ** 2, axis=1))
+        owner, texel, inside, _ = _touching(texel_uv, resolution, first, last)
+        point = np.stack([texel % resolution + 0.5, texel // resolution + 0.5], axis=1)
+        distance = np.zeros(len(texel))
+        out = np.flatnonzero(~inside)  # the rim: only there is a nearest point sought
+        if out.size:
+            centre = point[out]
+            point[out] = _closest_point(texel_uv[owner[out]], centre)
+            distance[out] = np.sqrt(np.sum((point[out] - centre) ** 2, axis=1))
         keys.append((texel, distance, owner))
         tris.append(owner)
         points.append(point)
@@ -231,11 +241,13 @@ def check_uv(uv: npt.ArrayLike, resolution: int, name: str = "the UV map") -> st
     labels = chart_labels(u)
     held, chart = [], np.full(resolution * resolution, -1, dtype=np.int64)
     for first, last in _batches(t, resolution):
-        owner, texel, _, _, _, strictly = _touching(t, resolution, first, last)
+        owner, texel, _, strictly = _touching(t, resolution, first, last)
         held.append(texel[strictly])
-        pairs = np.unique(np.stack([texel, labels[owner]], axis=1), axis=0)
-        where, first_pair, count = np.unique(pairs[:, 0], return_index=True, return_counts=True)
-        found = np.where(count > 1, -2, pairs[first_pair, 1])  # -2: covered by two charts
+        pairs = np.unique(texel * len(labels) + labels[owner])  # (texel, chart), sorted by texel
+        texel_of, chart_of = pairs // len(labels), pairs % len(labels)
+        first_pair = np.flatnonzero(np.r_[True, texel_of[1:] != texel_of[:-1]])
+        where, count = texel_of[first_pair], np.diff(np.r_[first_pair, len(pairs)])
+        found = np.where(count > 1, -2, chart_of[first_pair])  # -2: covered by two charts
         seen = chart[where]
         chart[where] = np.where((seen == -1) | (seen == found), found, -2)
     centres = np.concatenate(held)
@@ -274,44 +286,41 @@ def gutter_sources(covered: npt.ArrayLike) -> np.ndarray:
     if mask.ndim != 2:
         raise ValueError(f"covered must be a 2-D mask, got shape {mask.shape}")
     h, w = mask.shape
-    seed = np.where(mask.ravel(), np.arange(h * w), -1).reshape(h, w)
     if not mask.any():
-        return seed
-    yy, xx = np.mgrid[0:h, 0:w]
+        return np.full((h, w), -1, dtype=np.int64)
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.int64)
+    far = 4 * (h + w)  # a seed this far off loses to any real one
+    sx, sy = np.where(mask, xx, far), np.where(mask, yy, far)
+    best_d = (sx - xx) ** 2 + (sy - yy) ** 2
     step = 1 << max(0, int(max(h, w) - 1).bit_length() - 1)
     steps = []
     while step >= 1:
         steps.append(step)
         step //= 2
     for step in steps + [1]:  # one more pass of 1 mends the flood's rare misses
-        best = seed
-        best_d = _distance2(best, xx, yy, w)
+        nx, ny = sx.copy(), sy.copy()
         for dy in (-step, 0, step):
             for dx in (-step, 0, step):
                 if dx == 0 and dy == 0:
                     continue
-                candidate = _shifted(seed, dx, dy)
-                d = _distance2(candidate, xx, yy, w)
+                cx, cy = _shifted(sx, dx, dy, far), _shifted(sy, dx, dy, far)
+                d = (cx - xx) ** 2 + (cy - yy) ** 2
                 better = d < best_d
-                best = np.where(better, candidate, best)
-                best_d = np.where(better, d, best_d)
-        seed = best
-    return seed
+                np.copyto(nx, cx, where=better)
+                np.copyto(ny, cy, where=better)
+                np.copyto(best_d, d, where=better)
+        sx, sy = nx, ny
+    return sy * w + sx
 
 
-def _shifted(seed: np.ndarray, dx: int, dy: int) -> np.ndarray:
-    """seed[y + dy, x + dx] at (y, x), -1 where that falls outside."""
+def _shifted(seed: np.ndarray, dx: int, dy: int, fill: int) -> np.ndarray:
+    """seed[y + dy, x + dx] at (y, x), ``fill`` where that falls outside."""
     h, w = seed.shape
-    out = np.full_like(seed, -1)
+    out = np.full_like(seed, fill)
     ys, yd = (slice(dy, h), slice(0, h - dy)) if dy >= 0 else (slice(0, h + dy), slice(-dy, h))
     xs, xd = (slice(dx, w), slice(0, w - dx)) if dx >= 0 else (slice(0, w + dx), slice(-dx, w))
     out[yd, xd] = seed[ys, xs]
     return out
-
-
-def _distance2(seed: np.ndarray, xx: np.ndarray, yy: np.ndarray, width: int) -> np.ndarray:
-    d = (seed % width - xx) ** 2 + (seed // width - yy) ** 2
-    return np.where(seed >= 0, d, np.iinfo(np.int64).max)
 
 
 class TexelGather:
