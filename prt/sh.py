@@ -566,8 +566,7 @@ def _turn_z(rows: np.ndarray, cos1: np.ndarray, sin1: np.ndarray, order: int) ->
 @functools.lru_cache(maxsize=None)
 def _x90_terms(order: int, transpose: bool) -> _Terms:
     """Nonzero entries of M(Rx(-90 deg)) (or its transpose), grouped by output row."""
-    a = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # Rx(-90 deg)
-    m = rotation(a, order)
+    m = _x90_matrix(order)
     return _nonzero_rows(m.T if transpose else m)
 
 

@@ -78,10 +78,7 @@ def _candidates(texel_uv: np.ndarray, resolution: int, first: int,
     """(triangle, texel x, texel y) of every texel in the bounding boxes of triangles
     ``first`` .. ``last - 1`` (texel units), a triangle's texels in one run, and the
     runs' lengths."""
-    tri = texel_uv[first:last]
-    lo = np.clip(np.floor(tri.min(axis=1)).astype(np.int64), 0, resolution - 1)
-    hi = np.clip(np.ceil(tri.max(axis=1)).astype(np.int64) - 1, 0, resolution - 1)
-    hi = np.maximum(hi, lo)
+    lo, hi = _bbox(texel_uv[first:last], resolution)
     width = hi[:, 0] - lo[:, 0] + 1
     counts = width * (hi[:, 1] - lo[:, 1] + 1)
     owner = np.repeat(np.arange(first, last), counts)
@@ -90,9 +87,15 @@ def _candidates(texel_uv: np.ndarray, resolution: int, first: int,
     return owner, np.repeat(lo[:, 0], counts) + k % w, np.repeat(lo[:, 1], counts) + k // w, counts
 
 
-def _bbox_counts(texel_uv: np.ndarray, resolution: int) -> np.ndarray:
+def _bbox(texel_uv: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per triangle (texel units), the first and last texel (x, y) its bounding box meets."""
     lo = np.clip(np.floor(texel_uv.min(axis=1)).astype(np.int64), 0, resolution - 1)
     hi = np.maximum(np.clip(np.ceil(texel_uv.max(axis=1)).astype(np.int64) - 1, 0, resolution - 1), lo)
+    return lo, hi
+
+
+def _bbox_counts(texel_uv: np.ndarray, resolution: int) -> np.ndarray:
+    lo, hi = _bbox(texel_uv, resolution)
     return (hi[:, 0] - lo[:, 0] + 1) * (hi[:, 1] - lo[:, 1] + 1)
 
 
