@@ -1,0 +1,158 @@
+"""Where a bake stores its light, per mesh of a group: at the mesh's vertices or at the
+texels of its lightmap UV map (issue 18). Several meshes bake as one group whatever
+their targets (a character per vertex, its floor per texel), so they shadow and light
+each other; pure numpy, no Blender.
+
+``group(parts, ...)`` lays the parts out as one ``bake.Group``: with texels among them,
+a group of receivers sampling one surface (``bake.Surface``): a vertex part's receivers
+are its vertices, a texel part's its covered texels' samples, and a bounce that hits a
+part's triangle reads that part's receivers (the triangle's corners by barycentrics, or
+the texels a bilinear read at the hit's lightmap UV takes). All in world space.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import numpy.typing as npt
+
+from . import bake, texels
+
+__all__ = ["VertexPart", "TexelPart", "Layout", "group"]
+
+_GATHER_WIDTH = 4  # receivers a hit reads: a texel's bilinear four (a vertex triangle's three, padded)
+
+
+@dataclasses.dataclass(frozen=True)
+class VertexPart:
+    """A mesh baked at its vertices: world ``positions`` (P, 3), unit ``normals`` (P, 3),
+    ``triangles`` (F, 3) indexing them, ``albedo`` (P, 3), ``valid`` (P,) (None: all),
+    ``rows`` the vertices whose transfer is written (None: all)."""
+
+    positions: npt.ArrayLike
+    normals: npt.ArrayLike
+    triangles: npt.ArrayLike
+    albedo: npt.ArrayLike
+    valid: npt.ArrayLike | None = None
+    rows: npt.ArrayLike | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class TexelPart:
+    """A mesh baked at the texels of its lightmap: world ``positions`` (P, 3),
+    ``triangles`` (F, 3), per corner the lightmap ``uv`` (F, 3, 2), the shading normal
+    (F, 3, 3, world) and the albedo (F, 3, 3, or a number); ``resolution`` texels a side."""
+
+    positions: npt.ArrayLike
+    triangles: npt.ArrayLike
+    uv: npt.ArrayLike
+    corner_normals: npt.ArrayLike
+    corner_albedo: npt.ArrayLike
+    resolution: int
+
+
+@dataclasses.dataclass
+class Layout:
+    """The group and where each part is in it: ``picks[i]`` the rows of the bake's result
+    (``Result.transfer``) that part i writes (its written vertices, or its covered
+    texels in ``samples[i].texels`` order); ``rows[i]`` its receivers' rows in the group;
+    ``samples[i]`` its texel samples (None for a vertex part)."""
+
+    group: bake.Group
+    picks: list[np.ndarray]
+    rows: list[np.ndarray]
+    samples: list[texels.TexelSamples | None]
+
+
+class _VertexGather:
+    """``bounce.Gather`` of a vertex part: the hit triangle's corners by barycentrics,
+    padded to the texels' four columns with a zero weight."""
+
+    def __init__(self, triangles: np.ndarray) -> None:
+        self.triangles = triangles
+
+    def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cols = self.triangles[faces]
+        pad = _GATHER_WIDTH - cols.shape[1]
+        return (np.concatenate([cols, np.repeat(cols[:, :1], pad, axis=1)], axis=1),
+                np.concatenate([bary, np.zeros((len(bary), pad), np.float32)], axis=1))
+
+
+class _PartsGather:
+    """``bounce.Gather`` of several parts: each hit is handed to the gather of the part
+    whose triangle it hit (faces numbered part after part), its columns moved to that
+    part's receiver rows."""
+
+    def __init__(self, first_faces: np.ndarray, first_rows: np.ndarray, gathers: list) -> None:
+        self.first_faces = first_faces  # (parts + 1,): the first face of each part, then the count
+        self.first_rows = first_rows
+        self.gathers = gathers
+
+    def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        part = np.searchsorted(self.first_faces, faces, side="right") - 1
+        cols = np.empty((len(faces), _GATHER_WIDTH), np.int64)
+        weights = np.empty((len(faces), _GATHER_WIDTH), np.float32)
+        for i in np.unique(part):
+            at = np.flatnonzero(part == i)
+            c, w = self.gathers[i](faces[at] - self.first_faces[i], bary[at])
+            cols[at], weights[at] = np.asarray(c) + self.first_rows[i], w
+        return cols, weights
+
+
+def _receivers(part) -> tuple[np.ndarray, ...]:
+    """(positions, normals, albedo (R, 3), valid, seeds, gather, written rows, samples)
+    of one part's receivers, in its own rows."""
+    p = np.asarray(part.positions, dtype=np.float64).reshape(-1, 3)
+    t = np.asarray(part.triangles, dtype=np.int64).reshape(-1, 3)
+    if isinstance(part, VertexPart):
+        count = len(p)
+        albedo = np.broadcast_to(np.asarray(part.albedo, dtype=np.float64), (count, 3))
+        valid = np.ones(count, bool) if part.valid is None else np.asarray(part.valid, dtype=bool)
+        rows = np.arange(count) if part.rows is None else np.asarray(part.rows, dtype=np.int64)
+        return (p, np.asarray(part.normals, dtype=np.float64), albedo, valid, np.arange(count), _VertexGather(t),
+                rows, None)
+    samples = texels.sample(part.uv, part.resolution)
+    corner_albedo = np.asarray(part.corner_albedo, dtype=np.float64)
+    albedo = samples.interpolate(corner_albedo) if corner_albedo.ndim == 3 else np.full((len(samples.texels), 3),
+                                                                                         float(corner_albedo))
+    return (samples.interpolate(p[t]), samples.interpolate(part.corner_normals), albedo,
+            np.ones(len(samples.texels), bool), samples.texels, texels.TexelGather(part.uv, samples),
+            np.arange(len(samples.texels)), samples)
+
+
+def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
+          occluder_triangles: npt.ArrayLike | None = None, whole: bool = True) -> Layout:
+    """One ``bake.Group`` of ``parts`` (``VertexPart`` and ``TexelPart``, at least one a
+    texel part) and scene occluders. ``whole``: every receiver is baked (bounces read
+    them all); else only what is written (a vertex part's ``rows``, every texel).
+    Ray directions are seeded per part by vertex or flat texel index, offset by the
+    parts before, so a part's rays do not repeat another's."""
+    if not any(isinstance(p, TexelPart) for p in parts):
+        raise ValueError("targets.group lays out groups with texels; a group of vertices alone is a bake.Group")
+    laid = [_receivers(p) for p in parts]
+    counts = np.array([len(r[0]) for r in laid])
+    first_rows = np.concatenate([[0], np.cumsum(counts)])
+    surface_p = [np.asarray(p.positions, dtype=np.float64).reshape(-1, 3) for p in parts]
+    surface_t = [np.asarray(p.triangles, dtype=np.int64).reshape(-1, 3) for p in parts]
+    first_vertex = np.concatenate([[0], np.cumsum([len(p) for p in surface_p])])
+    first_faces = np.concatenate([[0], np.cumsum([len(t) for t in surface_t])])
+    seed_spans = [len(r[0]) if r[7] is None else r[7].resolution ** 2 for r in laid]
+    seed_offsets = np.concatenate([[0], np.cumsum(seed_spans)])
+    rows = [r[6] + first_rows[i] for i, r in enumerate(laid)]
+    active = None if whole else np.concatenate(rows)
+    surface = bake.Surface(np.concatenate(surface_p),
+                           np.concatenate([t + first_vertex[i] for i, t in enumerate(surface_t)]),
+                           _PartsGather(first_faces, first_rows, [r[5] for r in laid]))
+    g = bake.Group(np.concatenate([r[0] for r in laid]), np.concatenate([r[1] for r in laid]),
+                   np.zeros((0, 3), np.int64), np.concatenate([r[2] for r in laid]),
+                   valid=np.concatenate([r[3] for r in laid]),
+                   vertex_ids=np.concatenate([r[4] + seed_offsets[i] for i, r in enumerate(laid)]),
+                   occluder_positions=occluder_positions, occluder_triangles=occluder_triangles, active=active,
+                   surface=surface)
+    if whole:
+        picks = rows
+    else:
+        written = np.concatenate([[0], np.cumsum([len(r) for r in rows])])
+        picks = [np.arange(a, b) for a, b in zip(written[:-1], written[1:], strict=True)]
+    return Layout(g, picks, rows, [r[7] for r in laid])
