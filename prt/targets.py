@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 
-from . import bake, texels
+from . import bake, bounce, texels
 
 __all__ = ["VertexPart", "TexelPart", "Layout", "group"]
 
@@ -100,9 +100,26 @@ class _PartsGather:
         return cols, weights
 
 
-def _receivers(part) -> tuple[np.ndarray, ...]:
-    """(positions, normals, albedo (R, 3), valid, seeds, gather, written rows, samples)
-    of one part's receivers, in its own rows."""
+@dataclasses.dataclass(frozen=True)
+class _Receivers:
+    """One part's receivers, in its own rows: world positions, normals, albedo (R, 3),
+    valid, ray seeds; its ``gather``; the rows it writes; its texel samples (or None)."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    albedo: np.ndarray
+    valid: np.ndarray
+    seeds: np.ndarray
+    gather: bounce.Gather
+    written: np.ndarray
+    samples: texels.TexelSamples | None
+
+    @property
+    def seed_span(self) -> int:
+        return len(self.positions) if self.samples is None else self.samples.resolution ** 2
+
+
+def _receivers(part: VertexPart | TexelPart) -> _Receivers:
     p = np.asarray(part.positions, dtype=np.float64).reshape(-1, 3)
     t = np.asarray(part.triangles, dtype=np.int64).reshape(-1, 3)
     if isinstance(part, VertexPart):
@@ -110,15 +127,16 @@ def _receivers(part) -> tuple[np.ndarray, ...]:
         albedo = np.broadcast_to(np.asarray(part.albedo, dtype=np.float64), (count, 3))
         valid = np.ones(count, bool) if part.valid is None else np.asarray(part.valid, dtype=bool)
         rows = np.arange(count) if part.rows is None else np.asarray(part.rows, dtype=np.int64)
-        return (p, np.asarray(part.normals, dtype=np.float64), albedo, valid, np.arange(count), _VertexGather(t),
-                rows, None)
+        return _Receivers(p, np.asarray(part.normals, dtype=np.float64), albedo, valid, np.arange(count),
+                          _VertexGather(t), rows, None)
     samples = texels.sample(part.uv, part.resolution)
+    count = len(samples.texels)
     corner_albedo = np.asarray(part.corner_albedo, dtype=np.float64)
-    albedo = samples.interpolate(corner_albedo) if corner_albedo.ndim == 3 else np.full((len(samples.texels), 3),
+    albedo = samples.interpolate(corner_albedo) if corner_albedo.ndim == 3 else np.full((count, 3),
                                                                                          float(corner_albedo))
-    return (samples.interpolate(p[t]), samples.interpolate(part.corner_normals), albedo,
-            np.ones(len(samples.texels), bool), samples.texels, texels.TexelGather(part.uv, samples),
-            np.arange(len(samples.texels)), samples)
+    return _Receivers(samples.interpolate(p[t]), samples.interpolate(part.corner_normals), albedo,
+                      np.ones(count, bool), samples.texels, texels.TexelGather(part.uv, samples), np.arange(count),
+                      samples)
 
 
 def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
@@ -131,23 +149,23 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     if not any(isinstance(p, TexelPart) for p in parts):
         raise ValueError("targets.group lays out groups with texels; a group of vertices alone is a bake.Group")
     laid = [_receivers(p) for p in parts]
-    counts = np.array([len(r[0]) for r in laid])
+    counts = np.array([len(r.positions) for r in laid])
     first_rows = np.concatenate([[0], np.cumsum(counts)])
     surface_p = [np.asarray(p.positions, dtype=np.float64).reshape(-1, 3) for p in parts]
     surface_t = [np.asarray(p.triangles, dtype=np.int64).reshape(-1, 3) for p in parts]
     first_vertex = np.concatenate([[0], np.cumsum([len(p) for p in surface_p])])
     first_faces = np.concatenate([[0], np.cumsum([len(t) for t in surface_t])])
-    seed_spans = [len(r[0]) if r[7] is None else r[7].resolution ** 2 for r in laid]
+    seed_spans = [r.seed_span for r in laid]
     seed_offsets = np.concatenate([[0], np.cumsum(seed_spans)])
-    rows = [r[6] + first_rows[i] for i, r in enumerate(laid)]
+    rows = [r.written + first_rows[i] for i, r in enumerate(laid)]
     active = None if whole else np.concatenate(rows)
     surface = bake.Surface(np.concatenate(surface_p),
                            np.concatenate([t + first_vertex[i] for i, t in enumerate(surface_t)]),
-                           _PartsGather(first_faces, first_rows, [r[5] for r in laid]))
-    g = bake.Group(np.concatenate([r[0] for r in laid]), np.concatenate([r[1] for r in laid]),
-                   np.zeros((0, 3), np.int64), np.concatenate([r[2] for r in laid]),
-                   valid=np.concatenate([r[3] for r in laid]),
-                   vertex_ids=np.concatenate([r[4] + seed_offsets[i] for i, r in enumerate(laid)]),
+                           _PartsGather(first_faces, first_rows, [r.gather for r in laid]))
+    g = bake.Group(np.concatenate([r.positions for r in laid]), np.concatenate([r.normals for r in laid]),
+                   np.zeros((0, 3), np.int64), np.concatenate([r.albedo for r in laid]),
+                   valid=np.concatenate([r.valid for r in laid]),
+                   vertex_ids=np.concatenate([r.seeds + seed_offsets[i] for i, r in enumerate(laid)]),
                    occluder_positions=occluder_positions, occluder_triangles=occluder_triangles, active=active,
                    surface=surface)
     if whole:
@@ -155,4 +173,4 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     else:
         written = np.concatenate([[0], np.cumsum([len(r) for r in rows])])
         picks = [np.arange(a, b) for a, b in zip(written[:-1], written[1:], strict=True)]
-    return Layout(g, picks, rows, [r[7] for r in laid])
+    return Layout(g, picks, rows, [r.samples for r in laid])
