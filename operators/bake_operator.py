@@ -14,12 +14,14 @@ import time
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..prt import bake, raytrace, relight, sh, sunlight
-from . import lighting, live, materials, mesh_io, shadows, shown
+from ..prt import bake, raytrace, relight, sh, sunlight, targets
+from . import lighting, lightmap, live, materials, mesh_io, shadows, shown, texel_io
 from .baked import object_mode_poll, write_problem
-from .properties import EFFECT_ITEMS, MAX_BAKE_ORDER
+from .properties import EFFECT_ITEMS, MAX_BAKE_ORDER, TARGET_ITEMS
+
+MIN_RESOLUTION, MAX_RESOLUTION = 8, 8192  # texels a side of a texel bake's lightmap
 
 
 class BakeInputError(ValueError):
@@ -87,6 +89,29 @@ def _albedo_of(obj, mesh, depsgraph):
     return materials.vertex_albedo(obj, mesh, depsgraph, live.paused)
 
 
+def _corner_albedo_of(obj, mesh, depsgraph):
+    """A texel bake's albedo at every face corner, in [0, 1], and notes."""
+    albedo, notes = materials.clamped(*materials.corner_albedo(obj, mesh, depsgraph, live.paused))
+    return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
+
+
+class _Texels:
+    """An object to bake at its texels: what ``texel_io.read_surface`` read, and what its
+    bake record keeps (as ``mesh_io.Geometry`` for a vertex bake)."""
+
+    def __init__(self, surface, geometry_hash):
+        self.surface = surface
+        self.rotation = surface.rotation
+        self.geometry_hash = geometry_hash
+        self.notes = surface.notes
+        self.pose = self.signature = ""
+        self.samples = None  # set by the layout
+
+    @property
+    def resolution(self) -> int:
+        return self.surface.part.resolution
+
+
 def _check_appliable(obj, single_user: bool = False) -> None:
     """BakeInputError unless ``obj``'s modifiers can be applied into its mesh (a shared
     mesh only when it is to become single-user first)."""
@@ -111,27 +136,36 @@ def _apply_modifiers(obj) -> str:
 
 
 class _Plan:
-    """A bake prepared from the selection: the group handed to prt.bake (every shown
-    vertex of every object), and where each object's written vertices are in it
-    (``rows[i]``: group rows; ``picks[i]``: rows of the bake's result)."""
+    """A bake prepared from the selection: the group handed to prt.bake, and where each
+    object's written receivers are in it (``rows[i]``: group rows; ``picks[i]``: rows of
+    the bake's result). ``geoms[i]``: a ``mesh_io.Geometry`` (a vertex bake) or
+    ``_Texels``."""
 
-    def __init__(self, objects, geoms, group, light, occluders, whole):
+    def __init__(self, objects, geoms, layout, light, occluders):
         self.objects = objects
         self.geoms = geoms
-        self.group = group
+        self.group, self.rows, self.picks = layout
         self.light = light  # a lighting.SceneLight
         self.record = shadows.new_record(objects, occluders)  # the group, for the lights' shadows later
-        offsets = np.cumsum([0] + [g.shown for g in geoms])
-        self.rows = [g.rows + o for g, o in zip(geoms, offsets[:-1], strict=True)]
-        written = np.cumsum([0] + [len(g.rows) for g in geoms])
-        # Bounces gather from every shown vertex, so the whole surface is baked; shadows
-        # alone need only the written vertices (the others still occlude).
-        self.picks = self.rows if whole else [np.arange(a, b) for a, b in zip(written[:-1], written[1:], strict=True)]
+
+    @property
+    def texels(self) -> bool:
+        return isinstance(self.geoms[0], _Texels)
+
+    def receivers(self) -> int:
+        return sum(len(r) for r in self.rows)
 
 
-def _group(geoms, occluder_positions, occluder_triangles, whole: bool):
+def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
+    """(group, rows, picks) of meshes baked at their vertices: every shown vertex of every
+    object in the group. Bounces gather from every shown vertex, so with them
+    (``whole``) the whole surface is baked; shadows alone need only the written vertices
+    (the others still occlude)."""
     offsets = np.cumsum([0] + [g.shown for g in geoms])
-    return bake.Group(
+    rows = [g.rows + o for g, o in zip(geoms, offsets[:-1], strict=True)]
+    written = np.cumsum([0] + [len(g.rows) for g in geoms])
+    picks = rows if whole else [np.arange(a, b) for a, b in zip(written[:-1], written[1:], strict=True)]
+    group = bake.Group(
         positions=np.concatenate([g.positions for g in geoms]),
         normals=np.concatenate([g.normals for g in geoms]),
         triangles=np.concatenate([g.triangles + o for g, o in zip(geoms, offsets, strict=False)]),
@@ -139,8 +173,33 @@ def _group(geoms, occluder_positions, occluder_triangles, whole: bool):
         valid=np.concatenate([g.valid for g in geoms]),
         occluder_positions=occluder_positions,
         occluder_triangles=occluder_triangles,
-        active=None if whole else np.concatenate([g.rows + o for g, o in zip(geoms, offsets[:-1], strict=True)]),
+        active=None if whole else np.concatenate(rows),
     )
+    return group, rows, picks
+
+
+def _texel_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
+    """(group, rows, picks) of meshes baked at their texels (``prt.targets.group``); each
+    ``_Texels`` gets its samples."""
+    layout = targets.group([g.surface.part for g in geoms], occluder_positions, occluder_triangles, whole)
+    for g, samples in zip(geoms, layout.samples, strict=True):
+        g.samples = samples
+    return layout.group, layout.rows, layout.picks
+
+
+def _group_shadows(group):
+    """The ray scene for the bright lights' shadows on the group's receivers, as baked:
+    a vertex group's own triangles, or the surface texel receivers sample."""
+    normals = np.where(group.valid[:, None], group.normals, 0.0)
+    if group.surface is None:
+        return sunlight.GroupShadows(group.positions, normals, group.triangles, group.occluder_positions,
+                                     group.occluder_triangles)
+    surface_p = np.asarray(group.surface.positions, dtype=np.float64)
+    count = len(group.positions)
+    return sunlight.GroupShadows(np.concatenate([group.positions, surface_p]),
+                                 np.concatenate([normals, np.zeros_like(surface_p)]),
+                                 np.asarray(group.surface.triangles) + count, group.occluder_positions,
+                                 group.occluder_triangles)
 
 
 class PRT_OT_bake(bpy.types.Operator):
@@ -175,6 +234,13 @@ class PRT_OT_bake(bpy.types.Operator):
     memory_gib: FloatProperty(
         name="Memory Budget", default=2.0, min=0.01, soft_max=16.0, unit="NONE",
         description="Most memory the bake may use, in GiB; rays are traced in chunks to stay within it")
+    target: EnumProperty(name="Target", items=TARGET_ITEMS, default="VERTICES",
+                         description="Where the light is stored: at the vertices, or at the texels of a lightmap")
+    resolution: IntProperty(name="Resolution", default=512, soft_min=16, soft_max=4096,
+                            description="Texels a side of the lightmap (texel target)")
+    uv_map: StringProperty(name="UV Map", default="",
+                           description="The lightmap UV map of a texel bake ('' picks one named for lightmaps, "
+                                       "else the second, else the active)")
 
     @classmethod
     def poll(cls, context):
@@ -189,6 +255,9 @@ class PRT_OT_bake(bpy.types.Operator):
             raise BakeInputError(f"Rays must be at least 1 per vertex, got {self.rays}")
         if self.bounces < 0:
             raise BakeInputError(f"Bounces must be 0 or more, got {self.bounces}")
+        if self.target == "TEXELS" and not MIN_RESOLUTION <= self.resolution <= MAX_RESOLUTION:
+            raise BakeInputError(f"Resolution must be between {MIN_RESOLUTION} and {MAX_RESOLUTION} texels a side, "
+                                 f"got {self.resolution}")
 
     def _settings(self):
         return bake.Settings(order=self.order, rays=self.rays, bounces=self.bounces, effects=self.effects,
@@ -206,6 +275,11 @@ class PRT_OT_bake(bpy.types.Operator):
         depsgraph = context.evaluated_depsgraph_get()
         geoms = []
         for obj in objects:
+            if self.target == "TEXELS":
+                geom = self._read_texels(obj, depsgraph)
+                notes.extend(geom.notes)
+                geoms.append(geom)
+                continue
             try:
                 geom = mesh_io.read_geometry(obj, depsgraph, _albedo_of,
                                              every_shown=self.apply_modifiers and bool(obj.modifiers))
@@ -222,26 +296,40 @@ class PRT_OT_bake(bpy.types.Operator):
             geoms.append(geom)
         occluders, occ_p, occ_t = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
         whole = self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED")
-        return _Plan(objects, geoms, _group(geoms, occ_p, occ_t, whole), light, occluders, whole), notes
+        layout = (_texel_layout if self.target == "TEXELS" else _vertex_layout)(geoms, occ_p, occ_t, whole)
+        return _Plan(objects, geoms, layout, light, occluders), notes
+
+    def _read_texels(self, obj, depsgraph):
+        """An object's lightmap surface, checked before a ray is traced."""
+        try:
+            surface = texel_io.read_surface(obj, depsgraph, self.uv_map, self.resolution, _corner_albedo_of)
+        except lightmap.LightmapError as err:
+            raise BakeInputError(str(err)) from err
+        except ValueError as err:  # e.g. an object scaled to zero
+            raise BakeInputError(f"{obj.name}: {err}") from err
+        self.report({"INFO"}, f"{obj.name}: texels of {surface.why}, {self.resolution} x {self.resolution}")
+        return _Texels(surface, mesh_io.geometry_hash(obj.data))
 
     # ----------------------------------------------------------------- finish
 
     def _outputs(self, context, plan, result):
-        """Per object: (transfer and its bounced part in its frame, float32; colours),
-        and the group's ray scene for the lights' shadows - all in memory."""
-        group_shadows = None
-        if result.shadowed:  # the lights' shadows: the group as baked, kept for the live relight
-            g = plan.group
-            group_shadows = sunlight.GroupShadows(g.positions, np.where(g.valid[:, None], g.normals, 0.0),
-                                                  g.triangles, g.occluder_positions, g.occluder_triangles)
+        """Per object: (transfer and its bounced part in its frame, float32; albedo;
+        normals; colours), and the group's ray scene for the lights' shadows - all in
+        memory. A texel bake's rows are its covered texels."""
+        group_shadows = _group_shadows(plan.group) if result.shadowed else None
+        g = plan.group
         out = []
         for geom, rows, pick in zip(plan.geoms, plan.rows, plan.picks, strict=True):
             transfer = sh.rotate_all(result.transfer[pick], geom.rotation.T).astype(np.float32)
             bounced = None
             if result.bounced is not None:
                 bounced = sh.rotate_all(result.bounced[pick], geom.rotation.T).astype(np.float32)
-            albedo = geom.albedo[geom.rows].astype(np.float32)
-            normals = (geom.normals[geom.rows] @ geom.rotation).astype(np.float32)  # the object's frame
+            if isinstance(geom, _Texels):
+                albedo = np.asarray(g.albedo)[rows].astype(np.float32)
+                normals = (np.asarray(g.normals)[rows] @ geom.rotation).astype(np.float32)
+            else:
+                albedo = geom.albedo[geom.rows].astype(np.float32)
+                normals = (geom.normals[geom.rows] @ geom.rotation).astype(np.float32)  # the object's frame
             surface = live.make_surface(normals, albedo, bounced)
             directional = [relight.DirectionalLight(
                 b.direction, b.irradiance, group_shadows.visible(b.direction, rows) if group_shadows else None)
@@ -254,7 +342,7 @@ class PRT_OT_bake(bpy.types.Operator):
         return out, group_shadows
 
     def _write(self, plan, result, outputs):
-        vertices = sum(len(g.rows) for g in plan.geoms)
+        vertices = plan.receivers()
         for obj, geom, (transfer, bounced, albedo, normals, rgb) in zip(plan.objects, plan.geoms, outputs,
                                                                          strict=True):
             if self.single_user and obj.data.users > 1:
@@ -267,8 +355,13 @@ class PRT_OT_bake(bpy.types.Operator):
                                       f"baked ({len(mesh.vertices):,})")
                 geom.geometry_hash = mesh_io.geometry_hash(mesh)
                 geom.signature = shown.signature(obj)  # no modifiers left to change
-            mesh_io.write_transfer(mesh, transfer, albedo, bounced, normals)
-            mesh_io.write_colors(mesh, rgb)
+            if isinstance(geom, _Texels):
+                _write_texels(mesh, geom, transfer, albedo, bounced, normals, rgb)
+            else:
+                texel_io.clear(mesh)
+                mesh_io.write_transfer(mesh, transfer, albedo, bounced, normals)
+                mesh_io.write_colors(mesh, rgb)
+                _record_target(mesh.prt, "VERTICES", 0, "", 0)
             live.forget(mesh)
             rec = mesh.prt
             rec.order, rec.channels = self.order, result.channels
@@ -280,9 +373,9 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.geometry_hash = geom.geometry_hash
             rec.baked_at = time.strftime("%Y-%m-%dT%H:%M:%S")
             rec.summary = _summary(obj.name if len(plan.objects) == 1 else f"{obj.name} (group of {len(plan.objects)})",
-                                   result, vertices, self.rays)
+                                   result, vertices, self.rays, plan.texels)
             rec.shadowed = result.shadowed
-            rec.shown_vertices = geom.shown
+            rec.shown_vertices = 0 if isinstance(geom, _Texels) else geom.shown
             rec.pose = geom.pose
             rec.shown_signature = geom.signature
             rec.bake_matrix = [float(x) for row in obj.matrix_world for x in row]
@@ -299,7 +392,7 @@ class PRT_OT_bake(bpy.types.Operator):
         if plan.light.lights:
             self.report({"INFO"}, f"Bright lights: {plan.light.describe()}")
         self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
-                    _summary(f"{len(plan.objects)} meshes", result, len(plan.group.positions), self.rays))
+                    _summary(f"{len(plan.objects)} meshes", result, plan.receivers(), self.rays, plan.texels))
         return {"FINISHED"}
 
     # --------------------------------------------------------------------- run
@@ -361,6 +454,30 @@ class PRT_OT_bake(bpy.types.Operator):
 
 # ----------------------------------------------------------------------- helpers
 
+def _record_target(rec, target: str, resolution: int, uv_map: str, texel_count: int) -> None:
+    rec.target, rec.resolution, rec.uv_map, rec.texel_count = target, resolution, uv_map, texel_count
+    if target == "VERTICES":
+        rec.image = None  # a texel bake's light image, no longer relit
+
+
+def _write_texels(mesh, geom, transfer, albedo, bounced, normals, rgb) -> None:
+    """A texel bake's arrays on the mesh (any vertex bake's removed, with its PRT colours)
+    and its light in the light image, packed."""
+    mesh_io.clear_transfer(mesh)
+    colors = mesh.color_attributes.get(mesh_io.COLOR_ATTRIBUTE)
+    if colors is not None and not mesh_io.color_target_problem(mesh):
+        mesh.color_attributes.remove(colors)  # a vertex bake's colours, no longer relit
+    samples = geom.samples
+    rows = texel_io.pixel_rows(samples)
+    texel_io.write(mesh, {"transfer": transfer, "bounced": bounced, "albedo": albedo, "normal": normals,
+                          "texel": samples.texels, "triangle": samples.triangles,
+                          "barycentric": samples.barycentric, "pixel_row": rows})
+    image = texel_io.light_image(mesh, samples.resolution)
+    texel_io.write_image(image, texel_io.pixels(rgb, rows))
+    image.pack()
+    _record_target(mesh.prt, "TEXELS", samples.resolution, geom.surface.uv_name, len(samples.texels))
+
+
 def _advance(steps, seconds):
     """Run the bake generator for about ``seconds``: (finished, last progress 0..1)."""
     end = time.perf_counter() + seconds
@@ -391,8 +508,9 @@ def _status(job, started, fraction):
     return f"{100 * share:.0f}%, {job.rays_traced:,} rays at {rate:.1f} M rays/s{left_text} (Esc cancels)"
 
 
-def _summary(name, result, vertices, rays):
-    rays_text = f"{vertices:,} vertices x {rays} rays" if result.rays_traced else f"{vertices:,} vertices, no rays"
+def _summary(name, result, receivers, rays, texels=False):
+    kind = "texels" if texels else "vertices"
+    rays_text = f"{receivers:,} {kind} x {rays} rays" if result.rays_traced else f"{receivers:,} {kind}, no rays"
     return f"{name}: {result.effects} ({result.reason}); {rays_text} in {result.seconds:.2f} s"
 
 

@@ -93,6 +93,9 @@ def object_problem(obj, include_transfer: bool):
     if mesh.library is not None or obj.library is not None:
         return Problem(Kind.LINKED, obj.name, f"{obj.name}: linked from a library, so the export cannot add its "
                                               "temporary data; make it local")
+    if mesh.prt.target == "TEXELS":
+        return Problem(Kind.TEXELS, obj.name, f"{obj.name}: baked at texels, which the glTF export does not write "
+                                              "yet; leave it out of the export or bake it at its vertices")
     if include_transfer and gltf.EXTRAS_KEY in obj.keys():
         return Problem(Kind.PROPERTY_CLASH, obj.name,
                        f"{obj.name}: has a custom property '{gltf.EXTRAS_KEY}' of its own, where the export writes "

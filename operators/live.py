@@ -21,7 +21,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..prt import frames, relight
-from . import lighting, mesh_io, shadows
+from . import lighting, mesh_io, shadows, texel_io
 from .baked import Kind, Problem, baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
@@ -30,14 +30,27 @@ _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several 
 class _Entry:
     """A baked mesh as the relight needs it: its transfer packed for the product, what
     directional lights need (``surface``, read on first need) and the shadows toward
-    the light directions seen lately, keyed by the direction in the object's frame."""
+    the light directions seen lately, keyed by the direction in the object's frame.
+    Its rows are the vertices, or a texel bake's covered texels (``texels``), whose
+    colours go to the light image through ``pixel_rows``."""
 
     def __init__(self, mesh):
         rec = mesh.prt
         self.order, self.channels = rec.order, rec.channels
-        self.transfer = relight.PackedTransfer(mesh_io.read_transfer(mesh, rec.order, rec.channels))
+        self.texels = rec.target == "TEXELS"
+        if self.texels:
+            count = rec.texel_count
+            transfer = texel_io.read(mesh, "transfer", count, rec.order, rec.channels)
+            self.pixel_rows = texel_io.read(mesh, "pixel_row", rec.resolution ** 2)
+            if self.pixel_rows.min(initial=0) < 0 or self.pixel_rows.max(initial=0) >= count:
+                raise KeyError(texel_io.PIXEL_ROWS)
+            self.pixels = np.empty((rec.resolution ** 2, 4), dtype=np.float32)
+        else:
+            count = len(mesh.vertices)
+            transfer = mesh_io.read_transfer(mesh, rec.order, rec.channels)
+        self.transfer = relight.PackedTransfer(transfer)
         self.positions = mesh_io.vertex_positions(mesh)
-        self.rgba = np.ones((len(mesh.vertices), 4), dtype=np.float32)
+        self.rgba = np.ones((count, 4), dtype=np.float32)
         self.dirty = False
         self._surface = None
         self._visibility: dict = {}
@@ -48,11 +61,27 @@ class _Entry:
         if self._surface is None:
             rec = mesh.prt
             bounced = None
+            if self.texels:
+                count = len(self.rgba)
+                if rec.bounces:
+                    bounced = texel_io.read(mesh, "bounced", count, rec.order, rec.channels)
+                self._surface = make_surface(texel_io.read(mesh, "normal", count),
+                                             texel_io.read(mesh, "albedo", count), bounced)
+                return self._surface
             if rec.bounces:
                 bounced = mesh_io.read_transfer(mesh, rec.order, rec.channels, mesh_io.BOUNCE_PREFIX)
             self._surface = make_surface(mesh_io.read_vectors(mesh, mesh_io.NORMAL_ATTRIBUTE),
                                          mesh_io.read_vectors(mesh, mesh_io.ALBEDO_ATTRIBUTE), bounced)
         return self._surface
+
+    def write(self, mesh) -> None:
+        """The relit colours (``rgba``) into the mesh: its PRT colour attribute, or its
+        light image (every pixel: a gutter pixel copies its nearest covered texel)."""
+        if self.texels:
+            image = texel_io.light_image(mesh, mesh.prt.resolution)
+            texel_io.write_image(image, texel_io.pixels(self.rgba, self.pixel_rows, self.pixels))
+        else:
+            mesh_io.write_rgba(mesh, self.rgba)
 
     def visible(self, obj, local_direction: np.ndarray):
         """Shadows toward a light at ``local_direction`` (object frame), traced once per
@@ -172,7 +201,7 @@ def relight_objects(scene, objects=None, verify=False, light_changed=False):
             problems.append(problem)
             if problem.kind is Kind.BAD_MATRIX:
                 continue
-        mesh_io.write_rgba(obj.data, entry.rgba)
+        entry.write(obj.data)
         done.append(obj.name)
         problems += [p for p in (_reshaped_warning(obj, reuse=light_changed),) if p]
     return done, problems
@@ -250,11 +279,12 @@ def _directional(entry, obj, light, rotation):
 
 def object_colors(obj, light, exposure: float, light_only: bool = False):
     """(V, 3) float32 relit colours of ``obj`` as the live relight makes them, from a fresh
-    read of its bake (the export); (None, Problem) if it cannot be relit."""
+    read of its bake (the export); (None, Problem) if it cannot be relit. For a texel
+    bake, (T, 3) at its covered texels."""
     entry, problem = _entry(obj, verify=True, writing=False)
     if entry is None:
         return None, problem
-    rgb = np.empty((len(obj.data.vertices), 3), dtype=np.float32)
+    rgb = np.empty((len(entry.rgba), 3), dtype=np.float32)
     problem = colors_into(entry, obj, light, exposure, rgb, light_only)
     if problem is not None and problem.kind is Kind.BAD_MATRIX:
         return None, problem
@@ -378,10 +408,21 @@ def on_load(*_):
     lighting.forget_scenes()
 
 
+@persistent
+def on_save(*_):
+    """Before a save: the light images the relight changed are packed again, so the file
+    holds what the viewport shows."""
+    try:
+        texel_io.pack_light_images()
+    except Exception:  # noqa: BLE001 - a save must not fail for it
+        traceback.print_exc()
+
+
 _HANDLERS = (
     (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
     (bpy.app.handlers.frame_change_post, on_frame_change),
     (bpy.app.handlers.load_post, on_load),
+    (bpy.app.handlers.save_pre, on_save),
     (bpy.app.handlers.undo_post, on_load),
     (bpy.app.handlers.redo_post, on_load),
 )

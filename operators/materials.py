@@ -213,11 +213,10 @@ def _slot_corners(source, index, mesh, slots, corner_vertex, mask, cycles) -> tu
     return values[corner_vertex[mask]], ""
 
 
-def vertex_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, list]:
-    """(V, 3) albedo of ``mesh`` (``obj``'s shown surface, or its base mesh) and notes.
-    ``depsgraph`` and ``paused`` (a context manager keeping the live relight out of
-    temporary changes) let Cycles bake the materials it alone can evaluate."""
-    count = len(mesh.vertices)
+def corner_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, set]:
+    """(L, 3) albedo at each face corner of ``mesh`` (its face's material there: a
+    texture read around the corner, a colour, a colour attribute, or Cycles' bake) and
+    notes, unclamped. ``depsgraph`` and ``paused`` as ``vertex_albedo`` takes them."""
     corner_vertex = corner_vertices(mesh)
     slots = own_materials(obj)
     per_slot = [_slot_albedo(m) for m in slots]
@@ -232,8 +231,21 @@ def vertex_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, l
         if mask.any():
             corner_rgb[mask], note = _slot_corners(source, index, mesh, slots, corner_vertex, mask, cycles)
             notes |= {note} - {""}
-    albedo = _corner_mean(corner_rgb, corner_vertex, count)
+    return corner_rgb, notes
+
+
+def clamped(albedo: np.ndarray, notes: set) -> tuple[np.ndarray, set]:
+    """``albedo`` within [0, 1], with a note when it was not."""
     if albedo.min() < 0.0 or albedo.max() > 1.0:
-        notes.add("albedo outside [0, 1] was clamped (a diffuse surface cannot reflect more than it gets)")
-        albedo = albedo.clip(0.0, 1.0)
+        return albedo.clip(0.0, 1.0), notes | {"albedo outside [0, 1] was clamped (a diffuse surface cannot "
+                                               "reflect more than it gets)"}
+    return albedo, notes
+
+
+def vertex_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, list]:
+    """(V, 3) albedo of ``mesh`` (``obj``'s shown surface, or its base mesh) and notes.
+    ``depsgraph`` and ``paused`` (a context manager keeping the live relight out of
+    temporary changes) let Cycles bake the materials it alone can evaluate."""
+    corner_rgb, notes = corner_albedo(obj, mesh, depsgraph, paused)
+    albedo, notes = clamped(_corner_mean(corner_rgb, corner_vertices(mesh), len(mesh.vertices)), notes)
     return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]

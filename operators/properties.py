@@ -52,6 +52,12 @@ EFFECT_ITEMS = [
     ("INTERREFLECTED", "Shadows + bounces", "Self-shadowing and diffuse interreflections"),
 ]
 
+TARGET_ITEMS = [
+    ("VERTICES", "Vertices", "Store the light at the vertices (the PRT colour attribute): as fine as the mesh"),
+    ("TEXELS", "Texels", "Store the light at the texels of a lightmap UV map (the light image): shadows and bounces "
+     "inside large faces, for low-poly meshes"),
+]
+
 MAX_BAKE_ORDER = 30  # 900 attributes per mesh; beyond this nothing diffuse changes
 
 # The enums name exactly what the core accepts.
@@ -162,6 +168,16 @@ class PRT_BakeRecord(bpy.types.PropertyGroup):
     bake_matrix: FloatVectorProperty(
         name="Bake Matrix", size=16, default=(1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1),
         description="The baked object's world matrix at bake time (rows)")
+    target: StringProperty(name="Target", default="VERTICES",
+                           description="Where the light is stored: VERTICES (the _prt_ attributes, the PRT colours) "
+                                       "or TEXELS (the lightmap's texels, the light image)")
+    resolution: IntProperty(name="Resolution", default=0, min=0,
+                            description="Texels a side of a texel bake's lightmap (0: a vertex bake)")
+    uv_map: StringProperty(name="UV Map", default="", description="The UV map a texel bake's lightmap uses")
+    texel_count: IntProperty(name="Texels", default=0, min=0, description="Covered texels a texel bake holds")
+    image: PointerProperty(name="Light Image", type=bpy.types.Image,
+                           description="A texel bake's relit light per texel: float, linear, resolution square, in "
+                                       "the Colours output's meaning, updated live")
     group: StringProperty(name="Group", default="",
                           description="The bake's group as JSON: the objects baked together and the occluders, "
                                       "with their world matrices at bake time")

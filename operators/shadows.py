@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 
 from ..prt import frames, sunlight
-from . import mesh_io
+from . import mesh_io, texel_io
 
 _groups: dict = {}  # group key -> (GroupShadows, {object name: (first row, vertex count)})
 _outsiders: set = set()  # (group key, object name): holds the group's bake but is not in it (a copy)
@@ -53,7 +53,14 @@ def forget(key=None) -> None:
 
 def _member_geometry(obj, depsgraph):
     """A member's shown surface at its bake matrix (world positions, unit normals,
-    triangles) and the rows of its written vertices on it, as the bake read them."""
+    triangles) and the rows of its written vertices on it, as the bake read them. A
+    texel bake's written rows are its texels' points, after the surface's vertices
+    (which have no normal: no ray starts there)."""
+    if obj.data.prt.target == "TEXELS":
+        positions, triangles, points, normals = texel_io.receivers_at(obj, depsgraph,
+                                                                      mesh_io.bake_matrix(obj.data.prt))
+        return (np.concatenate([positions, points]), np.concatenate([np.zeros_like(positions), normals]),
+                triangles, len(positions) + np.arange(len(points)))
     geom = mesh_io.read_geometry(obj, depsgraph, lambda o, m, d: (np.zeros((len(m.vertices), 3)), []),
                                  every_shown=obj.data.prt.shown_vertices == len(obj.data.vertices),
                                  matrix=mesh_io.bake_matrix(obj.data.prt))

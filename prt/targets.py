@@ -17,9 +17,9 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 
-from . import bake, bounce, texels
+from . import bake, bounce, sh, texels
 
-__all__ = ["VertexPart", "TexelPart", "Layout", "group"]
+__all__ = ["VertexPart", "TexelPart", "Layout", "group", "texel_points"]
 
 _GATHER_WIDTH = 4  # receivers a hit reads: a texel's bilinear four (a vertex triangle's three, padded)
 
@@ -134,9 +134,22 @@ def _receivers(part: VertexPart | TexelPart) -> _Receivers:
     corner_albedo = np.asarray(part.corner_albedo, dtype=np.float64)
     albedo = samples.interpolate(corner_albedo) if corner_albedo.ndim == 3 else np.full((count, 3),
                                                                                          float(corner_albedo))
-    return _Receivers(samples.interpolate(p[t]), samples.interpolate(part.corner_normals), albedo,
-                      np.ones(count, bool), samples.texels, texels.TexelGather(part.uv, samples), np.arange(count),
-                      samples)
+    points, normals, valid = texel_points(samples, p, t, part.corner_normals)
+    return _Receivers(points, normals, albedo, valid, samples.texels, texels.TexelGather(part.uv, samples),
+                      np.arange(count), samples)
+
+
+def texel_points(samples: texels.TexelSamples, positions: npt.ArrayLike, triangles: npt.ArrayLike,
+                 corner_normals: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A texel part's receivers: the samples' points (S, 3) on the triangles of
+    ``positions``, their unit shading normals (S, 3; zero where the corners' normals
+    cancel) and which have one (S,). The bake and the shadows rebuilt for a relight
+    both make them here, so their rays start from the same bits."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    length, normals = sh.lengths_and_units(samples.interpolate(corner_normals))
+    valid = length > 1e-6
+    return samples.interpolate(p[t]), np.where(valid[:, None], normals, 0.0), valid
 
 
 def group(parts: list, occluder_positions: npt.ArrayLike | None = None,

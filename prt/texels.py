@@ -16,9 +16,9 @@ image rows); its centre is ((i + 0.5), (j + 0.5)) / resolution. Flat index j * r
 * ``gutter_sources(covered)``: for every texel, the covered texel it copies (itself if
   covered, else a nearest one by jump flooding), so any per-texel array is dilated by
   one gather and no bilinear or mipmapped read at a chart's edge meets an empty texel.
-* ``texel_group(...)``: a ``bake.Group`` whose receivers are a mesh's texels, for the
-  bake engine: rays meet the mesh's triangles, and a bounce reads the texels a bilinear
-  read at the hit's lightmap UV takes (``TexelGather``).
+* ``TexelGather``: where a bounce that hits a triangle reads the texels' transfer (a
+  bilinear read at the hit's lightmap UV); ``prt.targets.group`` lays texel receivers
+  out as a bake group with it.
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ from collections.abc import Iterator
 import numpy as np
 import numpy.typing as npt
 
-from . import bake, geometry
+from . import geometry
 
-__all__ = ["TexelSamples", "sample", "check_uv", "chart_labels", "gutter_sources", "TexelGather", "texel_group",
+__all__ = ["TexelSamples", "sample", "check_uv", "chart_labels", "gutter_sources", "TexelGather",
            "MAX_CANDIDATES"]
 
 MAX_CANDIDATES = 1 << 22  # (triangle, texel) pairs looked at in one pass: bounds the memory
@@ -350,23 +350,3 @@ class TexelGather:
         cols = self.rows[np.stack([y0 * res + x0, y0 * res + x1, y1 * res + x0, y1 * res + x1], axis=1)]
         weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
         return cols, weights.astype(np.float32)
-
-
-def texel_group(positions: npt.ArrayLike, triangles: npt.ArrayLike, uv: npt.ArrayLike, corner_normals: npt.ArrayLike,
-                corner_albedo: npt.ArrayLike, resolution: int, **occluders: npt.ArrayLike) -> tuple[bake.Group,
-                                                                                                     TexelSamples]:
-    """A ``bake.Group`` whose receivers are the texels of a mesh's lightmap: world
-    ``positions`` (P, 3) and ``triangles`` (F, 3), per-corner ``uv`` (F, 3, 2), shading
-    normals (F, 3, 3) and albedo (F, 3, 3) or a number; ``occluders`` as ``bake.Group``
-    takes them. Each texel's sample point, normal and albedo are its triangle's, blended
-    by the sample's barycentrics; its rays are seeded by its flat texel index. Returns
-    the group and the samples (which row is which texel)."""
-    samples = sample(uv, resolution)
-    p = np.asarray(positions, dtype=np.float64)
-    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    albedo = np.asarray(corner_albedo, dtype=np.float64)
-    texel_albedo = samples.interpolate(albedo) if albedo.ndim == 3 else albedo
-    group = bake.Group(samples.interpolate(p[t]), samples.interpolate(corner_normals), np.zeros((0, 3), np.int64),
-                       texel_albedo, vertex_ids=samples.texels,
-                       surface=bake.Surface(p, t, TexelGather(uv, samples)), **occluders)
-    return group, samples

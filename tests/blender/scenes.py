@@ -260,3 +260,70 @@ def smooth_rgb(width=128, height=128):
     v, u = np.meshgrid((np.arange(height) + 0.5) / height, (np.arange(width) + 0.5) / width, indexing="ij")
     return np.stack([0.5 + 0.4 * np.sin(2 * np.pi * u), 0.5 + 0.4 * np.cos(2 * np.pi * v),
                      0.5 + 0.4 * np.sin(2 * np.pi * (u + v))], axis=-1)
+
+
+def cycles_image_bake(scene, obj, size, samples=256, uv_map=None):
+    """(size, size, 3) float64 outgoing radiance of ``obj``'s texels in its active UV map
+    (or ``uv_map``), rows from the bottom: Cycles' DIFFUSE image bake (direct + indirect
+    + colour, margin 0). The reference a texel bake is held to."""
+    image = bpy.data.images.new(f"Cycles {obj.name}", size, size, float_buffer=True)
+    tree = obj.data.materials[0].node_tree
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    tree.nodes.active = node
+    if uv_map is not None:
+        obj.data.uv_layers.active = obj.data.uv_layers[uv_map]
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_adaptive_sampling = False
+    bake = scene.render.bake
+    bake.target, bake.margin = "IMAGE_TEXTURES", 0
+    bake.use_pass_direct = bake.use_pass_indirect = bake.use_pass_color = True
+    select_only(obj)
+    assert bpy.ops.object.bake(type="DIFFUSE") == {"FINISHED"}
+    tree.nodes.remove(node)
+    pixels = np.empty(size * size * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    bpy.data.images.remove(image)
+    return pixels.reshape(size, size, 4)[:, :, :3].astype(np.float64)
+
+
+def image_rgb(image) -> np.ndarray:
+    """(height, width, 3) float64 RGB of an image's pixels, rows from the bottom."""
+    width, height = image.size
+    pixels = np.empty(width * height * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(height, width, 4)[:, :, :3].astype(np.float64)
+
+
+def cube_on_floor(scene, hdri, lightmap_resolution):
+    """Issue 18's scene: a unit cube standing on a 4 x 4 floor of 4 vertices (its UV map
+    the whole square), both grey 0.8 Lambertian, under ``hdri``; the cube gets a Lightmap
+    UV map laid out for ``lightmap_resolution``. Floor and cube are selected."""
+    world_with_hdri(scene, hdri)
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    floor = bpy.context.active_object
+    white_diffuse(floor, (0.8, 0.8, 0.8))
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, 0.5))
+    cube = bpy.context.active_object
+    white_diffuse(cube, (0.8, 0.8, 0.8))
+    select_only(cube)
+    assert bpy.ops.prt.lightmap_uv(resolution=lightmap_resolution) == {"FINISHED"}
+    select_only(floor, cube)
+    return floor, cube
+
+
+def outside_footprint(resolution):
+    """(res, res) bool: the floor's texels of ``cube_on_floor`` outside the cube's
+    footprint and its rim texels."""
+    centre = (np.arange(resolution) + 0.5) / resolution * 4.0 - 2.0
+    x, y = np.meshgrid(centre, centre)
+    return np.maximum(np.abs(x), np.abs(y)) > 0.5 + 4.0 / resolution
+
+
+def image_error(ours, cycles, mask) -> tuple[float, float]:
+    """(median, p95) over ``mask`` of the per-texel error of ``ours`` against ``cycles``
+    ((res, res, 3) each): the mean absolute RGB difference over Cycles' mean radiance."""
+    error = (np.abs(ours - cycles).mean(axis=2) / np.maximum(cycles.mean(axis=2), 1e-6))[mask]
+    return float(np.median(error)), float(np.percentile(error, 95))

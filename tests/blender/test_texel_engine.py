@@ -15,7 +15,6 @@ shadowed per texel) and relit by prt.relight, as the live relight does.
 import sys
 import time
 
-import bpy
 import numpy as np
 import pytest
 
@@ -48,27 +47,6 @@ def _corners(obj, uv_name):
             normals.reshape(-1, 3).astype(np.float64)[loops])
 
 
-def _cycles_floor(scene, floor):
-    """(128, 128, 3) outgoing radiance of the floor's texels, Cycles' DIFFUSE image bake."""
-    image = bpy.data.images.new("Cycles floor", FLOOR_TEXELS, FLOOR_TEXELS, float_buffer=True)
-    tree = floor.data.materials[0].node_tree
-    node = tree.nodes.new("ShaderNodeTexImage")
-    node.image = image
-    tree.nodes.active = node
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = 256
-    scene.cycles.use_adaptive_sampling = False
-    bake = scene.render.bake
-    bake.target, bake.margin = "IMAGE_TEXTURES", 0
-    bake.use_pass_direct = bake.use_pass_indirect = bake.use_pass_color = True
-    scenes.select_only(floor)
-    assert bpy.ops.object.bake(type="DIFFUSE") == {"FINISHED"}
-    pixels = np.empty(FLOOR_TEXELS * FLOOR_TEXELS * 4, np.float32)
-    image.pixels.foreach_get(pixels)
-    return pixels.reshape(FLOOR_TEXELS, FLOOR_TEXELS, 4)[:, :, :3].astype(np.float64)
-
-
 def _texel_floor(scene, floor, cube, order=6, rays=512, bounces=4):
     """(128, 128, 3) the floor's texels relit from a texel bake of floor and cube."""
     prt, ops = sys.modules[MODULE].prt, sys.modules[MODULE].operators
@@ -77,7 +55,8 @@ def _texel_floor(scene, floor, cube, order=6, rays=512, bounces=4):
     uv = np.concatenate([fuv * 0.5, cuv * 0.5 + [0.5, 0.0]])
     positions, triangles = np.concatenate([fp, cp]), np.concatenate([ft, ct + len(fp)])
     assert prt.texels.check_uv(uv, ATLAS) is None
-    group, samples = prt.texels.texel_group(positions, triangles, uv, np.concatenate([fn, cn]), 0.8, ATLAS)
+    layout = prt.targets.group([prt.targets.TexelPart(positions, triangles, uv, np.concatenate([fn, cn]), 0.8, ATLAS)])
+    group, samples = layout.group, layout.samples[0]
     start = time.perf_counter()
     baked = prt.bake.Bake(group, prt.bake.Settings(order=order, rays=rays, bounces=bounces,
                                                    effects="INTERREFLECTED")).run()
@@ -103,23 +82,12 @@ def _texel_floor(scene, floor, cube, order=6, rays=512, bounces=4):
 
 @pytest.mark.parametrize("hdri", ["sunrise", "forest"])
 def test_a_cube_on_a_four_vertex_floor_shadows_and_lights_it_as_cycles_does(scene, hdri):
-    scenes.world_with_hdri(scene, hdri)
-    bpy.ops.mesh.primitive_plane_add(size=4.0)  # 4 vertices, its UV map the whole square
-    floor = bpy.context.active_object
-    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
-    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, 0.5))
-    cube = bpy.context.active_object
-    scenes.white_diffuse(cube, (0.8, 0.8, 0.8))
-    scenes.select_only(cube)
-    assert bpy.ops.prt.lightmap_uv(resolution=FLOOR_TEXELS) == {"FINISHED"}
+    floor, cube = scenes.cube_on_floor(scene, hdri, FLOOR_TEXELS)
     ours = _texel_floor(scene, floor, cube)
-    cycles = _cycles_floor(scene, floor)
-    centre = (np.arange(FLOOR_TEXELS) + 0.5) / FLOOR_TEXELS * 4.0 - 2.0
-    x, y = np.meshgrid(centre, centre)
-    outside = np.maximum(np.abs(x), np.abs(y)) > 0.5 + 4.0 / FLOOR_TEXELS  # the footprint and its rim texels
+    cycles = scenes.cycles_image_bake(scene, floor, FLOOR_TEXELS)
+    outside = scenes.outside_footprint(FLOOR_TEXELS)
     assert np.all(np.isfinite(ours[outside]))
-    error = (np.abs(ours - cycles).mean(axis=2) / np.maximum(cycles.mean(axis=2), 1e-6))[outside]
-    median, p95 = float(np.median(error)), float(np.percentile(error, 95))
+    median, p95 = scenes.image_error(ours, cycles, outside)
     print(f"{hdri}: texel PRT against Cycles' image bake, median {median:.2%}, p95 {p95:.2%}")
     assert median <= 0.02 and p95 <= 0.08, (median, p95)
     shade = cycles.mean(axis=2)[outside]

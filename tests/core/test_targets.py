@@ -1,15 +1,14 @@
 """Groups that mix targets (``prt.targets.group``): a bowl cut in two, one half baked at
 its vertices and the other at its texels, still holds the white furnace (1 everywhere
 after enough bounces, never above), so a bounce that hits either half reads that half's
-receivers; a group of one texel part is the texel engine's group; the written rows of
-each part are where the layout says."""
+receivers; the written rows of each part are where the layout says."""
 
 import math
 
 import numpy as np
 import pytest
 
-from prt import bake, relight, targets, texels
+from prt import bake, relight, targets
 
 import meshes
 
@@ -62,17 +61,6 @@ def test_the_white_furnace_holds_across_a_vertex_half_and_a_texel_half(mixed_fur
     for half in (0, 1):
         assert np.all(mixed_furnace[32][half] >= mixed_furnace[8][half] - 1e-6)
         assert np.all(np.abs(mixed_furnace[32][half] - 1.0) <= 2e-3)
-
-
-def test_a_group_of_one_texel_part_is_the_texel_engines_group():
-    p, n, t = meshes.bowl(math.pi / 2.0, rings=4, segments=8)
-    uv = _atlas(t)
-    settings = bake.Settings(order=3, rays=64, bounces=2, effects="INTERREFLECTED")
-    layout = targets.group([targets.TexelPart(p, t, uv, n[t], 0.7, 64)])
-    engine, samples = texels.texel_group(p, t, uv, n[t], 0.7, 64)
-    np.testing.assert_array_equal(layout.samples[0].texels, samples.texels)
-    np.testing.assert_array_equal(bake.Bake(layout.group, settings).run().transfer,
-                                  bake.Bake(engine, settings).run().transfer)
 
 
 def test_shadows_alone_bake_only_the_written_rows():

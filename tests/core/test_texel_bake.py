@@ -1,4 +1,4 @@
-"""The bake engine with texel receivers (``prt.texels.texel_group``): an open plane's
+"""The bake engine with texel receivers (``prt.targets.group`` of one texel part): an open plane's
 texels get the cosine transfer exactly; a box's shadow on a 2-triangle floor is what a
 vertex bake of the same points finds; the white furnace inside a bowl tends to 1 and
 never passes it, so a hit's bilinear gather of texels carries light as the vertices'
@@ -9,9 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from prt import bake, relight, texels, transfer
+from prt import bake, relight, targets, texels, transfer
 
 import meshes
+
+
+def _texel_group(p, t, uv, normals, albedo, resolution, **occluders):
+    layout = targets.group([targets.TexelPart(p, t, uv, normals, albedo, resolution)], **occluders)
+    return layout.group, layout.samples[0]
 
 
 def _uniform(order):
@@ -29,7 +34,7 @@ def _floor_quad(extent=2.0):
 
 def test_an_open_plane_gets_the_cosine_transfer_at_every_texel():
     p, t, uv, n = _floor_quad()
-    group, samples = texels.texel_group(p, t, uv, n, 0.8, 16)
+    group, samples = _texel_group(p, t, uv, n, 0.8, 16)
     assert len(samples.texels) == 256
     got = bake.Bake(group, bake.Settings(order=4, rays=64, effects="SHADOWED")).run()
     want = transfer.unshadowed(np.tile([0.0, 0.0, 1.0], (256, 1)), 4) * 0.8
@@ -40,7 +45,7 @@ def test_a_box_shadows_a_two_triangle_floor_as_a_vertex_bake_of_the_same_points(
     p, t, uv, n = _floor_quad()
     box_p, _, box_t = meshes.box([-0.4, -0.4, 0.0], [0.4, 0.4, 0.8])
     res = 24
-    group, samples = texels.texel_group(p, t, uv, n, 0.8, res, occluder_positions=box_p, occluder_triangles=box_t)
+    group, samples = _texel_group(p, t, uv, n, 0.8, res, occluder_positions=box_p, occluder_triangles=box_t)
     settings = bake.Settings(order=4, rays=128, effects="SHADOWED")
     texel = bake.Bake(group, settings).run().transfer
     # The reference: the floor as a fine grid whose vertices are the texel samples, the
@@ -78,7 +83,7 @@ def bowl_furnace():
     assert texels.check_uv(uv, 192) is None
     out = {}
     for bounces in (0, 1, 8, 32):
-        group, _ = texels.texel_group(p, t, uv, n[t], 1.0, 192)
+        group, _ = _texel_group(p, t, uv, n[t], 1.0, 192)
         effects = "INTERREFLECTED" if bounces else "SHADOWED"
         result = bake.Bake(group, bake.Settings(order=3, rays=256, bounces=bounces, effects=effects)).run()
         out[bounces] = relight.radiance(result.transfer, _uniform(3))[:, 0]
@@ -97,7 +102,7 @@ def test_the_white_furnace_in_a_texel_baked_bowl_tends_to_one(bowl_furnace):
 
 def test_a_surface_group_takes_no_triangles_of_its_own():
     p, t, uv, n = _floor_quad()
-    group, _ = texels.texel_group(p, t, uv, n, 0.8, 4)
+    group, _ = _texel_group(p, t, uv, n, 0.8, 4)
     group.triangles = t
     with pytest.raises(bake.BakeError, match="surface"):
         bake.Bake(group, bake.Settings())

@@ -1,0 +1,208 @@
+"""Texel bakes in Blender (issue 18): the surface a mesh's lightmap samples, the
+per-texel transfer kept on the mesh, and the image the relit light is written to.
+
+Storage: float32 (and int32) ID property arrays on the mesh, ``_prt_texel_*``, one flat
+array each over the covered texels (T of them) in ``prt.texels.sample`` order. Chosen by
+measurement over packed float images of stacked coefficient planes (1024 x 1024, order
+5, grey): setting one takes 0.11 s, reading it is a zero-copy buffer view (30 us; a
+packed EXR image reads back in 0.17 s), saving adds 0.25 s and its bytes exactly; the
+values are the bake's float32, bit for bit (an image of the planes would also have to
+hold the gutters, and packed EXR may be written as half floats). Names starting with an
+underscore are hidden from the Custom Properties panel; the arrays are undone with the
+mesh.
+
+The light image (``Mesh.prt.image``): float, linear, ``resolution`` square, RGBA with
+alpha 1, every texel written (a gutter texel copies its nearest covered texel, so
+filtered and mipmapped reads never meet an empty one); packed into the .blend at the
+bake and again before each save, so a file renders without the extension.
+"""
+
+import bpy
+import numpy as np
+
+from ..prt import frames, targets, texels
+from . import lightmap, mesh_io
+
+_PREFIX = "_prt_texel_"
+PIXEL_ROWS = _PREFIX + "pixel_row"
+# name -> dtype and columns of each stored array (0: the transfer's own shape)
+_ARRAYS = {"transfer": (np.float32, 0), "bounced": (np.float32, 0), "albedo": (np.float32, 3),
+           "normal": (np.float32, 3), "texel": (np.int32, 1), "triangle": (np.int32, 1),
+           "barycentric": (np.float64, 3), "pixel_row": (np.int32, 1)}
+
+
+# ------------------------------------------------------------------- the surface
+
+def _corner_loops(mesh) -> np.ndarray:
+    """(F, 3) the loop (face corner) at each loop triangle's corners."""
+    mesh.calc_loop_triangles()
+    loops = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("loops", loops)
+    return loops.reshape(-1, 3)
+
+
+def _corner_normals(mesh, world: np.ndarray) -> np.ndarray:
+    """(L, 3) unit world normals Blender shades each corner with (smooth, flat, sharp
+    edges, custom normals), zero where there is none."""
+    local = np.empty(len(mesh.loops) * 3, dtype=np.float32)
+    mesh.corner_normals.foreach_get("vector", local)
+    n = np.einsum("lj,ij->li", local.reshape(-1, 3).astype(np.float64), frames.normal_matrix(world))
+    length = np.linalg.norm(n, axis=1)
+    good = np.isfinite(length) & (length > 1e-12)
+    return np.where(good[:, None], n / np.where(good, length, 1.0)[:, None], 0.0)
+
+
+def _shown(obj, depsgraph, world):
+    """World positions (P, 3) at ``world`` (4x4), loop triangles (F, 3) and per corner the
+    shading normals (F, 3, 3) of the surface ``obj`` shows, and the evaluated mesh (to
+    be cleared by the caller)."""
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    positions = mesh_io._transformed(mesh_io._vertex_array(mesh, "co"), world[:3, :3]) + world[:3, 3]
+    return positions, mesh_io.triangles(mesh), _corner_normals(mesh, world)[_corner_loops(mesh)], mesh
+
+
+def receivers_at(obj, depsgraph, matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A texel bake's receivers rebuilt for the lights' shadows, as the bake made them:
+    (surface positions (P, 3), its triangles (F, 3), the covered texels' points (T, 3)
+    and unit normals (T, 3)), world space at the bake's ``matrix``; KeyError if the
+    stored samples are missing or do not fit the surface."""
+    rec = obj.data.prt
+    count = rec.texel_count
+    samples = texels.TexelSamples(rec.resolution, read(obj.data, "texel", count),
+                                  read(obj.data, "triangle", count), read(obj.data, "barycentric", count),
+                                  np.zeros(count, bool))
+    evaluated = obj.evaluated_get(depsgraph)
+    try:
+        positions, triangles, normals, _ = _shown(obj, depsgraph, np.asarray(matrix, dtype=np.float64))
+    finally:
+        evaluated.to_mesh_clear()
+    if count and samples.triangles.max() >= len(triangles):
+        raise KeyError(_PREFIX + "triangle")
+    points, unit, _ = targets.texel_points(samples, positions, triangles, normals)
+    return positions, triangles, points, unit
+
+
+class Surface:
+    """What a texel bake reads of one object: its ``part`` (a ``prt.targets.TexelPart`` on
+    the surface its modifiers show, world space), the UV map's name and why it was
+    chosen, the object's frame (``rotation``), ``notes``."""
+
+    def __init__(self, part, uv_name, why, rotation, notes):
+        self.part, self.uv_name, self.why, self.rotation, self.notes = part, uv_name, why, rotation, notes
+
+
+def read_surface(obj, depsgraph, uv_map: str, resolution: int, corner_albedo) -> Surface:
+    """The lightmap surface ``obj`` shows, checked: LightmapError when no UV map fits
+    (none, not the one named, or one ``prt.texels.check_uv`` refuses at ``resolution``).
+    ``corner_albedo(obj, mesh, depsgraph)`` -> ((L, 3) in [0, 1], notes)."""
+    layer, why = lightmap.choose(obj.data, uv_map)
+    name = layer.name
+    world = np.array(obj.matrix_world, dtype=np.float64)
+    evaluated = obj.evaluated_get(depsgraph)
+    try:
+        positions, faces, normals, mesh = _shown(obj, depsgraph, world)
+        shown_layer = mesh.uv_layers.get(name)
+        if shown_layer is None:
+            raise lightmap.LightmapError(f"{obj.name}: its modifiers drop the UV map '{name}'; bake with a UV map "
+                                         "they keep, or apply them first")
+        problem = lightmap.problem(mesh, shown_layer, resolution)
+        if problem:
+            raise lightmap.LightmapError(problem)
+        albedo, notes = corner_albedo(obj, mesh, depsgraph)
+        part = targets.TexelPart(positions, faces, lightmap.corner_uv(mesh, shown_layer), normals,
+                                 albedo[_corner_loops(mesh)], resolution)
+    finally:
+        evaluated.to_mesh_clear()
+    return Surface(part, name, why, frames.rotation_part(world), notes)
+
+
+# ------------------------------------------------------------------- storage
+
+def write(mesh, arrays: dict) -> None:
+    """Store the texel bake's ``arrays`` (names of ``_ARRAYS``; a None or missing one is
+    removed) on ``mesh``, replacing an earlier bake's."""
+    unknown = set(arrays) - set(_ARRAYS)
+    if unknown:
+        raise KeyError(f"not texel arrays: {sorted(unknown)}")
+    for name, (dtype, _) in _ARRAYS.items():
+        key = _PREFIX + name
+        values = arrays.get(name)
+        if values is None:
+            if key in mesh:
+                del mesh[key]
+        else:
+            mesh[key] = np.ascontiguousarray(values, dtype=dtype).ravel()
+
+
+def clear(mesh) -> None:
+    """Remove every texel array (a vertex bake replaces a texel bake)."""
+    write(mesh, {})
+
+
+def read(mesh, name: str, rows: int, order: int = 0, channels: int = 1) -> np.ndarray:
+    """A copy of the stored array ``name`` as (rows, columns) (the transfer: (rows, n2) or
+    (rows, n2, 3) for ``order`` and ``channels``); KeyError if missing or misshapen."""
+    dtype, columns = _ARRAYS[name]
+    stored = mesh.get(_PREFIX + name)
+    if stored is None:
+        raise KeyError(_PREFIX + name)
+    flat = np.frombuffer(stored, dtype=dtype) if hasattr(stored, "typecode") else np.asarray(stored, dtype=dtype)
+    if columns == 0:
+        shape = (rows, order * order) if channels == 1 else (rows, order * order, 3)
+    else:
+        shape = (rows,) if columns == 1 else (rows, columns)
+    if flat.size != int(np.prod(shape)):
+        raise KeyError(_PREFIX + name)
+    return flat.reshape(shape).copy()
+
+
+def pixel_rows(samples: texels.TexelSamples) -> np.ndarray:
+    """(res * res,) int32: the covered texel's row (in ``samples.texels`` order) each pixel
+    of the light image copies: itself where covered, else a nearest covered texel."""
+    row_of_texel = np.full(samples.resolution ** 2, -1, dtype=np.int64)
+    row_of_texel[samples.texels] = np.arange(len(samples.texels))
+    return row_of_texel[texels.gutter_sources(samples.covered()).ravel()].astype(np.int32)
+
+
+def pixels(rgb: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """(res * res, 4) float32 RGBA of the light image from the covered texels' (T, 3) or
+    (T, 4) ``rgb`` and ``pixel_rows``; alpha 1."""
+    rgba = rgb if rgb.shape[1] == 4 else np.concatenate([rgb, np.ones((len(rgb), 1), rgb.dtype)], axis=1)
+    if out is None:
+        out = np.empty((len(rows), 4), dtype=np.float32)
+    np.take(rgba.astype(np.float32, copy=False), rows, axis=0, out=out)
+    return out
+
+
+def has_texels(mesh) -> bool:
+    return _PREFIX + "transfer" in mesh
+
+
+# ------------------------------------------------------------------- the light image
+
+def light_image(mesh, resolution: int):
+    """``mesh.prt.image`` when it is a float image of ``resolution`` square, else a new one
+    (named for the mesh), set there."""
+    image = mesh.prt.image
+    if image is not None and tuple(image.size) == (resolution, resolution) and image.is_float:
+        return image
+    image = bpy.data.images.new(f"PRT Light {mesh.name}", resolution, resolution, alpha=True, float_buffer=True)
+    mesh.prt.image = image
+    return image
+
+
+def write_image(image, pixels: np.ndarray) -> None:
+    """Write (res * res, 4) float32 RGBA (rows bottom first) into ``image``; the viewport
+    and renders see it at once."""
+    image.pixels.foreach_set(pixels.ravel())
+    image.update()
+
+
+def pack_light_images() -> None:
+    """Pack every PRT light image changed since it was packed (before a save), so the
+    file holds the light the viewport shows."""
+    for mesh in bpy.data.meshes:
+        image = mesh.prt.image if mesh.prt.is_baked else None
+        if image is not None and (image.is_dirty or image.packed_file is None):
+            image.pack()

@@ -1,0 +1,131 @@
+"""``bpy.ops.prt.bake(target='TEXELS')`` end to end (issue 18): a cube on a 4-vertex
+floor, both texel-baked by the operator, the floor's light image against Cycles' DIFFUSE
+image bake of the same UV map at 128 x 128 outside the cube's footprint; the light image
+relights live, survives save and reopen, and undo takes the bake away; UV maps that
+cannot hold a texel bake are refused with the mesh untouched."""
+
+import os
+import tempfile
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+
+TEXELS = 128
+
+
+@pytest.mark.parametrize("hdri", ["sunrise", "forest"])
+def test_the_operators_light_image_of_a_floor_is_cycles_image_bake(scene, hdri):
+    floor, cube = scenes.cube_on_floor(scene, hdri, TEXELS)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=TEXELS, order=6, rays=512, bounces=4,
+                            effects="INTERREFLECTED") == {"FINISHED"}
+    rec = floor.data.prt
+    assert (rec.target, rec.resolution, rec.uv_map, rec.texel_count) == ("TEXELS", TEXELS, "UVMap", TEXELS ** 2)
+    assert cube.data.prt.uv_map == "Lightmap" and cube.data.prt.image is not None
+    assert tuple(rec.image.size) == (TEXELS, TEXELS) and rec.image.is_float
+    ours = scenes.image_rgb(rec.image)
+    cycles = scenes.cycles_image_bake(scene, floor, TEXELS)
+    outside = scenes.outside_footprint(TEXELS)
+    median, p95 = scenes.image_error(ours, cycles, outside)
+    print(f"{hdri}: the operator's texel bake against Cycles' image bake, median {median:.2%}, p95 {p95:.2%}")
+    assert median <= 0.02 and p95 <= 0.08, (median, p95)
+    shade = cycles.mean(axis=2)[outside]
+    assert np.percentile(shade, 5) < 0.8 * np.median(shade)  # the scene really has shadows to get right
+
+
+@pytest.fixture
+def texel_baked(scene):
+    floor, cube = scenes.cube_on_floor(scene, "sunrise", TEXELS)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=TEXELS, order=4, rays=64, bounces=1) == {"FINISHED"}
+    return floor.name, cube.name
+
+
+def test_the_light_image_relights_live_and_after_reopening(texel_baked):
+    floor_name, _ = texel_baked
+    image = bpy.data.objects[floor_name].data.prt.image
+    baked = scenes.image_rgb(image)
+    bpy.context.scene.prt.rotation = (0.0, 0.0, 1.2)
+    turned = scenes.image_rgb(image)
+    assert np.abs(turned - baked).max() > 0.05  # the sun's shadow moved
+    path = os.path.join(tempfile.mkdtemp(), "texels.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    image = bpy.data.objects[floor_name].data.prt.image
+    np.testing.assert_array_equal(scenes.image_rgb(image), turned)  # packed as it was shown
+    bpy.context.scene.prt.rotation = (0.0, 0.0, 0.0)
+    np.testing.assert_array_equal(scenes.image_rgb(image), baked)  # the transfer and the shadows, as baked
+    bpy.context.scene.prt.rotation = (0.0, 0.0, 1.2)
+    np.testing.assert_array_equal(scenes.image_rgb(image), turned)
+
+
+def test_a_vertex_bake_replaces_a_texel_bake_and_back(texel_baked):
+    floor = bpy.data.objects[texel_baked[0]]
+    scenes.select_only(floor)
+    assert bpy.ops.prt.bake(order=3, effects="UNSHADOWED") == {"FINISHED"}
+    mesh = floor.data
+    assert mesh.prt.target == "VERTICES" and mesh.prt.image is None
+    assert not [k for k in mesh.keys() if k.startswith("_prt_texel_")]
+    assert mesh.color_attributes.get("PRT") is not None
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=32, order=3, effects="UNSHADOWED") == {"FINISHED"}
+    assert mesh.prt.target == "TEXELS" and tuple(mesh.prt.image.size) == (32, 32)
+    assert not [a.name for a in mesh.attributes if a.name.startswith("_prt_") or a.name == "PRT"]
+
+
+def _bad_uv(kind):
+    """A 4 x 4 grid with a UV map unfit for texels in the way ``kind`` says."""
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=4, y_subdivisions=4, size=2.0)
+    obj = bpy.context.active_object
+    mesh = obj.data
+    if kind == "none":
+        mesh.uv_layers.remove(mesh.uv_layers[0])
+        return obj
+    uv = np.empty(len(mesh.loops) * 2, np.float32)
+    mesh.uv_layers[0].uv.foreach_get("vector", uv)
+    uv = uv.reshape(-1, 2)
+    if kind == "outside":
+        uv = uv * 1.5
+    elif kind == "overlap":
+        uv = np.where(uv > 0.5, uv - 0.5, uv) * 1.8  # the quarters folded onto each other
+    elif kind == "collapsed":
+        uv[:] = 0.25
+    mesh.uv_layers[0].uv.foreach_set("vector", uv.ravel())
+    return obj
+
+
+@pytest.mark.parametrize("kind, words", [("none", "no UV map"), ("outside", "outside"), ("overlap", "overlap"),
+                                         ("collapsed", "area")])
+def test_a_uv_map_unfit_for_texels_is_refused_and_nothing_changes(scene, kind, words):
+    scenes.world_with_hdri(scene, "forest")
+    obj = _bad_uv(kind)
+    scenes.white_diffuse(obj, (0.5, 0.5, 0.5))
+    before = (sorted(a.name for a in obj.data.attributes), sorted(obj.data.keys()), len(bpy.data.images))
+    with pytest.raises(RuntimeError, match=words):
+        bpy.ops.prt.bake(target="TEXELS", resolution=64, order=3, rays=16)
+    assert not obj.data.prt.is_baked
+    assert (sorted(a.name for a in obj.data.attributes), sorted(obj.data.keys()), len(bpy.data.images)) == before
+
+
+def test_a_resolution_out_of_range_is_refused(scene):
+    obj = _bad_uv("fine")
+    with pytest.raises(RuntimeError, match="Resolution"):
+        bpy.ops.prt.bake(target="TEXELS", resolution=4, order=3)
+    assert not obj.data.prt.is_baked
+
+
+def _undo():
+    with bpy.context.temp_override(window=bpy.context.window_manager.windows[0]):
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+
+
+def test_undo_takes_a_texel_bake_away(scene):
+    floor_name = scenes.cube_on_floor(scene, "forest", TEXELS)[0].name
+    bpy.ops.ed.undo_push(message="Before")
+    assert bpy.ops.prt.bake("EXEC_DEFAULT", True, target="TEXELS", resolution=TEXELS, order=3,
+                            effects="UNSHADOWED") == {"FINISHED"}
+    assert bpy.data.objects[floor_name].data.prt.is_baked
+    _undo()
+    mesh = bpy.data.objects[floor_name].data
+    assert not mesh.prt.is_baked and mesh.prt.image is None
+    assert not [k for k in mesh.keys() if k.startswith("_prt_texel_")]
