@@ -3,7 +3,8 @@ and Cycles, and back.
 
 For each selected baked object (every baked one when none is), each material slot gets,
 linked to the object (the mesh and its other users keep theirs), a PRT material made
-from the slot's own: RADIANCE colours as an emission of the ``PRT`` attribute; LIGHT
+from the slot's own: RADIANCE colours as an emission of the ``PRT`` attribute (a texel
+bake: of its light image through its lightmap UV map); LIGHT
 colours (``Scene.prt.color_output``) as ``PRT`` times the material's Base Color, texture
 included, so the texture shows at its own resolution under the baked light. Which
 materials the slots had is kept on the object (``Object["prt_materials"]``), so running
@@ -45,22 +46,40 @@ def _base_color_socket(mat):
     return shader.inputs[name] if name else None
 
 
-def prt_material(source, mode: str):
-    """A new PRT material for the slot material ``source`` (None: none): the ``PRT``
-    colours as emitted light, times the source's base colour in LIGHT mode."""
+def _light_socket(tree, mesh):
+    """The node output that holds the baked light: the ``PRT`` colour attribute, or for a
+    texel bake its light image read through its lightmap UV map (linear, edges extended,
+    so a read at a chart's rim stays in its gutter)."""
+    rec = mesh.prt if mesh is not None else None
+    if rec is None or rec.target != "TEXELS" or rec.image is None:
+        attribute = tree.nodes.new("ShaderNodeAttribute")
+        attribute.attribute_name = COLOR
+        return attribute.outputs["Color"]
+    texture = tree.nodes.new("ShaderNodeTexImage")
+    texture.image, texture.interpolation, texture.extension = rec.image, "Linear", "EXTEND"
+    uv = tree.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = rec.uv_map
+    tree.links.new(uv.outputs["UV"], texture.inputs["Vector"])
+    tree.nodes.active = texture  # what Solid mode's Texture colour shows
+    return texture.outputs["Color"]
+
+
+def prt_material(source, mode: str, mesh=None):
+    """A new PRT material for the slot material ``source`` (None: none): the baked light
+    of ``mesh`` (its ``PRT`` colours, or a texel bake's light image) as emitted light,
+    times the source's base colour in LIGHT mode."""
     mat = source.copy() if (source is not None and mode == "LIGHT") else bpy.data.materials.new("PRT")
     mat.name = f"PRT {mode.title()}: {source.name if source is not None else 'no material'}"
     base = _base_color_socket(mat) if mode == "LIGHT" else None
     tree, emission = _emission_tree(mat)
-    attribute = tree.nodes.new("ShaderNodeAttribute")
-    attribute.attribute_name = COLOR
+    light = _light_socket(tree, mesh)
     if mode != "LIGHT":
-        tree.links.new(attribute.outputs["Color"], emission.inputs["Color"])
+        tree.links.new(light, emission.inputs["Color"])
         return mat
     multiply = tree.nodes.new("ShaderNodeMix")
     multiply.data_type, multiply.blend_type = "RGBA", "MULTIPLY"
     multiply.inputs["Factor"].default_value = 1.0
-    tree.links.new(attribute.outputs["Color"], multiply.inputs[6])
+    tree.links.new(light, multiply.inputs[6])
     if base is None:
         multiply.inputs[7].default_value = (materials.DEFAULT_ALBEDO,) * 3 + (1.0,)
     elif base.is_linked:
@@ -80,7 +99,7 @@ def _apply(obj, mode: str) -> None:
     for slot in obj.material_slots:
         own = slot.material
         slot.link = "OBJECT"
-        slot.material = prt_material(own, mode)
+        slot.material = prt_material(own, mode, obj.data)
 
 
 def _restore(obj) -> None:

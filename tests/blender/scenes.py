@@ -262,12 +262,13 @@ def smooth_rgb(width=128, height=128):
                      0.5 + 0.4 * np.sin(2 * np.pi * (u + v))], axis=-1)
 
 
-def cycles_image_bake(scene, obj, size, samples=256, uv_map=None):
+def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE"):
     """(size, size, 3) float64 outgoing radiance of ``obj``'s texels in its active UV map
     (or ``uv_map``), rows from the bottom: Cycles' DIFFUSE image bake (direct + indirect
-    + colour, margin 0). The reference a texel bake is held to."""
+    + colour, margin 0), the reference a texel bake is held to; or another ``kind``
+    (EMIT: what its material emits)."""
     image = bpy.data.images.new(f"Cycles {obj.name}", size, size, float_buffer=True)
-    tree = obj.data.materials[0].node_tree
+    tree = obj.material_slots[0].material.node_tree
     node = tree.nodes.new("ShaderNodeTexImage")
     node.image = image
     tree.nodes.active = node
@@ -281,7 +282,7 @@ def cycles_image_bake(scene, obj, size, samples=256, uv_map=None):
     bake.target, bake.margin = "IMAGE_TEXTURES", 0
     bake.use_pass_direct = bake.use_pass_indirect = bake.use_pass_color = True
     select_only(obj)
-    assert bpy.ops.object.bake(type="DIFFUSE") == {"FINISHED"}
+    assert bpy.ops.object.bake(type=kind) == {"FINISHED"}
     tree.nodes.remove(node)
     pixels = np.empty(size * size * 4, np.float32)
     image.pixels.foreach_get(pixels)

@@ -60,6 +60,30 @@ def test_the_light_image_relights_live_and_after_reopening(texel_baked):
     np.testing.assert_array_equal(scenes.image_rgb(image), turned)
 
 
+def test_the_prt_material_shows_the_light_image_through_the_lightmap_uv(texel_baked):
+    for name in texel_baked:
+        obj = bpy.data.objects[name]
+        scenes.select_only(obj)
+        assert bpy.ops.prt.material() == {"FINISHED"}
+        tree = obj.material_slots[0].material.node_tree
+        assert tree.nodes.active.bl_idname == "ShaderNodeTexImage"  # Solid mode's Texture colour shows it
+        # Cycles reads the material at each texel through the lightmap UV map: the light
+        # image itself.
+        emitted = scenes.cycles_image_bake(bpy.context.scene, obj, TEXELS, samples=1, uv_map=obj.data.prt.uv_map,
+                                           kind="EMIT")
+        light = scenes.image_rgb(obj.data.prt.image)
+        covered = np.zeros(TEXELS * TEXELS, bool)
+        covered[np.frombuffer(obj.data["_prt_texel_texel"], np.int32)] = True
+        # Cycles bakes the texels whose centre a triangle holds, and leaves a chart's rim empty.
+        baked = emitted.max(axis=2) > 0
+        covered = covered.reshape(TEXELS, TEXELS)
+        assert np.count_nonzero(baked & covered) >= 0.75 * np.count_nonzero(covered)
+        covered &= baked
+        # Cycles jitters its bake sample within the texel, so the bilinear read moves a little.
+        error = np.abs(emitted[covered] - light[covered]).max(axis=1) / np.maximum(light[covered].max(axis=1), 0.05)
+        assert np.median(error) < 1e-3 and np.percentile(error, 99) < 1e-2, (np.median(error), error.max())
+
+
 def test_a_vertex_bake_replaces_a_texel_bake_and_back(texel_baked):
     floor = bpy.data.objects[texel_baked[0]]
     scenes.select_only(floor)
