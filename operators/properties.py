@@ -132,6 +132,13 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
         description="Apply the modifiers into the mesh first and bake every shown vertex (off: the base vertices get "
                     "the transfer of their points on the shown surface)",
     )
+    bake_target: EnumProperty(name="Target", items=TARGET_ITEMS, default="VERTICES",
+                              description="Where the bake stores the light")
+    bake_resolution: IntProperty(name="Resolution", default=512, min=8, max=8192, soft_max=4096,
+                                 description="Texels a side of the lightmap")
+    bake_uv_map: StringProperty(name="UV Map", default="",
+                                description="The lightmap UV map ('' picks one named for lightmaps, e.g. Lightmap "
+                                            "or UVMap_Lightmap, else the second, else the active)")
     bake_occluders: BoolProperty(
         name="Scene Occluders", default=False,
         description="Let the scene's other visible meshes cast shadows (they are not baked)",

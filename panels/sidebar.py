@@ -79,11 +79,20 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         sub.active = settings.bake_effects in ("AUTO", "INTERREFLECTED")
         sub.prop(settings, "bake_bounces")
         col.prop(settings, "bake_occluders")
-        layout.prop(settings, "bake_apply_modifiers")
+        layout.prop(settings, "bake_target")
+        texels = settings.bake_target == "TEXELS"
+        if texels:
+            col = layout.column()
+            col.prop(settings, "bake_resolution")
+            col.prop(settings, "bake_uv_map")
+            col.operator("prt.lightmap_uv", icon="UV").resolution = settings.bake_resolution
+        else:
+            layout.prop(settings, "bake_apply_modifiers")
         op = layout.operator("prt.bake", icon="RENDER_STILL")
         op.order, op.rays, op.bounces = settings.bake_order, settings.bake_rays, settings.bake_bounces
         op.effects, op.use_scene_occluders = settings.bake_effects, settings.bake_occluders
-        op.apply_modifiers = settings.bake_apply_modifiers
+        op.apply_modifiers = settings.bake_apply_modifiers and not texels
+        op.target, op.resolution, op.uv_map = settings.bake_target, settings.bake_resolution, settings.bake_uv_map
         self._record(layout, context.active_object)
         self._shared(layout, context.scene, context.active_object)
 
@@ -125,7 +134,12 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         col.label(text=f"{rec.effects}, order {rec.order}, {rec.channels} channel(s)", icon="CHECKMARK")
         for part in rec.reason.split("; "):
             col.label(text=part)
-        col.label(text=f"{rec.vertex_count:,} vertices, {rec.rays} rays, {rec.seconds:.2f} s, {rec.baked_at}")
+        if rec.target == "TEXELS":
+            col.label(text=f"{rec.texel_count:,} texels of {rec.resolution} x {rec.resolution} in UV map "
+                           f"'{rec.uv_map}', {rec.rays} rays, {rec.seconds:.2f} s, {rec.baked_at}")
+            col.label(text=f"Light image: {rec.image.name if rec.image else 'missing (re-bake)'}", icon="IMAGE_DATA")
+        else:
+            col.label(text=f"{rec.vertex_count:,} vertices, {rec.rays} rays, {rec.seconds:.2f} s, {rec.baked_at}")
         if rec.pose:
             col.label(text=f"Baked in {rec.pose}", icon="ARMATURE_DATA")
         if rec.shown_vertices > rec.vertex_count:

@@ -341,3 +341,18 @@ def test_the_bake_record_names_the_pose_it_baked(scene):
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
     assert "Baked in the pose at frame 1: shape keys 'Smile' 0.50" in _bake_labels(obj)
+
+
+def test_the_panel_offers_the_texel_target_and_says_what_a_texel_bake_holds(scene):
+    floor, _ = scenes.cube_on_floor(scene, "forest", 128)
+    scenes.select_only(floor)
+    scene.prt.bake_target = "TEXELS"
+    scene.prt.bake_resolution = 64
+    _bake_labels(floor)
+    drawn = _bake_labels.log
+    assert ("prop", "bake_resolution") in drawn and ("prop", "bake_uv_map") in drawn
+    assert ("operator", "prt.lightmap_uv") in drawn and ("prop", "bake_apply_modifiers") not in drawn
+    assert ("set", "target") in drawn and ("set", "resolution") in drawn
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=64, order=2, effects="UNSHADOWED") == {"FINISHED"}
+    labels = _bake_labels(floor)
+    assert "4,096 texels of 64 x 64 in UV map 'UVMap'" in labels and "Light image: PRT Light Plane" in labels
