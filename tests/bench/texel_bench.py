@@ -1,0 +1,166 @@
+"""Texel bakes (issue 18): the live relight of a light image, the bake against Cycles'
+image bake, and what a texel bake costs in memory and in the .blend.
+
+    make bench            (or: PYTHONPATH=.:tests/core:tests/blender:tests/scripts:tests/bench
+                           .venv/bin/python tests/bench/texel_bench.py)
+
+1. Relight at 1024 x 1024 (a fully covered plane), order 5, grey: ms per turn of the
+   environment through the panel's rotation (the update callback, the product, the
+   gutter fill, ``foreach_set`` and the image update). Aim <= 50 ms, goal 20. Beside it,
+   in the same process: numpy's product alone for the same transfer, and
+   ``foreach_set`` of the image alone (the floor of this path).
+2. The cube on a 4-vertex floor (the issue's scene) at 512 x 512 under sunrise.exr:
+   our texel bake of floor and cube (order 6, 512 rays, up to 4 bounces) against
+   Cycles' DIFFUSE image bake of the floor alone at the same resolution (CPU, 2
+   threads), at 256 samples (the tests' reference) and at 64. Aim: >= 10x.
+3. Memory and file size per resolution and order (grey, no bounces): the arrays kept on
+   the mesh, the light image, and the .blend's growth when saved.
+
+Prints tables and writes tests/bench/results/texel_bench.json with its provenance.
+"""
+
+import json
+import math
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+import provenance
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+TURNS = 30
+
+
+def _fresh_scene(hdri="forest"):
+    import bpy
+
+    import demo
+    import scenes
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    demo.ensure_addon()
+    scene = bpy.context.scene
+    scenes.world_with_hdri(scene, hdri)
+    return scene
+
+
+def _plane(resolution, order, effects="UNSHADOWED"):
+    """A 2 x 2 plane whose UV map covers [0, 1] exactly, texel-baked at ``resolution``."""
+    import bpy
+
+    import scenes
+    scene = _fresh_scene()
+    scene.prt.light_extraction = "NONE"
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    obj = bpy.context.active_object
+    scenes.white_diffuse(obj, (0.8, 0.8, 0.8))
+    start = time.perf_counter()
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=resolution, order=order, effects=effects) == {"FINISHED"}
+    return scene, obj, time.perf_counter() - start
+
+
+def relight_speed(resolution=1024, order=5):
+    import bpy
+    scene, obj, _ = _plane(resolution, order)
+    assert obj.data.prt.texel_count == resolution * resolution
+    times = []
+    for i in range(TURNS):
+        t = time.perf_counter()
+        scene.prt.rotation = (0.0, 0.0, 2.0 * math.pi * i / TURNS)
+        times.append(time.perf_counter() - t)
+    times = np.array(times[3:]) * 1e3
+    texels = resolution * resolution
+    transfer = np.random.default_rng(0).random((order * order, texels), dtype=np.float32)
+    light = np.random.default_rng(1).random(order * order, dtype=np.float32)
+    product = []
+    for _ in range(10):
+        t = time.perf_counter()
+        light @ transfer
+        product.append(time.perf_counter() - t)
+    image = bpy.data.images.new("bench", resolution, resolution, alpha=True, float_buffer=True)
+    pixels = np.ones(texels * 4, np.float32)
+    write = []
+    for _ in range(10):
+        t = time.perf_counter()
+        image.pixels.foreach_set(pixels)
+        image.update()
+        write.append(time.perf_counter() - t)
+    return {"median_ms": float(np.median(times)), "best_ms": float(times.min()),
+            "product_ms": float(np.median(product) * 1e3), "image_write_ms": float(np.median(write) * 1e3)}
+
+
+def bake_against_cycles(resolution=512):
+    import bpy
+
+    import scenes
+    scene = bpy.context.scene
+    out = {}
+    _fresh_scene("sunrise")
+    scene = bpy.context.scene
+    floor, cube = scenes.cube_on_floor(scene, "sunrise", resolution)
+    start = time.perf_counter()
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=resolution, order=6, rays=512, bounces=4) == {"FINISHED"}
+    out["ours_s"] = time.perf_counter() - start
+    out["ours_texels"] = floor.data.prt.texel_count + cube.data.prt.texel_count
+    out["ours_summary"] = floor.data.prt.summary
+    ours = scenes.image_rgb(floor.data.prt.image)
+    outside = scenes.outside_footprint(resolution)
+    for samples in (256, 64):
+        start = time.perf_counter()
+        cycles = scenes.cycles_image_bake(scene, floor, resolution, samples=samples)
+        out[f"cycles_{samples}_s"] = time.perf_counter() - start
+        out[f"error_against_cycles_{samples}"] = scenes.image_error(ours, cycles, outside)
+    return out
+
+
+def storage(resolution, order):
+    import bpy
+    scene, obj, seconds = _plane(resolution, order)
+    mesh = obj.data
+    kept = sum(np.frombuffer(mesh[k], np.uint8).size for k in mesh.keys() if k.startswith("_prt_texel_"))
+    folder = tempfile.mkdtemp()
+    baked = os.path.join(folder, "baked.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=baked)
+    for key in [k for k in mesh.keys() if k.startswith("_prt_texel_")]:
+        del mesh[key]
+    image = mesh.prt.image
+    mesh.prt.image = None
+    bpy.data.images.remove(image)
+    bare = os.path.join(folder, "bare.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=bare)
+    return {"bake_s": seconds, "arrays_mib": kept / 2**20, "image_mib": resolution * resolution * 16 / 2**20,
+            "file_growth_mib": (os.path.getsize(baked) - os.path.getsize(bare)) / 2**20}
+
+
+def main():
+    figures = {"relight_1024_order5_grey": relight_speed()}
+    r = figures["relight_1024_order5_grey"]
+    print(f"relight, 1024 x 1024 texels, order 5, grey: median {r['median_ms']:.1f} ms, best {r['best_ms']:.1f} ms "
+          f"per turn (aim <= 50, goal 20); numpy product alone {r['product_ms']:.1f} ms, image write alone "
+          f"{r['image_write_ms']:.1f} ms")
+    table = {}
+    for resolution in (256, 512, 1024):
+        for order in (3, 5):
+            table[f"{resolution}_{order}"] = storage(resolution, order)
+    figures["storage"] = table
+    print(f"{'resolution':>10} {'order':>5} {'arrays MiB':>10} {'image MiB':>9} {'.blend +MiB':>11}")
+    for key, s in table.items():
+        resolution, order = key.split("_")
+        print(f"{resolution:>10} {order:>5} {s['arrays_mib']:10.1f} {s['image_mib']:9.1f} {s['file_growth_mib']:11.1f}")
+    c = figures["cube_on_floor_512"] = bake_against_cycles()
+    print(f"cube on floor, 512 x 512, sunrise: ours {c['ours_s']:.1f} s ({c['ours_texels']:,} texels; "
+          f"{c['ours_summary']}); Cycles 256 samples {c['cycles_256_s']:.1f} s "
+          f"({c['cycles_256_s'] / c['ours_s']:.1f}x ours), 64 samples {c['cycles_64_s']:.1f} s "
+          f"({c['cycles_64_s'] / c['ours_s']:.1f}x); error against Cycles 256 (median, p95): "
+          f"{c['error_against_cycles_256'][0]:.2%}, {c['error_against_cycles_256'][1]:.2%}")
+    print(provenance.line())
+    figures["provenance"] = provenance.record()
+    out = ROOT / "tests" / "bench" / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "texel_bench.json").write_text(json.dumps(figures, indent=1))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
