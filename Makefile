@@ -124,6 +124,7 @@ bench: $(VENV)/.installed
 	$(SCRIPT) tests/bench/sh_bench.py
 	$(SCRIPT) tests/bench/bake_bench.py
 	$(SCRIPT) tests/bench/relight_bench.py
+	$(SCRIPT) tests/bench/texel_bench.py
 	$(SCRIPT) tests/bench/modifiers_bench.py
 	$(SCRIPT) tests/bench/viewer_bench.py
 

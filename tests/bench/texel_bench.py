@@ -123,6 +123,13 @@ def storage(resolution, order):
     folder = tempfile.mkdtemp()
     baked = os.path.join(folder, "baked.blend")
     bpy.ops.wm.save_as_mainfile(filepath=baked)
+    # A plane's cosine transfer is one value repeated, which the file's compression
+    # squeezes away; a real bake's transfer varies texel to texel: the worst case is
+    # values no two alike.
+    transfer = np.frombuffer(mesh["_prt_texel_transfer"], np.float32)
+    mesh["_prt_texel_transfer"] = np.random.default_rng(0).random(transfer.size, dtype=np.float32)
+    varied = os.path.join(folder, "varied.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=varied)
     for key in [k for k in mesh.keys() if k.startswith("_prt_texel_")]:
         del mesh[key]
     image = mesh.prt.image
@@ -131,7 +138,9 @@ def storage(resolution, order):
     bare = os.path.join(folder, "bare.blend")
     bpy.ops.wm.save_as_mainfile(filepath=bare)
     return {"bake_s": seconds, "arrays_mib": kept / 2**20, "image_mib": resolution * resolution * 16 / 2**20,
-            "file_growth_mib": (os.path.getsize(baked) - os.path.getsize(bare)) / 2**20}
+            "file_growth_mib": (os.path.getsize(baked) - os.path.getsize(bare)) / 2**20,
+            "file_growth_varied_mib": (os.path.getsize(varied) - os.path.getsize(bare)) / 2**20,
+            "compressed": bpy.context.preferences.filepaths.use_file_compression}
 
 
 def main():
@@ -145,10 +154,12 @@ def main():
         for order in (3, 5):
             table[f"{resolution}_{order}"] = storage(resolution, order)
     figures["storage"] = table
-    print(f"{'resolution':>10} {'order':>5} {'arrays MiB':>10} {'image MiB':>9} {'.blend +MiB':>11}")
+    print(f"{'resolution':>10} {'order':>5} {'arrays MiB':>10} {'image MiB':>9} {'.blend +MiB plane':>17} "
+          f"{'.blend +MiB varied':>18}")
     for key, s in table.items():
         resolution, order = key.split("_")
-        print(f"{resolution:>10} {order:>5} {s['arrays_mib']:10.1f} {s['image_mib']:9.1f} {s['file_growth_mib']:11.1f}")
+        print(f"{resolution:>10} {order:>5} {s['arrays_mib']:10.1f} {s['image_mib']:9.1f} "
+              f"{s['file_growth_mib']:17.1f} {s['file_growth_varied_mib']:18.1f}")
     c = figures["cube_on_floor_512"] = bake_against_cycles()
     print(f"cube on floor, 512 x 512, sunrise: ours {c['ours_s']:.1f} s ({c['ours_texels']:,} texels; "
           f"{c['ours_summary']}); Cycles 256 samples {c['cycles_256_s']:.1f} s "
