@@ -89,10 +89,10 @@ def _albedo_of(obj, mesh, depsgraph):
     return materials.vertex_albedo(obj, mesh, depsgraph, live.paused)
 
 
-def _corner_albedo_of(obj, mesh, depsgraph):
-    """A texel bake's albedo at every face corner, in [0, 1], and notes."""
-    albedo, notes = materials.clamped(*materials.corner_albedo(obj, mesh, depsgraph, live.paused))
-    return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
+def _texel_albedo_of(obj, mesh, loops, lightmap_uv, resolution, samples):
+    """A texel bake's albedo at its samples, in [0, 1], and notes."""
+    return materials.sample_albedo(obj, mesh, loops, lightmap_uv, resolution, samples.triangles,
+                                   samples.barycentric, bpy.context.evaluated_depsgraph_get(), live.paused)
 
 
 class _Texels:
@@ -302,7 +302,7 @@ class PRT_OT_bake(bpy.types.Operator):
     def _read_texels(self, obj, depsgraph):
         """An object's lightmap surface, checked before a ray is traced."""
         try:
-            surface = texel_io.read_surface(obj, depsgraph, self.uv_map, self.resolution, _corner_albedo_of)
+            surface = texel_io.read_surface(obj, depsgraph, self.uv_map, self.resolution, _texel_albedo_of)
         except lightmap.LightmapError as err:
             raise BakeInputError(str(err)) from err
         except ValueError as err:  # e.g. an object scaled to zero

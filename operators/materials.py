@@ -249,3 +249,26 @@ def vertex_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, l
     corner_rgb, notes = corner_albedo(obj, mesh, depsgraph, paused)
     albedo, notes = clamped(_corner_mean(corner_rgb, corner_vertices(mesh), len(mesh.vertices)), notes)
     return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
+
+
+def sample_albedo(obj, mesh, loops: np.ndarray, lightmap_uv: np.ndarray, resolution: int, triangles: np.ndarray,
+                  barycentric: np.ndarray, depsgraph=None, paused=None) -> tuple[np.ndarray, list]:
+    """(S, 3) albedo at points of ``mesh``'s loop triangles (``triangles`` (S,) into
+    ``loops`` (F, 3), ``barycentric`` (S, 3)), in [0, 1], and notes: a texel bake's. An
+    Image Texture is read at each point's own UV (``textures.point_albedo``, filtered to
+    the lightmap's texel: ``lightmap_uv`` at ``resolution``); any other material's corner
+    albedo is blended by the barycentrics."""
+    corner_rgb, notes = corner_albedo(obj, mesh, depsgraph, paused)
+    albedo = np.einsum("sk,skc->sc", barycentric, np.nan_to_num(corner_rgb, nan=DEFAULT_ALBEDO)[loops[triangles]])
+    per_slot = [_slot_albedo(m) for m in own_materials(obj)]
+    slot_of = _loop_triangle_slots(mesh, len(per_slot))[triangles]
+    for index, source in enumerate(per_slot):
+        pick = np.flatnonzero(slot_of == index)
+        if source.texture is None or pick.size == 0:
+            continue
+        values, note = textures.point_albedo(mesh, source.texture, loops, lightmap_uv, resolution, triangles[pick],
+                                             barycentric[pick])
+        if values is not None:
+            albedo[pick] = values
+    albedo, notes = clamped(albedo, notes)
+    return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]

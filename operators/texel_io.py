@@ -92,10 +92,11 @@ class Surface:
         self.part, self.uv_name, self.why, self.rotation, self.notes = part, uv_name, why, rotation, notes
 
 
-def read_surface(obj, depsgraph, uv_map: str, resolution: int, corner_albedo) -> Surface:
+def read_surface(obj, depsgraph, uv_map: str, resolution: int, albedo_at) -> Surface:
     """The lightmap surface ``obj`` shows, checked: LightmapError when no UV map fits
     (none, not the one named, or one ``prt.texels.check_uv`` refuses at ``resolution``).
-    ``corner_albedo(obj, mesh, depsgraph)`` -> ((L, 3) in [0, 1], notes)."""
+    ``albedo_at(obj, mesh, loops, lightmap_uv, resolution, samples)`` -> ((S, 3) in
+    [0, 1] at the texel samples, notes)."""
     layer, why = lightmap.choose(obj.data, uv_map)
     name = layer.name
     world = np.array(obj.matrix_world, dtype=np.float64)
@@ -109,9 +110,10 @@ def read_surface(obj, depsgraph, uv_map: str, resolution: int, corner_albedo) ->
         problem = lightmap.problem(mesh, shown_layer, resolution)
         if problem:
             raise lightmap.LightmapError(problem)
-        albedo, notes = corner_albedo(obj, mesh, depsgraph)
-        part = targets.TexelPart(positions, faces, lightmap.corner_uv(mesh, shown_layer), normals,
-                                 albedo[_corner_loops(mesh)], resolution)
+        uv = lightmap.corner_uv(mesh, shown_layer)
+        samples = texels.sample(uv, resolution)
+        albedo, notes = albedo_at(obj, mesh, _corner_loops(mesh), uv, resolution, samples)
+        part = targets.TexelPart(positions, faces, uv, normals, albedo, resolution, samples)
     finally:
         evaluated.to_mesh_clear()
     return Surface(part, name, why, frames.rotation_part(world), notes)

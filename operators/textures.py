@@ -189,24 +189,29 @@ def _uv_layer(mesh, name: str):
     return next((layer for layer in layers if layer.active_render), layers.active)
 
 
+def _readable(mesh, texture: ImageTexture):
+    """(UV layer, linear pixels, '') of ``texture`` on ``mesh``, or (None, None, why not)."""
+    layer = _uv_layer(mesh, texture.uv_map)
+    if layer is None:
+        return None, None, f"no UV map '{texture.uv_map or '(default)'}' for its image texture; baked as grey 0.8"
+    pix = _linear_pixels(texture.image)
+    if pix is None:
+        return None, None, (f"its image '{texture.image.name}' has no pixels (is '{texture.image.filepath}' "
+                            "missing?); baked as grey 0.8")
+    return layer, pix, ""
+
+
 def corner_albedo(mesh, texture: ImageTexture, triangle_mask: np.ndarray) -> tuple[np.ndarray | None, str]:
     """(L, 3) per face corner: the texture averaged over each corner's share of the loop
     triangles in ``triangle_mask`` (NaN at corners of no such triangle), and a note
     ('' if all went well); None when the texture cannot be read."""
-    layer = _uv_layer(mesh, texture.uv_map)
-    if layer is None:
-        return None, f"no UV map '{texture.uv_map or '(default)'}' for its image texture; baked as grey 0.8"
-    pix = _linear_pixels(texture.image)
+    layer, pix, note = _readable(mesh, texture)
     if pix is None:
-        return None, (f"its image '{texture.image.name}' has no pixels (is '{texture.image.filepath}' missing?); "
-                      "baked as grey 0.8")
+        return None, note
     loops = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
     mesh.loop_triangles.foreach_get("loops", loops)
     loops = loops.reshape(-1, 3)[triangle_mask]
-    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
-    layer.uv.foreach_get("vector", uv)
-    uv = np.column_stack([uv.reshape(-1, 2).astype(np.float64), np.ones(len(mesh.loops))]) @ texture.uv_matrix.T
-    corner_uv = uv[loops][:, :, :2]  # (T, 3, 2)
+    corner_uv = _texture_uv(mesh, layer, texture, loops)  # (T, 3, 2)
     points = _points(_SAMPLES)  # (P, 3)
     # A level whose texels are at least the points' spacing (the median triangle's UV area
     # shared among its points), rounded up so no detail between the points aliases.
@@ -226,6 +231,40 @@ def corner_albedo(mesh, texture: ImageTexture, triangle_mask: np.ndarray) -> tup
     used = hits > 0
     out[used] = total[used] / hits[used][:, None]
     return out, ""
+
+
+def _texture_uv(mesh, layer, texture: ImageTexture, loops: np.ndarray) -> np.ndarray:
+    """(F, 3, 2) the texture's UV (its Mapping applied) at the corners ``loops`` (F, 3)."""
+    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    layer.uv.foreach_get("vector", uv)
+    uv = np.column_stack([uv.reshape(-1, 2).astype(np.float64), np.ones(len(mesh.loops))]) @ texture.uv_matrix.T
+    return uv[loops][:, :, :2]
+
+
+def _area(corners: np.ndarray) -> np.ndarray:
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    return np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) / 2.0
+
+
+def point_albedo(mesh, texture: ImageTexture, loops: np.ndarray, lightmap_uv: np.ndarray, resolution: int,
+                 triangles: np.ndarray, barycentric: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """(S, 3) the texture at points of the loop triangles (``triangles`` (S,) into
+    ``loops`` (F, 3), ``barycentric`` (S, 3)): a texel bake's albedo, the texture at the
+    sample's own UV, on a level of the box-filtered pyramid whose pixels are about one
+    lightmap texel (``lightmap_uv`` (F, 3, 2) at ``resolution``) across, so a texture finer
+    than the lightmap bakes as its mean over the texel. None and a note when it cannot be
+    read."""
+    layer, pix, note = _readable(mesh, texture)
+    if pix is None:
+        return None, note
+    corner_uv = _texture_uv(mesh, layer, texture, loops)
+    used = np.unique(triangles)
+    lightmap = _area(lightmap_uv[used])
+    ratio = _area(corner_uv[used]) * pix.shape[0] * pix.shape[1] / np.maximum(lightmap * resolution ** 2, 1e-300)
+    pixels_per_texel = float(np.median(ratio[lightmap > 0])) if np.any(lightmap > 0) else 1.0
+    level = int(max(0, math.floor(0.5 * math.log2(max(pixels_per_texel, 1.0)) + 1e-9)))
+    at = np.einsum("sk,skd->sd", barycentric, corner_uv[triangles])
+    return sample(_pyramid_level(pix, level), at, texture.extension, texture.closest), ""
 
 
 # ------------------------------------------------------------------- Cycles' bake

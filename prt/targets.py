@@ -42,7 +42,8 @@ class VertexPart:
 class TexelPart:
     """A mesh baked at the texels of its lightmap: world ``positions`` (P, 3),
     ``triangles`` (F, 3), per corner the lightmap ``uv`` (F, 3, 2), the shading normal
-    (F, 3, 3, world) and the albedo (F, 3, 3, or a number); ``resolution`` texels a side."""
+    (F, 3, 3, world) and the albedo (F, 3, 3, or a number; or (S, 3) at ``samples``,
+    ``prt.texels.sample`` of ``uv`` made beforehand); ``resolution`` texels a side."""
 
     positions: npt.ArrayLike
     triangles: npt.ArrayLike
@@ -50,6 +51,7 @@ class TexelPart:
     corner_normals: npt.ArrayLike
     corner_albedo: npt.ArrayLike
     resolution: int
+    samples: texels.TexelSamples | None = None
 
 
 @dataclasses.dataclass
@@ -129,11 +131,15 @@ def _receivers(part: VertexPart | TexelPart) -> _Receivers:
         rows = np.arange(count) if part.rows is None else np.asarray(part.rows, dtype=np.int64)
         return _Receivers(p, np.asarray(part.normals, dtype=np.float64), albedo, valid, np.arange(count),
                           _VertexGather(t), rows, None)
-    samples = texels.sample(part.uv, part.resolution)
+    samples = part.samples if part.samples is not None else texels.sample(part.uv, part.resolution)
     count = len(samples.texels)
-    corner_albedo = np.asarray(part.corner_albedo, dtype=np.float64)
-    albedo = samples.interpolate(corner_albedo) if corner_albedo.ndim == 3 else np.full((count, 3),
-                                                                                         float(corner_albedo))
+    given = np.asarray(part.corner_albedo, dtype=np.float64)
+    if given.ndim == 3:
+        albedo = samples.interpolate(given)
+    elif given.ndim == 2 and part.samples is not None:
+        albedo = given.reshape(count, 3)
+    else:
+        albedo = np.full((count, 3), float(given))
     points, normals, valid = texel_points(samples, p, t, part.corner_normals)
     return _Receivers(points, normals, albedo, valid, samples.texels, texels.TexelGather(part.uv, samples),
                       np.arange(count), samples)

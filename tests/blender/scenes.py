@@ -262,11 +262,11 @@ def smooth_rgb(width=128, height=128):
                      0.5 + 0.4 * np.sin(2 * np.pi * (u + v))], axis=-1)
 
 
-def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE"):
+def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE", color_only=False):
     """(size, size, 3) float64 outgoing radiance of ``obj``'s texels in its active UV map
     (or ``uv_map``), rows from the bottom: Cycles' DIFFUSE image bake (direct + indirect
-    + colour, margin 0), the reference a texel bake is held to; or another ``kind``
-    (EMIT: what its material emits)."""
+    + colour, margin 0), the reference a texel bake is held to; ``color_only``: the
+    albedo (the COLOR pass alone); or another ``kind`` (EMIT: what its material emits)."""
     image = bpy.data.images.new(f"Cycles {obj.name}", size, size, float_buffer=True)
     tree = obj.material_slots[0].material.node_tree
     node = tree.nodes.new("ShaderNodeTexImage")
@@ -280,7 +280,8 @@ def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE"
     scene.cycles.use_adaptive_sampling = False
     bake = scene.render.bake
     bake.target, bake.margin = "IMAGE_TEXTURES", 0
-    bake.use_pass_direct = bake.use_pass_indirect = bake.use_pass_color = True
+    bake.use_pass_direct = bake.use_pass_indirect = not color_only
+    bake.use_pass_color = True
     select_only(obj)
     assert bpy.ops.object.bake(type=kind) == {"FINISHED"}
     tree.nodes.remove(node)

@@ -97,6 +97,38 @@ def test_a_vertex_bake_replaces_a_texel_bake_and_back(texel_baked):
     assert not [a.name for a in mesh.attributes if a.name.startswith("_prt_") or a.name == "PRT"]
 
 
+def test_a_textures_albedo_at_each_texel_is_cycles_color_bake(scene):
+    """A 4-vertex plane whose colour is an 8-bit sRGB texture of 64 x 64 random
+    colours (Closest): each texel's albedo is its own pixel, as Cycles' COLOR bake finds,
+    where a vertex average would give the plane four colours."""
+    scenes.world_with_hdri(scene, "forest")
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    image = bpy.data.images.new("Random", 64, 64)
+    pixels = np.random.default_rng(3).random((64 * 64, 4)).astype(np.float32)
+    pixels[:, 3] = 1.0  # opaque: Cycles' bake weights a colour by its alpha
+    image.pixels.foreach_set(pixels.ravel())
+    material = bpy.data.materials.new("Textured")
+    scenes._use_nodes(material)
+    texture = material.node_tree.nodes.new("ShaderNodeTexImage")
+    texture.image, texture.interpolation = image, "Closest"
+    nodes = material.node_tree.nodes
+    nodes.remove(nodes["Principled BSDF"])  # Lambertian: Principled's COLOR pass loses ~4 % to its specular layer
+    diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+    material.node_tree.links.new(texture.outputs["Color"], diffuse.inputs["Color"])
+    material.node_tree.links.new(diffuse.outputs["BSDF"], nodes["Material Output"].inputs["Surface"])
+    plane.data.materials.append(material)
+    scenes.select_only(plane)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=64, order=2, effects="UNSHADOWED") == {"FINISHED"}
+    rec = plane.data.prt
+    ours = np.frombuffer(plane.data["_prt_texel_albedo"], np.float32).reshape(-1, 3)
+    texel = np.frombuffer(plane.data["_prt_texel_texel"], np.int32)
+    cycles = scenes.cycles_image_bake(scene, plane, 64, samples=16, color_only=True).reshape(-1, 3)
+    assert rec.texel_count == 64 * 64
+    np.testing.assert_allclose(ours, cycles[texel], rtol=0, atol=2e-3)
+    assert np.ptp(ours, axis=0).min() > 0.5  # not four corner colours blended
+
+
 def _bad_uv(kind):
     """A 4 x 4 grid with a UV map unfit for texels in the way ``kind`` says."""
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=4, y_subdivisions=4, size=2.0)
