@@ -59,7 +59,35 @@ def _shown(obj, depsgraph, world):
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.to_mesh()
     positions = mesh_io._transformed(mesh_io._vertex_array(mesh, "co"), world[:3, :3]) + world[:3, 3]
-    return positions, mesh_io.triangles(mesh), _corner_normals(mesh, world)[_corner_loops(mesh)], mesh
+    triangles = mesh_io.triangles(mesh)
+    normals = _corner_normals(mesh, world)[_corner_loops(mesh)]
+    flat = _flat_triangles(mesh)
+    if flat.any():
+        normals[flat] = _triangle_normals(mesh, triangles[flat], world)[:, None, :]
+    return positions, triangles, normals, mesh
+
+
+def _flat_triangles(mesh) -> np.ndarray:
+    """(F,) bool: the loop triangles of flat-shaded faces."""
+    sharp = mesh.attributes.get("sharp_face")
+    if sharp is None or sharp.domain != "FACE":
+        return np.zeros(len(mesh.loop_triangles), dtype=bool)
+    face_flat = np.empty(len(mesh.polygons), dtype=bool)
+    sharp.data.foreach_get("value", face_flat)
+    face = np.empty(len(mesh.loop_triangles), dtype=np.int64)
+    mesh.loop_triangles.foreach_get("polygon_index", face)
+    return face_flat[face]
+
+
+def _triangle_normals(mesh, triangles: np.ndarray, world: np.ndarray) -> np.ndarray:
+    """(F, 3) unit world geometric normals of loop ``triangles``: what Cycles shades a
+    flat face with (each triangle its own; Blender's viewport takes the polygon's, which
+    differs on a face that is not planar)."""
+    local = mesh_io._vertex_array(mesh, "co").astype(np.float64)[triangles]
+    n = np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0])
+    n = np.einsum("fj,ij->fi", n, frames.normal_matrix(world))
+    length = np.linalg.norm(n, axis=1)
+    return np.where(length[:, None] > 0, n / np.maximum(length, 1e-300)[:, None], 0.0)
 
 
 def receivers_at(obj, depsgraph, matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

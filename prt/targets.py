@@ -155,7 +155,23 @@ def texel_points(samples: texels.TexelSamples, positions: npt.ArrayLike, triangl
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     length, normals = sh.lengths_and_units(samples.interpolate(corner_normals))
     valid = length > 1e-6
-    return samples.interpolate(p[t]), np.where(valid[:, None], normals, 0.0), valid
+    return _on_smooth_surface(samples, p[t], corner_normals), np.where(valid[:, None], normals, 0.0), valid
+
+
+def _on_smooth_surface(samples: texels.TexelSamples, corners: np.ndarray, corner_normals: npt.ArrayLike) -> np.ndarray:
+    """The samples' points lifted from their flat triangles onto the smooth surface the
+    corner normals describe (Hanika 2021, "Hacking the shadow terminator", as Cycles
+    offsets its shadow rays): each corner's tangent plane pulls the point up to it where
+    the point lies below, blended by the barycentrics. A flat face (its corners' normals
+    its own) and a concave one stay where they are. Without it a texel of a low-poly
+    sphere near the terminator shadows itself: its smooth normal faces the light, its
+    flat triangle does not."""
+    point = samples.interpolate(corners)
+    v = corners[samples.triangles]  # (S, 3, 3)
+    _, n = sh.lengths_and_units(np.asarray(corner_normals, dtype=np.float64)[samples.triangles].reshape(-1, 3))
+    n = n.reshape(v.shape)
+    below = np.minimum(np.einsum("skd,skd->sk", point[:, None, :] - v, n), 0.0)
+    return point - np.einsum("sk,sk,skd->sd", samples.barycentric, below, n)
 
 
 def group(parts: list, occluder_positions: npt.ArrayLike | None = None,

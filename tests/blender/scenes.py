@@ -262,11 +262,12 @@ def smooth_rgb(width=128, height=128):
                      0.5 + 0.4 * np.sin(2 * np.pi * (u + v))], axis=-1)
 
 
-def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE", color_only=False):
+def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE", color_only=False,
+                      direct_only=False):
     """(size, size, 3) float64 outgoing radiance of ``obj``'s texels in its active UV map
     (or ``uv_map``), rows from the bottom: Cycles' DIFFUSE image bake (direct + indirect
     + colour, margin 0), the reference a texel bake is held to; ``color_only``: the
-    albedo (the COLOR pass alone); or another ``kind`` (EMIT: what its material emits)."""
+    albedo (the COLOR pass alone); ``direct_only``: no bounces; or another ``kind`` (EMIT: what its material emits)."""
     image = bpy.data.images.new(f"Cycles {obj.name}", size, size, float_buffer=True)
     tree = obj.material_slots[0].material.node_tree
     node = tree.nodes.new("ShaderNodeTexImage")
@@ -280,7 +281,8 @@ def cycles_image_bake(scene, obj, size, samples=256, uv_map=None, kind="DIFFUSE"
     scene.cycles.use_adaptive_sampling = False
     bake = scene.render.bake
     bake.target, bake.margin = "IMAGE_TEXTURES", 0
-    bake.use_pass_direct = bake.use_pass_indirect = not color_only
+    bake.use_pass_direct = not color_only
+    bake.use_pass_indirect = not (color_only or direct_only)
     bake.use_pass_color = True
     select_only(obj)
     assert bpy.ops.object.bake(type=kind) == {"FINISHED"}
@@ -329,3 +331,15 @@ def image_error(ours, cycles, mask) -> tuple[float, float]:
     ((res, res, 3) each): the mean absolute RGB difference over Cycles' mean radiance."""
     error = (np.abs(ours - cycles).mean(axis=2) / np.maximum(cycles.mean(axis=2), 1e-6))[mask]
     return float(np.median(error)), float(np.percentile(error, 95))
+
+
+def sun_lamp(scene, direction, strength, color=(1.0, 1.0, 1.0), angle=0.0):
+    """A Sun lamp whose light comes from ``direction`` (it shines along its -Z)."""
+    from mathutils import Vector
+    data = bpy.data.lights.new("Sun", "SUN")
+    data.energy, data.color, data.angle = strength, color, angle
+    lamp = bpy.data.objects.new("Sun", data)
+    scene.collection.objects.link(lamp)
+    lamp.rotation_mode = "QUATERNION"
+    lamp.rotation_quaternion = Vector(direction).normalized().to_track_quat("Z", "Y")
+    return lamp

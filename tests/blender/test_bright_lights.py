@@ -45,18 +45,6 @@ def _image_light(scene, rgba, name="Sky with sun"):
     return image
 
 
-def _sun_lamp(scene, direction, strength, color=(1.0, 1.0, 1.0), angle=0.0):
-    """A Sun lamp whose light comes from ``direction`` (it shines along its -Z)."""
-    from mathutils import Vector
-    data = bpy.data.lights.new("Sun", "SUN")
-    data.energy, data.color, data.angle = strength, color, angle
-    lamp = bpy.data.objects.new("Sun", data)
-    scene.collection.objects.link(lamp)
-    lamp.rotation_mode = "QUATERNION"
-    lamp.rotation_quaternion = Vector(direction).normalized().to_track_quat("Z", "Y")
-    return lamp
-
-
 def _world_normals(obj):
     n = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
     obj.data.vertices.foreach_get("normal", n)
@@ -109,7 +97,7 @@ def test_no_lights_when_asked_for_none(scene):
 
 def test_sun_lamps_count_when_visible_rendered_and_asked_for(scene):
     scenes.uniform_world(scene, strength=0.0)
-    lamp = _sun_lamp(scene, (0.0, 0.0, 1.0), 3.0, color=(1.0, 0.5, 0.25))
+    lamp = scenes.sun_lamp(scene, (0.0, 0.0, 1.0), 3.0, color=(1.0, 0.5, 0.25))
     (found,) = _operators().lighting.scene_light(scene, 2).lights
     np.testing.assert_allclose(found.irradiance, [3.0, 1.5, 0.75])
     np.testing.assert_allclose(found.direction, [0.0, 0.0, 1.0], atol=1e-6)
@@ -169,7 +157,7 @@ def test_the_box_shadows_the_floor_where_geometry_says(scene, elevation, azimuth
         obj.rotation_euler = (0.0, 0.0, turn)
     el, az = math.radians(elevation), math.radians(azimuth)
     sun = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    _sun_lamp(scene, sun, 5.0)
+    scenes.sun_lamp(scene, sun, 5.0)
     bpy.context.view_layer.update()  # the lamp's update relights every baked object
     got = scenes.colors(floor.data)[:, 0]
     # In the group's frame (turned by -turn) the box is [-0.4, 0.4]^2 x [0, 0.8].
@@ -203,7 +191,7 @@ def test_turning_the_hdri_the_object_and_the_lamp_relights_as_a_fresh_bake(scene
     """Each change relights at once (no re-bake) and gives what a bake made now gives."""
     scenes.world_with_hdri(scene, "sunrise")
     obj = scenes.suzanne(levels=1)
-    lamp = _sun_lamp(scene, (0.3, -0.5, 0.8), 2.0)
+    lamp = scenes.sun_lamp(scene, (0.3, -0.5, 0.8), 2.0)
     settings = dict(order=3, effects="SHADOWED", rays=1024, seed=3)  # little Monte Carlo noise between bakes
     assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
     changes = [lambda: setattr(scene.prt, "rotation", (0.0, 0.0, 1.1)),
@@ -224,7 +212,7 @@ def test_turning_the_hdri_the_object_and_the_lamp_relights_as_a_fresh_bake(scene
 def test_a_keyframed_sun_plays(scene):
     scenes.uniform_world(scene, strength=0.1)
     obj = scenes.suzanne(levels=1)
-    lamp = _sun_lamp(scene, (0.0, -1.0, 0.3), 3.0)
+    lamp = scenes.sun_lamp(scene, (0.0, -1.0, 0.3), 3.0)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=16) == {"FINISHED"}
     lamp.keyframe_insert("rotation_quaternion", frame=1)
     lamp.rotation_quaternion = (0.5, 0.5, 0.5, 0.5)
@@ -245,7 +233,7 @@ def test_a_sun_lamp_against_cycles_then_turned_without_a_rebake(scene):
     median <= 1.5 %, p95 <= 5 %; the same after the lamp turns, with no new bake."""
     scenes.uniform_world(scene, strength=0.02)
     obj = scenes.suzanne(levels=2, rotation=(0.3, 0.0, 0.5), albedo=0.8)
-    lamp = _sun_lamp(scene, (0.5, -0.7, 0.6), 4.0)
+    lamp = scenes.sun_lamp(scene, (0.5, -0.7, 0.6), 4.0)
     assert bpy.ops.prt.bake(order=4, effects="SHADOWED", rays=256) == {"FINISHED"}
     for turn in (None, (0.8, 0.2, 0.5, 0.3)):
         if turn is not None:
@@ -266,7 +254,7 @@ def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(s
     floor, box = _floor_and_box(scene)
     names = floor.name, box.name  # the objects are gone once the file is opened again
     assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16) == {"FINISHED"}
-    _sun_lamp(scene, (0.4, 0.3, 0.8), 5.0)
+    scenes.sun_lamp(scene, (0.4, 0.3, 0.8), 5.0)
     bpy.context.view_layer.update()
     before = scenes.colors(floor.data)
     path = tmp_path / "shadows.blend"
@@ -308,7 +296,7 @@ def test_a_scene_occluders_modifiers_shadow_after_the_group_is_rebuilt(scene):
     array.count, array.relative_offset_displace = 3, (2.0, 0.0, 0.0)  # copies at x = -1.2, 0, 1.2
     scenes.select_only(floor)
     assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16, use_scene_occluders=True) == {"FINISHED"}
-    _sun_lamp(scene, (0.0, 0.0, 1.0), 5.0)  # straight down: each copy shadows the floor under it
+    scenes.sun_lamp(scene, (0.0, 0.0, 1.0), 5.0)  # straight down: each copy shadows the floor under it
     bpy.context.view_layer.update()
     before = scenes.colors(floor.data)
     positions = scenes.positions(floor.data)

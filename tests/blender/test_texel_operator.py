@@ -129,6 +129,70 @@ def test_a_textures_albedo_at_each_texel_is_cycles_color_bake(scene):
     assert np.ptp(ours, axis=0).min() > 0.5  # not four corner colours blended
 
 
+@pytest.mark.parametrize("smooth", [False, True])
+def test_an_object_of_many_charts_under_a_sun_lamp_is_cycles_image_bake(scene, smooth):
+    """Suzanne (500 faces, a Lightmap Pack chart each) under a Sun lamp alone, shadows
+    only, flat and smooth shaded, against Cycles' direct light at the texels it bakes
+    away from a chart's edge (at a rim Cycles' jittered samples leave the triangle): a
+    flat face shaded with its triangle's own normal, as Cycles does; a smooth one's
+    texels lifted onto the smooth surface, so they do not shadow themselves near the
+    terminator. The error is over the mean radiance."""
+    from scipy import ndimage
+    scenes.uniform_world(scene, strength=0.0)
+    scenes.sun_lamp(scene, (0.4, -0.5, 0.75), 3.0)
+    bpy.ops.mesh.primitive_monkey_add()
+    monkey = bpy.context.active_object
+    if smooth:
+        monkey.data.shade_smooth()
+    scenes.white_diffuse(monkey, (0.8, 0.8, 0.8))
+    scenes.select_only(monkey)
+    assert bpy.ops.prt.lightmap_uv(resolution=256) == {"FINISHED"}
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=256, order=3, rays=64, effects="SHADOWED") == {"FINISHED"}
+    ours = scenes.image_rgb(monkey.data.prt.image).mean(axis=2)
+    cycles = scenes.cycles_image_bake(scene, monkey, 256, samples=64, uv_map="Lightmap", direct_only=True)
+    cycles = cycles.mean(axis=2)
+    inner = ndimage.binary_erosion(cycles > 0, np.ones((3, 3)))
+    error = np.abs(ours - cycles)[inner] / cycles[inner].mean()
+    median, p95 = float(np.median(error)), float(np.percentile(error, 95))
+    print(f"Suzanne, {'smooth' if smooth else 'flat'}, Sun lamp, {inner.sum()} texels: median {median:.2%}, "
+          f"p95 {p95:.2%}, p99 {np.percentile(error, 99):.2%}")
+    assert median <= 0.005 and p95 <= 0.05, (median, p95)
+
+
+def test_a_floor_meeting_a_wall_neither_leaks_nor_darkens(scene):
+    """A thin wall standing on a 4-vertex floor, both texel-baked, under sunrise.exr: the
+    floor against Cycles outside the wall's footprint, and on both sides right at its foot
+    (within three texels), where a leak would light the shadowed side."""
+    scenes.world_with_hdri(scene, "sunrise")
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    floor = bpy.context.active_object
+    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, 0.5))
+    wall = bpy.context.active_object
+    wall.scale = (2.0, 0.1, 1.0)
+    bpy.ops.object.transform_apply(scale=True)
+    scenes.white_diffuse(wall, (0.8, 0.8, 0.8))
+    scenes.select_only(wall)
+    assert bpy.ops.prt.lightmap_uv(resolution=256) == {"FINISHED"}
+    scenes.select_only(floor, wall)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=TEXELS, order=6, rays=512, bounces=4,
+                            effects="INTERREFLECTED") == {"FINISHED"}
+    ours = scenes.image_rgb(floor.data.prt.image)
+    cycles = scenes.cycles_image_bake(scene, floor, TEXELS)
+    texel = 4.0 / TEXELS
+    centre = (np.arange(TEXELS) + 0.5) * texel - 2.0
+    x, y = np.meshgrid(centre, centre)
+    outside = (np.abs(x) > 1.0 + texel) | (np.abs(y) > 0.05 + texel)
+    at_foot = outside & (np.abs(x) < 1.0) & (np.abs(y) < 0.05 + 3 * texel)
+    median, p95 = scenes.image_error(ours, cycles, outside)
+    near_median, _ = scenes.image_error(ours, cycles, at_foot)
+    print(f"floor and wall: median {median:.2%}, p95 {p95:.2%}; at the wall's foot median {near_median:.2%}, "
+          f"mean {ours[at_foot].mean():.3f} against Cycles' {cycles[at_foot].mean():.3f}")
+    assert median <= 0.02 and p95 <= 0.08, (median, p95)
+    assert near_median <= 0.06
+    assert ours[at_foot].mean() <= 1.02 * cycles[at_foot].mean()  # no light through the wall
+
+
 def _bad_uv(kind):
     """A 4 x 4 grid with a UV map unfit for texels in the way ``kind`` says."""
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=4, y_subdivisions=4, size=2.0)
