@@ -31,7 +31,6 @@ class Kind(enum.Enum):
     BAD_PIXELS = "bad pixels"        # the lighting image was mended where it matters (a warning)
     LIGHTING = "lighting"            # the scene's lighting cannot be read
     NO_SHADOWS = "no shadows"        # the objects baked with it are gone: its bright lights cast no shadow
-    TEXELS = "texels"                # a texel bake, where only a vertex bake can go (the glTF export, for now)
     FAILED = "failed"                # a relight raised (a bug): the traceback is the text
 
 

@@ -46,8 +46,8 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..prt import gltf
-from . import export_looks, lighting, live, mesh_io
+from ..prt import gltf, gltf_texels
+from . import export_looks, export_texels, lighting, live, mesh_io
 from .baked import Kind, Problem, object_mode_poll, one_user_per_mesh, stale_problem
 
 COLOR_NAME = "PRT_export"  # no leading "_": the exporter would also write it as a custom attribute
@@ -93,9 +93,6 @@ def object_problem(obj, include_transfer: bool):
     if mesh.library is not None or obj.library is not None:
         return Problem(Kind.LINKED, obj.name, f"{obj.name}: linked from a library, so the export cannot add its "
                                               "temporary data; make it local")
-    if mesh.prt.target == "TEXELS":
-        return Problem(Kind.TEXELS, obj.name, f"{obj.name}: baked at texels, which the glTF export does not write "
-                                              "yet; leave it out of the export or bake it at its vertices")
     if include_transfer and gltf.EXTRAS_KEY in obj.keys():
         return Problem(Kind.PROPERTY_CLASH, obj.name,
                        f"{obj.name}: has a custom property '{gltf.EXTRAS_KEY}' of its own, where the export writes "
@@ -136,15 +133,17 @@ def extras_for(obj, settings, light_world, exposure: float, lamps=()) -> dict:
     rec = obj.data.prt
     lights = [gltf.ExportedLight(light.direction, light.irradiance, light.angle, light.source, not light.lamp,
                                  lamp.name) for lamp, light in lamps]
+    common = dict(order=rec.order, channels=rec.channels, light_world=light_world,
+                  rotation_euler_xyz=tuple(settings.rotation), object_matrix=np.array(obj.matrix_world),
+                  strength=settings.strength, source=settings.light_source, exposure=exposure, lights=lights)
+    if rec.target == "TEXELS":  # its block is added with its buffer views, after the exporter
+        return gltf.extras(**common, attributes=[], texels={})
     bounce = []
     if rec.bounces and obj.data.attributes.get(mesh_io.coefficient_name(0, mesh_io.BOUNCE_PREFIX)):
         bounce = [mesh_io.coefficient_name(j, mesh_io.BOUNCE_PREFIX).upper() for j in range(rec.order ** 2)]
     albedo = mesh_io.ALBEDO_ATTRIBUTE.upper() if obj.data.attributes.get(mesh_io.ALBEDO_ATTRIBUTE) else ""
     normal = mesh_io.NORMAL_ATTRIBUTE.upper() if obj.data.attributes.get(mesh_io.NORMAL_ATTRIBUTE) else ""
-    return gltf.extras(order=rec.order, channels=rec.channels, attributes=transfer_attributes(rec.order),
-                       light_world=light_world, rotation_euler_xyz=tuple(settings.rotation),
-                       object_matrix=np.array(obj.matrix_world), strength=settings.strength,
-                       source=settings.light_source, exposure=exposure, lights=lights, albedo_attribute=albedo,
+    return gltf.extras(**common, attributes=transfer_attributes(rec.order), albedo_attribute=albedo,
                        normal_attribute=normal, bounce_attributes=bounce)
 
 
@@ -273,9 +272,10 @@ def run_exporter(path: str, options: dict) -> None:
         raise ExportError(f"Blender's glTF exporter returned {result}; nothing was written")
 
 
-def write_glb(path: str, options: dict, looks: gltf.Looks) -> None:
+def write_glb(path: str, options: dict, looks: gltf.Looks, texels=()) -> None:
     """Blender's exporter into ``path``, then every material made unlit as ``looks`` says
-    and the lights made optional (COLOR_0 holds their light already)."""
+    and the lights made optional (COLOR_0 holds their light already); the texel bakes'
+    light textures and layers (``export_texels``) added."""
     run_exporter(path, options)
 
     def edit(document):
@@ -283,9 +283,11 @@ def write_glb(path: str, options: dict, looks: gltf.Looks) -> None:
         gltf.lights_optional(document)
 
     gltf.rewrite_glb_json(path, edit)
+    if texels:
+        gltf_texels.rewrite_glb(path, lambda document, binary: export_texels.add_to(document, binary, texels))
 
 
-def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None) -> None:
+def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=()) -> None:
     """The exporter wrote what this export promises for every object: COLOR_0 (and the
     _PRT attributes and extras), unlit materials with the textures ``plan`` names, and
     every bright light as a directional light; ExportError naming what is missing
@@ -294,7 +296,11 @@ def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=Non
         written = gltf.read_glb_json(path)
     except gltf.GltfError as err:
         raise ExportError(f"Blender's glTF exporter did not write a readable .glb ({err}); nothing was saved") from err
-    for obj in objects:
+    for export in texels:
+        lacking = export_texels.missing(written, export, include_transfer)
+        if lacking:
+            raise ExportError(f"Blender's glTF exporter left out {lacking}; nothing was saved")
+    for obj in (o for o in objects if o.data.prt.target != "TEXELS"):
         wanted = ["COLOR_0"] + (transfer_attributes(obj.data.prt.order) if include_transfer else [])
         lacking = gltf.missing_from_export(written, obj.name, wanted, include_transfer)
         if lacking:
@@ -374,12 +380,16 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         objects, notes = choose_objects(context, self.use_selection)
         check_objects(objects, self.include_transfer)
         scene = context.scene
-        plan = export_looks.plan(objects, scene.prt.color_output)
+        texel_objects = [o for o in objects if o.data.prt.target == "TEXELS"]
+        plan = export_looks.plan([o for o in objects if o not in texel_objects], scene.prt.color_output)
         options = exporter_options(self.include_transfer, plan.export_materials)
         scene_light = lighting.scene_light(scene, max(o.data.prt.order for o in objects))
         notes += [str(p) for p in (scene_light.problem(),) if p] + plan.notes
         users, shared = one_user_per_mesh(objects)  # a mesh holds one set of colours
-        lit = [(obj, object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name])) for obj in users]
+        lit = [(obj, object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name])) for obj in users
+               if obj not in texel_objects]
+        texels = [export_texels.prepare(obj, scene_light, exposure, self.include_transfer) for obj in users
+                  if obj in texel_objects]
         light = scene_light.coefficients
         context.view_layer.update()  # the user's own pending changes relight as usual
         with contextlib.ExitStack() as undo:
@@ -395,9 +405,11 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
             for obj in objects if self.include_transfer else ():
                 temporary_extras(obj, extras_for(obj, scene.prt, light, exposure, lamps), undo)
             temporary_selection(context.view_layer, list(objects) + [lamp for lamp, _ in lamps], undo)
-            gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks),
+            gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels),
                                   lambda tmp: check_written(tmp, objects, self.include_transfer,
-                                                            [lamp for lamp, _ in lamps], plan))
+                                                            [lamp for lamp, _ in lamps], plan, texels))
+        notes += [f"{name}: baked at texels, exported as its light texture (the radiance) through its lightmap UV "
+                  "map" for name in (t.name for t in texels)]
         return path, lit, notes + [str(p) for p in shared], export_looks.looks_note(plan)
 
 

@@ -205,8 +205,9 @@ def pixels(rgb: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None) -> 
     return out
 
 
-def has_texels(mesh) -> bool:
-    return _PREFIX + "transfer" in mesh
+def has(mesh, name: str = "transfer") -> bool:
+    """Whether the texel array ``name`` is stored on ``mesh``."""
+    return _PREFIX + name in mesh
 
 
 # ------------------------------------------------------------------- the light image

@@ -35,13 +35,17 @@ from . import frames, relight, sh
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "EXTRAS_KEY", "GltfError", "Color0", "ExportedLight", "color_0",
            "clamp_report", "extras", "read_glb_json", "missing_from_export", "missing_lights", "Looks", "UNLIT",
-           "show_unlit", "lights_optional", "rewrite_glb_json", "unlit_problem", "target_path", "write_atomically"]
+           "show_unlit", "lights_optional", "rewrite_glb_json", "write_glb", "glb_chunks", "unlit_problem",
+           "target_path", "write_atomically"]
 
 FORMAT = "prt-bake"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 EXTRAS_KEY = "prt"
 
-CHANGES = ("version 2: light.local, light.world and light.environment hold the environment without its bright "
+CHANGES = ("version 3: target says where the transfer is: 'vertices' (the attributes, as before) or 'texels' "
+           "(texels: the lightmap's TEXCOORD, the light image, and the transfer as float16 layers in buffer views; "
+           "attributes is then empty). "
+           "version 2: light.local, light.world and light.environment hold the environment without its bright "
            "lights (suns taken out of the HDRI) and Sun lamps; each of those is an entry of lights and a "
            "KHR_lights_punctual directional light. A version 1 reader, which knows only light.*, shows the "
            "environment without them: add lights_radiance. Version 1 had no lights, albedo_attribute, "
@@ -70,6 +74,14 @@ LIGHT_ABOUT = (
     "Rotation: [0, 0, t] turns the lookup by t about Blender's Z, so the environment's features move by -t); "
     "local = M(object_rotation^T) world, in this node's frame (object_rotation: the node's world rotation in "
     "Blender's axes, rows; a mirrored node's is minus its orthogonal part); strength: the PRT strength")
+
+
+def _packing(names: Sequence[str], channels: int, texels: bool) -> str:
+    kind = ("one transfer for R, G and B alike" if channels == 1 else "the transfer of the R, G and B channels")
+    if texels:
+        return f"texels.transfer: float16 layers (texels.layout), {kind}"
+    return (f"attribute {names[0][:-3]}NNN (NNN = j, 3 digits) holds coefficient j of the vertex's transfer, float32; "
+            + ("SCALAR: " if channels == 1 else "VEC3: ") + kind)
 
 
 class GltfError(ValueError):
@@ -134,7 +146,7 @@ class ExportedLight:
 def extras(*, order: int, channels: int, attributes: Sequence[str], light_world: npt.ArrayLike,
            rotation_euler_xyz: Iterable[float], object_matrix: npt.ArrayLike, strength: float, source: str,
            exposure: float, lights: Sequence[ExportedLight] = (), albedo_attribute: str = "",
-           normal_attribute: str = "", bounce_attributes: Sequence[str] = ()) -> dict:
+           normal_attribute: str = "", bounce_attributes: Sequence[str] = (), texels: dict | None = None) -> dict:
     """The node's ``extras.prt`` (JSON-ready).
 
     ``attributes``: the glTF names of the transfer attributes, coefficient j first;
@@ -144,11 +156,15 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
     the PRT strength (already in the light); ``exposure`` in stops (in none of the light
     rows); ``albedo_attribute`` and ``bounce_attributes`` the glTF names of the albedo
     (VEC3) and of the part of the transfer bounces added (coefficient j first; none
-    without bounces)."""
+    without bounces); ``texels`` a texel bake's block (``prt.gltf_texels.add_texel_bake``),
+    its transfer then in buffer views and ``attributes`` empty."""
     order = sh.check_order(order)
     n2 = order * order
     names = list(attributes)
-    if len(names) != n2:
+    if texels is not None:
+        if names or bounce_attributes or albedo_attribute or normal_attribute:
+            raise GltfError("a texel bake's transfer is in its texels block, not in attributes")
+    elif len(names) != n2:
         raise GltfError(f"attributes must name {n2} transfer attributes (order {order}), got {len(names)}")
     if channels not in (1, 3):
         raise GltfError(f"channels must be 1 (grey) or 3 (RGB), got {channels!r}")
@@ -165,9 +181,9 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
         "coefficients": n2,
         "channels": channels,
         "attributes": names,
-        "packing": (f"attribute {names[0][:-3]}NNN (NNN = j, 3 digits) holds coefficient j of the vertex's transfer, "
-                    "float32; " + ("SCALAR: one transfer for R, G and B alike" if channels == 1 else
-                                   "VEC3: the transfer of the R, G and B channels")),
+        "target": "texels" if texels is not None else "vertices",
+        "texels": texels,
+        "packing": _packing(names, channels, texels is not None),
         "sh": {**sh.CONVENTION, "frame": FRAME},
         "light": {
             "local": _rows(relight.light_in_local_frame(world, object_rotation)),
@@ -356,7 +372,7 @@ def unlit_problem(document: dict, node_name: str, textured: Collection[str] = ()
     return ""
 
 
-def _chunks(data: bytes) -> list:
+def glb_chunks(data: bytes) -> list:
     """[(type, payload)] of a .glb's chunks; GltfError if it is not one."""
     if len(data) < 20 or data[:4] != b"glTF":
         raise GltfError("not a binary glTF (.glb) file")
@@ -374,12 +390,18 @@ def rewrite_glb_json(path: str, edit: Callable[[dict], None]) -> None:
     """Apply ``edit`` to the JSON of the .glb at ``path`` and write it back in place,
     the binary chunk as it was (call it on a temporary file: see write_atomically)."""
     with open(path, "rb") as f:
-        chunks = _chunks(f.read())
+        chunks = glb_chunks(f.read())
     document = json.loads(chunks[0][1])
     edit(document)
+    write_glb(path, document, chunks[1:])
+
+
+def write_glb(path: str, document: dict, chunks: Sequence[tuple[bytes, bytes]]) -> None:
+    """Write ``document`` as a .glb's JSON chunk followed by ``chunks`` ((type, payload),
+    each payload already 4-byte aligned)."""
     body = json.dumps(document, separators=(",", ":")).encode()
     body += b" " * (-len(body) % 4)  # the JSON chunk is padded with spaces to 4 bytes
-    parts = [(b"JSON", body)] + chunks[1:]
+    parts = [(b"JSON", body)] + list(chunks)
     total = 12 + sum(8 + len(payload) for _, payload in parts)
     with open(path, "wb") as f:
         f.write(struct.pack("<4sII", b"glTF", 2, total))

@@ -147,7 +147,7 @@ def test_transfer_travels_in_prt_attributes_and_extras(baked, tmp_path):
         names = [f"_PRT_{j:03d}" for j in range(n2)]
         assert glb.custom_attributes(obj.name) == set(names) | {"_PRT_ALBEDO", "_PRT_NORMAL"}  # no bounced part
         prt = glb.extras(obj.name)["prt"]
-        assert prt["format"] == "prt-bake" and prt["version"] == 2
+        assert prt["format"] == "prt-bake" and prt["version"] == 3
         assert prt["lights"] == [] and prt["albedo_attribute"] == "_PRT_ALBEDO" and prt["bounce_attributes"] == []
         assert (prt["order"], prt["coefficients"], prt["channels"], prt["attributes"]) == (
             rec.order, n2, rec.channels, names)
@@ -245,7 +245,7 @@ def test_bright_lights_leave_as_directional_lights_and_relight_from_the_file(sce
     (entry,) = prt["lights"]
     np.testing.assert_allclose(entry["direction_world"], sun.direction, atol=1e-12)
     np.testing.assert_allclose(entry["irradiance"], sun.irradiance, rtol=1e-12)
-    assert entry["turns_with_environment"] and prt["version"] == 2
+    assert entry["turns_with_environment"] and prt["version"] == 3
     assert (prt["bounce_attributes"] != []) is bool(bounces) and prt["albedo_attribute"] == "_PRT_ALBEDO"
     # KHR_lights_punctual: a directional light shines along its node's -Z.
     khr = glb.gltf.extensions["KHR_lights_punctual"]["lights"]

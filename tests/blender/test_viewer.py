@@ -270,7 +270,7 @@ def test_an_extracted_sun_is_a_three_js_light_that_turns_with_the_environment(vi
     albedo / pi * E * (n . l) facing it."""
     load, sun = viewed["report"]["sunrise"], viewed["sunrise"]
     assert load["errors"] == [] and "error" not in load, (load.get("error"), load["errors"])
-    assert load["info"]["version"] == 2
+    assert load["info"]["version"] == 3
     mesh = _mesh(load, sun["name"])
     local = to_blender(np.array(mesh["positions"]).reshape(-1, 3))
     for k, expected in enumerate(sun["expected"]):

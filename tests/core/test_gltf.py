@@ -53,7 +53,8 @@ def test_extras_carry_the_schema_and_are_json():
     light, extras = _extras(order=3, channels=3)
     assert json.loads(json.dumps(extras)) == extras
     assert (extras["format"], extras["version"], extras["order"], extras["coefficients"], extras["channels"]) == (
-        "prt-bake", 2, 3, 9, 3)
+        "prt-bake", 3, 3, 9, 3)
+    assert extras["target"] == "vertices" and extras["texels"] is None
     assert extras["attributes"][0] == "_PRT_000" and extras["attributes"][-1] == "_PRT_008"
     assert extras["packing"].startswith("attribute _PRT_NNN") and "VEC3" in extras["packing"]
     assert extras["sh"]["first_nine"] == sh.CONVENTION["first_nine"] and "frame" in extras["sh"]

@@ -1,9 +1,9 @@
-// Reading PRT Bake's node extras (extras.prt, schema versions 1 and 2; see the README's
+// Reading PRT Bake's node extras (extras.prt, schema versions 1 to 3; see the README's
 // "glTF export" and prt/gltf.py): everything here is checked, so a bad file gets a
 // message instead of a blank canvas.
 
 export const FORMAT = "prt-bake";
-export const VERSIONS = [1, 2];
+export const VERSIONS = [1, 2, 3];
 
 export class PrtFormatError extends Error {}
 
@@ -18,9 +18,12 @@ export function readPrt(extras, name) {
   const fail = (why) => { throw new PrtFormatError(`${name}: ${why}`); };
   if (!Number.isInteger(prt.version)) fail("extras.prt has no version");
   if (prt.version > Math.max(...VERSIONS)) {
-    fail(`made by a newer PRT Bake (format version ${prt.version}); this viewer reads versions ${VERSIONS.join(" and ")}`);
+    fail(`made by a newer PRT Bake (format version ${prt.version}); this viewer reads versions ${VERSIONS.join(", ")}`);
   }
   if (!VERSIONS.includes(prt.version)) fail(`format version ${prt.version} is unknown`);
+  if (prt.version >= 3 && prt.target === "texels") {
+    fail("baked at texels: shown with its light texture as baked; this viewer does not relight texel bakes yet");
+  }
   const order = prt.order, n2 = order * order;
   if (!Number.isInteger(order) || order < 1 || order > 30) fail(`SH order ${order} is not one this viewer relights (1 to 30)`);
   if (prt.channels !== 1 && prt.channels !== 3) fail(`channels must be 1 or 3, not ${prt.channels}`);
