@@ -400,6 +400,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                 options[_LIGHTS_OPTION] = True
             for obj, color in lit:
                 temporary_colors(obj.data, color.rgb, undo)
+            for obj in texel_objects:
+                export_texels.temporary_without_arrays(obj.data, undo)
             for obj in objects if plan.export_materials != "NONE" else ():
                 export_looks.temporary_own_materials(obj, undo)
             for obj in objects if self.include_transfer else ():

@@ -96,3 +96,10 @@ def missing(document: dict, export: TexelExport, include_transfer: bool) -> str:
         if any(name not in block for name in export.arrays):
             return f"the texel transfer of {export.name}"
     return ""
+
+
+def temporary_without_arrays(mesh, undo) -> None:
+    """Take the texel arrays off ``mesh`` for the exporter (it would write them as JSON
+    extras); ``undo`` (an ExitStack) puts them back."""
+    taken = texel_io.take_all(mesh)
+    undo.callback(texel_io.put_all, mesh, taken)

@@ -165,6 +165,26 @@ def write(mesh, arrays: dict) -> None:
             mesh[key] = np.ascontiguousarray(values, dtype=dtype).ravel()
 
 
+def take_all(mesh) -> dict:
+    """Remove every texel array from ``mesh`` and return them (name -> a copy), for
+    ``put_all`` to put back: Blender's glTF exporter writes a mesh's custom properties
+    as JSON extras, and a texel bake's arrays would be hundreds of MB of numbers there."""
+    taken = {}
+    for name, (dtype, _) in _ARRAYS.items():
+        stored = mesh.get(_PREFIX + name)
+        if stored is not None:
+            taken[name] = np.array(np.frombuffer(stored, dtype=dtype) if hasattr(stored, "typecode") else stored,
+                                   dtype=dtype)
+            del mesh[_PREFIX + name]
+    return taken
+
+
+def put_all(mesh, taken: dict) -> None:
+    """Put back what ``take_all`` took."""
+    for name, values in taken.items():
+        mesh[_PREFIX + name] = values
+
+
 def clear(mesh) -> None:
     """Remove every texel array (a vertex bake replaces a texel bake)."""
     write(mesh, {})

@@ -13,7 +13,9 @@ image bake, and what a texel bake costs in memory and in the .blend.
    our texel bake of floor and cube (order 6, 512 rays, up to 4 bounces) against
    Cycles' DIFFUSE image bake of the floor alone at the same resolution (CPU, 2
    threads), at 256 samples (the tests' reference) and at 64. Aim: >= 10x.
-3. Memory and file size per resolution and order (grey, no bounces): the arrays kept on
+3. The browser viewer on that plane's export: ms per turn, and ms for lightmap()
+   (aim <= 2 ms per change at 1024 x 1024 in headless Chromium).
+4. Memory and file size per resolution and order (grey, no bounces): the arrays kept on
    the mesh, the light image, and the .blend's growth when saved.
 
 Prints tables and writes tests/bench/results/texel_bench.json with its provenance.
@@ -91,6 +93,24 @@ def relight_speed(resolution=1024, order=5):
             "product_ms": float(np.median(product) * 1e3), "image_write_ms": float(np.median(write) * 1e3)}
 
 
+def viewer_speed(resolution=1024, order=5):
+    """The browser viewer on a texel bake of a fully covered plane: ms per turn of the
+    environment (the SH rotation and the uniforms: the relight itself), and ms for
+    lightmap() (every texel's sum on the GPU, rendered into a float target and read
+    back), in headless Chromium with SwiftShader (software WebGL on the CPU's 2 cores)."""
+    import bpy
+
+    import gltf_readers
+    _plane(resolution, order)
+    folder = pathlib.Path(tempfile.mkdtemp())
+    path = folder / "plane.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    bench = gltf_readers.browser_viewer({"benches": [{"file": str(path), "updates": 30}]}, folder)["benches"][0]
+    turns = bench["javascript"]
+    return {"turn_ms": float(np.median(turns)), "lightmap_ms": float(np.median(bench["lightmapMs"][0])),
+            "file_mib": path.stat().st_size / 2**20, "user_agent": bench.get("userAgent", "")}
+
+
 def bake_against_cycles(resolution=512):
     import bpy
 
@@ -160,6 +180,9 @@ def main():
         resolution, order = key.split("_")
         print(f"{resolution:>10} {order:>5} {s['arrays_mib']:10.1f} {s['image_mib']:9.1f} "
               f"{s['file_growth_mib']:17.1f} {s['file_growth_varied_mib']:18.1f}")
+    v = figures["viewer_1024_order5_grey"] = viewer_speed()
+    print(f"viewer, 1024 x 1024 texels, order 5, grey ({v['file_mib']:.0f} MiB .glb): {v['turn_ms']:.2f} ms per turn "
+          f"(uniforms), lightmap() {v['lightmap_ms']:.0f} ms (every texel on SwiftShader, read back)")
     c = figures["cube_on_floor_512"] = bake_against_cycles()
     print(f"cube on floor, 512 x 512, sunrise: ours {c['ours_s']:.1f} s ({c['ours_texels']:,} texels; "
           f"{c['ours_summary']}); Cycles 256 samples {c['cycles_256_s']:.1f} s "

@@ -53,6 +53,10 @@ def test_the_export_is_valid_and_any_viewer_shows_the_light_image(exported):
     path, floor, cube = exported
     report = gltf_readers.validate(str(path))[0]
     assert report["errors"] == 0, report["messages"][:5]
+    # The arrays kept on the mesh are not written as JSON extras, and are back on it.
+    assert b"_prt_texel_" not in path.read_bytes()
+    assert {k for k in floor.data.keys() if k.startswith("_prt_texel_")} >= {"_prt_texel_transfer",
+                                                                                "_prt_texel_pixel_row"}
     glb = gltf_readers.Glb(path)
     for obj in (floor, cube):
         prt = glb.extras(obj.name)["prt"]
@@ -101,3 +105,38 @@ def test_the_transfer_layers_are_the_stored_transfer_in_half_floats(exported):
           f"{np.abs(eight @ light - exact).max() / mean:.2e}")
     assert np.abs(halved - exact).max() <= 1e-3 * mean < np.abs(eight @ light - exact).max()
 
+
+
+def test_the_browser_viewer_relights_texels_as_blender_does(scene, tmp_path):
+    """The floor and cube, texel-baked (light extraction off: the environment's SH alone,
+    which the page relights per pixel), exported with the transfer, opened in headless
+    Chromium: its lightmap() at two turns equals Blender's light image at the same turns
+    at every covered texel (within 1e-3 of the mean), and not at the opposite turn."""
+    floor, cube = scenes.cube_on_floor(scene, "forest", TEXELS)
+    scene.prt.light_extraction = "NONE"
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=TEXELS, order=4, rays=64, bounces=1) == {"FINISHED"}
+    path = tmp_path / "texels.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    angles = [0.7, 2.4]
+    expected = {}
+    for angle in angles + [angle + np.pi for angle in angles]:
+        scene.prt.rotation = (0.0, 0.0, angle)
+        expected[angle] = {o.name: scenes.image_rgb(o.data.prt.image).reshape(-1, 3) for o in (floor, cube)}
+    report = gltf_readers.browser_viewer({"loads": [{"file": str(path), "angles": angles}]}, tmp_path)
+    load = report["loads"][0]
+    assert "error" not in load and load["errors"] == [], (load.get("error"), load["errors"])
+    for mesh in load["meshes"]:
+        assert mesh["target"] == "texels"
+        obj = bpy.data.objects[mesh["name"]]
+        texel = np.frombuffer(obj.data["_prt_texel_texel"], np.int32)
+        for k, angle in enumerate(angles):
+            page = mesh["lightmaps"][k]
+            assert (page["width"], page["height"]) == (TEXELS, TEXELS)
+            got = np.array(page["data"]).reshape(-1, 4)[texel, :3]
+            want = expected[angle][obj.name][texel]
+            scale = np.abs(want).mean()
+            error = np.abs(got - want).max() / scale
+            opposite = np.abs(got - expected[angle + np.pi][obj.name][texel]).max() / scale
+            print(f"{obj.name} at {angle}: the page's lightmap within {error:.1e} of Blender's (opposite turn "
+                  f"{opposite:.1e})")
+            assert error <= 1e-3 < 0.05 <= opposite

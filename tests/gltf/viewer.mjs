@@ -8,7 +8,8 @@
 //                       "overtaken": bool (first open it twice at once)}],
 //            "benches": [{"file": path, "updates": N}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
-// window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors,
+// window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors (a
+// texel bake's lightmap too),
 // the lights (info().lights) and a screenshot if asked; "screenshot" is taken last.
 // out.json per load: the summary or the error, the page's message, info(), each mesh's
 // positions and colours per angle, and any page errors. Each bench turns the
@@ -124,6 +125,10 @@ async function runLoad(load, i) {
       const info = await page.evaluate((a) => window.prtViewer.setRotation(a), angle);
       for (const m of result.meshes) {
         m.colors.push(m.prt ? await page.evaluate((j) => window.prtViewer.vertexColors(j), m.index) : null);
+        if (m.target === "texels") {
+          m.lightmaps = m.lightmaps || [];
+          m.lightmaps.push(await page.evaluate((j) => window.prtViewer.lightmap(j), m.index));
+        }
         m.relightMs.push(info.relightMs);
       }
       result.lights.push(info.lights);

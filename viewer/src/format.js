@@ -21,13 +21,12 @@ export function readPrt(extras, name) {
     fail(`made by a newer PRT Bake (format version ${prt.version}); this viewer reads versions ${VERSIONS.join(", ")}`);
   }
   if (!VERSIONS.includes(prt.version)) fail(`format version ${prt.version} is unknown`);
-  if (prt.version >= 3 && prt.target === "texels") {
-    fail("baked at texels: shown with its light texture as baked; this viewer does not relight texel bakes yet");
-  }
+  const texels = prt.version >= 3 && prt.target === "texels";
   const order = prt.order, n2 = order * order;
   if (!Number.isInteger(order) || order < 1 || order > 30) fail(`SH order ${order} is not one this viewer relights (1 to 30)`);
   if (prt.channels !== 1 && prt.channels !== 3) fail(`channels must be 1 or 3, not ${prt.channels}`);
-  if (!Array.isArray(prt.attributes) || prt.attributes.length !== n2) fail(`it must name ${n2} transfer attributes`);
+  if (texels) checkTexels(prt.texels, n2 * prt.channels, fail);
+  else if (!Array.isArray(prt.attributes) || prt.attributes.length !== n2) fail(`it must name ${n2} transfer attributes`);
   const light = prt.light || {};
   if (!isRows(light.environment, n2)) fail(`light.environment must hold ${n2} rows of [R, G, B]`);
   const rotation = light.rotation_euler_xyz;
@@ -41,7 +40,8 @@ export function readPrt(extras, name) {
   const bounce = prt.version >= 2 && Array.isArray(prt.bounce_attributes) ? prt.bounce_attributes : [];
   if (bounce.length && bounce.length !== n2) fail(`bounce_attributes must name ${n2} attributes or none`);
   return {
-    version: prt.version, order, n2, channels: prt.channels,
+    version: prt.version, order, n2, channels: prt.channels, target: texels ? "texels" : "vertices",
+    texels: texels ? prt.texels : null,
     attributes: prt.attributes.map((a) => String(a).toLowerCase()),
     environment: light.environment.slice(0, n2).map((r) => r.map(Number)),
     rotation: rotation.map(Number),
@@ -55,6 +55,21 @@ export function readPrt(extras, name) {
     exposure: Number.isFinite(prt.exposure) ? prt.exposure : 0,
     source: String(light.source || ""),
   };
+}
+
+/** A texel bake's block: its resolution, TEXCOORD and the transfer's layers (enough for
+ *  ``values`` values a texel), each a buffer view. */
+function checkTexels(block, values, fail) {
+  if (!block || typeof block !== "object") fail("extras.prt.texels is missing");
+  if (!Number.isInteger(block.resolution) || block.resolution < 1) fail("texels.resolution is not a size");
+  if (!Number.isInteger(block.texcoord) || block.texcoord < 0) fail("texels.texcoord is not a TEXCOORD index");
+  const layers = Math.ceil(values / 4);
+  for (const key of ["transfer", "bounced", "albedo_normal"]) {
+    const entry = block[key];
+    if (entry === undefined && key !== "transfer") continue;
+    if (!entry || !Number.isInteger(entry.bufferView) || !Number.isInteger(entry.layers)) fail(`texels.${key} names no buffer view`);
+    if (key !== "albedo_normal" && entry.layers !== layers) fail(`texels.${key} must have ${layers} layers, not ${entry.layers}`);
+  }
 }
 
 /** The transfer of one primitive, packed per vertex as the relight reads it:

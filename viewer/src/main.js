@@ -80,6 +80,10 @@ async function start() {
   window.prtViewer.setExposure = (stops) => { viewer.setExposure(stops); showState(); return viewer.info(); };
   window.prtViewer.vertexColors = (index) => viewer.vertexColors(index);
   window.prtViewer.vertexPositions = (index) => viewer.vertexPositions(index);
+  window.prtViewer.lightmap = (index) => {
+    const map = viewer.lightmap(index);
+    return map && { width: map.width, height: map.height, data: Array.from(map.data) };
+  };
   window.prtViewer.info = () => ({ ...viewer.info(), simd });
   window.prtViewer.message = () => $("message").textContent;
   window.prtViewer.benchmark = (updates) => viewer.benchmark(updates);

@@ -11,6 +11,7 @@ import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import * as sh from "./sh.js";
 import { PrtFormatError, packTransfer, readPrt } from "./format.js";
 import { Relighter } from "./relight.js";
+import { TexelRelight, texelViews } from "./texels.js";
 
 // Blender (x, y, z) -> glTF (x, z, -y), as a matrix acting on Blender column vectors.
 const C = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
@@ -132,8 +133,12 @@ export class PrtViewer {
       throw new LoadError(`This is not a glTF file this viewer can read (${err.message || err}); `
         + "export it again with File > Export > PRT Bake glTF (.glb)");
     }
+    const views = await texelViews(gltf.parser).catch((err) => {
+      throw new LoadError(`A texel bake's layers could not be read (${err.message || err}); export it again`);
+    });
     if (ticket !== this.loads) throw new SupersededError("another file was opened while this one loaded");
     this.clear();
+    this.texelViews = views;
     const root = gltf.scene;
     root.updateMatrixWorld(true);
     const problems = [];
@@ -184,6 +189,7 @@ export class PrtViewer {
     const prt = node && node.userData && node.userData.prt;
     if (!prt || prt.format !== "prt-bake") return null;
     const record = readPrt(node.userData, node.name || object.name);
+    if (record.target === "texels") return this.prepareTexels(record, object);
     const source = object.geometry, attrs = source.attributes;
     const transfer = packTransfer(record, attrs, object.name);
     const bounce = record.bounce.length && record.lights.length ? packTransfer(record, attrs, object.name, record.bounce) : null;
@@ -210,6 +216,23 @@ export class PrtViewer {
     object.material = prtMaterial(Array.isArray(object.material) ? object.material[0] : object.material);
     object.castShadow = object.receiveShadow = true;
     return { record, relighter, radiance, frame: blenderRotation(object), source };
+  }
+
+  /** A texel bake: relit per pixel on the GPU (texels.js), drawn through its lightmap. */
+  prepareTexels(record, object) {
+    let texels;
+    try {
+      texels = new TexelRelight(record, this.texelViews, object);
+    } catch (err) {
+      throw new PrtFormatError(err.message);
+    }
+    const source = object.geometry;
+    const geometry = source.clone();
+    geometry.setAttribute("prtUv", source.attributes[texels.uvName]);
+    object.geometry = geometry;
+    object.material = texels.material(Array.isArray(object.material) ? object.material[0] : object.material);
+    object.castShadow = object.receiveShadow = true;
+    return { record, texels, frame: blenderRotation(object), source };
   }
 
   addSky() {
@@ -280,7 +303,10 @@ export class PrtViewer {
         }
       });
     }
-    for (const { prt } of this.meshes) if (prt) prt.source.dispose();
+    for (const { prt } of this.meshes) {
+      if (prt) prt.source.dispose();
+      if (prt && prt.texels) prt.texels.dispose();
+    }
     if (this.sky) {
       this.scene.remove(this.sky);
       this.sky.geometry.dispose();
@@ -333,7 +359,7 @@ export class PrtViewer {
         const Q = sh.transpose(sh.multiply(R, prt.frame)); // local = M(O^T R^T) environment
         const local = sh.apply(sh.rotation(Q, prt.record.order), prt.record.environment);
         let lightsLocal = null;
-        if (directions.length && prt.record.bounce.length) {
+        if (directions.length && (prt.record.bounce.length || (prt.texels && prt.texels.bounced))) {
           lightsLocal = Array.from({ length: prt.record.n2 }, () => [0, 0, 0]);
           directions.forEach((d, i) => {
             const y = sh.basis(sh.times(sh.transpose(prt.frame), d), prt.record.order);
@@ -341,9 +367,13 @@ export class PrtViewer {
           });
         }
         const product = performance.now();
-        prt.relighter.relight(local, lightsLocal);
+        if (prt.texels) {
+          prt.texels.relight(local, lightsLocal);
+        } else {
+          prt.relighter.relight(local, lightsLocal);
+          prt.radiance.needsUpdate = true;
+        }
         kernelMs += performance.now() - product;
-        prt.radiance.needsUpdate = true;
       }
       if (this.sky) this.sky.material.uniforms.coefficients.value.forEach((v, j) => v.set(...world[j]));
       this.lights.forEach(({ three, distance }, i) => {
@@ -359,7 +389,7 @@ export class PrtViewer {
    *  up; nothing drawn): with the WebAssembly kernel where it loaded, then with the
    *  JavaScript loop on the same data, as the baseline. */
   benchmark(updates = 60) {
-    const products = this.meshes.filter((m) => m.prt).flatMap((m) => [m.prt.relighter.main, m.prt.relighter.bounced])
+    const products = this.meshes.filter((m) => m.prt && m.prt.relighter).flatMap((m) => [m.prt.relighter.main, m.prt.relighter.bounced])
       .filter(Boolean);
     const kernels = products.map((p) => p.run);
     const kernel = [];
@@ -378,6 +408,13 @@ export class PrtViewer {
     } finally {
       products.forEach((p, i) => { p.run = kernels[i]; });
     }
+    result.lightmapMs = this.meshes.filter((m) => m.prt && m.prt.texels).map((m) => Array.from({ length: 6 }, (_, k) => {
+      this.rotation = 0.3 * k; // a texel bake's whole relight on the GPU: every texel summed, read back
+      this.relight();
+      const start = performance.now();
+      m.prt.texels.lightmap(this.renderer);
+      return performance.now() - start;
+    }).slice(1));
     this.update();
     return { ...result, ...this.info() };
   }
@@ -392,8 +429,19 @@ export class PrtViewer {
   vertexColors(index) {
     const entry = this.meshes[index];
     if (!entry) throw new RangeError(`no mesh ${index} (the file has ${this.meshes.length})`);
-    if (!entry.prt) return null;
+    if (!entry.prt || entry.prt.texels) return null;
     return Array.from(entry.prt.radiance.array);
+  }
+
+  /** A texel bake's relit light at every texel of mesh ``index``: {width, height, data}
+   *  (Float32Array RGBA, rows bottom first as Blender's images, the file's units, before
+   *  exposure and the display transform; the bright lights' direct light, drawn by
+   *  three.js, not included), rendered on the GPU; null for a vertex bake. */
+  lightmap(index) {
+    const entry = this.meshes[index];
+    if (!entry) throw new RangeError(`no mesh ${index} (the file has ${this.meshes.length})`);
+    if (!entry.prt || !entry.prt.texels) return null;
+    return entry.prt.texels.lightmap(this.renderer);
   }
 
   /** POSITION of mesh ``index`` (the glTF mesh's own frame). */
@@ -406,7 +454,7 @@ export class PrtViewer {
   info() {
     return {
       rotation: this.rotation, exposure: this.exposure, relightMs: this.lastRelightMs,
-      kernel: this.meshes.some((m) => m.prt && m.prt.relighter.simd) ? "wasm-simd" : "javascript",
+      kernel: this.meshes.some((m) => m.prt && m.prt.relighter && m.prt.relighter.simd) ? "wasm-simd" : "javascript",
       version: this.record ? this.record.version : null,
       // direction: toward the light, Blender's world axes, for the current rotation
       lights: this.lights.map(({ light }, i) => ({
@@ -416,6 +464,7 @@ export class PrtViewer {
       meshes: this.meshes.map((m) => ({
         name: m.name, prt: Boolean(m.prt), vertices: m.object.geometry.attributes.position.count,
         order: m.prt ? m.prt.record.order : null, channels: m.prt ? m.prt.record.channels : null,
+        target: m.prt ? m.prt.record.target : null,
       })),
     };
   }
