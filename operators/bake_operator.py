@@ -19,7 +19,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from ..prt import bake, raytrace, relight, sh, sunlight, targets
 from . import lighting, lightmap, live, materials, mesh_io, shadows, shown, texel_io
 from .baked import object_mode_poll, write_problem
-from .properties import EFFECT_ITEMS, MAX_BAKE_ORDER, TARGET_ITEMS
+from .properties import BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER
 
 MIN_RESOLUTION, MAX_RESOLUTION = 8, 8192  # texels a side of a texel bake's lightmap
 
@@ -148,12 +148,10 @@ class _Plan:
         self.light = light  # a lighting.SceneLight
         self.record = shadows.new_record(objects, occluders)  # the group, for the lights' shadows later
 
-    @property
-    def texels(self) -> bool:
-        return isinstance(self.geoms[0], _Texels)
-
-    def receivers(self) -> int:
-        return sum(len(r) for r in self.rows)
+    def counts(self) -> tuple[int, int]:
+        """(vertices, texels) the bake writes."""
+        texels = sum(len(r) for g, r in zip(self.geoms, self.rows, strict=True) if isinstance(g, _Texels))
+        return sum(len(r) for r in self.rows) - texels, texels
 
 
 def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
@@ -178,12 +176,21 @@ def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
     return group, rows, picks
 
 
-def _texel_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
-    """(group, rows, picks) of meshes baked at their texels (``prt.targets.group``); each
-    ``_Texels`` gets its samples."""
-    layout = targets.group([g.surface.part for g in geoms], occluder_positions, occluder_triangles, whole)
+def _part(geom):
+    """A ``prt.targets`` part of one object: its texels, or its vertices (every shown one
+    receives; its written ones are ``rows``)."""
+    if isinstance(geom, _Texels):
+        return geom.surface.part
+    return targets.VertexPart(geom.positions, geom.normals, geom.triangles, geom.albedo, geom.valid, geom.rows)
+
+
+def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
+    """(group, rows, picks) of a group with texel-baked meshes among it
+    (``prt.targets.group``); each ``_Texels`` gets its samples."""
+    layout = targets.group([_part(g) for g in geoms], occluder_positions, occluder_triangles, whole)
     for g, samples in zip(geoms, layout.samples, strict=True):
-        g.samples = samples
+        if isinstance(g, _Texels):
+            g.samples = samples
     return layout.group, layout.rows, layout.picks
 
 
@@ -234,8 +241,9 @@ class PRT_OT_bake(bpy.types.Operator):
     memory_gib: FloatProperty(
         name="Memory Budget", default=2.0, min=0.01, soft_max=16.0, unit="NONE",
         description="Most memory the bake may use, in GiB; rays are traced in chunks to stay within it")
-    target: EnumProperty(name="Target", items=TARGET_ITEMS, default="VERTICES",
-                         description="Where the light is stored: at the vertices, or at the texels of a lightmap")
+    target: EnumProperty(name="Target", items=BAKE_TARGET_ITEMS, default="VERTICES",
+                         description="Where the light is stored: at the vertices, at the texels of a lightmap, or "
+                                     "where each mesh's own Target says")
     resolution: IntProperty(name="Resolution", default=512, soft_min=16, soft_max=4096,
                             description="Texels a side of the lightmap (texel target)")
     uv_map: StringProperty(name="UV Map", default="",
@@ -255,7 +263,7 @@ class PRT_OT_bake(bpy.types.Operator):
             raise BakeInputError(f"Rays must be at least 1 per vertex, got {self.rays}")
         if self.bounces < 0:
             raise BakeInputError(f"Bounces must be 0 or more, got {self.bounces}")
-        if self.target == "TEXELS" and not MIN_RESOLUTION <= self.resolution <= MAX_RESOLUTION:
+        if self.target != "VERTICES" and not MIN_RESOLUTION <= self.resolution <= MAX_RESOLUTION:
             raise BakeInputError(f"Resolution must be between {MIN_RESOLUTION} and {MAX_RESOLUTION} texels a side, "
                                  f"got {self.resolution}")
 
@@ -275,7 +283,7 @@ class PRT_OT_bake(bpy.types.Operator):
         depsgraph = context.evaluated_depsgraph_get()
         geoms = []
         for obj in objects:
-            if self.target == "TEXELS":
+            if self._target_of(obj) == "TEXELS":
                 geom = self._read_texels(obj, depsgraph)
                 notes.extend(geom.notes)
                 geoms.append(geom)
@@ -296,8 +304,13 @@ class PRT_OT_bake(bpy.types.Operator):
             geoms.append(geom)
         occluders, occ_p, occ_t = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
         whole = self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED")
-        layout = (_texel_layout if self.target == "TEXELS" else _vertex_layout)(geoms, occ_p, occ_t, whole)
+        texels = any(isinstance(g, _Texels) for g in geoms)
+        layout = (_mixed_layout if texels else _vertex_layout)(geoms, occ_p, occ_t, whole)
         return _Plan(objects, geoms, layout, light, occluders), notes
+
+    def _target_of(self, obj) -> str:
+        """VERTICES or TEXELS for ``obj``: the bake's, or its mesh's own."""
+        return obj.data.prt.own_target if self.target == "MESH" else self.target
 
     def _read_texels(self, obj, depsgraph):
         """An object's lightmap surface, checked before a ray is traced."""
@@ -342,7 +355,7 @@ class PRT_OT_bake(bpy.types.Operator):
         return out, group_shadows
 
     def _write(self, plan, result, outputs):
-        vertices = plan.receivers()
+        counts = plan.counts()
         for obj, geom, (transfer, bounced, albedo, normals, rgb) in zip(plan.objects, plan.geoms, outputs,
                                                                          strict=True):
             if self.single_user and obj.data.users > 1:
@@ -373,7 +386,7 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.geometry_hash = geom.geometry_hash
             rec.baked_at = time.strftime("%Y-%m-%dT%H:%M:%S")
             rec.summary = _summary(obj.name if len(plan.objects) == 1 else f"{obj.name} (group of {len(plan.objects)})",
-                                   result, vertices, self.rays, plan.texels)
+                                   result, counts, self.rays)
             rec.shadowed = result.shadowed
             rec.shown_vertices = 0 if isinstance(geom, _Texels) else geom.shown
             rec.pose = geom.pose
@@ -392,7 +405,7 @@ class PRT_OT_bake(bpy.types.Operator):
         if plan.light.lights:
             self.report({"INFO"}, f"Bright lights: {plan.light.describe()}")
         self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
-                    _summary(f"{len(plan.objects)} meshes", result, plan.receivers(), self.rays, plan.texels))
+                    _summary(f"{len(plan.objects)} meshes", result, plan.counts(), self.rays))
         return {"FINISHED"}
 
     # --------------------------------------------------------------------- run
@@ -508,9 +521,10 @@ def _status(job, started, fraction):
     return f"{100 * share:.0f}%, {job.rays_traced:,} rays at {rate:.1f} M rays/s{left_text} (Esc cancels)"
 
 
-def _summary(name, result, receivers, rays, texels=False):
-    kind = "texels" if texels else "vertices"
-    rays_text = f"{receivers:,} {kind} x {rays} rays" if result.rays_traced else f"{receivers:,} {kind}, no rays"
+def _summary(name, result, counts, rays):
+    vertices, texels = counts
+    what = " and ".join(f"{n:,} {kind}" for n, kind in ((vertices, "vertices"), (texels, "texels")) if n) or "nothing"
+    rays_text = f"{what} x {rays} rays" if result.rays_traced else f"{what}, no rays"
     return f"{name}: {result.effects} ({result.reason}); {rays_text} in {result.seconds:.2f} s"
 
 

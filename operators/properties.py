@@ -58,6 +58,11 @@ TARGET_ITEMS = [
      "inside large faces, for low-poly meshes"),
 ]
 
+BAKE_TARGET_ITEMS = TARGET_ITEMS + [
+    ("MESH", "Each Mesh's Own", "Each mesh where its own Target (the Bake panel, for the active mesh) says: a "
+     "character at its vertices and its floor at its texels, baked together"),
+]
+
 MAX_BAKE_ORDER = 30  # 900 attributes per mesh; beyond this nothing diffuse changes
 
 # The enums name exactly what the core accepts.
@@ -132,7 +137,7 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
         description="Apply the modifiers into the mesh first and bake every shown vertex (off: the base vertices get "
                     "the transfer of their points on the shown surface)",
     )
-    bake_target: EnumProperty(name="Target", items=TARGET_ITEMS, default="VERTICES",
+    bake_target: EnumProperty(name="Target", items=BAKE_TARGET_ITEMS, default="VERTICES",
                               description="Where the bake stores the light")
     bake_resolution: IntProperty(name="Resolution", default=512, min=8, max=8192, soft_max=4096,
                                  description="Texels a side of the lightmap")
@@ -175,6 +180,8 @@ class PRT_BakeRecord(bpy.types.PropertyGroup):
     bake_matrix: FloatVectorProperty(
         name="Bake Matrix", size=16, default=(1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1),
         description="The baked object's world matrix at bake time (rows)")
+    own_target: EnumProperty(name="Own Target", items=TARGET_ITEMS, default="VERTICES",
+                             description="Where this mesh's light is stored when a bake's Target is Each Mesh's Own")
     target: StringProperty(name="Target", default="VERTICES",
                            description="Where the light is stored: VERTICES (the _prt_ attributes, the PRT colours) "
                                        "or TEXELS (the lightmap's texels, the light image)")

@@ -80,7 +80,10 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         sub.prop(settings, "bake_bounces")
         col.prop(settings, "bake_occluders")
         layout.prop(settings, "bake_target")
-        texels = settings.bake_target == "TEXELS"
+        texels = settings.bake_target != "VERTICES"
+        obj = context.active_object
+        if settings.bake_target == "MESH" and obj is not None and obj.type == "MESH":
+            layout.prop(obj.data.prt, "own_target", text=f"{obj.name}'s Target")
         if texels:
             col = layout.column()
             col.prop(settings, "bake_resolution")

@@ -356,3 +356,6 @@ def test_the_panel_offers_the_texel_target_and_says_what_a_texel_bake_holds(scen
     assert bpy.ops.prt.bake(target="TEXELS", resolution=64, order=2, effects="UNSHADOWED") == {"FINISHED"}
     labels = _bake_labels(floor)
     assert "4,096 texels of 64 x 64 in UV map 'UVMap'" in labels and "Light image: PRT Light Plane" in labels
+    scene.prt.bake_target = "MESH"
+    _bake_labels(floor)
+    assert ("prop", "own_target") in _bake_labels.log and ("prop", "bake_resolution") in _bake_labels.log

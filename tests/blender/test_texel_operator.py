@@ -249,3 +249,30 @@ def test_undo_takes_a_texel_bake_away(scene):
     mesh = bpy.data.objects[floor_name].data
     assert not mesh.prt.is_baked and mesh.prt.image is None
     assert not [k for k in mesh.keys() if k.startswith("_prt_texel_")]
+
+
+def test_a_group_may_mix_targets_a_sphere_per_vertex_over_a_floor_per_texel(scene):
+    """target='MESH': a smooth sphere baked at its vertices and its 4-vertex floor at its
+    texels, together: the floor holds the sphere's shadow and the light it bounces, as
+    Cycles' image bake of the floor does, outside the sphere's footprint."""
+    scenes.world_with_hdri(scene, "sunrise")
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    floor = bpy.context.active_object
+    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
+    floor.data.prt.own_target = "TEXELS"
+    sphere = scenes.smooth_sphere(segments=48, rings=24, location=(0.0, 0.0, 0.55), albedo=0.8)
+    sphere.scale = (0.5, 0.5, 0.5)
+    scenes.select_only(floor, sphere)
+    assert bpy.ops.prt.bake(target="MESH", resolution=TEXELS, order=6, rays=512, bounces=4,
+                            effects="INTERREFLECTED") == {"FINISHED"}
+    assert (floor.data.prt.target, sphere.data.prt.target) == ("TEXELS", "VERTICES")
+    assert "vertices and" in floor.data.prt.summary and "texels" in floor.data.prt.summary
+    assert sphere.data.color_attributes.get("PRT") is not None and sphere.data.prt.image is None
+    ours = scenes.image_rgb(floor.data.prt.image)
+    cycles = scenes.cycles_image_bake(scene, floor, TEXELS)
+    centre = (np.arange(TEXELS) + 0.5) / TEXELS * 4.0 - 2.0
+    x, y = np.meshgrid(centre, centre)
+    outside = np.hypot(x, y) > 0.5 + 4.0 / TEXELS
+    median, p95 = scenes.image_error(ours, cycles, outside)
+    print(f"sphere per vertex over a floor per texel: median {median:.2%}, p95 {p95:.2%}")
+    assert median <= 0.02 and p95 <= 0.08, (median, p95)
