@@ -276,3 +276,38 @@ def test_a_group_may_mix_targets_a_sphere_per_vertex_over_a_floor_per_texel(scen
     median, p95 = scenes.image_error(ours, cycles, outside)
     print(f"sphere per vertex over a floor per texel: median {median:.2%}, p95 {p95:.2%}")
     assert median <= 0.02 and p95 <= 0.08, (median, p95)
+
+
+def test_a_texel_bake_stopped_midway_leaves_nothing_made(scene):
+    """What Esc does in the UI's modal bake, headless: the operator's own preparation
+    (every mesh read and its UV map checked), then the bake's steps stopped after the
+    first few: no array, image or attribute was made and no record changed, since the
+    bake writes only once everything is computed."""
+    import sys
+
+    from installed import MODULE
+    operators = sys.modules[MODULE].operators
+    floor, cube = scenes.cube_on_floor(scene, "forest", TEXELS)
+    before = [(sorted(o.data.keys()), sorted(a.name for a in o.data.attributes)) for o in (floor, cube)]
+    images = len(bpy.data.images)
+    operator_class = operators.bake_operator.PRT_OT_bake
+
+    class Modal:  # the operator's methods and settings, without Blender's operator machinery
+        order, rays, bounces, effects, seed, memory_gib = 4, 256, 1, "AUTO", 0, 2.0
+        use_scene_occluders = single_user = apply_modifiers = False
+        target, resolution, uv_map = "TEXELS", TEXELS, ""
+        reports: list = []
+
+        def report(self, kind, text):
+            self.reports.append(text)
+
+    for name in ("_check_settings", "_settings", "_prepare", "_read_texels", "_target_of"):
+        setattr(Modal, name, getattr(operator_class, name))
+    modal = Modal()
+    plan, _ = modal._prepare(bpy.context)
+    steps = operators.bake_operator.bake.Bake(plan.group, modal._settings()).steps()
+    for _ in range(3):
+        assert next(steps) < 1.0
+    steps.close()  # Esc
+    assert [(sorted(o.data.keys()), sorted(a.name for a in o.data.attributes)) for o in (floor, cube)] == before
+    assert len(bpy.data.images) == images and not floor.data.prt.is_baked and not cube.data.prt.is_baked
