@@ -311,3 +311,50 @@ def test_a_texel_bake_stopped_midway_leaves_nothing_made(scene):
     steps.close()  # Esc
     assert [(sorted(o.data.keys()), sorted(a.name for a in o.data.attributes)) for o in (floor, cube)] == before
     assert len(bpy.data.images) == images and not floor.data.prt.is_baked and not cube.data.prt.is_baked
+
+
+def test_a_coloured_floor_of_two_charts_is_rgb_agrees_across_its_seam_and_relights_when_turned(scene):
+    """A coloured floor of two UV charts (its halves, laid apart in the lightmap) beside a
+    cube: the bake is RGB (the albedo is coloured) and its image keeps the albedo's hue;
+    the texels on either side of the seam between the charts agree, as the surface is
+    one; turning the floor relights its image."""
+    scenes.world_with_hdri(scene, "forest")
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=2, y_subdivisions=1, size=4.0)  # two quads side by side
+    floor = bpy.context.active_object
+    scenes.white_diffuse(floor, (0.8, 0.4, 0.2))
+    mesh = floor.data
+    layer = mesh.uv_layers.new(name="Lightmap")
+    co = np.array([mesh.vertices[v].co[:2] for v in (mesh.loops[i].vertex_index for i in range(len(mesh.loops)))])
+    face_of_loop = np.repeat(np.arange(len(mesh.polygons)), [p.loop_total for p in mesh.polygons])
+    face_left = np.array([np.mean([mesh.vertices[v].co.x for v in p.vertices]) < 0 for p in mesh.polygons])
+    u = (co[:, 0] + 2.0) / 4.0 * 0.4 + np.where(face_left[face_of_loop], 0.05, 0.55 - 0.2)
+    v = (co[:, 1] + 2.0) / 4.0 * 0.8 + 0.1
+    layer.uv.foreach_set("vector", np.stack([u, v], axis=1).astype(np.float32).ravel())
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(1.0, 0.0, 0.5))  # beside the seam, on one chart
+    cube = bpy.context.active_object
+    scenes.white_diffuse(cube, (0.8, 0.8, 0.8))
+    scenes.select_only(floor)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=TEXELS, uv_map="Lightmap", order=4, rays=256, bounces=1,
+                            use_scene_occluders=True) == {"FINISHED"}
+    assert floor.data.prt.channels == 3
+    image = scenes.image_rgb(floor.data.prt.image)
+    texel = np.frombuffer(floor.data["_prt_texel_texel"], np.int32)
+    rgb = image.reshape(-1, 3)[texel]
+    ratio = np.median(rgb[:, 0] / rgb[:, 2])
+    assert 3.0 < ratio < 5.0, ratio  # the albedo's 0.8 : 0.2, under a sky of nearly even colour
+    # The seam is x = 0: the left chart's last column of texels and the right chart's first.
+    centre_u = (np.arange(TEXELS) + 0.5) / TEXELS
+    row = slice(int(0.3 * TEXELS), int(0.7 * TEXELS))  # away from the floor's own edges
+    left_u = 0.05 + 0.2 - 0.5 / TEXELS  # u of x = 0 on the left chart, half a texel inside
+    right_u = 0.35 + 0.2 + 0.5 / TEXELS
+    left_col, right_col = np.argmin(np.abs(centre_u - left_u)), np.argmin(np.abs(centre_u - right_u))
+    a, b = image[row, left_col].mean(axis=1), image[row, right_col].mean(axis=1)
+    inner = image[row, left_col - 1].mean(axis=1)  # one texel further in: the light's own variation
+    across, within = np.abs(a - b), np.abs(a - inner)
+    assert np.all(a > 0) and np.all(b > 0)
+    assert np.median(across) <= 2.0 * np.median(within) + 0.005 * a.mean(), (np.median(across), np.median(within))
+    assert across.max() <= 0.12 * a.mean(), (across.max(), a.mean())
+    floor.rotation_euler.z += 0.7  # the environment turns in the floor's frame: its image relights at once
+    bpy.context.view_layer.update()
+    turned = scenes.image_rgb(floor.data.prt.image)
+    assert np.abs(turned - image).max() > 0.01 * image.mean()
