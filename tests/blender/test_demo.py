@@ -193,7 +193,7 @@ def test_glb_is_valid_and_carries_the_transfer(demo):
     bounced = {f"_PRT_B{j:03d}" for j in range(ORDER ** 2)} if prt["bounce_attributes"] else set()
     transfer = {f"_PRT_{j:03d}" for j in range(ORDER ** 2)}
     assert glb.custom_attributes("Suzanne") == transfer | {"_PRT_ALBEDO", "_PRT_NORMAL"} | bounced
-    assert prt["format"] == "prt-bake" and prt["version"] == 2 and prt["order"] == ORDER
+    assert prt["format"] == "prt-bake" and prt["version"] == 3 and prt["order"] == ORDER
     assert len(prt["light"]["local"]) == ORDER ** 2
     assert prt["lights"], "forest.exr's sun is taken out of the SH"
     assert glb.gltf.extensions["KHR_lights_punctual"]["lights"][0]["type"] == "directional"
@@ -240,7 +240,7 @@ def test_the_browser_viewer_relights_the_demo_as_blender_does(demo, reopened, tm
     glb = Glb(path)
     prt = glb.extras("Suzanne")["prt"]
     (lights,) = load["lights"]
-    assert load["info"]["version"] == 2 and len(lights) == len(prt["lights"]) >= 1
+    assert load["info"]["version"] == 3 and len(lights) == len(prt["lights"]) >= 1
     (mesh,) = load["meshes"]
     page = np.array(mesh["colors"][0]).reshape(-1, 3)
     # Suzanne is not turned: its frame is the world's, in which the lights' directions are.
