@@ -4,8 +4,8 @@ Bounce b adds, at vertex v, the light of bounce b-1 leaving the points its block
 hit: T_b(v) = albedo(v) (1/R) sum_k T_{b-1}(h_vk), with T at a hit interpolated from its
 triangle's vertices by barycentrics (the cosine-weighted pdf cancels the cosine and the
 1/pi). No new rays. Stored as a sparse operator: entries (row v, column u, weight), three
-per hit (the triangle's corners; for texel receivers, the texels a bilinear read at the
-hit's lightmap UV takes), rows in increasing order and each row's entries in ray
+per hit (the triangle's corners; for texel receivers, the texel at the hit's lightmap
+UV), rows in increasing order and each row's entries in ray
 order, so a row's sum is taken in one fixed order however the bake was chunked. The
 gather runs in float32 (the transfer is stored in float32; the sum order is fixed).
 

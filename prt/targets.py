@@ -7,7 +7,7 @@ each other; pure numpy, no Blender.
 a group of receivers sampling one surface (``bake.Surface``): a vertex part's receivers
 are its vertices, a texel part's its covered texels' samples, and a bounce that hits a
 part's triangle reads that part's receivers (the triangle's corners by barycentrics, or
-the texels a bilinear read at the hit's lightmap UV takes). All in world space.
+the texel at the hit's lightmap UV). All in world space.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ from . import bake, bounce, sh, texels
 
 __all__ = ["VertexPart", "TexelPart", "Layout", "group", "texel_points"]
 
-_GATHER_WIDTH = 4  # receivers a hit reads: a texel's bilinear four (a vertex triangle's three, padded)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,37 +67,39 @@ class Layout:
 
 
 class _VertexGather:
-    """``bounce.Gather`` of a vertex part: the hit triangle's corners by barycentrics,
-    padded to the texels' four columns with a zero weight."""
+    """``bounce.Gather`` of a vertex part: the hit triangle's corners by barycentrics."""
+
+    width = 3  # receivers one hit reads
 
     def __init__(self, triangles: np.ndarray) -> None:
         self.triangles = triangles
 
     def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        cols = self.triangles[faces]
-        pad = _GATHER_WIDTH - cols.shape[1]
-        return (np.concatenate([cols, np.repeat(cols[:, :1], pad, axis=1)], axis=1),
-                np.concatenate([bary, np.zeros((len(bary), pad), np.float32)], axis=1))
+        return self.triangles[faces], bary
 
 
 class _PartsGather:
     """``bounce.Gather`` of several parts: each hit is handed to the gather of the part
     whose triangle it hit (faces numbered part after part), its columns moved to that
-    part's receiver rows."""
+    part's receiver rows; a part that reads fewer receivers than the widest is padded
+    with zero weights (repeats of its first column, merged away with the entries)."""
 
     def __init__(self, first_faces: np.ndarray, first_rows: np.ndarray, gathers: list) -> None:
         self.first_faces = first_faces  # (parts + 1,): the first face of each part, then the count
         self.first_rows = first_rows
         self.gathers = gathers
+        self.width = max(g.width for g in gathers)
 
     def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         part = np.searchsorted(self.first_faces, faces, side="right") - 1
-        cols = np.empty((len(faces), _GATHER_WIDTH), np.int64)
-        weights = np.empty((len(faces), _GATHER_WIDTH), np.float32)
+        cols = np.empty((len(faces), self.width), np.int64)
+        weights = np.zeros((len(faces), self.width), np.float32)
         for i in np.unique(part):
             at = np.flatnonzero(part == i)
             c, w = self.gathers[i](faces[at] - self.first_faces[i], bary[at])
-            cols[at], weights[at] = np.asarray(c) + self.first_rows[i], w
+            c = np.asarray(c) + self.first_rows[i]
+            cols[at] = c[:, :1]
+            cols[at, :c.shape[1]], weights[at, :c.shape[1]] = c, w
         return cols, weights
 
 

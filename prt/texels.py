@@ -16,9 +16,9 @@ image rows); its centre is ((i + 0.5), (j + 0.5)) / resolution. Flat index j * r
 * ``gutter_sources(covered)``: for every texel, the covered texel it copies (itself if
   covered, else a nearest one by jump flooding), so any per-texel array is dilated by
   one gather and no bilinear or mipmapped read at a chart's edge meets an empty texel.
-* ``TexelGather``: where a bounce that hits a triangle reads the texels' transfer (a
-  bilinear read at the hit's lightmap UV); ``prt.targets.group`` lays texel receivers
-  out as a bake group with it.
+* ``TexelGather``: where a bounce that hits a triangle reads the texels' transfer (the
+  texel at the hit's lightmap UV); ``prt.targets.group`` lays texel receivers out as a
+  bake group with it.
 """
 
 from __future__ import annotations
@@ -327,10 +327,15 @@ def _shifted(seed: np.ndarray, dx: int, dy: int, fill: int) -> np.ndarray:
 
 
 class TexelGather:
-    """``bounce.Gather`` for texel receivers: a hit's lightmap UV (its triangle's corner
-    UVs by barycentrics) read bilinearly from the texel grid, each of the four texels
-    through its gutter source, so every weight lands on a covered texel's receiver row
-    and the four still sum to 1."""
+    """``bounce.Gather`` for texel receivers: a hit reads the texel its lightmap UV (its
+    triangle's corner UVs by barycentrics) falls in, through its gutter source, so the
+    weight lands on a covered texel's receiver row. One entry per hit, not a bilinear
+    four: a receiver's bounce averages hundreds of hits already, and against Cycles the
+    two agree to 0.01 % (the cube on a 4-vertex floor: p95 4.84 % against 4.83 %), while
+    the transport operator has a quarter of the entries (the bake at 256 x 256: 16.5 s
+    against 9.1 s)."""
+
+    width = 1  # receivers one hit reads
 
     def __init__(self, uv: npt.ArrayLike, samples: TexelSamples) -> None:
         self.uv = np.asarray(uv, dtype=np.float32)
@@ -341,12 +346,7 @@ class TexelGather:
 
     def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         res = self.resolution
-        at = np.einsum("hk,hkd->hd", bary, self.uv[faces]) * np.float32(res) - np.float32(0.5)
-        low = np.floor(at)
-        frac = at - low
-        x0, y0 = (np.clip(low[:, k].astype(np.int64), 0, res - 1) for k in (0, 1))
-        x1, y1 = np.minimum(x0 + 1, res - 1), np.minimum(y0 + 1, res - 1)
-        fx, fy = frac[:, 0], frac[:, 1]
-        cols = self.rows[np.stack([y0 * res + x0, y0 * res + x1, y1 * res + x0, y1 * res + x1], axis=1)]
-        weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
-        return cols, weights.astype(np.float32)
+        at = np.einsum("hk,hkd->hd", bary, self.uv[faces]) * np.float32(res)
+        x = np.clip(at[:, 0].astype(np.int64), 0, res - 1)
+        y = np.clip(at[:, 1].astype(np.int64), 0, res - 1)
+        return self.rows[y * res + x][:, None], np.ones((len(faces), 1), np.float32)

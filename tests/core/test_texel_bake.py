@@ -1,7 +1,7 @@
 """The bake engine with texel receivers (``prt.targets.group`` of one texel part): an open plane's
 texels get the cosine transfer exactly; a box's shadow on a 2-triangle floor is what a
 vertex bake of the same points finds; the white furnace inside a bowl tends to 1 and
-never passes it, so a hit's bilinear gather of texels carries light as the vertices'
+never passes it, so a hit's gather of a texel carries light as the vertices'
 barycentric one does."""
 
 import math
