@@ -328,7 +328,8 @@ class PRT_OT_bake(bpy.types.Operator):
     def _outputs(self, context, plan, result):
         """Per object: (transfer and its bounced part in its frame, float32; albedo;
         normals; colours), and the group's ray scene for the lights' shadows - all in
-        memory. A texel bake's rows are its covered texels."""
+        memory. A texel bake's rows are its covered texels, its colours the pixels of
+        its light image."""
         group_shadows = _group_shadows(plan.group) if result.shadowed else None
         g = plan.group
         out = []
@@ -343,12 +344,14 @@ class PRT_OT_bake(bpy.types.Operator):
             else:
                 albedo = geom.albedo[geom.rows].astype(np.float32)
                 normals = (geom.normals[geom.rows] @ geom.rotation).astype(np.float32)  # the object's frame
-            surface = live.make_surface(normals, albedo, bounced)
+            # A texel bake is relit a row per pixel of its image, as the live relight does it.
+            spread = (lambda a: a) if not isinstance(geom, _Texels) else _spreader(geom)
+            surface = live.make_surface(spread(normals), spread(albedo), None if bounced is None else spread(bounced))
             directional = [relight.DirectionalLight(
-                b.direction, b.irradiance, group_shadows.visible(b.direction, rows) if group_shadows else None)
+                b.direction, b.irradiance, spread(group_shadows.visible(b.direction, rows)) if group_shadows else None)
                 for b in plan.light.lights]
-            rgb = relight.relit_colors(transfer, plan.light.unturned, geom.rotation, context.scene.prt.exposure,
-                                       lights=directional, surface=surface,
+            rgb = relight.relit_colors(spread(transfer), plan.light.unturned, geom.rotation,
+                                       context.scene.prt.exposure, lights=directional, surface=surface,
                                        light_only=context.scene.prt.color_output == "LIGHT",
                                        light_frame=plan.light.frame)
             out.append((transfer, bounced, albedo, normals, rgb))
@@ -467,6 +470,13 @@ class PRT_OT_bake(bpy.types.Operator):
 
 # ----------------------------------------------------------------------- helpers
 
+def _spreader(geom):
+    """A function taking per-texel rows to per-pixel rows of ``geom``'s light image (a
+    gutter pixel its nearest covered texel's), its pixel rows kept on ``geom``."""
+    geom.pixel_rows = texel_io.pixel_rows(geom.samples)
+    return lambda rows: np.asarray(rows)[geom.pixel_rows]
+
+
 def _record_target(rec, target: str, resolution: int, uv_map: str, texel_count: int) -> None:
     rec.target, rec.resolution, rec.uv_map, rec.texel_count = target, resolution, uv_map, texel_count
     if target == "VERTICES":
@@ -481,12 +491,12 @@ def _write_texels(mesh, geom, transfer, albedo, bounced, normals, rgb) -> None:
     if colors is not None and not mesh_io.color_target_problem(mesh):
         mesh.color_attributes.remove(colors)  # a vertex bake's colours, no longer relit
     samples = geom.samples
-    rows = texel_io.pixel_rows(samples)
+    rows = geom.pixel_rows
     texel_io.write(mesh, {"transfer": transfer, "bounced": bounced, "albedo": albedo, "normal": normals,
                           "texel": samples.texels, "triangle": samples.triangles,
                           "barycentric": samples.barycentric, "pixel_row": rows})
     image = texel_io.light_image(mesh, samples.resolution)
-    texel_io.write_image(image, texel_io.pixels(rgb, rows))
+    texel_io.write_image(image, texel_io.rgba(rgb))
     image.pack()
     _record_target(mesh.prt, "TEXELS", samples.resolution, geom.surface.uv_name, len(samples.texels))
 

@@ -51,7 +51,7 @@ def prepare(obj, light, exposure: float, include_transfer: bool) -> TexelExport:
         rows = texel_io.read(mesh, "pixel_row", rec.resolution ** 2)
     except KeyError as missing:
         raise TexelExportError(f"{obj.name}: its texel array {missing} is missing; re-bake") from missing
-    image = rgb[rows].reshape(rec.resolution, rec.resolution, 3)[::-1]  # a PNG's first row is the top
+    image = rgb.reshape(rec.resolution, rec.resolution, 3)[::-1]  # a PNG's first row is the top
     arrays = _arrays(mesh, rows) if include_transfer else {}
     return TexelExport(obj.name, gltf_texels.png(gltf_texels.srgb8(image)), _texcoord(mesh), rec.resolution, arrays)
 

@@ -31,20 +31,22 @@ class _Entry:
     """A baked mesh as the relight needs it: its transfer packed for the product, what
     directional lights need (``surface``, read on first need) and the shadows toward
     the light directions seen lately, keyed by the direction in the object's frame.
-    Its rows are the vertices, or a texel bake's covered texels (``texels``), whose
-    colours go to the light image through ``pixel_rows``."""
+    Its rows are the vertices, or for a texel bake (``texels``) the pixels of its light
+    image: each covered texel's transfer spread to the pixels that show it
+    (``pixel_rows``: itself, and the gutter pixels whose nearest it is), so a relight
+    writes the image with no gather after the product (at 1024 x 1024 that gather cost
+    more than the product over the extra gutter rows, at any coverage above a third)."""
 
     def __init__(self, mesh):
         rec = mesh.prt
         self.order, self.channels = rec.order, rec.channels
         self.texels = rec.target == "TEXELS"
         if self.texels:
-            count = rec.texel_count
-            transfer = texel_io.read(mesh, "transfer", count, rec.order, rec.channels)
             self.pixel_rows = texel_io.read(mesh, "pixel_row", rec.resolution ** 2)
-            if self.pixel_rows.min(initial=0) < 0 or self.pixel_rows.max(initial=0) >= count:
+            if self.pixel_rows.min(initial=0) < 0 or self.pixel_rows.max(initial=0) >= rec.texel_count:
                 raise KeyError(texel_io.PIXEL_ROWS)
-            self.pixels = np.empty((rec.resolution ** 2, 4), dtype=np.float32)
+            transfer = self._spread(texel_io.read(mesh, "transfer", rec.texel_count, rec.order, rec.channels))
+            count = len(self.pixel_rows)
         else:
             count = len(mesh.vertices)
             transfer = mesh_io.read_transfer(mesh, rec.order, rec.channels)
@@ -62,11 +64,11 @@ class _Entry:
             rec = mesh.prt
             bounced = None
             if self.texels:
-                count = len(self.rgba)
+                count = rec.texel_count
                 if rec.bounces:
-                    bounced = texel_io.read(mesh, "bounced", count, rec.order, rec.channels)
-                self._surface = make_surface(texel_io.read(mesh, "normal", count),
-                                             texel_io.read(mesh, "albedo", count), bounced)
+                    bounced = self._spread(texel_io.read(mesh, "bounced", count, rec.order, rec.channels))
+                self._surface = make_surface(self._spread(texel_io.read(mesh, "normal", count)),
+                                             self._spread(texel_io.read(mesh, "albedo", count)), bounced)
                 return self._surface
             if rec.bounces:
                 bounced = mesh_io.read_transfer(mesh, rec.order, rec.channels, mesh_io.BOUNCE_PREFIX)
@@ -78,10 +80,13 @@ class _Entry:
         """The relit colours (``rgba``) into the mesh: its PRT colour attribute, or its
         light image (every pixel: a gutter pixel copies its nearest covered texel)."""
         if self.texels:
-            image = texel_io.light_image(mesh, mesh.prt.resolution)
-            texel_io.write_image(image, texel_io.pixels(self.rgba, self.pixel_rows, self.pixels))
+            texel_io.write_image(texel_io.light_image(mesh, mesh.prt.resolution), self.rgba)
         else:
             mesh_io.write_rgba(mesh, self.rgba)
+
+    def _spread(self, per_texel: np.ndarray) -> np.ndarray:
+        """Per-texel rows as per-pixel rows of the light image."""
+        return per_texel[self.pixel_rows]
 
     def visible(self, obj, local_direction: np.ndarray):
         """Shadows toward a light at ``local_direction`` (object frame), traced once per
@@ -95,7 +100,8 @@ class _Entry:
             group, rows, bake_rotation = found
             if len(self._visibility) >= _VISIBILITY_KEPT:
                 self._visibility.pop(next(iter(self._visibility)))
-            self._visibility[key] = group.visible(bake_rotation @ local_direction, rows)
+            visible = group.visible(bake_rotation @ local_direction, rows)
+            self._visibility[key] = self._spread(visible) if self.texels else visible
         return self._visibility[key]
 
 
@@ -280,7 +286,7 @@ def _directional(entry, obj, light, rotation):
 def object_colors(obj, light, exposure: float, light_only: bool = False):
     """(V, 3) float32 relit colours of ``obj`` as the live relight makes them, from a fresh
     read of its bake (the export); (None, Problem) if it cannot be relit. For a texel
-    bake, (T, 3) at its covered texels."""
+    bake, (res * res, 3) at the pixels of its light image."""
     entry, problem = _entry(obj, verify=True, writing=False)
     if entry is None:
         return None, problem

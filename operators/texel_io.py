@@ -215,13 +215,10 @@ def pixel_rows(samples: texels.TexelSamples) -> np.ndarray:
     return row_of_texel[texels.gutter_sources(samples.covered()).ravel()].astype(np.int32)
 
 
-def pixels(rgb: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """(res * res, 4) float32 RGBA of the light image from the covered texels' (T, 3) or
-    (T, 4) ``rgb`` and ``pixel_rows``; alpha 1."""
-    rgba = rgb if rgb.shape[1] == 4 else np.concatenate([rgb, np.ones((len(rgb), 1), rgb.dtype)], axis=1)
-    if out is None:
-        out = np.empty((len(rows), 4), dtype=np.float32)
-    np.take(rgba.astype(np.float32, copy=False), rows, axis=0, out=out)
+def rgba(rgb: np.ndarray) -> np.ndarray:
+    """(P, 4) float32 RGBA, alpha 1, of (P, 3) colours."""
+    out = np.ones((len(rgb), 4), dtype=np.float32)
+    out[:, :3] = rgb
     return out
 
 
