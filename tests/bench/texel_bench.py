@@ -125,6 +125,7 @@ def bake_against_cycles(resolution=512):
     out["ours_s"] = time.perf_counter() - start
     out["ours_texels"] = floor.data.prt.texel_count + cube.data.prt.texel_count
     out["ours_summary"] = floor.data.prt.summary
+    out["raw_embreex_rays_per_second"], out["rays"] = _raw_rays(floor, cube, bpy.context.evaluated_depsgraph_get())
     ours = scenes.image_rgb(floor.data.prt.image)
     outside = scenes.outside_footprint(resolution)
     for samples in (256, 64):
@@ -133,6 +134,40 @@ def bake_against_cycles(resolution=512):
         out[f"cycles_{samples}_s"] = time.perf_counter() - start
         out[f"error_against_cycles_{samples}"] = scenes.image_error(ours, cycles, outside)
     return out
+
+
+def _raw_rays(floor, cube, depsgraph, sample=1 << 15, rays=512):
+    """Raw embreex's closest hits per second on the bake's own kind of rays (``sample``
+    texels of floor and cube, each with the 512 cosine-distributed directions about its
+    normal; arrays built beforehand, two threads, slices as the bake cuts them), and how
+    many rays the bake traced: the floor of a bake's time with these dependencies."""
+    import sys
+
+    operators = sys.modules["prt_bake"].operators
+    prt = sys.modules["prt_bake"].prt
+    points, normals, tris, verts, offset = [], [], [], [], 0
+    for obj in (floor, cube):
+        positions, triangles, p, n = operators.texel_io.receivers_at(obj, depsgraph, obj.matrix_world)
+        verts.append(positions)
+        tris.append(triangles + offset)
+        offset += len(positions)
+        points.append(p)
+        normals.append(n)
+    scene = prt.raytrace.RayScene(np.concatenate(verts), np.concatenate(tris))
+    pick = np.random.default_rng(0).choice(sum(len(p) for p in points), sample, replace=False)
+    p, n = np.concatenate(points)[pick], np.concatenate(normals)[pick]
+    frames = prt.sampling.frames(n, prt.sampling.spin_angles(0, pick)).astype(np.float32)
+    local = prt.sampling.hemisphere_set(rays).astype(np.float32)
+    dirs = prt.sampling.world_directions(frames, local).reshape(-1, 3)
+    origins = np.repeat(scene.origins(p, n), rays, axis=0)
+    step = prt.raytrace.RAYS_PER_TASK
+    slices = [slice(lo, lo + step) for lo in range(0, len(dirs), step)]
+    start = time.perf_counter()
+    scene.map(lambda s: scene.closest_hits(origins[s], dirs[s]), slices)
+    rate = len(dirs) / (time.perf_counter() - start)
+    scene.close()
+    traced = (floor.data.prt.texel_count + cube.data.prt.texel_count) * rays
+    return rate, traced
 
 
 def storage(resolution, order):
@@ -189,6 +224,10 @@ def main():
           f"({c['cycles_256_s'] / c['ours_s']:.1f}x ours), 64 samples {c['cycles_64_s']:.1f} s "
           f"({c['cycles_64_s'] / c['ours_s']:.1f}x); error against Cycles 256 (median, p95): "
           f"{c['error_against_cycles_256'][0]:.2%}, {c['error_against_cycles_256'][1]:.2%}")
+    floor_s = c["rays"] / c["raw_embreex_rays_per_second"]
+    print(f"  raw embreex on the bake's rays: {c['raw_embreex_rays_per_second'] / 1e6:.1f} M rays/s on 2 threads, so "
+          f"{c['rays'] / 1e6:.0f} M rays take {floor_s:.1f} s at the least; 10x Cycles' 256 samples is "
+          f"{c['cycles_256_s'] / 10:.1f} s")
     print(provenance.line())
     figures["provenance"] = provenance.record()
     out = ROOT / "tests" / "bench" / "results"
