@@ -10,6 +10,7 @@ bake runs modally with progress) leaves every mesh as it was. In background mode
 bake runs to the end and prints progress about once a second.
 """
 
+import functools
 import time
 
 import bpy
@@ -105,7 +106,7 @@ class _Texels:
         self.geometry_hash = geometry_hash
         self.notes = surface.notes
         self.pose = self.signature = ""
-        self.samples = None  # set by the layout
+        self.samples = self.pixel_rows = None  # set by the layout
 
     @property
     def resolution(self) -> int:
@@ -186,11 +187,12 @@ def _part(geom):
 
 def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
     """(group, rows, picks) of a group with texel-baked meshes among it
-    (``prt.targets.group``); each ``_Texels`` gets its samples."""
+    (``prt.targets.group``); each ``_Texels`` gets its samples and the texel each pixel
+    of its light image shows."""
     layout = targets.group([_part(g) for g in geoms], occluder_positions, occluder_triangles, whole)
     for g, samples in zip(geoms, layout.samples, strict=True):
         if isinstance(g, _Texels):
-            g.samples = samples
+            g.samples, g.pixel_rows = samples, texel_io.pixel_rows(samples)
     return layout.group, layout.rows, layout.picks
 
 
@@ -345,7 +347,8 @@ class PRT_OT_bake(bpy.types.Operator):
                 albedo = geom.albedo[geom.rows].astype(np.float32)
                 normals = (geom.normals[geom.rows] @ geom.rotation).astype(np.float32)  # the object's frame
             # A texel bake is relit a row per pixel of its image, as the live relight does it.
-            spread = (lambda a: a) if not isinstance(geom, _Texels) else _spreader(geom)
+            rows_of_pixels = geom.pixel_rows if isinstance(geom, _Texels) else None
+            spread = functools.partial(_spread, rows_of_pixels)
             surface = live.make_surface(spread(normals), spread(albedo), None if bounced is None else spread(bounced))
             directional = [relight.DirectionalLight(
                 b.direction, b.irradiance, spread(group_shadows.visible(b.direction, rows)) if group_shadows else None)
@@ -470,11 +473,10 @@ class PRT_OT_bake(bpy.types.Operator):
 
 # ----------------------------------------------------------------------- helpers
 
-def _spreader(geom):
-    """A function taking per-texel rows to per-pixel rows of ``geom``'s light image (a
-    gutter pixel its nearest covered texel's), its pixel rows kept on ``geom``."""
-    geom.pixel_rows = texel_io.pixel_rows(geom.samples)
-    return lambda rows: np.asarray(rows)[geom.pixel_rows]
+def _spread(pixel_rows, per_row):
+    """Per-texel rows as per-pixel rows of a light image (``pixel_rows``), or as they are
+    for a vertex bake (None)."""
+    return per_row if pixel_rows is None else np.asarray(per_row)[pixel_rows]
 
 
 def _record_target(rec, target: str, resolution: int, uv_map: str, texel_count: int) -> None:

@@ -7,7 +7,7 @@ measurement over packed float images of stacked coefficient planes (1024 x 1024,
 5, grey): setting one takes 0.11 s, reading it is a zero-copy buffer view (30 us; a
 packed EXR image reads back in 0.17 s), saving adds 0.25 s and its bytes exactly; the
 values are the bake's float32, bit for bit (an image of the planes would also have to
-hold the gutters, and packed EXR may be written as half floats). Names starting with an
+hold the gutters). Names starting with an
 underscore are hidden from the Custom Properties panel; the arrays are undone with the
 mesh.
 

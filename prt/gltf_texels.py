@@ -12,10 +12,10 @@ RGBA layers for a runtime relight, both added to what Blender's exporter wrote.
   JSON and BIN chunk; returns the ``texels`` block of the node's ``extras.prt``.
 * ``rewrite_glb(path, edit)``: apply ``edit(document, binary)`` to a .glb in place.
 
-Encoding, chosen by measurement (1024 x 1024, order 5, grey: README "Texel bakes in
-glTF"): half floats keep each coefficient to 2^-11 of itself, so the relit light moves
-by about 1e-4 of its value (within the 1e-3 the viewer is held to); 8 bits normalised
-by the first coefficient would halve the bytes and move it by about 1e-2.
+Encoding, chosen by measurement (docs/texels.md; tests/blender/test_texel_export.py):
+half floats move the relit light by at most 6.0e-4 of its mean, within the 1e-3 the
+viewer is held to; 8 bits a coefficient over each texel's largest would halve the
+bytes and move it by 2.2e-2.
 """
 
 from __future__ import annotations

@@ -224,11 +224,7 @@ def main():
     print(f"{'benchmark':<52} {'seconds':>8}  note")
     for name, secs, note in rows:
         print(f"{name:<52} {secs:8.2f}  {note}")
-    print(provenance.line())
-    figures["provenance"] = provenance.record()
-    out = ROOT / "tests" / "bench" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "bake_bench.json").write_text(json.dumps(figures, indent=1))
+    provenance.write("bake_bench", figures)
 
 
 if __name__ == "__main__":

@@ -55,3 +55,14 @@ def line() -> str:
     r = record()
     return (f"({r['command']}; commit {r['commit']}; {r['date']}; {r['cpu']}, {r['cores']} cores; "
             f"Blender {r['blender']})")
+
+
+def write(name: str, figures: dict) -> None:
+    """Print the provenance line, then write ``figures`` with it to
+    tests/bench/results/``name``.json."""
+    import json
+    print(line())
+    figures["provenance"] = record()
+    out = ROOT / "tests" / "bench" / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(figures, indent=1))

@@ -15,7 +15,6 @@ two threads, arrays built beforehand) beside the relight path's rays per second.
 Prints a table and writes tests/bench/results/relight_bench.json with its provenance.
 """
 
-import json
 import math
 import pathlib
 import sys
@@ -191,11 +190,7 @@ def main():
     print(f"{'shadow rays, bumpy field: relight path':<52} {ours / 1e6:7.2f} M rays/s "
           f"({per_turn:,.0f} rays a turn); raw embreex on the same rays {raw / 1e6:.2f} M rays/s "
           f"({ours / raw:.0%} of raw)")
-    print(provenance.line())
-    figures["provenance"] = provenance.record()
-    out = ROOT / "tests" / "bench" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "relight_bench.json").write_text(json.dumps(figures, indent=1))
+    provenance.write("relight_bench", figures)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ image bake, and what a texel bake costs in memory and in the .blend.
 Prints tables and writes tests/bench/results/texel_bench.json with its provenance.
 """
 
-import json
 import math
 import os
 import pathlib
@@ -228,11 +227,7 @@ def main():
     print(f"  raw embreex on the bake's rays: {c['raw_embreex_rays_per_second'] / 1e6:.1f} M rays/s on 2 threads, so "
           f"{c['rays'] / 1e6:.0f} M rays take {floor_s:.1f} s at the least; 10x Cycles' 256 samples is "
           f"{c['cycles_256_s'] / 10:.1f} s")
-    print(provenance.line())
-    figures["provenance"] = provenance.record()
-    out = ROOT / "tests" / "bench" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "texel_bench.json").write_text(json.dumps(figures, indent=1))
+    provenance.write("texel_bench", figures)
 
 
 if __name__ == "__main__":

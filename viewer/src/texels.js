@@ -33,8 +33,8 @@ function arrayTexture(buffer, resolution, layers, name) {
   return texture;
 }
 
-// The SH sum of one array at texture coordinates t (Blender's rows: bottom first).
-// FETCH reads one layer: texture(...) for the mesh, texelFetch(...) for lightmap().
+// The SH sum of one array at texture coordinates t (Blender's rows: bottom first), or
+// with ``exact`` at the texel itself (texelFetch: lightmap() reads every texel as stored).
 const SUM = `
 vec3 prtSum(highp sampler2DArray layers, vec3 light[N2], vec2 t, ivec2 texel, bool exact) {
   vec3 r = vec3(0.0);
