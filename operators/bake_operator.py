@@ -537,6 +537,9 @@ def _summary(name, result, counts, rays):
     vertices, texels = counts
     what = " and ".join(f"{n:,} {kind}" for n, kind in ((vertices, "vertices"), (texels, "texels")) if n) or "nothing"
     rays_text = f"{what} x {rays} rays" if result.rays_traced else f"{what}, no rays"
+    if result.rays_traced and result.interpolated:
+        rays_text += (f" ({texels - result.interpolated:,} texels traced, {result.interpolated:,} interpolated "
+                      "from neighbours that agree)")
     return f"{name}: {result.effects} ({result.reason}); {rays_text} in {result.seconds:.2f} s"
 
 

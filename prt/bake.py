@@ -33,13 +33,14 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import dataclasses
+import functools
 import time
-from collections.abc import Generator, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
-from . import bounce, geometry, raytrace, sampling, sh, visibility
+from . import bounce, geometry, raytrace, refine, sampling, sh, visibility
 
 __all__ = ["EFFECTS", "BOUNCE_CUTOFF", "Group", "Settings", "Result", "Bake", "BakeError"]
 
@@ -60,11 +61,14 @@ class Surface:
     """The surface receivers sample when they are not its vertices (texels of a
     lightmap): world ``positions`` (P, 3), ``triangles`` (F, 3) indexing them, and
     ``gather`` (a ``bounce.Gather``): the receivers whose transfer a ray that hits
-    triangle f at barycentrics b reads, for bounces."""
+    triangle f at barycentrics b reads, for bounces; ``refine`` (a
+    ``prt.refine.PartsRefine``, or None: trace every receiver) which receivers to trace
+    and which to interpolate from their neighbours, level by level."""
 
     positions: npt.ArrayLike
     triangles: npt.ArrayLike
     gather: bounce.Gather
+    refine: refine.PartsRefine | None = None
 
 
 @dataclasses.dataclass
@@ -132,6 +136,7 @@ class Result:
     ray_seconds: float
     shadowed: bool = False      # shadows were traced: directional lights need visibility
     bounced: np.ndarray | None = None  # the part of ``transfer`` bounces added (None: none)
+    interpolated: int = 0       # receivers interpolated from their neighbours, not traced
 
 
 class Bake:
@@ -141,6 +146,9 @@ class Bake:
         self.result: Result | None = None
         self.rays_traced = 0
         self.ray_seconds = 0.0
+        self.fills: list[refine.Fill] = []  # receivers interpolated, not traced, level by level
+        self._planned = 1  # rays the bake expects to trace, for progress
+        self._progress = 0.0
 
     # ------------------------------------------------------------------ plan
 
@@ -193,12 +201,17 @@ class Bake:
                 blocked, counts, entries = yield from self._trace(scene, shared, want_hits)
                 if s.effects == "AUTO" and not counts.any():
                     plan = ("cosine only", f"no ray of a {self._probe_rays()}-ray probe per vertex was blocked")
+                    self.fills = []  # the exact cosine costs nothing
             map_fn = scene.map if scene is not None else None
             if plan is not None:
                 direct = self._direct(np.zeros((self.active.size, n2)), channels, map_fn)
                 effects, reason, bounces = plan[0], plan[1], 0
             else:
-                direct = self._direct(blocked / s.rays, channels, map_fn)
+                interp = (refine.Interpolation(self.active.size, self.fills)
+                          if any(len(f.rows) for f in self.fills) else None)
+                basis = None if interp is None else interp.basis
+                white = self._white(blocked / s.rays, map_fn, basis)
+                direct = self._with_albedo(white, channels, basis)
                 effects, reason, bounces = "shadows", "the mesh can occlude itself", 0
                 if not want_hits and s.effects == "AUTO" and s.bounces > 0:
                     reason = f"albedo at most {BOUNCE_CUTOFF:.1%}, so bounces cannot matter"
@@ -209,16 +222,29 @@ class Bake:
                         position = np.empty(len(g.positions), dtype=np.int64)
                         position[self.active] = np.arange(self.active.size)  # vertex -> row
                         cols = position[cols]
-                    transport = bounce.Transport(self.active.size, [(rows, cols, weights)])
-                    total, bounces, reason = self._bounce(transport, direct, channels, scene.map)
+                    if interp is None:
+                        transport = bounce.Transport(self.active.size, [(rows, cols, weights)])
+                    else:
+                        position = np.full(self.active.size, -1, dtype=np.int64)
+                        position[interp.basis] = np.arange(len(interp.basis))
+                        transport = bounce.Transport(len(interp.basis),
+                                                     [interp.compose((rows, cols, weights), position)])
+                    total, bounces, reason, incoming = self._bounce(transport, direct, channels, scene.map, interp)
+                    if interp is not None:
+                        direct = self._with_albedo(interp.expand(white, map_fn), channels)
+                        total = direct + (_scale_rows(interp.expand(incoming, map_fn), g.albedo[self.active],
+                                                      channels) if bounces else 0.0)
                     bounced = total - direct if bounces else None
                     direct = total
                     effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
+                if interp is not None and direct.shape[0] != self.active.size:
+                    direct = self._with_albedo(interp.expand(white, map_fn), channels)
         finally:  # also when the caller stops the bake early
             if scene is not None:
                 scene.close()
         self.result = Result(direct, channels, effects, f"{reason}; {channel_note}", self.rays_traced, bounces,
-                             time.perf_counter() - start, self.ray_seconds, shadowed=plan is None, bounced=bounced)
+                             time.perf_counter() - start, self.ray_seconds, shadowed=plan is None, bounced=bounced,
+                             interpolated=sum(len(f.rows) for f in self.fills))
         yield 1.0
 
     def _static_plan(self) -> tuple[str, str] | None:
@@ -248,11 +274,33 @@ class Bake:
     def _probe_rays(self) -> int:
         return min(self.settings.rays, max(16, self.settings.rays // 8))
 
-    def _passes(self, counts: np.ndarray) -> Iterator[tuple[np.ndarray, int, int]]:
-        """(rows of the active vertices, first ray, last ray) for each pass; AUTO traces
-        its probe, then the rest of the rays only where the probe was blocked."""
-        s = self.settings
+    def _schedule(self, counts: np.ndarray, traced: np.ndarray) -> Iterator[tuple[np.ndarray, int, int, bool]]:
+        """(rows, first ray, last ray, blocked counts only) of each pass: every active row
+        at once, or level by level as the surface's ``refine`` says: a level's
+        candidates count their probe's blocked rays (any hit, nothing kept), then those
+        not interpolated from their neighbours (``self.fills``) trace all their rays.
+        ``counts`` and ``traced`` (each row's blocked and traced rays) are brought up to
+        date by the caller between passes."""
         everyone = np.arange(self.active.size)
+        surface, s = self.group.surface, self.settings
+        refiner = None if surface is None or not np.array_equal(self.active, everyone) else surface.refine
+        if refiner is None:
+            yield from ((rows, first, last, False) for rows, first, last in self._passes(everyone, counts))
+            return
+        yield from ((rows, first, last, False) for rows, first, last in self._passes(refiner.first(), counts))
+        probe = self._probe_rays()
+        while (candidates := refiner.candidates(counts / np.maximum(traced, 1))) is not None:
+            yield candidates, 0, probe, True
+            fill, rest = refiner.decide(counts / np.maximum(traced, 1), probe, s.rays)
+            self.fills.append(fill)
+            counts[rest] = traced[rest] = 0  # traced again in full, with what a bake keeps
+            yield rest, 0, s.rays, False
+
+    def _passes(self, rows: np.ndarray, counts: np.ndarray) -> Iterator[tuple[np.ndarray, int, int]]:
+        """(rows of the active vertices, first ray, last ray) for each pass over ``rows``;
+        AUTO traces its probe, then the rest of the rays only where the probe was blocked."""
+        s = self.settings
+        everyone = rows
         if s.effects != "AUTO":
             yield everyone, 0, s.rays
             return
@@ -262,12 +310,13 @@ class Bake:
             g = self.group
             convex = (np.zeros(self.active.size, dtype=bool) if g.surface is not None else
                       geometry.locally_convex(g.positions, g.normals, g.triangles)[self.active])
-            yield np.nonzero((counts > 0) | ~convex)[0], probe, s.rays
+            yield rows[(counts[rows] > 0) | ~convex[rows]], probe, s.rays
 
     def _trace(self, scene: raytrace.RayScene, shared: visibility.SharedSet,
                want_hits: bool) -> Generator[float, None, tuple[np.ndarray, np.ndarray, bounce.Entries | None]]:
-        """Trace every pass; returns (blocked sums (A, n2), blocked counts (A,),
-        transport entries of blocked rays or None).
+        """Trace every level's passes; returns (blocked sums (A, n2), blocked counts (A,),
+        transport entries of blocked rays or None); the rows interpolated instead are in
+        ``self.fills``.
 
         Each pass is cut into slices of about ``raytrace.RAYS_PER_TASK`` rays, streamed
         through the scene's threads with a bounded number in flight (the memory budget)
@@ -288,37 +337,60 @@ class Bake:
             receivers = bounce.Receivers(g.surface_triangles, sh.lengths_and_units(normals)[1], s.rays,
                                          None if g.surface is None else g.surface.gather)
         parts: list[bounce.Entries] = []
-        planned = a.size * s.rays  # AUTO: an upper bound until the probe says more
-        progress = 0.0
+        traced = np.zeros(a.size, dtype=np.int64)  # rays traced per row so far
+        self._planned = a.size * s.rays  # an upper bound until the probe and the levels say more
 
-        def trace(rows: np.ndarray, first: int, last: int) -> _Traced:
+        def trace(rows: np.ndarray, first: int, last: int, counts_only: bool) -> _Traced:
             t = time.perf_counter()
-            found = visibility.trace_slice(scene, origins_a[rows], frames_a[rows], shared, first, last, receivers)
+            found = visibility.trace_slice(scene, origins_a[rows], frames_a[rows], shared, first, last,
+                                           receivers, counts_only)
             return rows, found, time.perf_counter() - t
 
-        for rows, first, last in self._passes(counts):
-            if first > 0:
-                planned = self.rays_traced + rows.size * (last - first)
-            rows = rows[g.valid[a[rows]]]
-            step = max(1, raytrace.RAYS_PER_TASK // max(last - first, 1))
-            slices = [rows[lo:lo + step] for lo in range(0, rows.size, step)]
-            in_flight = self._slices_in_flight(step * (last - first), scene.threads)
-            pending: collections.deque[concurrent.futures.Future[_Traced]] = collections.deque()
-            for index in range(len(slices) + in_flight):
-                if index < len(slices):
-                    pending.append(scene.submit(trace, slices[index], first, last))
-                if len(pending) > in_flight or (index >= len(slices) and pending):
-                    chunk, found, seconds = pending.popleft().result()
-                    self.ray_seconds += seconds / scene.threads
-                    self.rays_traced += chunk.size * (last - first)
-                    blocked[chunk] += found.blocked
-                    counts[chunk] += found.blocked_count
-                    if found.entries is not None:
-                        r, c, w = found.entries
-                        parts.append((chunk[r], c, w))
-                    progress = max(progress, min(self.rays_traced / max(planned, 1), 0.99))
-                    yield progress
-        return blocked, counts, (_merge_entries(parts) if want_hits else None)
+        def consume(chunk: np.ndarray, found: visibility.SliceResult) -> None:
+            if found.blocked is not None:
+                blocked[chunk] += found.blocked
+            counts[chunk] += found.blocked_count
+            if found.entries is not None:
+                r, c, w = found.entries
+                parts.append((chunk[r], c, w))
+
+        for rows, first, last, counts_only in self._schedule(counts, traced):
+            if first > 0 or traced.any():
+                later = np.count_nonzero(~(traced > 0)) - (rows.size if first == 0 else 0)
+                self._planned = self.rays_traced + rows.size * (last - first) + later * s.rays
+            traced[rows] += last - first
+            traced_rows = rows[g.valid[a[rows]]]
+            yield from self._trace_pass(scene, functools.partial(trace, counts_only=counts_only), consume,
+                                        traced_rows, first, last)
+        entries = _merge_entries(parts) if want_hits else None
+        if entries is not None and self.fills:
+            # Interpolated rows' probe hits: their bounces are their sources' too.
+            keep = np.ones(a.size, dtype=bool)
+            for fill in self.fills:
+                keep[fill.rows] = False
+            kept = keep[entries[0]]
+            entries = (entries[0][kept], entries[1][kept], entries[2][kept])
+        return blocked, counts, entries
+
+    def _trace_pass(self, scene: raytrace.RayScene, trace: Callable[[np.ndarray, int, int], _Traced],
+                    consume: Callable[[np.ndarray, visibility.SliceResult], None], rows: np.ndarray, first: int,
+                    last: int) -> Iterator[float]:
+        """Rays ``first:last`` of ``rows``, in slices streamed through the scene's threads,
+        each slice's (rows, what it found) handed to ``consume`` in submission order."""
+        step = max(1, raytrace.RAYS_PER_TASK // max(last - first, 1))
+        slices = [rows[lo:lo + step] for lo in range(0, rows.size, step)]
+        in_flight = self._slices_in_flight(step * (last - first), scene.threads)
+        pending: collections.deque[concurrent.futures.Future[_Traced]] = collections.deque()
+        for index in range(len(slices) + in_flight):
+            if index < len(slices):
+                pending.append(scene.submit(trace, slices[index], first, last))
+            if len(pending) > in_flight or (index >= len(slices) and pending):
+                chunk, found, seconds = pending.popleft().result()
+                self.ray_seconds += seconds / scene.threads
+                self.rays_traced += chunk.size * (last - first)
+                consume(chunk, found)
+                self._progress = max(self._progress, min(self.rays_traced / max(self._planned, 1), 0.99))
+                yield self._progress
 
     def _slices_in_flight(self, rays_per_slice: int, threads: int) -> int:
         """Slices traced at once: enough to keep every thread busy, few enough for the
@@ -329,11 +401,24 @@ class Bake:
     # ----------------------------------------------------------------- finish
 
     def _direct(self, blocked_mean: np.ndarray, channels: int, map_fn: bounce.MapFn | None = None) -> np.ndarray:
-        """World-space direct transfer (A, n2[, 3]) from the blocked ray means.
+        """World-space direct transfer (A, n2[, 3]) from the blocked ray means (A, n2)."""
+        return self._with_albedo(self._white(blocked_mean, map_fn), channels)
+
+    def _with_albedo(self, white: np.ndarray, channels: int, rows: np.ndarray | None = None) -> np.ndarray:
+        """White transfer of active ``rows`` (all by default) times their albedo."""
+        albedo = self.group.albedo[self.active]
+        return _with_albedo(white, albedo if rows is None else albedo[rows], channels)
+
+    def _white(self, blocked_mean: np.ndarray, map_fn: bounce.MapFn | None = None,
+               rows: np.ndarray | None = None) -> np.ndarray:
+        """World-space white transfer of active ``rows`` (all by default) from the
+        blocked ray means (A, n2).
 
         Rows are turned in blocks, on ``map_fn``'s threads when given: each row's bits
         depend on that row alone (``sh.rotate_zyz_cs`` is elementwise over rows)."""
-        s, g, a = self.settings, self.group, self.active
+        s, g = self.settings, self.group
+        a = self.active if rows is None else self.active[rows]
+        blocked_mean = blocked_mean if rows is None else blocked_mean[rows]
         local = visibility.SharedSet(1, s.order).cosine[None, :] - blocked_mean
         local[~g.valid[a]] = 0.0
         polar, azimuth = sampling.normal_cos_sin(g.normals[a])
@@ -347,35 +432,50 @@ class Bake:
 
         blocks = [slice(lo, lo + _ROWS_PER_TURN) for lo in range(0, a.size, _ROWS_PER_TURN)]
         (map_fn or (lambda fn, items: [fn(i) for i in items]))(turn, blocks)
-        return _with_albedo(white, g.albedo[a], channels)
+        return white
 
-    def _bounce(self, transport: bounce.Transport, direct: np.ndarray, channels: int,
-                map_fn: bounce.MapFn) -> tuple[np.ndarray, int, str]:
-        """Add bounces to the direct transfer: (total, bounces done, why).
+    def _bounce(self, transport: bounce.Transport, direct: np.ndarray, channels: int, map_fn: bounce.MapFn,
+                interp: refine.Interpolation | None = None) -> tuple[np.ndarray, int, str, np.ndarray]:
+        """Add bounces to the direct transfer of the rows ``transport`` joins (every
+        active row, or ``interp``'s basis): (total, bounces done, why, the light the
+        bounces brought in before the albedo, summed).
 
         The share a bounce adds is measured under a uniform sky of 1: the radiance it
-        adds there is its coefficient 0 (times sqrt(4 pi), which cancels in the ratio).
+        adds there is its coefficient 0 (times sqrt(4 pi), which cancels in the ratio),
+        averaged over every active row (a basis row counts for the rows it stands for).
         AUTO decides on that one number per vertex first (cheap), then bounces the SH."""
         s, albedo = self.settings, self.group.albedo[self.active]
+        if interp is not None:
+            albedo = albedo[interp.basis]
+        share_of = None if interp is None else interp.share
+
+        def mean(values: np.ndarray) -> float:
+            return float(np.mean(values) if share_of is None else np.mean(np.tensordot(share_of, values, (0, 0))))
+
         total, previous = direct.copy(), direct
+        incoming = np.zeros_like(direct)
         uniform, uniform_total = direct[:, 0], direct[:, 0].copy()
         share = 0.0
         for b in range(1, s.bounces + 1):
             if s.effects == "AUTO":
                 uniform = _scale_rows(transport.apply(uniform, map_fn), albedo, channels)
-                share = float(np.mean(uniform) / max(np.mean(uniform_total), 1e-300))
+                share = mean(uniform) / max(mean(uniform_total), 1e-300)
                 if share < BOUNCE_CUTOFF:
-                    return total, b - 1, f"a {_ordinal(b)} bounce would add {share:.1%} of the light"
+                    return total, b - 1, f"a {_ordinal(b)} bounce would add {share:.1%} of the light", incoming
                 uniform_total += uniform
-            previous = _scale_rows(transport.apply(previous, map_fn), albedo, channels)
+            arriving = transport.apply(previous, map_fn)
+            if interp is not None:
+                incoming += arriving
+            previous = _scale_rows(arriving, albedo, channels)
             if s.effects != "AUTO":
-                share = float(np.mean(previous[:, 0]) / max(np.mean(total[:, 0]), 1e-300))
+                share = mean(previous[:, 0]) / max(mean(total[:, 0]), 1e-300)
             total += previous
         plural = "s" if s.bounces != 1 else ""
         if s.effects == "AUTO":
             return total, s.bounces, (f"stopped at the {s.bounces}-bounce limit, though the last added {share:.1%} "
-                                      "of the light (raise Bounces for more)")
-        return total, s.bounces, f"{s.bounces} bounce{plural} asked for (the last added {share:.1%} of the light)"
+                                      "of the light (raise Bounces for more)"), incoming
+        return (total, s.bounces, f"{s.bounces} bounce{plural} asked for (the last added {share:.1%} of the light)",
+                incoming)
 
 
 # ----------------------------------------------------------------------- helpers

@@ -112,8 +112,11 @@ class Transport:
     def entries(self) -> int:
         return len(self.rows)
 
-    def apply(self, values: np.ndarray, map_fn: MapFn | None = None) -> np.ndarray:
-        """(count, ...) -> (count, ...): each row's weighted sum of the values it hits.
+    def apply(self, values: np.ndarray, map_fn: MapFn | None = None,
+              dtype: type[np.floating] = np.float32) -> np.ndarray:
+        """(N, ...) -> (count, ...): each row's weighted sum of the values it hits (N
+        values, ``count`` of them unless the columns index another set), summed in
+        ``dtype``.
 
         Entries go in blocks of whole rows, small enough that a block's columns, weights
         and scratch stay in cache while every value column (coefficient, channel) passes
@@ -125,14 +128,14 @@ class Transport:
         out = np.zeros((self.count,) + values.shape[1:])
         if not self.entries:
             return out
-        columns = np.ascontiguousarray(values.reshape(self.count, -1).T, dtype=np.float32)
+        columns: np.ndarray = np.ascontiguousarray(values.reshape(len(values), -1).T, dtype=dtype)
         flat = out.reshape(self.count, -1)
 
         def one(block: _Block) -> None:
             lo, hi, starts, targets = block
             cols, weights = self.cols[lo:hi], self.weights[lo:hi]
-            scratch = np.empty(hi - lo, dtype=np.float32)
-            sums = np.empty(len(starts), dtype=np.float32)
+            scratch: np.ndarray = np.empty(hi - lo, dtype=dtype)
+            sums: np.ndarray = np.empty(len(starts), dtype=dtype)
             for j in range(columns.shape[0]):
                 np.take(columns[j], cols, out=scratch)
                 np.multiply(scratch, weights, out=scratch)

@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 
-from . import bake, bounce, sh, texels
+from . import bake, bounce, refine, sh, texels
 
 __all__ = ["VertexPart", "TexelPart", "Layout", "group", "texel_points"]
 
@@ -116,6 +116,7 @@ class _Receivers:
     gather: bounce.Gather
     written: np.ndarray
     samples: texels.TexelSamples | None
+    refine: refine.TexelRefine | None = None
 
     @property
     def seed_span(self) -> int:
@@ -143,7 +144,8 @@ def _receivers(part: VertexPart | TexelPart) -> _Receivers:
         albedo = np.full((count, 3), float(given))
     points, normals, valid = texel_points(samples, p, t, part.corner_normals)
     return _Receivers(points, normals, albedo, valid, samples.texels, texels.TexelGather(part.uv, samples),
-                      np.arange(count), samples)
+                      np.arange(count), samples,
+                      refine.TexelRefine(samples.texels, samples.resolution, points, normals, valid))
 
 
 def texel_points(samples: texels.TexelSamples, positions: npt.ArrayLike, triangles: npt.ArrayLike,
@@ -176,10 +178,12 @@ def _on_smooth_surface(samples: texels.TexelSamples, corners: np.ndarray, corner
 
 
 def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
-          occluder_triangles: npt.ArrayLike | None = None, whole: bool = True) -> Layout:
+          occluder_triangles: npt.ArrayLike | None = None, whole: bool = True, sparse: bool = True) -> Layout:
     """One ``bake.Group`` of ``parts`` (``VertexPart`` and ``TexelPart``, at least one a
     texel part) and scene occluders. ``whole``: every receiver is baked (bounces read
     them all); else only what is written (a vertex part's ``rows``, every texel).
+    ``sparse``: texels whose neighbours agree are interpolated, not traced
+    (``prt.refine``); else every texel is traced.
     Ray directions are seeded per part by vertex or flat texel index, offset by the
     parts before, so a part's rays do not repeat another's."""
     if not any(isinstance(p, TexelPart) for p in parts):
@@ -197,7 +201,8 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     active = None if whole else np.concatenate(rows)
     surface = bake.Surface(np.concatenate(surface_p),
                            np.concatenate([t + first_vertex[i] for i, t in enumerate(surface_t)]),
-                           _PartsGather(first_faces, first_rows, [r.gather for r in laid]))
+                           _PartsGather(first_faces, first_rows, [r.gather for r in laid]),
+                           refine.PartsRefine(first_rows, [r.refine for r in laid]) if sparse and whole else None)
     g = bake.Group(np.concatenate([r.positions for r in laid]), np.concatenate([r.normals for r in laid]),
                    np.zeros((0, 3), np.int64), np.concatenate([r.albedo for r in laid]),
                    valid=np.concatenate([r.valid for r in laid]),

@@ -46,26 +46,30 @@ class SliceResult:
     ``blocked_count`` (V,): how many rays were blocked; ``entries``: for bounces, the
     transport entries (row in the slice, col, weight) of the blocked rays, else None."""
 
-    def __init__(self, blocked: np.ndarray, blocked_count: np.ndarray, entries: bounce.Entries | None) -> None:
+    def __init__(self, blocked: np.ndarray | None, blocked_count: np.ndarray, entries: bounce.Entries | None) -> None:
         self.blocked = blocked
         self.blocked_count = blocked_count
         self.entries = entries
 
 
 def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndarray, shared: SharedSet, start: int,
-                stop: int, receivers: bounce.Receivers | None = None) -> SliceResult:
+                stop: int, receivers: bounce.Receivers | None = None, counts_only: bool = False) -> SliceResult:
     """Trace rays ``start:stop`` of the shared set from each vertex of a slice, on the
     calling thread (callers run slices on ``scene``'s threads).
 
     ``origins`` (V, 3) normalised ray origins (``scene.origins``), ``frames_v`` (V, 3, 3)
     vertex frames (float32 is enough: directions are built in float32);
     ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries
-    (rows relative to the slice)."""
+    (rows relative to the slice); ``counts_only`` for the blocked counts alone (any hit,
+    no sums: ``blocked`` is None), a probe's cheapest answer."""
     local = shared.local32[start:stop]
     rays_each = local.shape[0]
     dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
     ray_origins = np.repeat(origins, rays_each, axis=0)
     entries: bounce.Entries | None = None
+    if counts_only:
+        occluded = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
+        return SliceResult(None, np.count_nonzero(occluded, axis=1), None)
     if receivers is not None:
         tri, u, v = scene.closest_hits(ray_origins, dirs)
         hit = tri >= 0

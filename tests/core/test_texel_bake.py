@@ -14,8 +14,8 @@ from prt import bake, relight, targets, texels, transfer
 import meshes
 
 
-def _texel_group(p, t, uv, normals, albedo, resolution, **occluders):
-    layout = targets.group([targets.TexelPart(p, t, uv, normals, albedo, resolution)], **occluders)
+def _texel_group(p, t, uv, normals, albedo, resolution, sparse=True, **occluders):
+    layout = targets.group([targets.TexelPart(p, t, uv, normals, albedo, resolution)], sparse=sparse, **occluders)
     return layout.group, layout.samples[0]
 
 
@@ -45,7 +45,8 @@ def test_a_box_shadows_a_two_triangle_floor_as_a_vertex_bake_of_the_same_points(
     p, t, uv, n = _floor_quad()
     box_p, _, box_t = meshes.box([-0.4, -0.4, 0.0], [0.4, 0.4, 0.8])
     res = 24
-    group, samples = _texel_group(p, t, uv, n, 0.8, res, occluder_positions=box_p, occluder_triangles=box_t)
+    group, samples = _texel_group(p, t, uv, n, 0.8, res, sparse=False, occluder_positions=box_p,
+                                  occluder_triangles=box_t)
     settings = bake.Settings(order=4, rays=128, effects="SHADOWED")
     texel = bake.Bake(group, settings).run().transfer
     # The reference: the floor as a fine grid whose vertices are the texel samples, the
