@@ -20,7 +20,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from ..prt import bake, raytrace, relight, sh, sunlight, targets
 from . import lighting, lightmap, live, materials, mesh_io, shadows, shown, texel_io
 from .baked import object_mode_poll, write_problem
-from .properties import BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER
+from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER
 
 MIN_RESOLUTION, MAX_RESOLUTION = 8, 8192  # texels a side of a texel bake's lightmap
 
@@ -185,11 +185,11 @@ def _part(geom):
     return targets.VertexPart(geom.positions, geom.normals, geom.triangles, geom.albedo, geom.valid, geom.rows)
 
 
-def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
+def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool, adaptive: bool):
     """(group, rows, picks) of a group with texel-baked meshes among it
     (``prt.targets.group``); each ``_Texels`` gets its samples and the texel each pixel
     of its light image shows."""
-    layout = targets.group([_part(g) for g in geoms], occluder_positions, occluder_triangles, whole)
+    layout = targets.group([_part(g) for g in geoms], occluder_positions, occluder_triangles, whole, adaptive)
     for g, samples in zip(geoms, layout.samples, strict=True):
         if isinstance(g, _Texels):
             g.samples, g.pixel_rows = samples, texel_io.pixel_rows(samples)
@@ -251,6 +251,7 @@ class PRT_OT_bake(bpy.types.Operator):
     uv_map: StringProperty(name="UV Map", default="",
                            description="The lightmap UV map of a texel bake ('' picks one named for lightmaps, "
                                        "else the second, else the active)")
+    adaptive: BoolProperty(name="Adaptive Texels", default=True, description=ADAPTIVE_DESCRIPTION)
 
     @classmethod
     def poll(cls, context):
@@ -307,7 +308,8 @@ class PRT_OT_bake(bpy.types.Operator):
         occluders, occ_p, occ_t = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
         whole = self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED")
         texels = any(isinstance(g, _Texels) for g in geoms)
-        layout = (_mixed_layout if texels else _vertex_layout)(geoms, occ_p, occ_t, whole)
+        layout = (_mixed_layout(geoms, occ_p, occ_t, whole, self.adaptive) if texels else
+                  _vertex_layout(geoms, occ_p, occ_t, whole))
         return _Plan(objects, geoms, layout, light, occluders), notes
 
     def _target_of(self, obj) -> str:

@@ -63,6 +63,11 @@ BAKE_TARGET_ITEMS = TARGET_ITEMS + [
      "character at its vertices and its floor at its texels, baked together"),
 ]
 
+ADAPTIVE_DESCRIPTION = (
+    "Texel bakes: trace every 8th texel first, then interpolate each texel between them whose neighbours lie on "
+    "one smooth surface and agree, and whose own probe of its rays agrees with them (off: every texel traces "
+    "all its rays)")
+
 MAX_BAKE_ORDER = 30  # 900 attributes per mesh; beyond this nothing diffuse changes
 
 # The enums name exactly what the core accepts.
@@ -141,6 +146,7 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
                               description="Where the bake stores the light")
     bake_resolution: IntProperty(name="Resolution", default=512, min=8, max=8192, soft_max=4096,
                                  description="Texels a side of the lightmap")
+    bake_adaptive: BoolProperty(name="Adaptive Texels", default=True, description=ADAPTIVE_DESCRIPTION)
     bake_uv_map: StringProperty(name="UV Map", default="",
                                 description="The lightmap UV map ('' picks one named for lightmaps, e.g. Lightmap "
                                             "or UVMap_Lightmap, else the second, else the active)")

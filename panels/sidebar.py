@@ -88,6 +88,7 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
             col = layout.column()
             col.prop(settings, "bake_resolution")
             col.prop(settings, "bake_uv_map")
+            col.prop(settings, "bake_adaptive")
             col.operator("prt.lightmap_uv", icon="UV").resolution = settings.bake_resolution
         else:
             layout.prop(settings, "bake_apply_modifiers")
@@ -96,6 +97,7 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         op.effects, op.use_scene_occluders = settings.bake_effects, settings.bake_occluders
         op.apply_modifiers = settings.bake_apply_modifiers and not texels
         op.target, op.resolution, op.uv_map = settings.bake_target, settings.bake_resolution, settings.bake_uv_map
+        op.adaptive = settings.bake_adaptive
         self._record(layout, context.active_object)
         self._shared(layout, context.scene, context.active_object)
 

@@ -202,7 +202,7 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     surface = bake.Surface(np.concatenate(surface_p),
                            np.concatenate([t + first_vertex[i] for i, t in enumerate(surface_t)]),
                            _PartsGather(first_faces, first_rows, [r.gather for r in laid]),
-                           refine.PartsRefine(first_rows, [r.refine for r in laid]) if sparse and whole else None)
+                           refine.PartsRefine(first_rows, [r.refine for r in laid]) if sparse else None)
     g = bake.Group(np.concatenate([r.positions for r in laid]), np.concatenate([r.normals for r in laid]),
                    np.zeros((0, 3), np.int64), np.concatenate([r.albedo for r in laid]),
                    valid=np.concatenate([r.valid for r in laid]),

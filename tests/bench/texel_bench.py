@@ -10,9 +10,10 @@ image bake, and what a texel bake costs in memory and in the .blend.
    in the same process: numpy's product alone for the same transfer, and
    ``foreach_set`` of the image alone (the floor of this path).
 2. The cube on a 4-vertex floor (the issue's scene) at 512 x 512 under sunrise.exr:
-   our texel bake of floor and cube (order 6, 512 rays, up to 4 bounces) against
-   Cycles' DIFFUSE image bake of the floor alone at the same resolution (CPU, 2
-   threads), at 256 samples (the tests' reference) and at 64. Aim: >= 10x.
+   our texel bake of floor and cube (order 6, 512 rays, up to 4 bounces; adaptive, the
+   default, and with every texel traced) against Cycles' DIFFUSE image bake at the same
+   resolution (CPU, 2 threads) of the floor at 256 samples (the tests' reference) and
+   at 64, and of the cube at 256 (with the floor, the texels ours bakes). Aim: >= 10x.
 3. The browser viewer on that plane's export: ms per turn, and ms for lightmap()
    (aim <= 2 ms per change at 1024 x 1024 in headless Chromium).
 4. Memory and file size per resolution and order (grey, no bounces): the arrays kept on
@@ -111,27 +112,39 @@ def viewer_speed(resolution=1024, order=5):
 
 
 def bake_against_cycles(resolution=512):
+    """Ours (adaptive texels, the default, and every texel traced) against Cycles' image
+    bake of the floor at 256 and 64 samples and of the cube at 256: the same texels
+    ours bakes in one go."""
     import bpy
 
     import scenes
-    scene = bpy.context.scene
     out = {}
     _fresh_scene("sunrise")
     scene = bpy.context.scene
     floor, cube = scenes.cube_on_floor(scene, "sunrise", resolution)
-    start = time.perf_counter()
-    assert bpy.ops.prt.bake(target="TEXELS", resolution=resolution, order=6, rays=512, bounces=4) == {"FINISHED"}
-    out["ours_s"] = time.perf_counter() - start
+    ours = {}
+    for key, adaptive in (("ours", True), ("ours_every_texel", False)):
+        start = time.perf_counter()
+        assert bpy.ops.prt.bake(target="TEXELS", resolution=resolution, order=6, rays=512, bounces=4,
+                                adaptive=adaptive) == {"FINISHED"}
+        out[f"{key}_s"] = time.perf_counter() - start
+        out[f"{key}_summary"] = floor.data.prt.summary
+        ours[key] = scenes.image_rgb(floor.data.prt.image), scenes.image_rgb(cube.data.prt.image)
     out["ours_texels"] = floor.data.prt.texel_count + cube.data.prt.texel_count
-    out["ours_summary"] = floor.data.prt.summary
     out["raw_embreex_rays_per_second"], out["rays"] = _raw_rays(floor, cube, bpy.context.evaluated_depsgraph_get())
-    ours = scenes.image_rgb(floor.data.prt.image)
     outside = scenes.outside_footprint(resolution)
     for samples in (256, 64):
         start = time.perf_counter()
         cycles = scenes.cycles_image_bake(scene, floor, resolution, samples=samples)
         out[f"cycles_{samples}_s"] = time.perf_counter() - start
-        out[f"error_against_cycles_{samples}"] = scenes.image_error(ours, cycles, outside)
+        for key, (floor_light, _) in ours.items():
+            out[f"{key}_error_against_cycles_{samples}"] = scenes.image_error(floor_light, cycles, outside)
+    start = time.perf_counter()
+    cycles_cube = scenes.cycles_image_bake(scene, cube, resolution, samples=256, uv_map="Lightmap")
+    out["cycles_cube_256_s"] = time.perf_counter() - start
+    covered = cycles_cube.sum(axis=2) > 0
+    for key, (_, cube_light) in ours.items():
+        out[f"{key}_cube_error_against_cycles_256"] = scenes.image_error(cube_light, cycles_cube, covered)
     return out
 
 
@@ -218,15 +231,20 @@ def main():
     print(f"viewer, 1024 x 1024 texels, order 5, grey ({v['file_mib']:.0f} MiB .glb): {v['turn_ms']:.2f} ms per turn "
           f"(uniforms), lightmap() {v['lightmap_ms']:.0f} ms (every texel on SwiftShader, read back)")
     c = figures["cube_on_floor_512"] = bake_against_cycles()
+    same_texels = c["cycles_256_s"] + c["cycles_cube_256_s"]
     print(f"cube on floor, 512 x 512, sunrise: ours {c['ours_s']:.1f} s ({c['ours_texels']:,} texels; "
-          f"{c['ours_summary']}); Cycles 256 samples {c['cycles_256_s']:.1f} s "
-          f"({c['cycles_256_s'] / c['ours_s']:.1f}x ours), 64 samples {c['cycles_64_s']:.1f} s "
-          f"({c['cycles_64_s'] / c['ours_s']:.1f}x); error against Cycles 256 (median, p95): "
-          f"{c['error_against_cycles_256'][0]:.2%}, {c['error_against_cycles_256'][1]:.2%}")
+          f"{c['ours_summary']}); every texel traced {c['ours_every_texel_s']:.1f} s")
+    print(f"  Cycles, the floor: 256 samples {c['cycles_256_s']:.1f} s ({c['cycles_256_s'] / c['ours_s']:.1f}x ours), "
+          f"64 samples {c['cycles_64_s']:.1f} s ({c['cycles_64_s'] / c['ours_s']:.1f}x); the floor and the cube (the "
+          f"texels ours bakes) at 256: {same_texels:.1f} s ({same_texels / c['ours_s']:.1f}x)")
+    for key in ("ours", "ours_every_texel"):
+        floor_error, cube_error = c[f"{key}_error_against_cycles_256"], c[f"{key}_cube_error_against_cycles_256"]
+        print(f"  {key} against Cycles 256 (median, p95): floor {floor_error[0]:.2%}, {floor_error[1]:.2%}; "
+              f"cube {cube_error[0]:.2%}, {cube_error[1]:.2%}")
     floor_s = c["rays"] / c["raw_embreex_rays_per_second"]
     print(f"  raw embreex on the bake's rays: {c['raw_embreex_rays_per_second'] / 1e6:.1f} M rays/s on 2 threads, so "
-          f"{c['rays'] / 1e6:.0f} M rays take {floor_s:.1f} s at the least; 10x Cycles' 256 samples is "
-          f"{c['cycles_256_s'] / 10:.1f} s")
+          f"every texel's {c['rays'] / 1e6:.0f} M rays take {floor_s:.1f} s at the least; 10x Cycles' 256 samples of "
+          f"the floor is {c['cycles_256_s'] / 10:.1f} s")
     provenance.write("texel_bench", figures)
 
 

@@ -16,12 +16,14 @@ import scenes
 TEXELS = 128
 
 
-@pytest.mark.parametrize("hdri", ["sunrise", "forest"])
-def test_the_operators_light_image_of_a_floor_is_cycles_image_bake(scene, hdri):
+@pytest.mark.parametrize("hdri, adaptive", [("sunrise", True), ("forest", True), ("sunrise", False)])
+def test_the_operators_light_image_of_a_floor_is_cycles_image_bake(scene, hdri, adaptive):
     floor, cube = scenes.cube_on_floor(scene, hdri, TEXELS)
     assert bpy.ops.prt.bake(target="TEXELS", resolution=TEXELS, order=6, rays=512, bounces=4,
-                            effects="INTERREFLECTED") == {"FINISHED"}
+                            effects="INTERREFLECTED", adaptive=adaptive) == {"FINISHED"}
     rec = floor.data.prt
+    # The report says how many texels were traced and how many interpolated.
+    assert ("interpolated from neighbours that agree" in rec.summary) == adaptive, rec.summary
     assert (rec.target, rec.resolution, rec.uv_map, rec.texel_count) == ("TEXELS", TEXELS, "UVMap", TEXELS ** 2)
     assert cube.data.prt.uv_map == "Lightmap" and cube.data.prt.image is not None
     assert tuple(rec.image.size) == (TEXELS, TEXELS) and rec.image.is_float
@@ -29,7 +31,8 @@ def test_the_operators_light_image_of_a_floor_is_cycles_image_bake(scene, hdri):
     cycles = scenes.cycles_image_bake(scene, floor, TEXELS)
     outside = scenes.outside_footprint(TEXELS)
     median, p95 = scenes.image_error(ours, cycles, outside)
-    print(f"{hdri}: the operator's texel bake against Cycles' image bake, median {median:.2%}, p95 {p95:.2%}")
+    print(f"{hdri}{'' if adaptive else ', every texel traced'}: the operator's texel bake against Cycles' image "
+          f"bake, median {median:.2%}, p95 {p95:.2%}")
     assert median <= 0.02 and p95 <= 0.08, (median, p95)
     shade = cycles.mean(axis=2)[outside]
     assert np.percentile(shade, 5) < 0.8 * np.median(shade)  # the scene really has shadows to get right
@@ -295,7 +298,7 @@ def test_a_texel_bake_stopped_midway_leaves_nothing_made(scene):
     class Modal:  # the operator's methods and settings, without Blender's operator machinery
         order, rays, bounces, effects, seed, memory_gib = 4, 256, 1, "AUTO", 0, 2.0
         use_scene_occluders = single_user = apply_modifiers = False
-        target, resolution, uv_map = "TEXELS", TEXELS, ""
+        target, resolution, uv_map, adaptive = "TEXELS", TEXELS, "", True
         reports: list = []
 
         def report(self, kind, text):
