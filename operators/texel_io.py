@@ -210,9 +210,7 @@ def read(mesh, name: str, rows: int, order: int = 0, channels: int = 1) -> np.nd
 def pixel_rows(samples: texels.TexelSamples) -> np.ndarray:
     """(res * res,) int32: the covered texel's row (in ``samples.texels`` order) each pixel
     of the light image copies: itself where covered, else a nearest covered texel."""
-    row_of_texel = np.full(samples.resolution ** 2, -1, dtype=np.int64)
-    row_of_texel[samples.texels] = np.arange(len(samples.texels))
-    return row_of_texel[texels.gutter_sources(samples.covered()).ravel()].astype(np.int32)
+    return samples.pixel_rows.astype(np.int32)
 
 
 def rgba(rgb: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ image rows); its centre is ((i + 0.5), (j + 0.5)) / resolution. Flat index j * r
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterator
 
 import numpy as np
@@ -56,6 +57,15 @@ class TexelSamples:
         mask = np.zeros(self.resolution * self.resolution, dtype=bool)
         mask[self.texels] = True
         return mask.reshape(self.resolution, self.resolution)
+
+    @functools.cached_property
+    def pixel_rows(self) -> np.ndarray:
+        """(res * res,) int64: the sample (its row in ``texels`` order) each texel of the
+        image copies: itself where covered, else a nearest covered one (``gutter_sources``;
+        made once, for the bounce's gather and the light image alike)."""
+        row_of_texel = np.full(self.resolution * self.resolution, -1, dtype=np.int64)
+        row_of_texel[self.texels] = np.arange(len(self.texels))
+        return row_of_texel[gutter_sources(self.covered()).ravel()]
 
     def interpolate(self, corner_values: npt.ArrayLike) -> np.ndarray:
         """Per-corner values (F, 3, ...) (positions, normals, UVs) at the samples: (S, ...)."""
@@ -340,9 +350,7 @@ class TexelGather:
     def __init__(self, uv: npt.ArrayLike, samples: TexelSamples) -> None:
         self.uv = np.asarray(uv, dtype=np.float32)
         self.resolution = samples.resolution
-        row_of_texel = np.full(self.resolution * self.resolution, -1, dtype=np.int64)
-        row_of_texel[samples.texels] = np.arange(len(samples.texels))
-        self.rows = row_of_texel[gutter_sources(samples.covered()).ravel()]
+        self.rows = samples.pixel_rows
 
     def __call__(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         res = self.resolution
