@@ -18,7 +18,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..prt import bake, raytrace, relight, sh, sunlight, targets
-from . import lighting, lightmap, live, materials, mesh_io, shadows, shown, texel_io
+from . import lamp_light, lighting, lightmap, live, materials, mesh_io, shadows, shown, texel_io
 from .baked import object_mode_poll, write_problem
 from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER
 
@@ -280,6 +280,11 @@ class PRT_OT_bake(bpy.types.Operator):
         objects, twins, notes = _targets(context, self.single_user)
         light = lighting.scene_light(context.scene, self.order)
         notes += [str(p) for p in (light.problem(),) if p]
+        glowing = lamp_light.emitting_objects(context.scene)
+        if glowing:
+            notes.append(f"Emission shaders are not lamps: the light of {', '.join(glowing[:5])}"
+                         f"{f' and {len(glowing) - 5} more' if len(glowing) > 5 else ''} is not included "
+                         "(light with a lamp instead)")
         if self.apply_modifiers:
             for obj in objects:
                 _check_appliable(obj, self.single_user)
@@ -334,7 +339,9 @@ class PRT_OT_bake(bpy.types.Operator):
         normals; colours), and the group's ray scene for the lights' shadows - all in
         memory. A texel bake's rows are its covered texels, its colours the pixels of
         its light image."""
-        group_shadows = _group_shadows(plan.group) if result.shadowed else None
+        # Lamps need the receivers' positions and their shadows whatever the bake traced.
+        group_shadows = _group_shadows(plan.group) if result.shadowed or plan.light.lamps else None
+        sun_shadows = group_shadows if result.shadowed else None
         g = plan.group
         out = []
         for geom, rows, pick in zip(plan.geoms, plan.rows, plan.picks, strict=True):
@@ -353,12 +360,15 @@ class PRT_OT_bake(bpy.types.Operator):
             spread = functools.partial(_spread, rows_of_pixels)
             surface = live.make_surface(spread(normals), spread(albedo), None if bounced is None else spread(bounced))
             directional = [relight.DirectionalLight(
-                b.direction, b.irradiance, spread(group_shadows.visible(b.direction, rows)) if group_shadows else None)
+                b.direction, b.irradiance, spread(sun_shadows.visible(b.direction, rows)) if sun_shadows else None)
                 for b in plan.light.lights]
+            near = (lamp_light.lamp_lights(group_shadows, rows, np.eye(4), geom.rotation, plan.light.lamps,
+                                           spread if rows_of_pixels is not None else None)
+                    if plan.light.lamps else [])
             rgb = relight.relit_colors(spread(transfer), plan.light.unturned, geom.rotation,
                                        context.scene.prt.exposure, lights=directional, surface=surface,
                                        light_only=context.scene.prt.color_output == "LIGHT",
-                                       light_frame=plan.light.frame)
+                                       light_frame=plan.light.frame, lamps=near)
             out.append((transfer, bounced, albedo, normals, rgb))
         return out, group_shadows
 

@@ -18,6 +18,7 @@ import bpy
 import numpy as np
 
 from ..prt import envmap, frames, lights, relight, sh
+from . import lamp_light
 from .baked import Kind, Problem
 
 
@@ -275,6 +276,7 @@ class SceneLight:
     mended: envmap.Mended = envmap.Mended()
     lights: tuple[BrightLight, ...] = ()
     frame: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+    lamps: tuple = ()  # prt.lamps.Lamp: Point, Spot and Area lamps, world space
 
     @functools.cached_property
     def coefficients(self) -> np.ndarray:
@@ -299,6 +301,8 @@ class SceneLight:
             parts.append(f"'{self.image}': {len(taken)} light{'s' if len(taken) != 1 else ''}, "
                          f"{100.0 * share:.0f} % of the light, {sizes} degrees")
         parts += [light.source for light in self.lights if light.lamp]
+        if self.lamps:
+            parts.append(lamp_light.describe(self.lamps))
         return "; ".join(parts)
 
 
@@ -334,15 +338,16 @@ def _scene_light(scene, order: int) -> SceneLight:
         wl = read_world(scene.world)
     strength = wl.strength * settings.strength
     lamps = sun_lamps(scene) if settings.use_sun_lamps else ()
+    near = lamp_light.scene_lamps(scene) if settings.use_sun_lamps else ()
     if wl.image is None:
-        return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps)
+        return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps, lamps=near)
     coeffs, mended, found = _windowed_image(wl.image, order, settings, strength)
     # The scene shows f(R w) with R the lookup rotation: the image turned by R^T, so a
     # light at d in the image is at R^T d in the world.
     to_world = (wl.lookup_rotation @ panel_rotation).T
     extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
                                   f"a light of '{wl.image.name}'") for f in found)
-    light = SceneLight(coeffs, settings.light_source, wl.image.name, mended, extracted + lamps, to_world)
+    light = SceneLight(coeffs, settings.light_source, wl.image.name, mended, extracted + lamps, to_world, near)
     _last_light[scene.as_pointer()] = [light, None]
     return light
 
@@ -367,23 +372,12 @@ def _windowed_image(image, order: int, settings, strength: float):
     return hit
 
 
-def _visible(obj, scene) -> bool:
-    """Shown in the viewport and enabled for render: what Cycles renders."""
-    if obj.hide_render:
-        return False
-    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
-    try:
-        return bool(obj.visible_get(view_layer=layer))
-    except (RuntimeError, TypeError):
-        return not obj.hide_get()
-
-
 def sun_lamps(scene) -> tuple[BrightLight, ...]:
     """The scene's visible Sun lamps: a lamp shines along its local -Z, so it lies
     toward +Z; irradiance = strength (W/m^2, Cycles' meaning) x colour x 2^exposure."""
     found = []
     for obj in scene.objects:
-        if obj.type != "LIGHT" or obj.data.type != "SUN" or not _visible(obj, scene):
+        if obj.type != "LIGHT" or obj.data.type != "SUN" or not lamp_light.rendered(obj, scene):
             continue
         lamp = obj.data
         toward = np.array(obj.matrix_world.to_3x3(), dtype=np.float64) @ np.array([0.0, 0.0, 1.0])

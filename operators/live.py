@@ -21,7 +21,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..prt import frames, relight
-from . import lighting, mesh_io, shadows, texel_io
+from . import lamp_light, lighting, mesh_io, shadows, texel_io
 from .baked import Kind, Problem, baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
@@ -56,6 +56,7 @@ class _Entry:
         self.dirty = False
         self._surface = None
         self._visibility: dict = {}
+        self._lamps: tuple = (b"", [])  # (the lamps as the object saw them, their light)
 
     def surface(self, mesh) -> relight.Surface:
         """Albedo, normals in the object's frame (as baked) and the bounced part of the
@@ -103,6 +104,26 @@ class _Entry:
             visible = group.visible(bake_rotation @ local_direction, rows)
             self._visibility[key] = self._spread(visible) if self.texels else visible
         return self._visibility[key]
+
+
+    def lamp_lights(self, obj, found):
+        """What the lamps ``found`` give each row, directions in the object's frame,
+        traced on the group as baked, kept while the lamps as the object sees them stay
+        the same: (lamp lights, Problem or None)."""
+        got = shadows.for_object(obj, lamps=True)
+        if got is None:
+            return [], Problem(Kind.NO_SHADOWS, obj.name, f"{obj.name}: an object baked with it was removed (or a "
+                                                         "scene occluder renamed), so its lamps cannot light it; "
+                                                         "re-bake")
+        group, rows, bake_rotation = got
+        bake, now = mesh_io.bake_matrix(obj.data.prt), np.array(obj.matrix_world, dtype=np.float64)
+        # Unmoved since the bake: exactly the bake's lamps, so the colours are the bake's bits.
+        to_bake = np.eye(4) if np.array_equal(bake, now) else bake @ np.linalg.inv(now)
+        key = lamp_light.state(found, to_bake)
+        if self._lamps[0] != key:
+            spread = self._spread if self.texels else None
+            self._lamps = (key, lamp_light.lamp_lights(group, rows, to_bake, bake_rotation, found, spread))
+        return self._lamps[1], None
 
 
 def make_surface(normals: np.ndarray, albedo: np.ndarray, bounced: np.ndarray | None) -> relight.Surface:
@@ -236,8 +257,8 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
         rotation = object_rotation(obj)
     except ValueError as err:
         return Problem(Kind.BAD_MATRIX, obj.name, f"{obj.name}: {err}")
-    directional, surface, problem = [], None, None
-    if light.lights or light_only:
+    directional, surface, problem, near = [], None, None, []
+    if light.lights or light.lamps or light_only:
         try:
             surface = entry.surface(obj.data)
         except KeyError:
@@ -246,8 +267,12 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
                               "its suns and Sun lamps")
         if surface is not None:
             directional, problem = _directional(entry, obj, light, rotation)
+            if light.lamps:
+                near, lamp_problem = entry.lamp_lights(obj, light.lamps)
+                problem = problem or lamp_problem
     relight.relit_colors(entry.transfer, light.unturned, rotation, exposure, out=out, lights=directional,
-                         surface=surface, light_only=light_only and surface is not None, light_frame=light.frame)
+                         surface=surface, light_only=light_only and surface is not None, light_frame=light.frame,
+                         lamps=near)
     return problem
 
 
@@ -339,7 +364,7 @@ def on_depsgraph_update(scene, depsgraph):
     for update in depsgraph.updates:
         data = update.id.original if hasattr(update.id, "original") else update.id
         if isinstance(data, bpy.types.Light) or (isinstance(data, bpy.types.Object) and data.type == "LIGHT"):
-            lamps = True  # a Sun lamp turned, or its strength, colour or visibility changed
+            lamps = True  # a lamp moved, or its power, colour, size or visibility changed
         elif isinstance(data, (bpy.types.World, bpy.types.Image)):
             world = world or _lights_scene(scene, data)
         elif isinstance(data, bpy.types.Mesh) and update.is_updated_geometry:
@@ -352,7 +377,7 @@ def on_depsgraph_update(scene, depsgraph):
     if world:
         safe_relight(scene, why="the World changed", light_changed=True)
     elif lamps and scene.prt.use_sun_lamps:
-        safe_relight(scene, why="Sun lamps changed", light_changed=True)
+        safe_relight(scene, why="lamps changed", light_changed=True)
     elif moved:
         safe_relight(scene, moved, why="objects moved")
 
@@ -398,11 +423,13 @@ _frame_state: dict = {}
 
 
 def _lamp_state(scene) -> tuple:
-    """What of the scene's Sun lamps a keyframe can change."""
+    """What of the scene's lamps a keyframe can change."""
     if not scene.prt.use_sun_lamps:
         return ()
-    return tuple((o.name, tuple(map(tuple, o.matrix_world)), o.data.energy, tuple(o.data.color), o.hide_render)
-                 for o in scene.objects if o.type == "LIGHT" and o.data.type == "SUN")
+    return tuple((o.name, tuple(map(tuple, o.matrix_world)), o.data.energy, tuple(o.data.color), o.hide_render,
+                  getattr(o.data, "shadow_soft_size", 0.0), getattr(o.data, "size", 0.0),
+                  getattr(o.data, "spot_size", 0.0), getattr(o.data, "spot_blend", 0.0))
+                 for o in scene.objects if o.type == "LIGHT")
 
 
 @persistent

@@ -125,8 +125,17 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
         description="Most bright lights taken out of the HDRI, brightest first",
     )
     use_sun_lamps: BoolProperty(
-        name="Sun Lamps", default=True, update=_relight,
-        description="Visible Sun lamps light the baked objects too (strength in W/m^2, as Cycles)",
+        name="Lamps", default=True, update=_relight,
+        description="Visible lamps light the baked objects too, as in Cycles: Sun lamps (W/m^2) and Point, Spot "
+                    "and Area lamps (W), each at every vertex's own position, with their shadows",
+    )
+    # The switch's name since lamps other than suns light too; files saved before keep
+    # their setting, which lives on in use_sun_lamps.
+    use_lamps: BoolProperty(
+        name="Lamps", get=lambda self: self.use_sun_lamps,
+        set=lambda self, value: setattr(self, "use_sun_lamps", value),
+        description="Visible lamps light the baked objects too, as in Cycles: Sun lamps (W/m^2) and Point, Spot "
+                    "and Area lamps (W), each at every vertex's own position, with their shadows",
     )
     bake_order: IntProperty(
         name="Order", default=5, min=1, max=MAX_BAKE_ORDER, soft_max=12,

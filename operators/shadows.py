@@ -115,11 +115,12 @@ def _build(record: dict):
     return shadows, {o.name: p[3] + offset for o, p, offset in zip(members, parts, offsets[:-1], strict=True)}
 
 
-def for_object(obj):
+def for_object(obj, lamps: bool = False):
     """(GroupShadows, its rows of ``obj``'s written vertices, bake rotation) for a shadowed bake, or
-    None (no shadows baked, or the group can no longer be rebuilt)."""
+    None (no shadows baked, or the group can no longer be rebuilt). ``lamps``: for any bake
+    (lamps need the receivers' positions, and their shadows, whatever the bake traced)."""
     rec = obj.data.prt
-    if not rec.shadowed or not rec.group:
+    if (not rec.shadowed and not lamps) or not rec.group:
         return None
     record = json.loads(rec.group)
     if (record["key"], obj.name) in _outsiders:

@@ -52,7 +52,7 @@ class PRT_PT_lighting(_PRTPanel, bpy.types.Panel):
         row = layout.row()
         row.active = settings.light_extraction == "AUTO"
         row.prop(settings, "max_lights")
-        layout.prop(settings, "use_sun_lamps")
+        layout.prop(settings, "use_lamps")
         found = lighting.cached_lights_text(context.scene)
         if found is not None:
             layout.label(text=f"Bright lights: {found or 'none'}", icon="LIGHT_SUN")

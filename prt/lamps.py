@@ -195,9 +195,10 @@ def _point(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None) ->
     return LampLight(incident * cos[:, None], toward, incident, lamp.name)
 
 
-def _strata(count: int, receivers: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(V, N) u, v in [0, 1): ``count`` jittered strata (a k x m grid), each receiver's
-    set shifted by its own offsets (Cranley-Patterson), deterministic in (seed, receiver)."""
+def _strata(count: int, receivers: int, seed: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(R, N) u, v in [0, 1): ``count`` jittered strata (a k x m grid), each receiver's
+    set shifted by its own offsets (Cranley-Patterson), deterministic in (seed,
+    receiver); for ``rows`` of the ``receivers`` (default all)."""
     k = int(math.ceil(math.sqrt(count)))
     m = int(math.ceil(count / k))
     cell = np.arange(count)
@@ -205,7 +206,7 @@ def _strata(count: int, receivers: int, seed: int) -> tuple[np.ndarray, np.ndarr
     jitter = rng.random((count, 2))
     base_u = (cell % k + jitter[:, 0]) / k
     base_v = (cell // k + jitter[:, 1]) / m
-    ids = np.arange(receivers, dtype=np.uint64)
+    ids = (np.arange(receivers) if rows is None else np.asarray(rows)).astype(np.uint64)
     shift_u = ((ids * np.uint64(0x9E3779B97F4A7C15) + np.uint64(seed)) >> np.uint64(11)).astype(np.float64) / 2.0**53
     shift_v = ((ids * np.uint64(0xC2B2AE3D27D4EB4F) + np.uint64(seed)) >> np.uint64(11)).astype(np.float64) / 2.0**53
     return np.mod(base_u[None, :] + shift_u[:, None], 1.0), np.mod(base_v[None, :] + shift_v[:, None], 1.0)
@@ -231,62 +232,138 @@ def _basis_about(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, e2
 
 
+def _circle(centre: np.ndarray, axis: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(V, K, 3) a circle of ``radius`` (V,) about ``centre`` (V, 3) square to unit
+    ``axis`` (V, 3), as the polygon of ``_ELLIPSE_EDGES`` standing for it."""
+    e1, e2 = _basis_about(axis)
+    angles = 2.0 * math.pi * np.arange(_ELLIPSE_EDGES) / _ELLIPSE_EDGES
+    ring = np.cos(angles)[None, :, None] * e1[:, None, :] + np.sin(angles)[None, :, None] * e2[:, None, :]
+    return centre[:, None, :] + radius[:, None, None] * ring
+
+
+_POLYGON_AREA = 0.5 * _ELLIPSE_EDGES * math.sin(2.0 * math.pi / _ELLIPSE_EDGES) / math.pi  # of a unit circle's
+
+
 def _round(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, count: int,
            seed: int) -> LampLight:
     """A point or spot lamp of radius r: a sphere, or (soft falloff) a disk facing each
-    receiver; stratified points over the part each receiver sees."""
+    receiver. Either is, seen from the receiver, a disk of uniform radiance (a sphere's
+    the circle where the cone of its tangents touches it), whose closed form, clipped to
+    the receiver's horizon, is the unshadowed light; stratified points over it say what
+    share the group hides."""
     r = lamp.radius
     L = lamp.radiance()
     t = lamp.position[None, :] - x
     d = np.linalg.norm(t, axis=1)
     toward = t / np.maximum(d, 1e-300)[:, None]
-    inside = d <= r
     e1, e2 = _basis_about(toward)
-    u, v = _strata(count, len(x), seed)
     if lamp.soft_falloff:
-        du, dv = _disk(u, v)
-        targets = lamp.position[None, None, :] + r * (du[..., None] * e1[:, None, :] + dv[..., None] * e2[:, None, :])
-        ray = targets - x[:, None, :]
-        dist2 = np.einsum("vnk,vnk->vn", ray, ray)
-        unit = ray / np.sqrt(np.maximum(dist2, 1e-300))[..., None]
-        cos_lamp = np.abs(np.einsum("vnk,vk->vn", unit, toward))
-        weight = (math.pi * r * r / count) * cos_lamp / np.maximum(dist2, 1e-300)  # solid angle of each
-        closed = math.pi * r * r / (d * d + r * r)  # unshadowed E / (L cos) on the disk's axis
         inside = np.zeros(len(x), dtype=bool)  # a disk has no inside
+        centre, radius = np.broadcast_to(lamp.position, x.shape), np.full(len(x), r)
     else:
-        # The cone of directions the sphere subtends, sampled uniformly in solid angle.
-        sin2 = np.minimum((r / np.maximum(d, 1e-300)) ** 2, 1.0)
-        one_minus_cos = sin2 / (1.0 + np.sqrt(np.maximum(1.0 - sin2, 0.0)))
-        cos_t = 1.0 - u * one_minus_cos[:, None]
-        sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
-        phi = 2.0 * math.pi * v
-        unit = (cos_t[..., None] * toward[:, None, :] + (sin_t * np.cos(phi))[..., None] * e1[:, None, :]
-                + (sin_t * np.sin(phi))[..., None] * e2[:, None, :])
-        # Where each direction meets the sphere (its near side).
-        along = np.einsum("vnk,vk->vn", unit, t)
-        hit = along - np.sqrt(np.maximum(along * along - (d * d - r * r)[:, None], 0.0))
-        targets = x[:, None, :] + unit * np.maximum(hit, 0.0)[..., None]
-        weight = np.broadcast_to((2.0 * math.pi * one_minus_cos / count)[:, None], u.shape)
-        closed = math.pi * sin2
-    mask = spot_mask(lamp, -unit) if lamp.kind == "SPOT" else np.ones_like(weight)
-    cos_r = np.einsum("vnk,vk->vn", unit, n)
-    shown = weight * np.maximum(cos_r, 0.0) * mask
-    if visible is not None:
-        lit = np.flatnonzero(shown.sum(axis=1) > 0.0)
-        clear = np.zeros(shown.shape, dtype=bool)
-        if lit.size:
-            clear[lit] = visible(lit, targets[lit])
-        shown = shown * clear
-    estimate = shown.sum(axis=1)
-    # In full view above the horizon: scale to the closed form (exact when unshadowed).
-    above = np.all(cos_r > 0.0, axis=1)
-    sampled = np.sum(weight * cos_r, axis=1)
-    exact = closed * np.einsum("ij,ij->i", n, toward)
-    scale = np.divide(exact, sampled, out=np.ones(len(x)), where=above & (sampled > 0.0))
-    total = estimate * scale
+        inside = d <= r
+        far = np.maximum(d, r * (1.0 + 1e-9))
+        centre = x + toward * ((far * far - r * r) / far)[:, None]
+        radius = r * np.sqrt(far * far - r * r) / far
+    outline = _circle(centre, toward, radius)
+
+    def points(rows: np.ndarray, per: int) -> np.ndarray:
+        du, dv = _disk(*_strata(per, len(x), seed, rows))
+        offsets = du[..., None] * e1[rows, None, :] + dv[..., None] * e2[rows, None, :]
+        return centre[rows, None, :] + radius[rows, None, None] * offsets
+
+    def masks(rows: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
+        return spot_mask(lamp, -_units(targets - x[rows, None, :])) if lamp.kind == "SPOT" else None
+    vector = _clipped_vector(outline, x, n) / _POLYGON_AREA
+    # In full view above the horizon the disk's closed form, exact (its polygon's is
+    # within 1e-4): pi sin^2 of the cone's half-angle along the axis.
+    closed = math.pi * radius * radius / np.maximum(np.einsum("vd,vd->v", centre - x, centre - x) + radius * radius,
+                                                  1e-300)
+    whole = np.all(np.einsum("vkd,vd->vk", outline - x[:, None, :], n) >= 0.0, axis=1)
+    vector[whole] = closed[whole, None] * toward[whole]
+    share, mask_mean = _share(points, masks, x, n, visible, -toward, count)
+    total = np.einsum("vd,vd->v", n, vector) * share
     total = np.where(inside, math.pi, total)  # inside a sphere every direction sees it (no mask)
-    incident_fac = np.where(inside, math.pi, closed * (mask.mean(axis=1) if lamp.kind == "SPOT" else 1.0))
-    return LampLight(total[:, None] * L[None, :], toward, incident_fac[:, None] * L[None, :], lamp.name)
+    # What a surface facing the lamp gets, unshadowed: the disk's or the sphere's closed form.
+    facing = math.pi * r * r / (d * d + r * r) if lamp.soft_falloff else math.pi * (r / np.maximum(d, r)) ** 2
+    incident = np.where(inside, math.pi, facing * mask_mean)
+    return LampLight(total[:, None] * L[None, :], toward, incident[:, None] * L[None, :], lamp.name)
+
+
+def _units(vectors: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    return vectors / np.maximum(length, 1e-300)
+
+
+PENUMBRA_SAMPLES = 256  # points over a lamp for a receiver its first samples find in a penumbra
+MASK_SAMPLES = 1024  # points over a lamp for its mask (a spread, a spot's edge): no rays
+_MASK_ROWS = 2048  # receivers whose mask points are made at once
+
+
+def _share(points: Callable[[np.ndarray, int], np.ndarray],
+           masks: Callable[[np.ndarray, np.ndarray], np.ndarray | None], x: np.ndarray, n: np.ndarray,
+           visible: Visible | None, lamp_normal: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(V,) the share of a lamp's light above each receiver's horizon that reaches it,
+    and (V,) the mean mask. ``points(rows, per)`` (R, per, 3) gives stratified points on
+    the lamp for those receivers, each weighed by the cosines and the inverse square
+    (``lamp_normal`` (V, 3) or (3,): the side it emits to); ``masks(rows, points)`` the
+    lamp's mask there (None: none). The share is the mask's weighted mean over
+    ``MASK_SAMPLES`` points (no rays: it is geometry alone) times the share of the
+    masked light in view over ``count`` points; a receiver whose points are neither all
+    in view nor all hidden (a penumbra) is asked again with ``PENUMBRA_SAMPLES``, so the
+    rays go where the shadow's edge is."""
+    every = np.arange(len(x))
+    masked, mask_mean = np.ones(len(x)), np.ones(len(x))
+    if masks(every[:1], points(every[:1], 1)) is not None:
+        for lo in range(0, len(x), _MASK_ROWS):
+            rows = every[lo:lo + _MASK_ROWS]
+            targets = points(rows, MASK_SAMPLES)
+            weight = _weights(targets, x[rows], n[rows], lamp_normal, rows)
+            mask = masks(rows, targets)
+            assert mask is not None  # the lamp has a mask
+            total = weight.sum(axis=1)
+            masked[rows] = np.divide((weight * mask).sum(axis=1), total, out=np.zeros(len(rows)), where=total > 0)
+            mask_mean[rows] = mask.mean(axis=1)
+    if visible is None:
+        return masked, mask_mean
+    seen, mixed = _in_view(points, masks, x, n, visible, lamp_normal, every, count)
+    if count < PENUMBRA_SAMPLES and mixed.any():
+        rows = every[mixed]
+        seen[rows], _ = _in_view(points, masks, x, n, visible, lamp_normal, rows, PENUMBRA_SAMPLES)
+    return masked * seen, mask_mean
+
+
+def _weights(targets: np.ndarray, xr: np.ndarray, nr: np.ndarray, lamp_normal: np.ndarray,
+             rows: np.ndarray) -> np.ndarray:
+    """(R, N) each lamp point's share of the light: cos at the lamp x cos+ at the
+    receiver / distance^2 (zero behind the lamp or below the horizon)."""
+    ray = targets - xr[:, None, :]
+    dist2 = np.einsum("vnk,vnk->vn", ray, ray)
+    unit = ray / np.sqrt(np.maximum(dist2, 1e-300))[..., None]
+    normal = lamp_normal[rows] if np.ndim(lamp_normal) == 2 else np.broadcast_to(lamp_normal, xr.shape)
+    cos_lamp = -np.einsum("vnk,vk->vn", unit, normal)
+    return np.maximum(cos_lamp, 0.0) * np.maximum(np.einsum("vnk,vk->vn", unit, nr), 0.0) / np.maximum(dist2, 1e-300)
+
+
+def _in_view(points: Callable[[np.ndarray, int], np.ndarray],
+             masks: Callable[[np.ndarray, np.ndarray], np.ndarray | None], x: np.ndarray, n: np.ndarray,
+             visible: Visible, lamp_normal: np.ndarray, rows: np.ndarray,
+             per: int) -> tuple[np.ndarray, np.ndarray]:
+    """(R,) the share of the masked light of ``rows`` in view over ``per`` points, and
+    (R,) which of them are in a penumbra (some points in view, some hidden)."""
+    targets = points(rows, per)
+    weight = _weights(targets, x[rows], n[rows], lamp_normal, rows)
+    mask = masks(rows, targets)
+    shown = weight if mask is None else weight * mask
+    lit = np.flatnonzero(shown.sum(axis=1) > 0.0)
+    clear = np.zeros(shown.shape, dtype=bool)
+    if lit.size:
+        clear[lit] = visible(rows[lit], targets[lit])
+    counted = shown > 0.0
+    seen = np.count_nonzero(clear & counted, axis=1)
+    mixed = (seen > 0) & (seen < np.count_nonzero(counted, axis=1))
+    total = shown.sum(axis=1)
+    return np.divide((shown * clear).sum(axis=1), total, out=np.zeros(len(rows)), where=total > 0.0), mixed
 
 
 def _area_outline(lamp: Lamp) -> np.ndarray:
@@ -303,27 +380,62 @@ def _area_outline(lamp: Lamp) -> np.ndarray:
     return np.array([c + a * half_u + b * half_v for a, b in corners])
 
 
-def _polygon_vector(outline: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """(V, 3) Lambert's vector form factor times pi of a polygon seen from each point:
-    (1/2) sum over edges of the angle they subtend times the unit normal of the plane
-    through the point and the edge; n . it is pi x the form factor for any normal n
-    that sees all of the polygon. Signed toward the polygon."""
-    a = outline[None, :, :] - x[:, None, :]
-    b = np.roll(a, -1, axis=1)
+def _polygon_vector(outline: np.ndarray, x: np.ndarray, count: np.ndarray | None = None) -> np.ndarray:
+    """(V, 3) Lambert's vector form factor times pi of a polygon (V, K, 3) seen from each
+    point (V, 3): (1/2) sum over edges of the angle they subtend times the unit normal of
+    the plane through the point and the edge, so that n . it is pi x the form factor for
+    a normal n that sees all of it. ``count`` (V,): only the first so many corners of
+    each polygon are its own. Signed by the winding."""
+    k = outline.shape[1]
+    if count is None:
+        nxt = np.broadcast_to((np.arange(k) + 1) % k, outline.shape[:2])
+        used = np.ones(outline.shape[:2], dtype=bool)
+    else:
+        j = np.arange(k)[None, :]
+        nxt = np.where(j + 1 < count[:, None], j + 1, 0)
+        used = j < count[:, None]
+    a = outline - x[:, None, :]
+    b = np.take_along_axis(a, nxt[..., None], axis=1)
     cross = np.cross(a, b)
     length = np.linalg.norm(cross, axis=2)
-    gamma = np.arctan2(length, np.einsum("vkd,vkd->vk", a, b))
+    gamma = np.arctan2(length, np.einsum("vkd,vkd->vk", a, b)) * used
     unit = cross / np.maximum(length, 1e-300)[..., None]
-    vector = 0.5 * np.einsum("vk,vkd->vd", gamma, unit)
-    centre = outline.mean(axis=0)[None, :] - x
-    flip = np.einsum("vd,vd->v", vector, centre) < 0.0
+    return 0.5 * np.einsum("vk,vkd->vd", gamma, unit)
+
+
+def _clipped_vector(outline: np.ndarray, x: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(V, 3) the vector form factor (times pi) of each polygon ``outline`` ((K, 3) for
+    all, or (V, K, 3)) clipped to the half-space above each receiver's horizon, signed
+    so that n . it >= 0: the exact unshadowed irradiance over radiance."""
+    poly = np.broadcast_to(outline, (len(x),) + outline.shape[-2:])
+    height = np.einsum("vkd,vd->vk", poly - x[:, None, :], n)
+    above = height >= 0.0
+    vector = np.zeros_like(x)
+    whole = np.flatnonzero(above.all(axis=1))
+    if whole.size:
+        vector[whole] = _polygon_vector(poly[whole], x[whole])
+    cut = np.flatnonzero(above.any(axis=1) & ~above.all(axis=1))
+    if cut.size:
+        p, h = poly[cut], height[cut]
+        p2, h2 = np.roll(p, -1, axis=1), np.roll(h, -1, axis=1)
+        crosses = (h >= 0.0) != (h2 >= 0.0)
+        t = np.divide(h, h - h2, out=np.zeros_like(h), where=crosses)
+        meet = p + t[..., None] * (p2 - p)
+        points = np.stack([p, meet], axis=2).reshape(len(cut), -1, 3)  # corner k, then edge k's crossing
+        valid = np.stack([h >= 0.0, crosses], axis=2).reshape(len(cut), -1)
+        order = np.argsort(~valid, axis=1, kind="stable")
+        points = np.take_along_axis(points, order[..., None], axis=1)
+        vector[cut] = _polygon_vector(points, x[cut], valid.sum(axis=1))
+    flip = np.einsum("vd,vd->v", vector, n) < 0.0
     vector[flip] *= -1.0
     return vector
 
 
 def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, count: int,
           seed: int) -> LampLight:
-    """An area lamp: stratified points over it, one-sided, spread-masked."""
+    """An area lamp: its closed form clipped to each receiver's horizon (one-sided: a
+    receiver behind it gets nothing), the hidden share and the spread's mask from
+    stratified points over it."""
     L = lamp.radiance()
     area = lamp.area
     if area <= 0.0:
@@ -332,39 +444,26 @@ def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, cou
     normal = -lamp.axes[:, 2] / max(np.linalg.norm(lamp.axes[:, 2]), 1e-300)
     half_u = 0.5 * lamp.size * lamp.axes[:, 0]
     half_v = 0.5 * (lamp.size_y if lamp.shape in ("RECTANGLE", "ELLIPSE") else lamp.size) * lamp.axes[:, 1]
-    u, v = _strata(count, len(x), seed)
-    if lamp.shape in ("DISK", "ELLIPSE"):
-        a, b = _disk(u, v)
-    else:
-        a, b = 2.0 * u - 1.0, 2.0 * v - 1.0
-    targets = lamp.position[None, None, :] + a[..., None] * half_u + b[..., None] * half_v
-    ray = targets - x[:, None, :]
-    dist2 = np.einsum("vnk,vnk->vn", ray, ray)
-    unit = ray / np.sqrt(np.maximum(dist2, 1e-300))[..., None]
-    cos_lamp = -np.einsum("vnk,k->vn", unit, normal)  # > 0: the point is on the lit side
-    front = np.maximum(cos_lamp, 0.0)
-    weight = (area / count) * front / np.maximum(dist2, 1e-300)
-    mask = spread_mask(lamp.spread, front)
-    cos_r = np.einsum("vnk,vk->vn", unit, n)
-    shown = weight * np.maximum(cos_r, 0.0) * mask
-    if visible is not None:
-        lit = np.flatnonzero(shown.sum(axis=1) > 0.0)
-        clear = np.zeros(shown.shape, dtype=bool)
-        if lit.size:
-            clear[lit] = visible(lit, targets[lit])
-        shown = shown * clear
-    estimate = shown.sum(axis=1)
-    outline = _area_outline(lamp)
-    vector = _polygon_vector(outline, x)
+
+    def points(rows: np.ndarray, per: int) -> np.ndarray:
+        u, v = _strata(per, len(x), seed, rows)
+        a, b = _disk(u, v) if lamp.shape in ("DISK", "ELLIPSE") else (2.0 * u - 1.0, 2.0 * v - 1.0)
+        return lamp.position[None, None, :] + a[..., None] * half_u + b[..., None] * half_v
+
+    def masks(rows: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
+        if lamp.spread >= math.pi:
+            return None
+        off_normal = -np.einsum("vnk,k->vn", _units(targets - x[rows, None, :]), normal)
+        return spread_mask(lamp.spread, np.maximum(off_normal, 0.0))
+    front = np.einsum("vd,d->v", lamp.position[None, :] - x, normal) < 0.0  # the lit side
+    vector = _clipped_vector(_area_outline(lamp), x, n)
     if lamp.shape in ("DISK", "ELLIPSE"):  # the inscribed polygon's area stands for the ellipse's
-        vector *= math.pi / (0.5 * _ELLIPSE_EDGES * math.sin(2.0 * math.pi / _ELLIPSE_EDGES))
-    side = np.einsum("vd,d->v", lamp.position[None, :] - x, normal) < 0.0  # the point is in front
-    above = np.all(cos_r > 0.0, axis=1) & side
-    sampled = np.sum(weight * cos_r, axis=1)
-    exact = np.einsum("vd,vd->v", n, vector)
-    scale = np.divide(exact, sampled, out=np.ones(len(x)), where=above & (sampled > 0.0))
-    total = np.where(side, estimate * scale, 0.0)
-    length = np.linalg.norm(vector, axis=1)
-    toward = np.divide(vector, length[:, None], out=np.tile(-normal, (len(x), 1)), where=length[:, None] > 0)
-    incident = np.where(side, length * np.mean(mask, axis=1), 0.0)
+        vector /= _POLYGON_AREA
+    share, mask_mean = _share(points, masks, x, n, visible, normal, count)
+    total = np.where(front, np.einsum("vd,vd->v", n, vector) * share, 0.0)
+    whole = _polygon_vector(_area_outline(lamp)[None, :, :].repeat(len(x), axis=0), x)
+    length = np.linalg.norm(whole, axis=1)
+    toward = np.divide(whole, length[:, None], out=np.tile(-normal, (len(x), 1)), where=length[:, None] > 0)
+    toward *= np.where(np.einsum("vd,vd->v", toward, lamp.position[None, :] - x) < 0.0, -1.0, 1.0)[:, None]
+    incident = np.where(front, length * mask_mean, 0.0)
     return LampLight(total[:, None] * L[None, :], toward, incident[:, None] * L[None, :], lamp.name)

@@ -115,13 +115,16 @@ class RayScene:
             self._pool.shutdown()
             self._pool = None
 
-    def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        """(N,) bool: whether each ray (normalised origin, direction) hits anything.
-        Runs on the calling thread: callers split work across ``map``."""
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray | None = None) -> np.ndarray:
+        """(N,) bool: whether each ray (normalised origin, unit direction) hits anything,
+        within ``reach`` (N,) (normalised units; None: any distance). Runs on the calling
+        thread: callers split work across ``map``."""
         if self._scene is None or origins.shape[0] == 0:  # i.e. self.empty
             return np.zeros(origins.shape[0], dtype=bool)
         o, d = _rays(origins, dirs)
-        return self._scene.run(o, d, query="OCCLUDED") >= 0
+        if reach is None:
+            return self._scene.run(o, d, query="OCCLUDED") >= 0
+        return self._scene.run(o, d, dists=np.ascontiguousarray(reach, dtype=np.float32), query="OCCLUDED") >= 0
 
     def closest_hits(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest hit of each ray: (triangle index into the input triangles or -1,

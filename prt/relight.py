@@ -32,10 +32,11 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from . import lamps as lamps_module
 from . import sh
 
 __all__ = ["PackedTransfer", "DirectionalLight", "Surface", "radiance", "relit_colors", "lights_radiance",
-           "light_in_local_frame", "directional_radiance"]
+           "lamps_radiance", "light_in_local_frame", "directional_radiance"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,7 +146,8 @@ def radiance(transfer: npt.ArrayLike | PackedTransfer, light: npt.ArrayLike,
 def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.ArrayLike, object_rotation: npt.ArrayLike,
                  exposure: float = 0.0, out: np.ndarray | None = None, lights: Sequence[DirectionalLight] = (),
                  surface: Surface | None = None, light_only: bool = False,
-                 light_frame: npt.ArrayLike | None = None) -> np.ndarray:
+                 light_frame: npt.ArrayLike | None = None,
+                 lamps: Sequence[lamps_module.LampLight] = ()) -> np.ndarray:
     """Linear RGB (V, C) float32 of a mesh whose ``transfer`` (array or
     ``PackedTransfer``, in the object's frame) is lit by world-space SH radiance
     ``light_world`` (n2 or more, C) and directional ``lights`` (world space; they need
@@ -155,7 +157,9 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     turned by ``light_frame`` (an environment's image with its Mapping and the panel's
     rotation); the two turns are composed, so the light is turned once. The gain goes
     into the light, in float64, before the float32 product; the lights' radiance is
-    float32 too (``lights_radiance``)."""
+    float32 too (``lights_radiance``). ``lamps``: what Point, Spot and Area lamps give
+    each vertex (``prt.lamps.LampLight``, directions in the object's frame; they need the
+    surface too, ``lamps_radiance``)."""
     packed = transfer if isinstance(transfer, PackedTransfer) else PackedTransfer(np.asarray(transfer, np.float32))
     n2 = packed.coefficients
     world = np.asarray(light_world, dtype=np.float64)
@@ -166,8 +170,8 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     if not np.isfinite(exposure):
         raise ValueError(f"exposure must be a finite number of stops, got {exposure!r}")
     sh.order_of(world.shape[0], "light_world")
-    if (lights or light_only) and surface is None:
-        raise ValueError("directional lights and light_only need the mesh's surface (albedo, normals)")
+    if (lights or lamps or light_only) and surface is None:
+        raise ValueError("directional lights, lamps and light_only need the mesh's surface (albedo, normals)")
     rotation = np.asarray(object_rotation, dtype=np.float64)
     if rotation.shape != (3, 3):
         raise ValueError(f"object_rotation must be 3x3, got shape {rotation.shape}")
@@ -180,6 +184,11 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     if lights:
         assert surface is not None
         extra = lights_radiance(surface, lights, rotation, gain).T  # (C, V), contiguous rows
+        for c in range(colors.shape[1]):
+            colors[:, c] += extra[c]
+    if lamps:
+        assert surface is not None
+        extra = lamps_radiance(surface, lamps, gain).T
         for c in range(colors.shape[1]):
             colors[:, c] += extra[c]
     if light_only:
@@ -219,6 +228,28 @@ def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object
         for c in range(total.shape[0]):
             total[c] += np.maximum(bounced[:, c], 0.0)
     return total.T
+
+
+def lamps_radiance(surface: Surface, lamps: Sequence[lamps_module.LampLight], gain: float = 1.0) -> np.ndarray:
+    """(V, C) float32 radiance the lamps add to a mesh, times ``gain``: albedo / pi x the
+    irradiance each gives each vertex, and, where the bake has bounces, their bounced
+    light: the bounce part of the transfer at each vertex's own direction to the lamp
+    (object frame), scaled by what a surface facing the lamp would get (clamped at 0)."""
+    albedo = surface.albedo_over_pi_t.astype(np.float64)  # (C or 1, V)
+    channels = max(albedo.shape[0], max(np.shape(lamp.irradiance)[1] for lamp in lamps))
+    total = np.zeros((channels, albedo.shape[1]))
+    for lamp in lamps:
+        e = np.asarray(lamp.irradiance, dtype=np.float64)
+        total += (e.T if e.shape[1] == channels else np.repeat(e.T, channels, axis=0)) * albedo
+        if surface.bounced is not None:
+            toward = np.asarray(lamp.toward, dtype=np.float64)
+            basis = sh.basis(toward, surface.bounced.order)  # (V, n2)
+            incident = np.asarray(lamp.incident, dtype=np.float64)
+            for c in range(channels):
+                block = surface.bounced.blocks[0 if surface.bounced.grey else c]
+                bounced = np.einsum("vm,vm->v", block, basis) * incident[:, c if incident.shape[1] > 1 else 0]
+                total[c] += np.maximum(bounced, 0.0)
+    return (total * gain).T.astype(np.float32)
 
 
 def light_in_local_frame(light_world: npt.ArrayLike, object_rotation: npt.ArrayLike) -> np.ndarray:

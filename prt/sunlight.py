@@ -33,6 +33,7 @@ class GroupShadows:
         t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape:
             raise ValueError(f"positions and normals must both be (V, 3), got {p.shape} and {n.shape}")
+        self.positions = p
         self.normals = n
         self.count = len(p)
         scene_p, scene_t = p, t
@@ -77,6 +78,29 @@ class GroupShadows:
         blocked = np.concatenate(self.scene.map(trace, slices))
         out[lit] = ~blocked
         return out
+
+    def segments_clear(self, rows: npt.ArrayLike, targets: npt.ArrayLike) -> np.ndarray:
+        """(R, N) bool: whether the segment from each receiver of ``rows`` (R,) to each of
+        its ``targets`` (R, N, 3, this frame: points on a lamp) hits nothing. A
+        receiver with no usable normal sees nothing."""
+        picked = np.asarray(rows, dtype=np.int64).ravel()
+        t = np.asarray(targets, dtype=np.float64).reshape(len(picked), -1, 3)
+        per = t.shape[1]
+        origins = np.repeat(self.origins[picked], per, axis=0)
+        ends = self.scene.normalise(t.reshape(-1, 3)).astype(np.float32)
+        dirs = ends - origins
+        length = np.linalg.norm(dirs, axis=1)
+        unit = dirs / np.maximum(length, 1e-30)[:, None]
+        # Stop short of the lamp: a lamp on a surface must not be hidden by it.
+        reach = np.maximum(length - 2.0 * raytrace.EPSILON, 0.0).astype(np.float32)
+        step = raytrace.RAYS_PER_TASK
+        slices = [slice(lo, lo + step) for lo in range(0, len(unit), step)]
+
+        def trace(part: slice) -> np.ndarray:
+            return self.scene.occluded(origins[part], unit[part], reach[part])
+
+        blocked = np.concatenate(self.scene.map(trace, slices)) if slices else np.zeros(0, bool)
+        return (~blocked & (reach > 0.0)).reshape(len(picked), per) & self.usable[picked][:, None]
 
     def _receivers(self, rows: npt.ArrayLike | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Normals as (3, R) rows, usable flags and ray origins of ``rows``, gathered

@@ -15,9 +15,9 @@ from prt import lamps
 import meshes
 
 
-def _matrix(location=(0.0, 0.0, 0.0), axes=np.eye(3)):
+def _matrix(location=(0.0, 0.0, 0.0), axes=None):
     m = np.eye(4)
-    m[:3, :3] = axes
+    m[:3, :3] = np.eye(3) if axes is None else axes
     m[:3, 3] = location
     return m
 
@@ -94,11 +94,12 @@ def test_a_disk_area_lamp_on_its_axis_is_its_closed_form():
 
 
 def test_an_area_lamp_across_the_horizon_is_the_integral_over_its_visible_part():
-    """A tilted receiver sees half the lamp above its horizon: no closed form to scale
-    to, so the stratified estimate against a dense midpoint sum over the lamp."""
+    """A tilted receiver sees half the lamp above its horizon: the lamp's polygon clipped
+    to the horizon, by Lambert's formula, against a dense midpoint sum over the lamp;
+    exact with 4 samples (they only say what is hidden)."""
     lamp = lamps.Lamp("AREA", _down((0.0, 0.0, 0.5)), [10.0], shape="RECTANGLE", size=1.0, size_y=0.5)
     normal = np.array([1.0, 0.0, 0.0])
-    got = lamps.irradiance(lamp, [[0.0, 0.0, 0.0]], [normal], samples=1024).irradiance[0, 0]
+    got = lamps.irradiance(lamp, [[0.0, 0.0, 0.0]], [normal], samples=4).irradiance[0, 0]
     g = (np.arange(400) + 0.5) / 400 - 0.5
     xs, ys = np.meshgrid(g * 1.0, g * 0.5)
     y = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.5)], axis=1)
@@ -106,7 +107,38 @@ def test_an_area_lamp_across_the_horizon_is_the_integral_over_its_visible_part()
     unit = y / dist[:, None]
     integrand = np.maximum(unit @ normal, 0.0) * unit[:, 2] / dist ** 2
     want = 10.0 / (math.pi * 0.5) * integrand.sum() * (0.5 / y.shape[0])
-    assert math.isclose(got, want, rel_tol=0.01), (got, want)
+    assert math.isclose(got, want, rel_tol=1e-4), (got, want)
+
+
+@pytest.mark.parametrize("soft", [False, True])
+def test_a_round_lamp_across_the_horizon_is_the_integral_over_its_visible_part(soft):
+    """A receiver whose horizon cuts a sphere lamp (or a soft-falloff disk) in two,
+    against a dense sum over the directions it subtends."""
+    r, d = 0.4, 1.0
+    lamp = lamps.Lamp("POINT", _matrix((d, 0.0, 0.1)), [50.0], radius=r, soft_falloff=soft)
+    normal = np.array([0.0, 0.0, 1.0])
+    got = lamps.irradiance(lamp, [[0.0, 0.0, 0.0]], [normal], samples=4).irradiance[0, 0]
+    # The disk the receiver sees: the lamp's (soft) or the sphere's tangent circle.
+    centre = np.array([d, 0.0, 0.1])
+    dist = np.linalg.norm(centre)
+    axis = centre / dist
+    if soft:
+        c, radius = centre, r
+    else:
+        c, radius = axis * (dist * dist - r * r) / dist, r * math.sqrt(dist * dist - r * r) / dist
+    e1 = np.cross(axis, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    g = (np.arange(1200) + 0.5) / 1200 * 2 - 1
+    a, b = np.meshgrid(g, g)
+    inside = a * a + b * b <= 1.0
+    y = c + radius * (a[inside][:, None] * e1 + b[inside][:, None] * e2)
+    length = np.linalg.norm(y, axis=1)
+    unit = y / length[:, None]
+    cell = (2 * radius / 1200) ** 2
+    integrand = np.maximum(unit @ normal, 0.0) * (unit @ axis) / length ** 2
+    want = 50.0 / (4 * math.pi ** 2 * r * r) * integrand.sum() * cell
+    assert math.isclose(got, want, rel_tol=2e-3), (got, want)
 
 
 def test_the_spot_mask_is_a_smoothstep_in_the_cosine_and_hard_at_blend_zero():

@@ -1,0 +1,134 @@
+"""Point, Spot and Area lamps (issue 19): read from Blender once per relight into plain
+``prt.lamps.Lamp`` (world space), and each baked object's light from them, traced on its
+group's geometry as baked (``prt.sunlight.GroupShadows``, in the bake's world frame: a
+lamp is carried there by the object's motion since the bake, so its shadows stay exact),
+kept while the lamps as the object sees them stay the same.
+
+Cycles' meaning of every setting (``prt.lamps``): power = colour (x temperature colour)
+x energy x 2^exposure; the radius and soft falloff of point and spot lamps, the spot's
+size, blend and scale, an area lamp's shape, size, scale and spread, Normalize (5.0),
+Cast Shadow, and the lamp object's Diffuse ray visibility. Not read: a lamp's node tree
+(its Emission strength), light linking.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..prt import lamps
+
+SAMPLES = 16  # points over a lamp with extent, per receiver
+KINDS = ("POINT", "SPOT", "AREA")
+
+
+def rendered(obj, scene) -> bool:
+    """Shown in the viewport and enabled for render: what Cycles renders."""
+    import bpy
+    if obj.hide_render:
+        return False
+    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+    try:
+        return bool(obj.visible_get(view_layer=layer))
+    except (RuntimeError, TypeError):
+        return not obj.hide_get()
+
+
+def scene_lamps(scene) -> tuple[lamps.Lamp, ...]:
+    """The scene's Point, Spot and Area lamps that light diffuse surfaces in Cycles."""
+    found = []
+    for obj in scene.objects:
+        if obj.type != "LIGHT" or obj.data.type not in KINDS or not rendered(obj, scene):
+            continue
+        if not getattr(obj, "visible_diffuse", True):
+            continue  # Cycles gives diffuse surfaces none of its light
+        found.append(_lamp(obj))
+    return tuple(found)
+
+
+def _lamp(obj) -> lamps.Lamp:
+    light = obj.data
+    color = np.array(light.color[:3], dtype=np.float64)
+    if getattr(light, "use_temperature", False):
+        color = color * np.array(light.temperature_color[:3], dtype=np.float64)
+    power = color * float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+    settings = {"kind": light.type, "matrix": np.array(obj.matrix_world, dtype=np.float64), "power": power,
+                "normalize": bool(getattr(light, "normalize", True)), "cast_shadow": bool(light.use_shadow),
+                "name": obj.name}
+    if light.type in ("POINT", "SPOT"):
+        settings.update(radius=float(light.shadow_soft_size),
+                        soft_falloff=bool(getattr(light, "use_soft_falloff", True)))
+    if light.type == "SPOT":
+        settings.update(spot_size=float(light.spot_size), spot_blend=float(light.spot_blend))
+    if light.type == "AREA":
+        settings.update(shape=light.shape, size=float(light.size), size_y=float(light.size_y),
+                        spread=float(getattr(light, "spread", math.pi)))
+    return lamps.Lamp(**settings)
+
+
+def describe(found) -> str:
+    """The lamps in words, e.g. "Point lamp 'Lamp': 100 W"."""
+    return "; ".join(f"{lamp.kind.title()} lamp '{lamp.name}': {float(np.max(lamp.power)):.3g} W" for lamp in found)
+
+
+def lamp_lights(group, rows: np.ndarray, to_bake: np.ndarray, bake_rotation: np.ndarray, found, spread=None,
+                samples: int = SAMPLES) -> list[lamps.LampLight]:
+    """What each lamp gives the receivers ``rows`` of ``group`` (a GroupShadows in the
+    bake's frame): the lamps carried into that frame by ``to_bake`` (4 x 4: the bake
+    matrix times the inverse of the object's matrix now), directions turned into the
+    object's frame, each array spread (``spread``: a texel bake's rows to its pixels)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    points, normals = group.positions[rows], group.normals[rows]
+    out = []
+    for lamp in found:
+        moved = dataclasses.replace(lamp, matrix=to_bake @ lamp.matrix)
+        got = lamps.irradiance(moved, points, normals, lambda r, t: group.segments_clear(rows[r], t), samples)
+        toward = got.toward @ bake_rotation  # each row turned by bake_rotation^T: the object's frame
+        keep = spread or (lambda a: a)
+        out.append(lamps.LampLight(keep(got.irradiance), keep(toward), keep(got.incident), lamp.name))
+    return out
+
+
+def state(found, to_bake: np.ndarray) -> bytes:
+    """What the object's lamp light depends on: each lamp as it sees it."""
+    parts = []
+    for lamp in found:
+        fields = dataclasses.asdict(lamp)
+        fields["matrix"] = (to_bake @ lamp.matrix).tobytes()
+        fields["power"] = lamp.power.tobytes()
+        parts.append(repr(sorted(fields.items())))
+    return "|".join(parts).encode()
+
+
+def emitting_objects(scene) -> list[str]:
+    """Rendered meshes whose materials emit light (an Emission shader, or a Principled
+    BSDF's emission), by name: their light is no lamp's, so PRT Bake does not include it."""
+    names = []
+    for obj in scene.objects:
+        if obj.type != "MESH" or not rendered(obj, scene):
+            continue
+        if any(slot.material is not None and _emits(slot.material) for slot in obj.material_slots):
+            names.append(obj.name)
+    return names
+
+
+def _emits(material) -> bool:
+    tree = material.node_tree if getattr(material, "use_nodes", True) else None
+    if tree is None:
+        return False
+    for node in tree.nodes:
+        if node.bl_idname == "ShaderNodeEmission":
+            strength, color = node.inputs.get("Strength"), node.inputs.get("Color")
+        elif node.bl_idname == "ShaderNodeBsdfPrincipled":
+            strength, color = node.inputs.get("Emission Strength"), node.inputs.get("Emission Color")
+        else:
+            continue
+        if strength is None or color is None:
+            continue
+        lit = strength.is_linked or float(strength.default_value) > 0.0
+        coloured = color.is_linked or max(color.default_value[:3]) > 0.0
+        if lit and coloured:
+            return True
+    return False

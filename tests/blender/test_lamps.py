@@ -1,0 +1,112 @@
+"""Point, Spot and Area lamps (issue 19) through the operator: Suzanne beside each lamp
+type and shape under a black World, against Cycles' direct diffuse light per vertex
+(DIRECT + COLOR; the error over the mean radiance); moving a lamp relights and equals a
+fresh bake; which lamps count (hidden, not rendered, no diffuse visibility, the switch);
+emission shaders are named as not lamps."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+
+
+def _lamp(scene, kind, location, target=(0.0, 0.0, 0.0), **settings):
+    """A lamp of ``kind`` at ``location`` aimed (its -Z) at ``target``."""
+    from mathutils import Vector
+    data = bpy.data.lights.new(kind.title(), kind)
+    for name, value in settings.items():
+        setattr(data, name, value)
+    obj = bpy.data.objects.new(kind.title(), data)
+    scene.collection.objects.link(obj)
+    obj.location = location
+    obj.rotation_mode = "QUATERNION"
+    obj.rotation_quaternion = (Vector(location) - Vector(target)).normalized().to_track_quat("Z", "Y")
+    bpy.context.view_layer.update()
+    return obj
+
+
+LAMPS = {
+    "point": ("POINT", {"energy": 60.0, "shadow_soft_size": 0.0}),
+    "point soft 10 cm": ("POINT", {"energy": 60.0, "shadow_soft_size": 0.1}),
+    "point sphere 10 cm": ("POINT", {"energy": 60.0, "shadow_soft_size": 0.1, "use_soft_falloff": False}),
+    "spot": ("SPOT", {"energy": 150.0, "shadow_soft_size": 0.0, "spot_size": math.radians(35.0),
+                      "spot_blend": 0.3}),
+    "area square": ("AREA", {"energy": 80.0, "shape": "SQUARE", "size": 0.6}),
+    "area rectangle, spread 90": ("AREA", {"energy": 80.0, "shape": "RECTANGLE", "size": 0.8, "size_y": 0.3,
+                                           "spread": math.radians(90.0)}),
+    "area disk": ("AREA", {"energy": 80.0, "shape": "DISK", "size": 0.6}),
+    "area ellipse": ("AREA", {"energy": 80.0, "shape": "ELLIPSE", "size": 0.8, "size_y": 0.4}),
+}
+
+
+@pytest.mark.parametrize("name", list(LAMPS))
+def test_each_lamp_is_cycles_direct_light(scene, name):
+    kind, settings = LAMPS[name]
+    scenes.uniform_world(scene, strength=0.0)
+    obj = scenes.suzanne(levels=2, rotation=(0.3, 0.0, 0.5), albedo=0.8)
+    _lamp(scene, kind, (1.2, -1.0, 0.9), **settings)
+    assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=64) == {"FINISHED"}
+    ours = scenes.colors(obj.data)
+    cycles = scenes.cycles_diffuse_bake(scene, obj, samples=1024)
+    err = scenes.relative_error(ours, cycles)
+    median, p95 = float(np.median(err)), float(np.percentile(err, 95))
+    print(f"{name}: median {median:.2%}, p95 {p95:.2%} (mean radiance {cycles.mean():.3g})")
+    assert cycles.mean() > 0.01  # the lamp lights it
+    assert median <= 0.01 and p95 <= 0.03, (median, p95)
+
+
+def test_moving_a_lamp_relights_at_once_as_a_fresh_bake_would(scene):
+    scenes.uniform_world(scene, strength=0.0)
+    obj = scenes.suzanne(levels=1, albedo=0.8)
+    lamp = _lamp(scene, "AREA", (1.0, -1.0, 1.0), energy=50.0, size=0.4)
+    assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
+    before = scenes.colors(obj.data).copy()
+    lamp.location = (-1.0, -1.2, 0.5)
+    bpy.context.view_layer.update()  # the depsgraph handler relights
+    moved = scenes.colors(obj.data).copy()
+    assert np.abs(moved - before).max() > 0.05
+    assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
+    np.testing.assert_allclose(moved, scenes.colors(obj.data), rtol=0, atol=1e-5)
+
+
+def test_only_lamps_cycles_renders_on_diffuse_surfaces_count(scene):
+    import sys
+
+    from installed import MODULE
+    lighting = sys.modules[MODULE].operators.lighting
+    scenes.uniform_world(scene, strength=0.0)
+    lamp = _lamp(scene, "POINT", (0.0, 0.0, 2.0), energy=10.0)
+    (found,) = lighting.scene_light(scene, 2).lamps
+    assert found.kind == "POINT" and found.name == lamp.name
+    for owner, name in ((lamp, "hide_render"), (lamp, "visible_diffuse"), (scene.prt, "use_lamps")):
+        shown = getattr(owner, name)
+        setattr(owner, name, not shown)
+        assert lighting.scene_light(scene, 2).lamps == (), name
+        setattr(owner, name, shown)
+        assert len(lighting.scene_light(scene, 2).lamps) == 1
+    lamp.hide_set(True)
+    assert lighting.scene_light(scene, 2).lamps == ()
+    lamp.hide_set(False)
+    assert scene.prt.use_sun_lamps  # the old switch holds the new one's setting
+
+
+def test_an_emission_shader_is_named_as_not_a_lamp(scene, capfd):
+    scenes.uniform_world(scene, strength=1.0)
+    obj = scenes.suzanne(levels=0)
+    bpy.ops.mesh.primitive_plane_add(location=(0.0, 0.0, 3.0))
+    glow = bpy.context.active_object
+    material = bpy.data.materials.new("Glow")
+    material.use_nodes = True
+    tree = material.node_tree
+    emission = tree.nodes.new("ShaderNodeEmission")
+    emission.inputs["Strength"].default_value = 5.0
+    tree.links.new(emission.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    glow.data.materials.append(material)
+    scenes.select_only(obj)
+    capfd.readouterr()
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "Emission shaders are not lamps" in out and glow.name in out, out
