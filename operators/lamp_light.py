@@ -115,8 +115,9 @@ def emitting_objects(scene) -> list[str]:
 
 
 def _emits(material) -> bool:
-    tree = material.node_tree if getattr(material, "use_nodes", True) else None
-    if tree is None:
+    import bpy
+    tree = material.node_tree
+    if tree is None or (bpy.app.version < (5, 0, 0) and not material.use_nodes):  # 5.0: every material uses nodes
         return False
     for node in tree.nodes:
         if node.bl_idname == "ShaderNodeEmission":

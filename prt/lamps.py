@@ -436,11 +436,10 @@ def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, cou
     """An area lamp: its closed form clipped to each receiver's horizon (one-sided: a
     receiver behind it gets nothing), the hidden share and the spread's mask from
     stratified points over it."""
-    L = lamp.radiance()
-    area = lamp.area
-    if area <= 0.0:
-        zero = np.zeros((len(x), len(L)))
+    if lamp.area <= 0.0:  # Cycles leaves a lamp of no size out
+        zero = np.zeros((len(x), len(lamp.power)))
         return LampLight(zero, np.tile([0.0, 0.0, 1.0], (len(x), 1)), zero, lamp.name)
+    L = lamp.radiance()
     normal = -lamp.axes[:, 2] / max(np.linalg.norm(lamp.axes[:, 2]), 1e-300)
     half_u = 0.5 * lamp.size * lamp.axes[:, 0]
     half_v = 0.5 * (lamp.size_y if lamp.shape in ("RECTANGLE", "ELLIPSE") else lamp.size) * lamp.axes[:, 1]

@@ -99,7 +99,7 @@ def test_an_emission_shader_is_named_as_not_a_lamp(scene, capfd):
     bpy.ops.mesh.primitive_plane_add(location=(0.0, 0.0, 3.0))
     glow = bpy.context.active_object
     material = bpy.data.materials.new("Glow")
-    material.use_nodes = True
+    scenes._use_nodes(material)
     tree = material.node_tree
     emission = tree.nodes.new("ShaderNodeEmission")
     emission.inputs["Strength"].default_value = 5.0
