@@ -22,6 +22,11 @@ Effects (``settings.effects``):
   light on the same hits (cheap: one number per vertex), up to ``bounces``; albedo that
   is grey everywhere bakes one channel.
 
+Receivers that sample a surface (texels) may trace sparsely (``Surface.refine``,
+``prt.refine``): a coarse lattice first, then each finer receiver interpolated from its
+neighbours where they and its own probe agree, else traced; the turn to world space and
+the bounces then run on the traced receivers alone and are spread to all at the end.
+
 Determinism: a vertex's rays depend only on (seed, vertex id, normal); its shadowed
 transfer only on its rays (see ``visibility``); bounces sum each row in a fixed order.
 So threads and chunk sizes never change a byte, and ``active`` (a vertex range) baked

@@ -18,7 +18,9 @@ else traced. They agree when
 An interpolated texel's transfer, direct and every bounce, is the same mean of its
 sources' (which may be interpolated themselves, from a coarser level); its blocked
 fraction too, for the next level's test. ``Bake`` asks ``first()`` for what to trace,
-then ``next(...)`` after each level until it returns None.
+then, level by level, ``candidates(...)`` to probe and ``decide(...)`` which of them to
+interpolate (a ``Fill``) and which to trace in full, until ``candidates`` returns None;
+``Interpolation`` then resolves the fills into one operator from the traced rows.
 """
 
 from __future__ import annotations

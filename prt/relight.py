@@ -21,6 +21,10 @@ added (``Surface.bounced``), evaluated at the light's direction: the bounce aver
 many hit points' light, a smooth function of the light's direction that the SH holds
 well, so a sunlit floor lights what stands on it. Clamped at zero (light is never
 negative).
+
+Lamps near the object (Point, Spot, Area: ``prt.lamps``) add albedo / pi x the
+irradiance each gives each vertex (its own direction and distance, its shadows), and
+their bounced light the same way at each vertex's own direction to the lamp.
 """
 
 from __future__ import annotations
