@@ -110,3 +110,23 @@ def test_an_emission_shader_is_named_as_not_a_lamp(scene, capfd):
     assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
     out = capfd.readouterr().out
     assert "Emission shaders are not lamps" in out and glow.name in out, out
+
+
+def test_a_texel_baked_plane_under_a_point_lamp_is_the_inverse_square_law(scene):
+    """Each texel of a plane's light image against albedo / pi x P cos / (4 pi d^2) at its
+    centre: the lamp's light per texel, at each texel's own position."""
+    scenes.uniform_world(scene, strength=0.0)
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    scenes.white_diffuse(plane, (0.8, 0.8, 0.8))
+    position = np.array([0.3, -0.2, 1.5])
+    _lamp(scene, "POINT", tuple(position), energy=40.0, shadow_soft_size=0.0)
+    res = 32
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=res, order=2) == {"FINISHED"}
+    ours = scenes.image_rgb(plane.data.prt.image)
+    centre = (np.arange(res) + 0.5) / res * 2.0 - 1.0
+    x, y = np.meshgrid(centre, centre)  # rows from the bottom: y grows with the row
+    to_lamp = position[None, None, :] - np.stack([x, y, np.zeros_like(x)], axis=-1)
+    d2 = np.einsum("ijk,ijk->ij", to_lamp, to_lamp)
+    want = 0.8 / math.pi * 40.0 * (position[2] / np.sqrt(d2)) / (4.0 * math.pi * d2)
+    np.testing.assert_allclose(ours[:, :, 0], want, rtol=1e-5)
