@@ -31,18 +31,6 @@ def _scene():
     return scene, obj
 
 
-def _lamp(scene, kind, **settings):
-    import bpy
-    data = bpy.data.lights.new(kind.title(), kind)
-    for name, value in settings.items():
-        setattr(data, name, value)
-    obj = bpy.data.objects.new(kind.title(), data)
-    scene.collection.objects.link(obj)
-    obj.location = (2.0, -1.5, 1.0)
-    bpy.context.view_layer.update()
-    return obj
-
-
 def time_moves(lamp):
     """ms per move of ``lamp`` (each to a new place, the relight included)."""
     import bpy
@@ -80,11 +68,12 @@ def main():
     scene, obj = _scene()
     import relight_bench
     figures["no_lamp_ms"] = float(np.median(relight_bench.time_updates(scene)))
-    point = _lamp(scene, "POINT", energy=100.0, shadow_soft_size=0.0)
+    import scenes
+    point = scenes.lamp(scene, "POINT", (2.0, -1.5, 1.0), energy=100.0, shadow_soft_size=0.0)
     figures["point_ms"] = float(np.median(time_moves(point)))
     figures["raw_rays_per_second"], figures["point_rays"] = raw_rays(obj, point)
     bpy.data.objects.remove(point)
-    area = _lamp(scene, "AREA", energy=100.0, size=0.5)
+    area = scenes.lamp(scene, "AREA", (2.0, -1.5, 1.0), energy=100.0, size=0.5)
     figures["area_ms"] = float(np.median(time_moves(area)))
     figures["vertices"] = len(obj.data.vertices)
     raw_ms = figures["point_rays"] / figures["raw_rays_per_second"] * 1e3

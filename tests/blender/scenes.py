@@ -343,3 +343,19 @@ def sun_lamp(scene, direction, strength, color=(1.0, 1.0, 1.0), angle=0.0):
     lamp.rotation_mode = "QUATERNION"
     lamp.rotation_quaternion = Vector(direction).normalized().to_track_quat("Z", "Y")
     return lamp
+
+
+def lamp(scene, kind, location, target=(0.0, 0.0, 0.0), **settings):
+    """A Point, Spot or Area lamp (``kind``) at ``location`` aimed (its -Z) at ``target``,
+    its Light's ``settings`` set by name."""
+    from mathutils import Vector
+    data = bpy.data.lights.new(kind.title(), kind)
+    for name, value in settings.items():
+        setattr(data, name, value)
+    obj = bpy.data.objects.new(kind.title(), data)
+    scene.collection.objects.link(obj)
+    obj.location = location
+    obj.rotation_mode = "QUATERNION"
+    obj.rotation_quaternion = (Vector(location) - Vector(target)).normalized().to_track_quat("Z", "Y")
+    bpy.context.view_layer.update()
+    return obj

@@ -12,22 +12,6 @@ import pytest
 
 import scenes
 
-
-def _lamp(scene, kind, location, target=(0.0, 0.0, 0.0), **settings):
-    """A lamp of ``kind`` at ``location`` aimed (its -Z) at ``target``."""
-    from mathutils import Vector
-    data = bpy.data.lights.new(kind.title(), kind)
-    for name, value in settings.items():
-        setattr(data, name, value)
-    obj = bpy.data.objects.new(kind.title(), data)
-    scene.collection.objects.link(obj)
-    obj.location = location
-    obj.rotation_mode = "QUATERNION"
-    obj.rotation_quaternion = (Vector(location) - Vector(target)).normalized().to_track_quat("Z", "Y")
-    bpy.context.view_layer.update()
-    return obj
-
-
 LAMPS = {
     "point": ("POINT", {"energy": 60.0, "shadow_soft_size": 0.0}),
     "point soft 10 cm": ("POINT", {"energy": 60.0, "shadow_soft_size": 0.1}),
@@ -47,7 +31,7 @@ def test_each_lamp_is_cycles_direct_light(scene, name):
     kind, settings = LAMPS[name]
     scenes.uniform_world(scene, strength=0.0)
     obj = scenes.suzanne(levels=2, rotation=(0.3, 0.0, 0.5), albedo=0.8)
-    _lamp(scene, kind, (1.2, -1.0, 0.9), **settings)
+    scenes.lamp(scene, kind, (1.2, -1.0, 0.9), **settings)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=64) == {"FINISHED"}
     ours = scenes.colors(obj.data)
     cycles = scenes.cycles_diffuse_bake(scene, obj, samples=1024)
@@ -61,7 +45,7 @@ def test_each_lamp_is_cycles_direct_light(scene, name):
 def test_moving_a_lamp_relights_at_once_as_a_fresh_bake_would(scene):
     scenes.uniform_world(scene, strength=0.0)
     obj = scenes.suzanne(levels=1, albedo=0.8)
-    lamp = _lamp(scene, "AREA", (1.0, -1.0, 1.0), energy=50.0, size=0.4)
+    lamp = scenes.lamp(scene, "AREA", (1.0, -1.0, 1.0), energy=50.0, size=0.4)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
     before = scenes.colors(obj.data).copy()
     lamp.location = (-1.0, -1.2, 0.5)
@@ -78,7 +62,7 @@ def test_only_lamps_cycles_renders_on_diffuse_surfaces_count(scene):
     from installed import MODULE
     lighting = sys.modules[MODULE].operators.lighting
     scenes.uniform_world(scene, strength=0.0)
-    lamp = _lamp(scene, "POINT", (0.0, 0.0, 2.0), energy=10.0)
+    lamp = scenes.lamp(scene, "POINT", (0.0, 0.0, 2.0), energy=10.0)
     (found,) = lighting.scene_light(scene, 2).lamps
     assert found.kind == "POINT" and found.name == lamp.name
     for owner, name in ((lamp, "hide_render"), (lamp, "visible_diffuse"), (scene.prt, "use_lamps")):
@@ -120,7 +104,7 @@ def test_a_texel_baked_plane_under_a_point_lamp_is_the_inverse_square_law(scene)
     plane = bpy.context.active_object
     scenes.white_diffuse(plane, (0.8, 0.8, 0.8))
     position = np.array([0.3, -0.2, 1.5])
-    _lamp(scene, "POINT", tuple(position), energy=40.0, shadow_soft_size=0.0)
+    scenes.lamp(scene, "POINT", tuple(position), energy=40.0, shadow_soft_size=0.0)
     res = 32
     assert bpy.ops.prt.bake(target="TEXELS", resolution=res, order=2) == {"FINISHED"}
     ours = scenes.image_rgb(plane.data.prt.image)
