@@ -230,20 +230,14 @@ class Bake:
                     if interp is None:
                         transport = bounce.Transport(self.active.size, [(rows, cols, weights)])
                     else:
-                        position = np.full(self.active.size, -1, dtype=np.int64)
-                        position[interp.basis] = np.arange(len(interp.basis))
-                        transport = bounce.Transport(len(interp.basis),
-                                                     [interp.compose((rows, cols, weights), position)])
+                        transport = bounce.Transport(len(interp.basis), [interp.compose((rows, cols, weights))])
                     total, bounces, reason, incoming = self._bounce(transport, direct, channels, scene.map, interp)
-                    if interp is not None:
-                        direct = self._with_albedo(interp.expand(white, map_fn), channels)
-                        total = direct + (_scale_rows(interp.expand(incoming, map_fn), g.albedo[self.active],
-                                                      channels) if bounces else 0.0)
-                    bounced = total - direct if bounces else None
-                    direct = total
                     effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
-                if interp is not None and direct.shape[0] != self.active.size:
-                    direct = self._with_albedo(interp.expand(white, map_fn), channels)
+                if interp is not None:
+                    direct, total = self._to_every_row(interp, white, incoming if bounces else None, channels, map_fn)
+                if bounces:
+                    bounced = total - direct
+                    direct = total
         finally:  # also when the caller stops the bake early
             if scene is not None:
                 scene.close()
@@ -408,6 +402,16 @@ class Bake:
     def _direct(self, blocked_mean: np.ndarray, channels: int, map_fn: bounce.MapFn | None = None) -> np.ndarray:
         """World-space direct transfer (A, n2[, 3]) from the blocked ray means (A, n2)."""
         return self._with_albedo(self._white(blocked_mean, map_fn), channels)
+
+    def _to_every_row(self, interp: refine.Interpolation, white: np.ndarray, incoming: np.ndarray | None, channels: int,
+                map_fn: bounce.MapFn | None) -> tuple[np.ndarray, np.ndarray]:
+        """(direct, total) of every row from the basis rows' white transfer and the light
+        their bounces brought in (None: no bounces), spread once and times each row's
+        albedo."""
+        direct = self._with_albedo(interp.expand(white, map_fn), channels)
+        if incoming is None:
+            return direct, direct
+        return direct, direct + _scale_rows(interp.expand(incoming, map_fn), self.group.albedo[self.active], channels)
 
     def _with_albedo(self, white: np.ndarray, channels: int, rows: np.ndarray | None = None) -> np.ndarray:
         """White transfer of active ``rows`` (all by default) times their albedo."""

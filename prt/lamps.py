@@ -272,8 +272,10 @@ def _round(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, co
         offsets = du[..., None] * e1[rows, None, :] + dv[..., None] * e2[rows, None, :]
         return centre[rows, None, :] + radius[rows, None, None] * offsets
 
-    def masks(rows: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
-        return spot_mask(lamp, -_units(targets - x[rows, None, :])) if lamp.kind == "SPOT" else None
+    def cone(rows: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        return spot_mask(lamp, -_units(targets - x[rows, None, :]))
+
+    masks = cone if lamp.kind == "SPOT" else None
     vector = _clipped_vector(outline, x, n) / _POLYGON_AREA
     # In full view above the horizon the disk's closed form, exact (its polygon's is
     # within 1e-4): pi sin^2 of the cone's half-angle along the axis.
@@ -301,26 +303,25 @@ _MASK_ROWS = 2048  # receivers whose mask points are made at once
 
 
 def _share(points: Callable[[np.ndarray, int], np.ndarray],
-           masks: Callable[[np.ndarray, np.ndarray], np.ndarray | None], x: np.ndarray, n: np.ndarray,
+           masks: Callable[[np.ndarray, np.ndarray], np.ndarray] | None, x: np.ndarray, n: np.ndarray,
            visible: Visible | None, lamp_normal: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     """(V,) the share of a lamp's light above each receiver's horizon that reaches it,
     and (V,) the mean mask. ``points(rows, per)`` (R, per, 3) gives stratified points on
     the lamp for those receivers, each weighed by the cosines and the inverse square
     (``lamp_normal`` (V, 3) or (3,): the side it emits to); ``masks(rows, points)`` the
-    lamp's mask there (None: none). The share is the mask's weighted mean over
+    lamp's mask there (``masks`` None: the lamp has none). The share is the mask's weighted mean over
     ``MASK_SAMPLES`` points (no rays: it is geometry alone) times the share of the
     masked light in view over ``count`` points; a receiver whose points are neither all
     in view nor all hidden (a penumbra) is asked again with ``PENUMBRA_SAMPLES``, so the
     rays go where the shadow's edge is."""
     every = np.arange(len(x))
     masked, mask_mean = np.ones(len(x)), np.ones(len(x))
-    if masks(every[:1], points(every[:1], 1)) is not None:
+    if masks is not None:
         for lo in range(0, len(x), _MASK_ROWS):
             rows = every[lo:lo + _MASK_ROWS]
             targets = points(rows, MASK_SAMPLES)
             weight = _weights(targets, x[rows], n[rows], lamp_normal, rows)
             mask = masks(rows, targets)
-            assert mask is not None  # the lamp has a mask
             total = weight.sum(axis=1)
             masked[rows] = np.divide((weight * mask).sum(axis=1), total, out=np.zeros(len(rows)), where=total > 0)
             mask_mean[rows] = mask.mean(axis=1)
@@ -346,15 +347,14 @@ def _weights(targets: np.ndarray, xr: np.ndarray, nr: np.ndarray, lamp_normal: n
 
 
 def _in_view(points: Callable[[np.ndarray, int], np.ndarray],
-             masks: Callable[[np.ndarray, np.ndarray], np.ndarray | None], x: np.ndarray, n: np.ndarray,
+             masks: Callable[[np.ndarray, np.ndarray], np.ndarray] | None, x: np.ndarray, n: np.ndarray,
              visible: Visible, lamp_normal: np.ndarray, rows: np.ndarray,
              per: int) -> tuple[np.ndarray, np.ndarray]:
     """(R,) the share of the masked light of ``rows`` in view over ``per`` points, and
     (R,) which of them are in a penumbra (some points in view, some hidden)."""
     targets = points(rows, per)
     weight = _weights(targets, x[rows], n[rows], lamp_normal, rows)
-    mask = masks(rows, targets)
-    shown = weight if mask is None else weight * mask
+    shown = weight if masks is None else weight * masks(rows, targets)
     lit = np.flatnonzero(shown.sum(axis=1) > 0.0)
     clear = np.zeros(shown.shape, dtype=bool)
     if lit.size:
@@ -403,17 +403,19 @@ def _polygon_vector(outline: np.ndarray, x: np.ndarray, count: np.ndarray | None
     return 0.5 * np.einsum("vk,vkd->vd", gamma, unit)
 
 
-def _clipped_vector(outline: np.ndarray, x: np.ndarray, n: np.ndarray) -> np.ndarray:
+def _clipped_vector(outline: np.ndarray, x: np.ndarray, n: np.ndarray,
+                    unclipped: np.ndarray | None = None) -> np.ndarray:
     """(V, 3) the vector form factor (times pi) of each polygon ``outline`` ((K, 3) for
     all, or (V, K, 3)) clipped to the half-space above each receiver's horizon, signed
-    so that n . it >= 0: the exact unshadowed irradiance over radiance."""
+    so that n . it >= 0: the exact unshadowed irradiance over radiance. ``unclipped``
+    (V, 3): the whole polygon's, when the caller has it already."""
     poly = np.broadcast_to(outline, (len(x),) + outline.shape[-2:])
     height = np.einsum("vkd,vd->vk", poly - x[:, None, :], n)
     above = height >= 0.0
     vector = np.zeros_like(x)
     whole = np.flatnonzero(above.all(axis=1))
     if whole.size:
-        vector[whole] = _polygon_vector(poly[whole], x[whole])
+        vector[whole] = unclipped[whole] if unclipped is not None else _polygon_vector(poly[whole], x[whole])
     cut = np.flatnonzero(above.any(axis=1) & ~above.all(axis=1))
     if cut.size:
         p, h = poly[cut], height[cut]
@@ -449,18 +451,18 @@ def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, cou
         a, b = _disk(u, v) if lamp.shape in ("DISK", "ELLIPSE") else (2.0 * u - 1.0, 2.0 * v - 1.0)
         return lamp.position[None, None, :] + a[..., None] * half_u + b[..., None] * half_v
 
-    def masks(rows: np.ndarray, targets: np.ndarray) -> np.ndarray | None:
-        if lamp.spread >= math.pi:
-            return None
+    def spread(rows: np.ndarray, targets: np.ndarray) -> np.ndarray:
         off_normal = -np.einsum("vnk,k->vn", _units(targets - x[rows, None, :]), normal)
         return spread_mask(lamp.spread, np.maximum(off_normal, 0.0))
+
     front = np.einsum("vd,d->v", lamp.position[None, :] - x, normal) < 0.0  # the lit side
-    vector = _clipped_vector(_area_outline(lamp), x, n)
+    outline = _area_outline(lamp)
+    whole = _polygon_vector(np.broadcast_to(outline, (len(x),) + outline.shape), x)  # unclipped
+    vector = _clipped_vector(outline, x, n, whole)
     if lamp.shape in ("DISK", "ELLIPSE"):  # the inscribed polygon's area stands for the ellipse's
         vector /= _POLYGON_AREA
-    share, mask_mean = _share(points, masks, x, n, visible, normal, count)
+    share, mask_mean = _share(points, spread if lamp.spread < math.pi else None, x, n, visible, normal, count)
     total = np.where(front, np.einsum("vd,vd->v", n, vector) * share, 0.0)
-    whole = _polygon_vector(_area_outline(lamp)[None, :, :].repeat(len(x), axis=0), x)
     length = np.linalg.norm(whole, axis=1)
     toward = np.divide(whole, length[:, None], out=np.tile(-normal, (len(x), 1)), where=length[:, None] > 0)
     toward *= np.where(np.einsum("vd,vd->v", toward, lamp.position[None, :] - x) < 0.0, -1.0, 1.0)[:, None]

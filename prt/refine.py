@@ -222,8 +222,8 @@ class Interpolation:
         for fill in fills:
             filled[fill.rows] = True
         self.basis = np.flatnonzero(~filled)
-        index = np.full(count, -1, dtype=np.int64)
-        index[self.basis] = np.arange(len(self.basis))
+        self.index = np.full(count, -1, dtype=np.int64)  # row -> its place in the basis (-1: interpolated)
+        self.index[self.basis] = np.arange(len(self.basis))
         # Each row's support in the basis: a run of (basis column, weight) in the pools.
         start, length = np.full(count, -1, np.int64), np.zeros(count, np.int64)
         start[self.basis], length[self.basis] = np.arange(len(self.basis)), 1
@@ -249,7 +249,7 @@ class Interpolation:
         """Basis values (T, ...) -> every row's (count, ...)."""
         return self._operator.apply(values, map_fn, np.float64)
 
-    def compose(self, entries: bounce.Entries, position: np.ndarray) -> bounce.Entries:
+    def compose(self, entries: bounce.Entries) -> bounce.Entries:
         """Transport entries of the basis rows (``entries`` rows and columns in all rows)
         with each column resolved onto the basis: what a bounce reads from an
         interpolated row, it reads from that row's sources. Sorted by (row, column)."""
@@ -257,7 +257,7 @@ class Interpolation:
         starts = np.searchsorted(self.rows, cols)
         lengths = np.searchsorted(self.rows, cols, side="right") - starts
         at = np.repeat(starts, lengths) + _ramps(lengths)
-        row = np.repeat(position[rows], lengths)
+        row = np.repeat(self.index[rows], lengths)
         col = self.cols[at]
         weight = np.repeat(weights.astype(np.float64), lengths) * self.weights[at]
         key = row << 32 | col

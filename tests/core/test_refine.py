@@ -101,7 +101,7 @@ def test_interpolation_and_composed_transport_are_the_dense_products():
     weights = rng.random(200).astype(np.float32)
     position = np.full(res * res, -1)
     position[interp.basis] = np.arange(t)
-    composed = refine.Interpolation.compose(interp, (rows, cols, weights), position)
+    composed = interp.compose((rows, cols, weights))
     got = np.zeros((t, t))
     np.add.at(got, (composed[0], composed[1]), composed[2])
     full = np.zeros((t, res * res))
