@@ -44,6 +44,9 @@ def scene_lamps(scene) -> tuple[lamps.Lamp, ...]:
             continue
         if not getattr(obj, "visible_diffuse", True):
             continue  # Cycles gives diffuse surfaces none of its light
+        axes = np.array(obj.matrix_world, dtype=np.float64)[:3, :3]
+        if not abs(np.linalg.det(axes)) > 1e-12 or not np.all(np.isfinite(axes)):
+            continue  # a lamp scaled to nothing (in some axis) has no cone or area to light with
         found.append(_lamp(obj))
     return tuple(found)
 

@@ -74,6 +74,13 @@ def test_only_lamps_cycles_renders_on_diffuse_surfaces_count(scene):
     lamp.hide_set(True)
     assert lighting.scene_light(scene, 2).lamps == ()
     lamp.hide_set(False)
+    # A spot scaled to nothing has no cone: left out, and a bake under it still works.
+    spot = scenes.lamp(scene, "SPOT", (0.0, 0.0, 2.0), energy=10.0)
+    spot.scale = (0.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    assert [found.name for found in lighting.scene_light(scene, 2).lamps] == [lamp.name]
+    scenes.suzanne(levels=0)
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
     assert scene.prt.use_sun_lamps  # the old switch holds the new one's setting
 
 
