@@ -13,6 +13,9 @@
   texture or colour where it is the light arriving.
 * ``lights_optional(gltf)``: KHR_lights_punctual used but not required (COLOR_0 holds
   the lights' light already).
+* ``ExportedLamp``, ``punctual_intensity(lamp)``, ``gltf_spot_blend(size, blend)``: the
+  Point, Spot and Area lamps the colours hold, as ``extras.prt.lamps`` lists them, and
+  what their KHR_lights_punctual lights need to mean what Cycles does (docs/lamps_gltf.md).
 * ``target_path(path)``, ``write_atomically(path, write, check)``: a .glb is written to a
   temporary file beside the target, checked, then renamed over it, so a failure never
   leaves a half-written file or touches an existing one.
@@ -23,17 +26,20 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import os
 import struct
 import tempfile
-from typing import Callable, Collection, Iterable, Sequence
+from typing import Callable, Collection, Iterable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from . import frames, relight, sh
+from .lamps import Lamp
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "EXTRAS_KEY", "GltfError", "Color0", "ExportedLight", "color_0",
+__all__ = ["FORMAT", "FORMAT_VERSION", "EXTRAS_KEY", "GltfError", "Color0", "ExportedLight", "ExportedLamp",
+           "punctual_intensity", "gltf_spot_blend", "color_0",
            "clamp_report", "extras", "read_glb_json", "missing_from_export", "missing_lights", "Looks", "UNLIT",
            "show_unlit", "lights_optional", "rewrite_glb_json", "write_glb", "glb_chunks", "unlit_problem",
            "target_path", "write_atomically"]
@@ -44,7 +50,10 @@ EXTRAS_KEY = "prt"
 
 CHANGES = ("version 3: target says where the transfer is: 'vertices' (the attributes, as before) or 'texels' "
            "(texels: the lightmap's TEXCOORD, the light image, and the transfer as float16 layers in buffer views; "
-           "attributes is then empty). "
+           "attributes is then empty); lamps lists the Point, Spot and Area lamps whose light COLOR_0 holds (as "
+           "the suns', it is in no light.* row: a reader that ignores lamps and relights from the transfer shows "
+           "the object without them; lamps_radiance says how to add them); Point and Spot lamps are also "
+           "KHR_lights_punctual point and spot lights (node), Area lamps have no glTF type. "
            "version 2: light.local, light.world and light.environment hold the environment without its bright "
            "lights (suns taken out of the HDRI) and Sun lamps; each of those is an entry of lights and a "
            "KHR_lights_punctual directional light. A version 1 reader, which knows only light.*, shows the "
@@ -59,6 +68,21 @@ LIGHTS_RADIANCE = (
     "gain * max(sum_j B_j[c] * sum_i irradiance_i[c] * y_j(direction_local_i), 0), B_j the bounce attributes "
     "(the light they bounce, evaluated at the lights' directions). A turned environment turns the lights whose "
     "turns_with_environment is true: their direction_environment as light.environment turns; Sun lamps stay")
+
+LAMPS_RADIANCE = (
+    "for each lamp: radiance[c] += gain * albedo[c] / pi * E[c] * visibility, E the lamp's irradiance at the "
+    "vertex as Cycles makes it (world space, Blender's axes: the vertex at its world position, its normal the "
+    "normal_attribute turned into the world by light.object_rotation): kind POINT or SPOT of radius 0, E = "
+    "intensity[c] * max(n . w, 0) / d^2 with w the unit vector from the vertex to position_world and d the "
+    "distance, a SPOT times smoothstep((z - cos(spot_size / 2)) / ((1 - cos(spot_size / 2)) * spot_blend)) with "
+    "z the cosine between -w and direction_world (in the lamp's own frame, axes_world, where it is scaled "
+    "unequally), 0 or 1 for spot_blend 0; radius r > 0: a disk of radiance[c] facing the vertex (soft_falloff: "
+    "E = intensity * cos / (d^2 + r^2) in full view) or a sphere (E = intensity * cos / d^2 outside it); AREA: "
+    "radiance[c] over the rectangle or ellipse size x size_y along axes_world's X and Y (scale included), "
+    "one-sided toward direction_world, times the spread mask; cast_shadow false: no visibility. Where "
+    "bounce_attributes is not empty, per lamp: radiance[c] += gain * max(incident[c] * sum_j B_j[c] * "
+    "y_j(w_local), 0), w_local = object_rotation^T w and incident what a surface facing the lamp gets "
+    "unshadowed (radius 0: intensity[c] * spot mask / d^2). The formulas and figures: docs/lamps.md")
 
 FRAME = ("transfer and light.local are functions of directions in the node's rotation frame, in Blender's axes "
          "(Z up): a direction (x, y, z) in this node's mesh (the frame of POSITION and NORMAL) is (x, -z, y) there, "
@@ -143,10 +167,70 @@ class ExportedLight:
     node: str
 
 
+@dataclasses.dataclass(frozen=True)
+class ExportedLamp:
+    """A Point, Spot or Area lamp whose light the colours hold: ``lamp`` as it lit them
+    (world space, Cycles' meaning); ``node`` the name of its KHR_lights_punctual node
+    ('' for an Area lamp, which glTF has no type for)."""
+
+    lamp: Lamp
+    node: str = ""
+
+
+def punctual_intensity(lamp: Lamp) -> np.ndarray:
+    """(C,) W/sr: the intensity a point or spot lamp shows from afar, what a punctual
+    light stands for (its radius, which glTF has not, left out): P / (4 pi)
+    (Normalize off: P / pi at radius 0, radiance x pi r^2 = P r^2 at radius r)."""
+    if lamp.kind == "AREA":
+        raise GltfError(f"an Area lamp ('{lamp.name}') has no punctual intensity")
+    return lamp.intensity() if lamp.radius <= 0.0 else lamp.radiance() * math.pi * lamp.radius ** 2
+
+
+def gltf_spot_blend(spot_size: float, spot_blend: float) -> float:
+    """The spot blend for which Blender's exporter writes the inner cone angle where
+    Cycles' blend ends: it writes inner = (size / 2) (1 - blend), an angle, where Cycles
+    ramps over cos(size / 2) .. cos(size / 2) + (1 - cos(size / 2)) blend, cosines."""
+    half = min(float(spot_size), math.pi) / 2.0
+    if half <= 0.0:
+        return 0.0
+    inner = math.acos(min(math.cos(half) + (1.0 - math.cos(half)) * min(float(spot_blend), 1.0), 1.0))
+    return 1.0 - inner / half
+
+
+def _optional(value: float | None) -> float | None:
+    return None if value is None else float(value)
+
+
+def _lamp_entry(exported: ExportedLamp) -> dict:
+    """One entry of ``lamps``: the lamp's kind, place and every setting its light depends on."""
+    lamp = exported.lamp
+    axes = lamp.axes
+    direction = -axes[:, 2] / max(float(np.linalg.norm(axes[:, 2])), 1e-300)
+    round_lamp, spot, area = lamp.kind != "AREA", lamp.kind == "SPOT", lamp.kind == "AREA"
+    extent = area or lamp.radius > 0.0
+    return {
+        "kind": lamp.kind, "name": lamp.name, "node": exported.node or None,
+        "position_world": _rows(lamp.position), "direction_world": _rows(direction),
+        "axes_world": _rows(axes.T),  # X, Y, Z, scale included
+        "power": _rows(np.broadcast_to(lamp.power, 3)),
+        "intensity": _rows(np.broadcast_to(punctual_intensity(lamp), 3)) if round_lamp else None,
+        "radiance": _rows(np.broadcast_to(lamp.radiance(), 3)) if extent else None,
+        "radius": _optional(lamp.radius if round_lamp else None),
+        "soft_falloff": bool(lamp.soft_falloff) if round_lamp else None,
+        "spot_size": _optional(lamp.spot_size if spot else None),
+        "spot_blend": _optional(lamp.spot_blend if spot else None),
+        "shape": lamp.shape if area else None, "size": _optional(lamp.size if area else None),
+        "size_y": _optional(lamp.size_y if area else None), "area": _optional(lamp.area if area else None),
+        "spread": _optional(lamp.spread if area else None),
+        "normalize": bool(lamp.normalize), "cast_shadow": bool(lamp.cast_shadow),
+    }
+
+
 def extras(*, order: int, channels: int, attributes: Sequence[str], light_world: npt.ArrayLike,
            rotation_euler_xyz: Iterable[float], object_matrix: npt.ArrayLike, strength: float, source: str,
            exposure: float, lights: Sequence[ExportedLight] = (), albedo_attribute: str = "",
-           normal_attribute: str = "", bounce_attributes: Sequence[str] = (), texels: dict | None = None) -> dict:
+           normal_attribute: str = "", bounce_attributes: Sequence[str] = (), texels: dict | None = None,
+           lamps: Sequence[ExportedLamp] = ()) -> dict:
     """The node's ``extras.prt`` (JSON-ready).
 
     ``attributes``: the glTF names of the transfer attributes, coefficient j first;
@@ -157,7 +241,8 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
     rows); ``albedo_attribute`` and ``bounce_attributes`` the glTF names of the albedo
     (VEC3) and of the part of the transfer bounces added (coefficient j first; none
     without bounces); ``texels`` a texel bake's block (``prt.gltf_texels.add_texel_bake``),
-    its transfer then in buffer views and ``attributes`` empty."""
+    its transfer then in buffer views and ``attributes`` empty; ``lamps`` the Point, Spot
+    and Area lamps whose light the colours hold."""
     order = sh.check_order(order)
     n2 = order * order
     names = list(attributes)
@@ -206,15 +291,18 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
             "source": light.source,
             "node": light.node,
         } for light in lights],
+        "lamps": [_lamp_entry(lamp) for lamp in lamps],
         "albedo_attribute": albedo_attribute,
         "normal_attribute": normal_attribute,
         "bounce_attributes": list(bounce_attributes),
         "exposure": float(exposure),
         "gain": float(2.0 ** exposure),
         "radiance": "radiance[c] = gain * sum_j T_j[c] * light.local[j][c] (grey transfer: T_j[c] = T_j), "
-                    "linear, scene-referred; then lights_radiance",
+                    "linear, scene-referred; then lights_radiance and lamps_radiance",
         "lights_radiance": LIGHTS_RADIANCE,
-        "color_0": "COLOR_0 = (clamp(radiance, 0, 1), alpha 1), as exported (with every light and its shadow); "
+        "lamps_radiance": LAMPS_RADIANCE,
+        "color_0": "COLOR_0 = (clamp(radiance, 0, 1), alpha 1), as exported (with every light and lamp and their "
+                   "shadows); "
                    "exported in LIGHT mode (color_output), radiance over the albedo instead, the material's "
                    "base colour (texture) multiplying it",
         "changes": CHANGES,
@@ -256,16 +344,19 @@ def missing_from_export(gltf: dict, node_name: str, attributes: Sequence[str], w
     return ""
 
 
-def missing_lights(gltf: dict, names: Sequence[str]) -> str:
+def missing_lights(gltf: dict, names: Sequence[str] | Mapping[str, str]) -> str:
     """Which of the nodes ``names`` the exported ``gltf`` (its JSON) lacks as
-    KHR_lights_punctual directional lights ('' if none)."""
+    KHR_lights_punctual lights ('' if none): directional lights, or, for a mapping, of
+    the type it gives each name ("directional", "point", "spot")."""
+    wanted = dict(names) if isinstance(names, Mapping) else dict.fromkeys(names, "directional")
     lights = gltf.get("extensions", {}).get("KHR_lights_punctual", {}).get("lights", [])
     found = set()
     for node in gltf.get("nodes", []):
         index = node.get("extensions", {}).get("KHR_lights_punctual", {}).get("light")
-        if isinstance(index, int) and 0 <= index < len(lights) and lights[index].get("type") == "directional":
+        if isinstance(index, int) and 0 <= index < len(lights) and lights[index].get("type") == wanted.get(
+                node.get("name")):
             found.add(node.get("name"))
-    return ", ".join(n for n in names if n not in found)
+    return ", ".join(n for n in wanted if n not in found)
 
 
 # ----------------------------------------------------------------- unlit looks

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from prt import gltf, sh
+from prt import gltf, lamps, sh
 
 import sh_reference as ref
 
@@ -219,6 +219,83 @@ def test_missing_lights_names_what_is_not_a_directional_light():
                           {"name": "Bulb", "extensions": {"KHR_lights_punctual": {"light": 1}}}, {"name": "Mesh"}]}
     assert gltf.missing_lights(document, ["Sun"]) == ""
     assert gltf.missing_lights(document, ["Sun", "Bulb", "Gone"]) == "Bulb, Gone"
+    assert gltf.missing_lights(document, {"Sun": "directional", "Bulb": "point"}) == ""
+    assert gltf.missing_lights(document, {"Sun": "spot", "Bulb": "point"}) == "Sun"
+
+
+# ----------------------------------------------------------------------- lamps
+
+def _matrix(location, rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0)):
+    m = np.eye(4)
+    m[:3, :3] = Rotation.from_euler("xyz", rotation).as_matrix() * np.array(scale)
+    m[:3, 3] = location
+    return m
+
+
+def _lamp_extras(*exported):
+    return gltf.extras(order=2, channels=1, attributes=[f"_PRT_{j:03d}" for j in range(4)],
+                       light_world=np.zeros((4, 3)), rotation_euler_xyz=(0.0, 0.0, 0.0), object_matrix=np.eye(4),
+                       strength=1.0, source="WORLD", exposure=0.0, lamps=exported)
+
+
+def test_extras_list_every_lamp_with_what_its_light_depends_on():
+    """A point, a scaled spot and a spread ellipse: kind, name, node (none for the area
+    lamp), world position, unit -Z, axes with scale, power, the punctual intensity
+    P / (4 pi), the radiance P / (pi A) of a lamp with extent, and each setting."""
+    point = lamps.Lamp("POINT", _matrix((1.0, 2.0, 3.0)), np.array([100.0, 50.0, 25.0]), radius=0.0, name="Bulb")
+    spot = lamps.Lamp("SPOT", _matrix((0.0, 0.0, 2.0), (0.3, 0.0, 0.0), (1.0, 2.0, 1.0)), np.full(3, 40.0),
+                      radius=0.1, soft_falloff=False, spot_size=0.8, spot_blend=0.25, cast_shadow=False, name="Cone")
+    area = lamps.Lamp("AREA", _matrix((0.0, -1.0, 1.0), (1.0, 0.0, 0.0), (2.0, 1.0, 1.0)), np.ones(3) * 60.0,
+                      shape="ELLIPSE", size=0.5, size_y=0.25, spread=1.0, normalize=False, name="Softbox")
+    extras = _lamp_extras(gltf.ExportedLamp(point, "Bulb"), gltf.ExportedLamp(spot, "Cone"),
+                          gltf.ExportedLamp(area))
+    assert json.loads(json.dumps(extras)) == extras
+    bulb, cone, box = extras["lamps"]
+    assert (bulb["kind"], bulb["name"], bulb["node"], cone["node"], box["node"]) == ("POINT", "Bulb", "Bulb", "Cone",
+                                                                                   None)
+    assert bulb["position_world"] == [1.0, 2.0, 3.0] and bulb["direction_world"] == [0.0, 0.0, -1.0]
+    np.testing.assert_allclose(bulb["intensity"], np.array([100.0, 50.0, 25.0]) / (4 * math.pi), rtol=1e-12)
+    assert bulb["radiance"] is None and bulb["radius"] == 0.0 and bulb["spot_size"] is None
+    tilted = Rotation.from_euler("x", 0.3).as_matrix()
+    np.testing.assert_allclose(cone["direction_world"], -tilted[:, 2], atol=1e-12)
+    np.testing.assert_allclose(cone["axes_world"][1], 2.0 * tilted[:, 1], atol=1e-12)  # Y scaled by 2
+    np.testing.assert_allclose(cone["radiance"], 40.0 / (4 * math.pi ** 2 * 0.01), rtol=1e-12)
+    np.testing.assert_allclose(cone["intensity"], 40.0 / (4 * math.pi), rtol=1e-12)  # far off, as radius 0
+    assert (cone["spot_size"], cone["spot_blend"], cone["soft_falloff"], cone["cast_shadow"]) == (0.8, 0.25, False,
+                                                                                                False)
+    assert (box["shape"], box["size"], box["size_y"], box["spread"], box["normalize"]) == ("ELLIPSE", 0.5, 0.25, 1.0,
+                                                                                         False)
+    assert box["area"] == pytest.approx(2.0 * 0.5 * 0.25 * math.pi / 4) and box["intensity"] is None
+    np.testing.assert_allclose(box["radiance"], 60.0 / math.pi, rtol=1e-12)  # Normalize off: P / pi
+    assert box["radius"] is None and "lamps" in extras["changes"] and "lamps_radiance" in extras["radiance"]
+    assert _lamp_extras()["lamps"] == []
+
+
+@pytest.mark.parametrize("radius, normalize, want", [(0.0, True, 1 / (4 * math.pi)), (0.3, True, 1 / (4 * math.pi)),
+                                                     (0.0, False, 1 / math.pi), (0.3, False, 0.09)])
+def test_a_punctual_lights_intensity_is_what_the_lamp_shows_from_afar(radius, normalize, want):
+    """Soft falloff's E = P cos / (4 pi (d^2 + r^2)) tends to P / (4 pi) / d^2: a point
+    light of P / (4 pi); unnormalized, radiance P / pi over pi r^2, P r^2."""
+    lamp = lamps.Lamp("POINT", np.eye(4), np.ones(3), radius=radius, normalize=normalize)
+    np.testing.assert_allclose(gltf.punctual_intensity(lamp), want, rtol=1e-12)
+    far = lamps.irradiance(lamp, [[0.0, 0.0, -1e3]], [[0.0, 0.0, 1.0]]).irradiance[0]
+    np.testing.assert_allclose(far * 1e6, want, rtol=1e-6)
+    with pytest.raises(gltf.GltfError, match="no punctual intensity"):
+        gltf.punctual_intensity(lamps.Lamp("AREA", np.eye(4), np.ones(3)))
+
+
+@pytest.mark.parametrize("size, blend", [(0.8, 0.25), (math.radians(45), 0.15), (math.pi, 1.0), (1.2, 0.0)])
+def test_the_exporters_inner_cone_falls_where_cycles_blend_ends(size, blend):
+    """Blender's exporter writes inner = (size / 2) (1 - blend); with gltf_spot_blend's
+    blend its cosine is where Cycles' smoothstep reaches 1."""
+    half = size / 2
+    inner = half * (1.0 - gltf.gltf_spot_blend(size, blend))
+    lamp = lamps.Lamp("SPOT", np.eye(4), np.ones(3), spot_size=size, spot_blend=blend)
+    assert math.cos(inner) == pytest.approx(math.cos(half) + (1 - math.cos(half)) * blend, abs=1e-12)
+    angles = np.array([inner - 1e-7, half + 1e-7])  # just inside the inner cone, just outside the outer
+    along = np.stack([np.zeros(2), np.sin(angles), -np.cos(angles)], axis=1)
+    np.testing.assert_allclose(lamps.spot_mask(lamp, along), [1.0, 0.0], atol=1e-6)
+    assert gltf.gltf_spot_blend(0.0, 0.5) == 0.0
 
 
 # ----------------------------------------------------------------- unlit looks
