@@ -31,6 +31,13 @@ made active and render colour for the exporter, and the extras into a temporary 
 property; selection, active and render colours, attributes and custom properties are
 put back in a ``finally`` (``contextlib.ExitStack``), success or not.
 
+Lights: the bright lights (suns taken out of the HDRI, as temporary Sun lamps, and the
+scene's Sun lamps) leave as KHR_lights_punctual directional lights, the Point and Spot
+lamps the colours hold as point and spot lights (their Light settings made, for the
+export, what Cycles means: ``_as_cycles_means``), all used but not required, since
+COLOR_0 holds their light already; Area lamps have no glTF type. With the transfer,
+``extras.prt`` lists every one of them (docs/lamps_gltf.md).
+
 Atomic (``prt.gltf.write_atomically``): the exporter writes a temporary file beside the
 target, which is checked and then renamed over it; on any failure the temporary file is
 removed and an existing file at the target is left as it was. Only .glb is written: a
@@ -40,6 +47,7 @@ and the report; ``prt.gltf`` the rest.
 """
 
 import contextlib
+import math
 
 import bpy
 import numpy as np
@@ -58,7 +66,7 @@ _REQUIRED_OPTIONS = ("export_format", "use_selection", "export_materials", "expo
                      "export_all_vertex_colors", "export_active_vertex_color_when_no_material",
                      "export_attributes", "export_extras", "export_yup")
 _OPTIONAL_OPTIONS = {"export_apply": False, "export_animations": False}
-_LIGHTS_OPTION = "export_lights"  # KHR_lights_punctual: the bright lights, when there are any
+_LIGHTS_OPTION = "export_lights"  # KHR_lights_punctual: the bright lights and lamps, when there are any
 
 
 class ExportError(gltf.GltfError):
@@ -127,15 +135,18 @@ def transfer_attributes(order: int) -> list:
     return [mesh_io.coefficient_name(j).upper() for j in range(order * order)]
 
 
-def extras_for(obj, settings, light_world, exposure: float, lamps=()) -> dict:
+def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=()) -> dict:
     """The node's ``extras.prt`` for ``obj`` (``prt.gltf.extras``); ``lamps`` the (lamp
-    object, BrightLight) pairs of the bright lights."""
+    object, BrightLight) pairs of the bright lights; ``near`` the Point, Spot and Area
+    lamps (``prt.lamps.Lamp``) whose light the colours hold."""
     rec = obj.data.prt
     lights = [gltf.ExportedLight(light.direction, light.irradiance, light.angle, light.source, not light.lamp,
                                  lamp.name) for lamp, light in lamps]
+    exported = [gltf.ExportedLamp(lamp, lamp.name if lamp.kind in PUNCTUAL else "") for lamp in near]
     common = dict(order=rec.order, channels=rec.channels, light_world=light_world,
                   rotation_euler_xyz=tuple(settings.rotation), object_matrix=np.array(obj.matrix_world),
-                  strength=settings.strength, source=settings.light_source, exposure=exposure, lights=lights)
+                  strength=settings.strength, source=settings.light_source, exposure=exposure, lights=lights,
+                  lamps=exported)
     if rec.target == "TEXELS":  # its block is added with its buffer views, after the exporter
         return gltf.extras(**common, attributes=[], texels={})
     bounce = []
@@ -246,6 +257,66 @@ def temporary_lamps(scene, bright_lights, undo) -> list:
     return pairs
 
 
+PUNCTUAL = {"POINT": "point", "SPOT": "spot"}  # the lamps KHR_lights_punctual has a type for
+
+
+def _copied(value):
+    """A setting's value, a colour copied (Blender's is a view of the Light)."""
+    return tuple(value) if hasattr(value, "__len__") else value
+
+
+def _put_back(datablock, values: dict) -> None:
+    for name, value in values.items():
+        setattr(datablock, name, value)
+
+
+def _as_cycles_means(data) -> dict:
+    """The Light settings for which Blender's exporter writes what Cycles renders
+    (docs/lamps_gltf.md): the Temperature's colour in the colour (5.0's exporter fails
+    on it; above 1, as glTF's colour may not be, in the energy), Normalize off as the
+    energy of a normalized lamp that gives the same light from afar (5.0's exporter
+    fails on it too), no custom distance (EEVEE's cut-off, which Cycles ignores, would be written
+    as the light's range), and a spot blend that puts the exported inner cone where
+    Cycles' blend ends."""
+    values, energy = {}, float(data.energy)
+    if getattr(data, "use_temperature", False):
+        color = np.array(data.color[:3]) * np.array(data.temperature_color[:3])
+        peak = max(float(color.max()), 1.0)  # glTF's colour is at most 1: the rest goes into the energy
+        values.update(use_temperature=False, color=tuple(color / peak))
+        energy *= peak
+    if not getattr(data, "normalize", True):  # Cycles: P / pi at radius 0, P r^2 at radius r, from afar
+        radius = float(data.shadow_soft_size)
+        values["normalize"] = True
+        energy *= 4.0 if radius <= 0.0 else 4.0 * math.pi * radius ** 2
+    if energy != data.energy:
+        values["energy"] = energy
+    if getattr(data, "use_custom_distance", False):
+        values["use_custom_distance"] = False
+    if data.type == "SPOT":
+        values["spot_blend"] = gltf.gltf_spot_blend(data.spot_size, data.spot_blend)
+    return values
+
+
+def punctual_lamps(near, undo) -> list:
+    """The lamp objects of the Point and Spot lamps among ``near`` (``prt.lamps.Lamp``),
+    for Blender's exporter to write as KHR_lights_punctual point and spot lights, their
+    Light settings made what Cycles means for the export (``_as_cycles_means``); ``undo``
+    (an ExitStack) puts them back."""
+    objects, done = [], set()
+    for lamp in (lamp for lamp in near if lamp.kind in PUNCTUAL):
+        obj = bpy.data.objects.get(lamp.name)
+        if obj is None:
+            continue
+        objects.append(obj)
+        if obj.data.as_pointer() in done:
+            continue  # a Light shared by several lamps
+        done.add(obj.data.as_pointer())
+        values = _as_cycles_means(obj.data)
+        undo.callback(_put_back, obj.data, {name: _copied(getattr(obj.data, name)) for name in values})
+        _put_back(obj.data, values)
+    return objects
+
+
 def exporter_options(include_transfer: bool, export_materials: str = "NONE") -> dict:
     """Keyword arguments for ``bpy.ops.export_scene.gltf``, for the options this
     Blender's exporter has. ExportError if one the export needs is missing."""
@@ -290,8 +361,9 @@ def write_glb(path: str, options: dict, looks: gltf.Looks, texels=()) -> None:
 def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=()) -> None:
     """The exporter wrote what this export promises for every object: COLOR_0 (and the
     _PRT attributes and extras), unlit materials with the textures ``plan`` names, and
-    every bright light as a directional light; ExportError naming what is missing
-    otherwise."""
+    every lamp object of ``lamps`` as its KHR_lights_punctual light (a bright light as a
+    directional light, a Point or Spot lamp as a point or spot light); ExportError
+    naming what is missing otherwise."""
     try:
         written = gltf.read_glb_json(path)
     except gltf.GltfError as err:
@@ -308,7 +380,7 @@ def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=Non
     lacking = export_looks.base_colors_problem(written, plan, objects) if plan is not None else ""
     if lacking:
         raise ExportError(f"Blender's glTF exporter did not write {lacking}; nothing was saved")
-    lacking = gltf.missing_lights(written, [lamp.name for lamp in lamps])
+    lacking = gltf.missing_lights(written, {lamp.name: PUNCTUAL.get(lamp.data.type, "directional") for lamp in lamps})
     if lacking:
         raise ExportError(f"Blender's glTF exporter did not write the lights {lacking}; nothing was saved")
 
@@ -396,7 +468,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
             undo.enter_context(live.paused())
             undo.callback(context.view_layer.update)  # spends the restores' updates while paused
             lamps = temporary_lamps(scene, scene_light.lights, undo)
-            if lamps:
+            punctual = punctual_lamps(scene_light.lamps, undo)
+            if lamps or punctual:
                 options[_LIGHTS_OPTION] = True
             for obj, color in lit:
                 temporary_colors(obj.data, color.rgb, undo)
@@ -405,11 +478,12 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
             for obj in objects if plan.export_materials != "NONE" else ():
                 export_looks.temporary_own_materials(obj, undo)
             for obj in objects if self.include_transfer else ():
-                temporary_extras(obj, extras_for(obj, scene.prt, light, exposure, lamps), undo)
-            temporary_selection(context.view_layer, list(objects) + [lamp for lamp, _ in lamps], undo)
+                temporary_extras(obj, extras_for(obj, scene.prt, light, exposure, lamps, scene_light.lamps), undo)
+            written_lamps = [lamp for lamp, _ in lamps] + punctual
+            temporary_selection(context.view_layer, list(objects) + written_lamps, undo)
             gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels),
-                                  lambda tmp: check_written(tmp, objects, self.include_transfer,
-                                                            [lamp for lamp, _ in lamps], plan, texels))
+                                  lambda tmp: check_written(tmp, objects, self.include_transfer, written_lamps, plan,
+                                                            texels))
         notes += [f"{name}: baked at texels, exported as its light texture (the radiance) through its lightmap UV "
                   "map" for name in (t.name for t in texels)]
         return path, lit, notes + [str(p) for p in shared], export_looks.looks_note(plan)
