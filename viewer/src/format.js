@@ -37,6 +37,12 @@ export function readPrt(extras, name) {
     if (!isRows([l.direction_world], 1) || !isRows([l.irradiance], 1)) fail(`lights[${i}] lacks its direction or irradiance`);
     if (l.turns_with_environment && !isRows([l.direction_environment], 1)) fail(`lights[${i}] lacks direction_environment`);
   });
+  const lamps = prt.version >= 3 && Array.isArray(prt.lamps) ? prt.lamps : [];
+  lamps.forEach((l, i) => {
+    if (!l || typeof l !== "object" || !["POINT", "SPOT", "AREA"].includes(l.kind)) fail(`lamps[${i}] is not a lamp`);
+    if (!isRows([l.position_world, l.direction_world, l.power], 3)) fail(`lamps[${i}] lacks its position, direction or power`);
+    if (l.kind !== "AREA" && !isRows([l.intensity], 1)) fail(`lamps[${i}] lacks its intensity`);
+  });
   const bounce = prt.version >= 2 && Array.isArray(prt.bounce_attributes) ? prt.bounce_attributes : [];
   if (bounce.length && bounce.length !== n2) fail(`bounce_attributes must name ${n2} attributes or none`);
   return {
@@ -49,6 +55,12 @@ export function readPrt(extras, name) {
       directionWorld: l.direction_world, directionEnvironment: l.direction_environment,
       turns: Boolean(l.turns_with_environment), irradiance: l.irradiance, source: String(l.source || ""),
       node: String(l.node || ""),
+    })),
+    lamps: lamps.map((l) => ({
+      kind: l.kind, name: String(l.name || ""), node: String(l.node || ""), position: l.position_world,
+      direction: l.direction_world, power: l.power, intensity: l.intensity || null, radius: Number(l.radius) || 0,
+      softFalloff: l.soft_falloff !== false, spotSize: Number(l.spot_size) || Math.PI,
+      spotBlend: Number(l.spot_blend) || 0, castShadow: l.cast_shadow !== false,
     })),
     albedo: prt.version >= 2 && prt.albedo_attribute ? String(prt.albedo_attribute).toLowerCase() : "",
     bounce: bounce.map((a) => String(a).toLowerCase()),

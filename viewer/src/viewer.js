@@ -3,7 +3,9 @@
 // environment through the transfer, and the bright lights' bounced light) as emitted
 // light, and the bright lights (extras.prt.lights, the file's KHR_lights_punctual) as
 // three.js directional lights with shadow maps on its albedo: albedo / pi * E * cos,
-// as Blender adds them. The sky is the SH environment itself, reconstructed per pixel.
+// as Blender adds them; the Point and Spot lamps (extras.prt.lamps) likewise as three.js
+// point and spot lights with shadow maps (lamps.js), their bounced light added to the
+// vertices' radiance. The sky is the SH environment itself, reconstructed per pixel.
 // Display: linear light times 2^exposure, clamped, sRGB-encoded: Blender's Standard view.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
@@ -12,6 +14,7 @@ import * as sh from "./sh.js";
 import { PrtFormatError, packTransfer, readPrt } from "./format.js";
 import { Relighter } from "./relight.js";
 import { TexelRelight, texelViews } from "./texels.js";
+import { DRAWN, lampBounce, lampInfo, makeLamp } from "./lamps.js";
 
 // Blender (x, y, z) -> glTF (x, z, -y), as a matrix acting on Blender column vectors.
 const C = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
@@ -25,6 +28,17 @@ function blenderRotation(object) {
   const Q = sh.polarFactor(G);
   const B = sh.multiply(sh.transpose(C), sh.multiply(Q, C));
   return sh.det3(G) < 0 ? B.map((r) => r.map((x) => -x)) : B;
+}
+
+/** (V * 3) the mesh's vertex positions in the world, Blender's axes. */
+function worldPositions(object) {
+  const position = object.geometry.attributes.position, p = new THREE.Vector3();
+  const out = new Float64Array(position.count * 3);
+  for (let v = 0; v < position.count; v++) {
+    p.fromBufferAttribute(position, v).applyMatrix4(object.matrixWorld);
+    out.set(sh.gltfToBlender([p.x, p.y, p.z]), 3 * v);
+  }
+  return out;
 }
 
 function prtMaterial(old) {
@@ -99,6 +113,7 @@ export class PrtViewer {
     this.scene = new THREE.Scene();
     this.meshes = []; // every mesh of the file, in the file's order: {object, name, prt?}
     this.lights = [];
+    this.lamps = []; // {lamp, three}: the file's Point and Spot lamps
     this.lightDirections = null;
     this.rotation = 0;
     this.exposure = 0;
@@ -166,12 +181,19 @@ export class PrtViewer {
     if (this.record) {
       this.rotation = this.record.rotation[2];
       this.exposure = this.record.exposure;
-      root.traverse((o) => { if (o.isLight && this.record.lights.length) o.visible = false; }); // ours replace them
+      const ours = this.record.lights.length || this.record.lamps.length;
+      root.traverse((o) => { if (o.isLight && ours) o.visible = false; }); // ours replace them
       this.addSky();
       this.addLights();
+      this.addLamps();
     }
     this.frame(root);
     this.update();
+    const unshown = this.info().unshown;
+    if (unshown.length) {
+      problems.push(`Area lamp(s) ${unshown.join(", ")}: their light is in the file's COLOR_0, but this page relights `
+        + "from the transfer and has no area light with shadows to draw them with, so it does not show it");
+    }
     if (!this.meshes.length) problems.push("The file holds no mesh");
     else if (!prt.length && !problems.length) {
       problems.push("No PRT data in this file (no node has extras.prt): shown as three.js shows it. "
@@ -192,8 +214,13 @@ export class PrtViewer {
     if (record.target === "texels") return this.prepareTexels(record, object);
     const source = object.geometry, attrs = source.attributes;
     const transfer = packTransfer(record, attrs, object.name);
-    const bounce = record.bounce.length && record.lights.length ? packTransfer(record, attrs, object.name, record.bounce) : null;
-    const relighter = new Relighter(record, transfer, bounce);
+    const drawn = record.lamps.some((l) => DRAWN.includes(l.kind));
+    const bounce = record.bounce.length && (record.lights.length || drawn)
+      ? packTransfer(record, attrs, object.name, record.bounce) : null;
+    const relighter = new Relighter(record, transfer, record.lights.length ? bounce : null);
+    const frame = blenderRotation(object);
+    // The lamps stay put as the environment turns: their bounced light is made once.
+    const lampLight = bounce && drawn ? lampBounce(record, bounce, worldPositions(object), frame) : null;
     const count = transfer.count;
     if (record.albedo && !attrs[record.albedo]) {
       throw new PrtFormatError(`${object.name}: the albedo attribute ${record.albedo.toUpperCase()} is missing`);
@@ -215,7 +242,7 @@ export class PrtViewer {
     geometry.setAttribute("prtRadiance", radiance);
     object.material = prtMaterial(Array.isArray(object.material) ? object.material[0] : object.material);
     object.castShadow = object.receiveShadow = true;
-    return { record, relighter, radiance, frame: blenderRotation(object), source };
+    return { record, relighter, radiance, frame, source, lampLight };
   }
 
   /** A texel bake: relit per pixel on the GPU (texels.js), drawn through its lightmap. */
@@ -247,10 +274,25 @@ export class PrtViewer {
     this.scene.add(this.sky);
   }
 
-  addLights() {
+  /** The PRT meshes' bounding sphere (glTF axes). */
+  bounds() {
     const box = new THREE.Box3();
     this.meshes.filter((m) => m.prt).forEach((m) => box.expandByObject(m.object));
-    const sphere = box.getBoundingSphere(new THREE.Sphere());
+    return box.getBoundingSphere(new THREE.Sphere());
+  }
+
+  addLamps() {
+    const sphere = this.bounds();
+    for (const lamp of this.record.lamps.filter((l) => DRAWN.includes(l.kind))) {
+      const three = makeLamp(lamp, sphere);
+      this.scene.add(three);
+      if (three.isSpotLight) this.scene.add(three.target);
+      this.lamps.push({ lamp, three });
+    }
+  }
+
+  addLights() {
+    const sphere = this.bounds();
     for (const light of this.record.lights) {
       const peak = Math.max(...light.irradiance);
       const three = new THREE.DirectionalLight(new THREE.Color(...light.irradiance.map((e) => (peak > 0 ? e / peak : 1))), peak);
@@ -312,10 +354,11 @@ export class PrtViewer {
       this.sky.geometry.dispose();
       this.sky.material.dispose();
     }
-    for (const { three } of this.lights) {
-      this.scene.remove(three, three.target);
+    for (const { three } of [...this.lights, ...this.lamps]) {
+      this.scene.remove(three, three.target || three);
       three.dispose(); // its shadow map
     }
+    this.lamps = [];
     this.root = this.sky = null;
     this.meshes = [];
     this.lights = [];
@@ -370,7 +413,8 @@ export class PrtViewer {
         if (prt.texels) {
           prt.texels.relight(local, lightsLocal);
         } else {
-          prt.relighter.relight(local, lightsLocal);
+          const out = prt.relighter.relight(local, lightsLocal);
+          if (prt.lampLight) for (let i = 0; i < out.length; i++) out[i] += prt.lampLight[i];
           prt.radiance.needsUpdate = true;
         }
         kernelMs += performance.now() - product;
@@ -425,7 +469,8 @@ export class PrtViewer {
   }
 
   /** Linear RGB per glTF vertex of mesh ``index`` after the relight, before exposure and
-   *  the display transform (the lights' direct light, drawn by three.js, not included). */
+   *  the display transform (the lights' and lamps' direct light, drawn by three.js, not
+   *  included; their bounced light included). */
   vertexColors(index) {
     const entry = this.meshes[index];
     if (!entry) throw new RangeError(`no mesh ${index} (the file has ${this.meshes.length})`);
@@ -461,6 +506,8 @@ export class PrtViewer {
         node: light.node, source: light.source, turns: light.turns, irradiance: light.irradiance,
         direction: this.lightDirections ? this.lightDirections[i] : null,
       })),
+      lamps: this.lamps.map(({ lamp, three }) => lampInfo(lamp, three)),
+      unshown: this.record ? this.record.lamps.filter((l) => !DRAWN.includes(l.kind)).map((l) => l.name) : [],
       meshes: this.meshes.map((m) => ({
         name: m.name, prt: Boolean(m.prt), vertices: m.object.geometry.attributes.position.count,
         order: m.prt ? m.prt.record.order : null, channels: m.prt ? m.prt.record.channels : null,
