@@ -341,10 +341,12 @@ class PRT_OT_bake(bpy.types.Operator):
         its light image."""
         # Lamps need the receivers' positions and their shadows whatever the bake traced.
         group_shadows = _group_shadows(plan.group) if result.shadowed or plan.light.lamps else None
+        if group_shadows is not None:
+            group_shadows.bounce = result.light_bounce
         sun_shadows = group_shadows if result.shadowed else None
         g = plan.group
-        out = []
-        for geom, rows, pick in zip(plan.geoms, plan.rows, plan.picks, strict=True):
+        out, lamp_words = [], []
+        for obj, geom, rows, pick in zip(plan.objects, plan.geoms, plan.rows, plan.picks, strict=True):
             transfer = sh.rotate_all(result.transfer[pick], geom.rotation.T).astype(np.float32)
             bounced = None
             if result.bounced is not None:
@@ -363,14 +365,17 @@ class PRT_OT_bake(bpy.types.Operator):
                 b.direction, b.irradiance, spread(sun_shadows.visible(b.direction, rows)) if sun_shadows else None)
                 for b in plan.light.lights]
             near = (lamp_light.lamp_lights(group_shadows, rows, np.eye(4), geom.rotation, plan.light.lamps,
-                                           spread if rows_of_pixels is not None else None)
+                                           spread if rows_of_pixels is not None else None,
+                                           order=self.order, limit=plan.light.max_lamps)
                     if plan.light.lamps else [])
+            if near:
+                lamp_words.append(f"{obj.name}: {lamp_light.counts(near)}")
             rgb = relight.relit_colors(spread(transfer), plan.light.unturned, geom.rotation,
                                        context.scene.prt.exposure, lights=directional, surface=surface,
                                        light_only=context.scene.prt.color_output == "LIGHT",
                                        light_frame=plan.light.frame, lamps=near)
             out.append((transfer, bounced, albedo, normals, rgb))
-        return out, group_shadows
+        return out, group_shadows, lamp_words
 
     def _write(self, plan, result, outputs):
         counts = plan.counts()
@@ -414,7 +419,7 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.is_baked = True
 
     def _complete(self, context, plan, notes, result):
-        outputs, group_shadows = self._outputs(context, plan, result)
+        outputs, group_shadows, lamp_words = self._outputs(context, plan, result)
         self._write(plan, result, outputs)  # everything is computed: now, and only now, write
         if group_shadows is not None:
             shadows.keep(plan.record, group_shadows, plan.objects, plan.rows)
@@ -422,6 +427,8 @@ class PRT_OT_bake(bpy.types.Operator):
             self.report({"WARNING"}, n)
         if plan.light.lights:
             self.report({"INFO"}, f"Bright lights: {plan.light.describe()}")
+        for words in lamp_words:
+            self.report({"INFO"}, f"Lamps: {words}")
         self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
                     _summary(f"{len(plan.objects)} meshes", result, plan.counts(), self.rays))
         return {"FINISHED"}

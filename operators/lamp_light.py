@@ -18,9 +18,10 @@ import math
 
 import numpy as np
 
-from ..prt import lamps
+from ..prt import lamps, probes
 
 SAMPLES = 16  # points over a lamp with extent, per receiver
+MAX_LAMPS = 8  # exact lamps per object by default; the rest go through SH probes
 KINDS = ("POINT", "SPOT", "AREA")
 
 
@@ -77,21 +78,52 @@ def describe(found) -> str:
 
 
 def lamp_lights(group, rows: np.ndarray, to_bake: np.ndarray, bake_rotation: np.ndarray, found, spread=None,
-                samples: int = SAMPLES) -> list[lamps.LampLight]:
+                samples: int = SAMPLES, order: int = 0, limit: int | None = None) -> list:
     """What each lamp gives the receivers ``rows`` of ``group`` (a GroupShadows in the
     bake's frame): the lamps carried into that frame by ``to_bake`` (4 x 4: the bake
     matrix times the inverse of the object's matrix now), directions turned into the
-    object's frame, each array spread (``spread``: a texel bake's rows to its pixels)."""
+    object's frame, each array spread (``spread``: a texel bake's rows to its pixels).
+    Past ``limit`` exact lamps (None: no limit), those giving the receivers least light
+    go through SH probes of ``order`` (``prt.probes``): one ``ProbeLight`` at the end."""
     rows = np.asarray(rows, dtype=np.int64)
-    points, normals = group.positions[rows], group.normals[rows]
-    out = []
-    for lamp in found:
-        moved = dataclasses.replace(lamp, matrix=to_bake @ lamp.matrix)
-        got = lamps.irradiance(moved, points, normals, lambda r, t: group.segments_clear(rows[r], t), samples)
-        toward = got.toward @ bake_rotation  # each row turned by bake_rotation^T: the object's frame
-        keep = spread or (lambda a: a)
-        out.append(lamps.LampLight(keep(got.irradiance), keep(toward), keep(got.incident), lamp.name))
+    points = group.positions[rows]
+    moved = [dataclasses.replace(lamp, matrix=to_bake @ lamp.matrix) for lamp in found]
+    exact, probed = probes.choose(moved, points, len(moved) if limit is None else limit)
+    keep = spread or (lambda a: a)
+    # With the bake's bounces at hand, each lamp's light on every receiver of the group,
+    # bounced through them; the object's own rows are some of those.
+    at = group.bounce.index_of(rows) if group.bounce is not None and exact else None
+    measured = at is not None and bool(np.all(at >= 0))
+    lit = group.bounce.rows if measured else rows
+    if not measured:
+        at = np.arange(len(rows))
+    out: list = []
+    leaving = None
+    for lamp in exact:
+        got = lamps.irradiance(lamp, group.positions[lit], group.normals[lit],
+                               lambda r, t: group.segments_clear(lit[r], t), samples)
+        toward = got.toward[at] @ bake_rotation  # each row turned by bake_rotation^T: the object's frame
+        incident = None if measured else keep(got.incident[at])
+        out.append(lamps.LampLight(keep(got.irradiance[at]), keep(toward), incident, lamp.name))
+        if measured:
+            leaving = got.irradiance if leaving is None else leaving + got.irradiance
+    if measured:
+        bounced = group.bounce(leaving * group.bounce.albedo / np.pi)
+        out.append(lamps.BouncedLight(keep(bounced[at].astype(np.float32))))
+    if probed:
+        light = probes.probe_light(probed, points, bake_rotation, order)
+        out.append(dataclasses.replace(light, coefficients=keep(light.coefficients)))
     return out
+
+
+def counts(lights) -> str:
+    """How the lamps were lit, in words: "8 lamps exact, 16 through 2,197 probes"."""
+    probed = [light for light in lights if isinstance(light, probes.ProbeLight)]
+    exact = sum(isinstance(light, lamps.LampLight) for light in lights)
+    if not probed:
+        return f"{exact} lamp{'s' * (exact != 1)} exact"
+    return (f"{exact} lamp{'s' * (exact != 1)} exact, {probed[0].lamps} through {probed[0].probes:,} probes "
+            f"({' x '.join(map(str, probed[0].shape))})")
 
 
 def state(found, to_bake: np.ndarray) -> bytes:

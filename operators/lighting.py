@@ -277,6 +277,7 @@ class SceneLight:
     lights: tuple[BrightLight, ...] = ()
     frame: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
     lamps: tuple = ()  # prt.lamps.Lamp: Point, Spot and Area lamps, world space
+    max_lamps: int = lamp_light.MAX_LAMPS  # lamps lit exactly per object; the rest through SH probes
 
     @functools.cached_property
     def coefficients(self) -> np.ndarray:
@@ -340,14 +341,16 @@ def _scene_light(scene, order: int) -> SceneLight:
     lamps = sun_lamps(scene) if settings.use_sun_lamps else ()
     near = lamp_light.scene_lamps(scene) if settings.use_sun_lamps else ()
     if wl.image is None:
-        return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps, lamps=near)
+        return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps, lamps=near,
+                          max_lamps=settings.max_lamps)
     coeffs, mended, found = _windowed_image(wl.image, order, settings, strength)
     # The scene shows f(R w) with R the lookup rotation: the image turned by R^T, so a
     # light at d in the image is at R^T d in the world.
     to_world = (wl.lookup_rotation @ panel_rotation).T
     extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
                                   f"a light of '{wl.image.name}'") for f in found)
-    light = SceneLight(coeffs, settings.light_source, wl.image.name, mended, extracted + lamps, to_world, near)
+    light = SceneLight(coeffs, settings.light_source, wl.image.name, mended, extracted + lamps, to_world, near,
+                       settings.max_lamps)
     _last_light[scene.as_pointer()] = [light, None]
     return light
 

@@ -106,10 +106,11 @@ class _Entry:
         return self._visibility[key]
 
 
-    def lamp_lights(self, obj, found):
+    def lamp_lights(self, obj, found, limit: int = lamp_light.MAX_LAMPS):
         """What the lamps ``found`` give each row, directions in the object's frame,
         traced on the group as baked, kept while the lamps as the object sees them stay
-        the same: (lamp lights, Problem or None)."""
+        the same: (lamp lights, Problem or None). Past ``limit`` lamps, the rest go through
+        SH probes (``lamp_light.lamp_lights``)."""
         got = shadows.for_object(obj, lamps=True)
         if got is None:
             return [], Problem(Kind.NO_SHADOWS, obj.name, f"{obj.name}: an object baked with it was removed (or a "
@@ -119,10 +120,13 @@ class _Entry:
         bake, now = mesh_io.bake_matrix(obj.data.prt), np.array(obj.matrix_world, dtype=np.float64)
         # Unmoved since the bake: exactly the bake's lamps, so the colours are the bake's bits.
         to_bake = np.eye(4) if np.array_equal(bake, now) else bake @ np.linalg.inv(now)
-        key = lamp_light.state(found, to_bake)
+        key = lamp_light.state(found, to_bake) + b"|%d" % limit
         if self._lamps[0] != key:
             spread = self._spread if self.texels else None
-            self._lamps = (key, lamp_light.lamp_lights(group, rows, to_bake, bake_rotation, found, spread))
+            lights = lamp_light.lamp_lights(group, rows, to_bake, bake_rotation, found, spread,
+                                            order=self.transfer.order, limit=limit)
+            self._lamps = (key, lights)
+            lamp_words[obj.name] = lamp_light.counts(lights)
         return self._lamps[1], None
 
 
@@ -146,6 +150,7 @@ _cache: dict = {}
 # from the relight's own colour writes: both are geometry updates of the object.)
 _reshaped: dict = {}
 _last_problems: dict = {}
+lamp_words: dict = {}  # object name -> how its lamps were last lit, in words (the panel shows it)
 _paused = [0]
 
 
@@ -268,7 +273,7 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
         if surface is not None:
             directional, problem = _directional(entry, obj, light, rotation)
             if light.lamps:
-                near, lamp_problem = entry.lamp_lights(obj, light.lamps)
+                near, lamp_problem = entry.lamp_lights(obj, light.lamps, light.max_lamps)
                 problem = problem or lamp_problem
     relight.relit_colors(entry.transfer, light.unturned, rotation, exposure, out=out, lights=directional,
                          surface=surface, light_only=light_only and surface is not None, light_frame=light.frame,

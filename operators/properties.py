@@ -137,6 +137,11 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
         description="Visible lamps light the baked objects too, as in Cycles: Sun lamps (W/m^2) and Point, Spot "
                     "and Area lamps (W), each at every vertex's own position, with their shadows",
     )
+    max_lamps: IntProperty(
+        name="Exact Lamps", default=8, min=0, soft_max=64, update=_relight,
+        description="Point, Spot and Area lamps lit exactly per object, those giving it most light; the rest "
+                    "go through SH light probes around it (soft shadows and bounces from the bake, no rays)",
+    )
     bake_order: IntProperty(
         name="Order", default=5, min=1, max=MAX_BAKE_ORDER, soft_max=12,
         description="SH bands to bake: 3 captures diffuse light well, 5-8 sharper shadows",

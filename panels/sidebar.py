@@ -53,6 +53,13 @@ class PRT_PT_lighting(_PRTPanel, bpy.types.Panel):
         row.active = settings.light_extraction == "AUTO"
         row.prop(settings, "max_lights")
         layout.prop(settings, "use_lamps")
+        row = layout.row()
+        row.active = settings.use_lamps
+        row.prop(settings, "max_lamps")
+        obj = context.active_object
+        words = live.lamp_words.get(obj.name) if obj is not None and settings.use_lamps else None
+        if words:
+            layout.label(text=f"Lamps: {words}", icon="LIGHT_POINT")
         found = lighting.cached_lights_text(context.scene)
         if found is not None:
             layout.label(text=f"Bright lights: {found or 'none'}", icon="LIGHT_SUN")

@@ -142,6 +142,7 @@ class Result:
     shadowed: bool = False      # shadows were traced: directional lights need visibility
     bounced: np.ndarray | None = None  # the part of ``transfer`` bounces added (None: none)
     interpolated: int = 0       # receivers interpolated from their neighbours, not traced
+    light_bounce: bounce.LightBounce | None = None  # the bounces, for any other light (lamps)
 
 
 class Bake:
@@ -197,6 +198,7 @@ class Bake:
         plan = self._static_plan()
         scene: raytrace.RayScene | None = None
         bounced: np.ndarray | None = None
+        light_bounce: bounce.LightBounce | None = None
         try:
             if plan is None:
                 scene = self._scene()
@@ -232,6 +234,7 @@ class Bake:
                     else:
                         transport = bounce.Transport(len(interp.basis), [interp.compose((rows, cols, weights))])
                     total, bounces, reason, incoming = self._bounce(transport, direct, channels, scene.map, interp)
+                    light_bounce = self._light_bounce(transport, bounces, interp)
                     effects = f"shadows + {bounces} bounce{'s' if bounces != 1 else ''}"
                 if interp is not None:
                     direct, total = self._to_every_row(interp, white, incoming if bounces else None, channels, map_fn)
@@ -243,7 +246,7 @@ class Bake:
                 scene.close()
         self.result = Result(direct, channels, effects, f"{reason}; {channel_note}", self.rays_traced, bounces,
                              time.perf_counter() - start, self.ray_seconds, shadowed=plan is None, bounced=bounced,
-                             interpolated=sum(len(f.rows) for f in self.fills))
+                             interpolated=sum(len(f.rows) for f in self.fills), light_bounce=light_bounce)
         yield 1.0
 
     def _static_plan(self) -> tuple[str, str] | None:
@@ -398,6 +401,16 @@ class Bake:
         return int(max(1, min(2 * threads, fits)))
 
     # ----------------------------------------------------------------- finish
+
+    def _light_bounce(self, transport: bounce.Transport, bounces: int,
+                      interp: refine.Interpolation | None) -> bounce.LightBounce | None:
+        """The bake's bounces kept for other lights (lamps), None if it made none."""
+        if not bounces:
+            return None
+        albedo = self.group.albedo[self.active]
+        if interp is None:
+            return bounce.LightBounce(transport, self.active, albedo, bounces)
+        return bounce.LightBounce(transport, self.active, albedo, bounces, interp.basis, interp.expand)
 
     def _direct(self, blocked_mean: np.ndarray, channels: int, map_fn: bounce.MapFn | None = None) -> np.ndarray:
         """World-space direct transfer (A, n2[, 3]) from the blocked ray means (A, n2)."""

@@ -160,3 +160,50 @@ class Transport:
                 hi = int(starts[b]) if b < len(starts) else self.entries
                 self._blocks.append((lo, hi, starts[a:b] - lo, self.rows[starts[a:b]]))
         return self._blocks
+
+
+class LightBounce:
+    """Bounces any light leaving the group's receivers through a bake's transport: what
+    the bake measured for the SH, applied to another light (a lamp's, which lights each
+    receiver from its own direction and distance, so no SH at one point holds it).
+
+    ``rows`` (A,) the group rows the transport's receivers are, in its order;
+    ``albedo`` (A, 1 or 3); ``bounces`` how many the bake made; ``basis`` (T,) the rows
+    the transport joins when the bake interpolated the others, and ``expand`` (T, ...) ->
+    (A, ...) spreading basis values to every row (both None when every row was traced)."""
+
+    def __init__(self, transport: Transport, rows: np.ndarray, albedo: np.ndarray, bounces: int,
+                 basis: np.ndarray | None = None, expand: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        self.transport = transport
+        self.rows = np.asarray(rows, dtype=np.int64)
+        self.albedo = np.asarray(albedo, dtype=np.float64)
+        self.bounces = int(bounces)
+        self.basis = basis
+        self.expand = expand
+        self._index: np.ndarray | None = None
+
+    def index_of(self, group_rows: np.ndarray) -> np.ndarray:
+        """(R,) each group row's place among ``rows`` (-1: not a receiver of the transport)."""
+        if self._index is None:
+            self._index = np.full(int(self.rows.max(initial=-1)) + 1, -1, dtype=np.int64)
+            self._index[self.rows] = np.arange(len(self.rows))
+        group_rows = np.asarray(group_rows, dtype=np.int64)
+        inside = group_rows < len(self._index)
+        return np.where(inside, self._index[np.where(inside, group_rows, 0)], -1)
+
+    def __call__(self, outgoing: np.ndarray) -> np.ndarray:
+        """(A, C) the radiance the bounces add to each row, from the radiance ``outgoing``
+        (A, C) its own light leaves every row with: bounce b gathers what bounce b - 1
+        left the hit points with, times the row's albedo."""
+        values = np.asarray(outgoing, dtype=np.float64)
+        albedo = self.albedo
+        if self.basis is not None:
+            values, albedo = values[self.basis], albedo[self.basis]
+        arrived = np.zeros_like(values)
+        for _ in range(self.bounces):
+            arriving = self.transport.apply(values, dtype=np.float64)
+            arrived += arriving
+            values = arriving * albedo
+        if self.expand is not None:
+            arrived = self.expand(arrived)
+        return arrived * self.albedo

@@ -38,7 +38,7 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Lamp", "LampLight", "KINDS", "SHAPES", "irradiance", "spot_mask", "spread_mask", "Visible"]
+__all__ = ["Lamp", "LampLight", "BouncedLight", "KINDS", "SHAPES", "irradiance", "spot_mask", "spread_mask", "Visible"]
 
 KINDS = ("POINT", "SPOT", "AREA")
 SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
@@ -119,12 +119,23 @@ class LampLight:
     """What one lamp gives each receiver, world space: ``irradiance`` (V, C) on its
     surface (the cosine, masks and shadows in it); ``toward`` (V, 3) unit, where the
     lamp lies; ``incident`` (V, C) what a surface facing it unshadowed would get (its
-    bounced light goes through the bake's bounce part at ``toward``, scaled by it)."""
+    bounced light goes through the bake's bounce part at ``toward``, scaled by it; None
+    where its bounces were measured instead, ``BouncedLight``)."""
 
     irradiance: np.ndarray
     toward: np.ndarray
-    incident: np.ndarray
+    incident: np.ndarray | None
     name: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class BouncedLight:
+    """The radiance (V, C) the lamps' bounces add to each receiver, measured through the
+    bake's transport (``prt.bounce.LightBounce``); the lamps' ``LampLight`` then carry no
+    ``incident`` for the SH estimate of it."""
+
+    radiance: np.ndarray
+    name: str = "bounced"
 
 
 def spot_mask(lamp: Lamp, from_lamp: np.ndarray) -> np.ndarray:

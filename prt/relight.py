@@ -24,7 +24,9 @@ negative).
 
 Lamps near the object (Point, Spot, Area: ``prt.lamps``) add albedo / pi x the
 irradiance each gives each vertex (its own direction and distance, its shadows), and
-their bounced light the same way at each vertex's own direction to the lamp.
+their bounced light the same way at each vertex's own direction to the lamp. Lamps past
+the exact ones come as SH radiance per vertex (``prt.probes.ProbeLight``), lit through
+the whole transfer (``probes_radiance``).
 """
 
 from __future__ import annotations
@@ -37,10 +39,10 @@ import numpy as np
 import numpy.typing as npt
 
 from . import lamps as lamps_module
-from . import sh
+from . import probes, sh
 
 __all__ = ["PackedTransfer", "DirectionalLight", "Surface", "radiance", "relit_colors", "lights_radiance",
-           "lamps_radiance", "light_in_local_frame", "directional_radiance"]
+           "lamps_radiance", "probes_radiance", "light_in_local_frame", "directional_radiance"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,7 +153,8 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
                  exposure: float = 0.0, out: np.ndarray | None = None, lights: Sequence[DirectionalLight] = (),
                  surface: Surface | None = None, light_only: bool = False,
                  light_frame: npt.ArrayLike | None = None,
-                 lamps: Sequence[lamps_module.LampLight] = ()) -> np.ndarray:
+                 lamps: Sequence[lamps_module.LampLight | probes.ProbeLight | lamps_module.BouncedLight] = ()
+                 ) -> np.ndarray:
     """Linear RGB (V, C) float32 of a mesh whose ``transfer`` (array or
     ``PackedTransfer``, in the object's frame) is lit by world-space SH radiance
     ``light_world`` (n2 or more, C) and directional ``lights`` (world space; they need
@@ -163,7 +166,9 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     into the light, in float64, before the float32 product; the lights' radiance is
     float32 too (``lights_radiance``). ``lamps``: what Point, Spot and Area lamps give
     each vertex (``prt.lamps.LampLight``, directions in the object's frame; they need the
-    surface too, ``lamps_radiance``)."""
+    surface too, ``lamps_radiance``), and the lamps through probes (``prt.probes.ProbeLight``:
+    SH radiance per vertex, through the transfer) and the lamps' bounces as measured
+    (``prt.lamps.BouncedLight``)."""
     packed = transfer if isinstance(transfer, PackedTransfer) else PackedTransfer(np.asarray(transfer, np.float32))
     n2 = packed.coefficients
     world = np.asarray(light_world, dtype=np.float64)
@@ -183,24 +188,36 @@ def relit_colors(transfer: npt.ArrayLike | PackedTransfer, light_world: npt.Arra
     local = light_in_local_frame(world[:n2], turn.T)
     gain = 2.0 ** exposure
     colors = radiance(packed, (local * gain).astype(np.float32), out=out)
-    # Channel by channel: an (V, 3) view of (V, 4) RGBA is 3 floats a row, which numpy
-    # walks ten times slower than one channel's column.
-    if lights:
-        assert surface is not None
-        extra = lights_radiance(surface, lights, rotation, gain).T  # (C, V), contiguous rows
-        for c in range(colors.shape[1]):
-            colors[:, c] += extra[c]
-    if lamps:
-        assert surface is not None
-        extra = lamps_radiance(surface, lamps, gain).T
-        for c in range(colors.shape[1]):
-            colors[:, c] += extra[c]
+    _add_lights(colors, packed, surface, lights, lamps, rotation, gain)
     if light_only:
         assert surface is not None
         albedo = np.broadcast_to(surface.albedo, colors.shape)
         for c in range(colors.shape[1]):
             colors[:, c] = np.divide(colors[:, c], albedo[:, c], out=np.zeros(len(colors)), where=albedo[:, c] > 0.0)
     return colors
+
+
+def _add_lights(colors: np.ndarray, packed: PackedTransfer, surface: Surface | None,
+                lights: Sequence[DirectionalLight], lamps: Sequence, rotation: np.ndarray, gain: float) -> None:
+    """Add the directional lights', the lamps' and the probed lamps' radiance to ``colors``."""
+    # Channel by channel: an (V, 3) view of (V, 4) RGBA is 3 floats a row, which numpy
+    # walks ten times slower than one channel's column.
+    extras = []
+    if lights:
+        assert surface is not None
+        extras.append(lights_radiance(surface, lights, rotation, gain).T)  # (C, V), contiguous rows
+    exact = [lamp for lamp in lamps if isinstance(lamp, lamps_module.LampLight)]
+    if exact:
+        assert surface is not None
+        extras.append(lamps_radiance(surface, exact, gain).T)
+    for term in lamps:
+        if isinstance(term, probes.ProbeLight):
+            extras.append(probes_radiance(packed, term, gain).T)
+        elif isinstance(term, lamps_module.BouncedLight):
+            extras.append((np.asarray(term.radiance, dtype=np.float32) * np.float32(gain)).T)
+    for extra in extras:
+        for c in range(colors.shape[1]):
+            colors[:, c] += extra[c if extra.shape[0] > 1 else 0]
 
 
 def lights_radiance(surface: Surface, lights: Sequence[DirectionalLight], object_rotation: np.ndarray,
@@ -245,7 +262,7 @@ def lamps_radiance(surface: Surface, lamps: Sequence[lamps_module.LampLight], ga
     for lamp in lamps:
         e = np.asarray(lamp.irradiance, dtype=np.float64)
         total += (e.T if e.shape[1] == channels else np.repeat(e.T, channels, axis=0)) * albedo
-        if surface.bounced is not None:
+        if surface.bounced is not None and lamp.incident is not None:
             toward = np.asarray(lamp.toward, dtype=np.float64)
             basis = sh.basis(toward, surface.bounced.order)  # (V, n2)
             incident = np.asarray(lamp.incident, dtype=np.float64)
@@ -254,6 +271,22 @@ def lamps_radiance(surface: Surface, lamps: Sequence[lamps_module.LampLight], ga
                 bounced = np.einsum("vm,vm->v", block, basis) * incident[:, c if incident.shape[1] > 1 else 0]
                 total[c] += np.maximum(bounced, 0.0)
     return (total * gain).T.astype(np.float32)
+
+
+def probes_radiance(transfer: PackedTransfer, probed: probes.ProbeLight, gain: float = 1.0) -> np.ndarray:
+    """(V, C) float32 radiance of the lamps through probes: each vertex's transfer dotted
+    with its own SH radiance (``probed.coefficients`` (V, n2, C'), n2 at least the
+    transfer's; grey light C' = 1 serves every channel), times ``gain``."""
+    light = np.asarray(probed.coefficients, dtype=np.float32)
+    n2 = transfer.coefficients
+    if light.ndim != 3 or light.shape[0] != transfer.count or light.shape[1] < n2:
+        raise ValueError(f"probe light must be ({transfer.count}, >= {n2}, C), got shape {light.shape}")
+    channels = max(transfer.channels, light.shape[2])
+    out = np.empty((transfer.count, channels), dtype=np.float32)
+    for c in range(channels):
+        block = transfer.blocks[0 if transfer.grey else c]
+        out[:, c] = np.einsum("vk,vk->v", block, light[:, :n2, c if light.shape[2] > 1 else 0])
+    return out * np.float32(gain)
 
 
 def light_in_local_frame(light_world: npt.ArrayLike, object_rotation: npt.ArrayLike) -> np.ndarray:

@@ -46,6 +46,9 @@ class GroupShadows:
         self.usable = usable
         self.origins = self.scene.origins(np.where(usable[:, None], p, 0.0), n)
         self._gathered: dict = {}
+        # The bake's bounces (prt.bounce.LightBounce), for the lamps' bounced light; None
+        # when the bake made none, or the group was rebuilt from the file (not saved).
+        self.bounce = None
 
     def visible(self, direction: npt.ArrayLike, rows: npt.ArrayLike | None = None) -> np.ndarray:
         """(R,) bool for the vertices ``rows`` (indices; default all): whether each faces

@@ -121,3 +121,80 @@ def test_a_texel_baked_plane_under_a_point_lamp_is_the_inverse_square_law(scene)
     d2 = np.einsum("ijk,ijk->ij", to_lamp, to_lamp)
     want = 0.8 / math.pi * 40.0 * (position[2] / np.sqrt(d2)) / (4.0 * math.pi * d2)
     np.testing.assert_allclose(ours[:, :, 0], want, rtol=1e-5)
+
+
+def _compare(name, ours, cycles):
+    err = scenes.relative_error(ours, cycles)
+    median, p95 = float(np.median(err)), float(np.percentile(err, 95))
+    print(f"{name}: median {median:.2%}, p95 {p95:.2%} (mean radiance {cycles.mean():.3g})")
+    return median, p95
+
+
+@pytest.mark.parametrize("kind", ["POINT", "AREA"])
+def test_a_lamp_with_one_bounce_is_cycles_with_one_diffuse_bounce(scene, kind):
+    """Suzanne over a floor (a plane baked with it, in one group), lit by a lamp; Cycles
+    with DIRECT + INDIRECT + COLOR and one diffuse bounce. The floor's bounced light
+    reaches the chin and the underside, through the bake's bounce part at each vertex's
+    own direction to the lamp."""
+    scenes.uniform_world(scene, strength=0.0)
+    obj = scenes.suzanne(levels=2, rotation=(0.3, 0.0, 0.5), albedo=0.8)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=40, y_subdivisions=40, size=4.0, location=(0.0, 0.0, -1.0))
+    floor = bpy.context.active_object
+    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
+    settings = LAMPS["point"][1] if kind == "POINT" else LAMPS["area square"][1]
+    scenes.lamp(scene, kind, (1.2, -1.0, 0.9), **settings)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.prt.bake(order=5, effects="INTERREFLECTED", rays=512, bounces=1) == {"FINISHED"}
+    ours = scenes.colors(obj.data)
+    scene.cycles.max_bounces = 1
+    scene.cycles.diffuse_bounces = 1
+    cycles = scenes.cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "INDIRECT", "COLOR"))
+    direct = scenes.cycles_diffuse_bake(scene, obj, samples=256)
+    assert (cycles - direct).mean() > 0.05 * cycles.mean()  # the bounce matters here
+    median, p95 = _compare(f"{kind.lower()}, one bounce", ours, cycles)
+    assert median <= 0.02 and p95 <= 0.06, (median, p95)
+
+
+def _two_dozen_lamps(scene):
+    """24 small lamps around Suzanne, 1.6 to 2.6 m from her centre, of mixed colours and
+    power, a third of them spots aimed at her."""
+    rng = np.random.default_rng(24)
+    found = []
+    for k in range(24):
+        direction = rng.normal(size=3)
+        direction[2] = abs(direction[2]) * 0.8 - 0.2
+        direction /= np.linalg.norm(direction)
+        where = direction * rng.uniform(1.6, 2.6)
+        kind = "SPOT" if k % 3 == 0 else "POINT"
+        settings = {"energy": float(rng.uniform(5.0, 40.0)), "shadow_soft_size": 0.05,
+                    "color": tuple(float(c) for c in rng.uniform(0.5, 1.0, 3))}
+        if kind == "SPOT":
+            settings.update(spot_size=math.radians(50.0), spot_blend=0.2)
+        found.append(scenes.lamp(scene, kind, tuple(where), target=(0.0, 0.0, 0.0), **settings))
+    return found
+
+
+def test_two_dozen_lamps_through_probes_are_cycles_direct_light(scene, capfd):
+    """Past ``max_lamps`` exact lamps the rest go through SH probes around the object,
+    lit through the transfer (its soft shadows): against Cycles' direct light, at the
+    default 8 exact, and all 24 through probes; all 24 exact for the comparison."""
+    scenes.uniform_world(scene, strength=0.0)
+    obj = scenes.suzanne(levels=2, rotation=(0.3, 0.0, 0.5), albedo=0.8)
+    _two_dozen_lamps(scene)
+    cycles = scenes.cycles_diffuse_bake(scene, obj, samples=1024)
+    errors = {}
+    for limit in (24, 8, 0):
+        scene.prt.max_lamps = limit
+        scenes.select_only(obj)
+        capfd.readouterr()
+        assert bpy.ops.prt.bake(order=5, effects="SHADOWED", rays=256) == {"FINISHED"}
+        out = capfd.readouterr().out
+        errors[limit] = _compare(f"{limit} exact", scenes.colors(obj.data), cycles)
+        if limit < 24:
+            assert f"{limit} lamps exact, {24 - limit} through" in out, out
+    assert errors[24][0] <= 0.01 and errors[24][1] <= 0.03, errors
+    assert errors[8][0] <= 0.03 and errors[8][1] <= 0.08, errors  # the aim, at the defaults
+    # All 24 through probes: their shadows are the order-5 SH's, softer than a 5 cm lamp's.
+    assert errors[0][0] <= 0.05 and errors[0][1] <= 0.25, errors
+    assert errors[24][1] < errors[8][1] < errors[0][1], errors
