@@ -31,6 +31,7 @@ class Kind(enum.Enum):
     BAD_PIXELS = "bad pixels"        # the lighting image was mended where it matters (a warning)
     LIGHTING = "lighting"            # the scene's lighting cannot be read
     NO_SHADOWS = "no shadows"        # the objects baked with it are gone: its bright lights cast no shadow
+    LAMP_BOUNCE = "lamp bounce"      # the bake's bounce paths are gone (file reopened): lamps' bounces from the SH
     FAILED = "failed"                # a relight raised (a bug): the traceback is the text
 
 

@@ -52,12 +52,18 @@ def scene_lamps(scene) -> tuple[lamps.Lamp, ...]:
     return tuple(found)
 
 
-def _lamp(obj) -> lamps.Lamp:
-    light = obj.data
+def emitted(light) -> np.ndarray:
+    """(3,) a Light's colour x its temperature's colour (if used) x energy x 2^exposure:
+    a lamp's power (W), a sun's strength (W/m^2)."""
     color = np.array(light.color[:3], dtype=np.float64)
     if getattr(light, "use_temperature", False):
         color = color * np.array(light.temperature_color[:3], dtype=np.float64)
-    power = color * float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+    return color * float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+
+
+def _lamp(obj) -> lamps.Lamp:
+    light = obj.data
+    power = emitted(light)
     settings = {"kind": light.type, "matrix": np.array(obj.matrix_world, dtype=np.float64), "power": power,
                 "normalize": bool(getattr(light, "normalize", True)), "cast_shadow": bool(light.use_shadow),
                 "name": obj.name}

@@ -377,19 +377,22 @@ def _windowed_image(image, order: int, settings, strength: float):
 
 def sun_lamps(scene) -> tuple[BrightLight, ...]:
     """The scene's visible Sun lamps: a lamp shines along its local -Z, so it lies
-    toward +Z; irradiance = strength (W/m^2, Cycles' meaning) x colour x 2^exposure."""
+    toward +Z; irradiance = strength (W/m^2, Cycles' meaning) x colour (x its temperature's
+    colour) x 2^exposure; a sun invisible to diffuse rays gives none."""
     found = []
     for obj in scene.objects:
         if obj.type != "LIGHT" or obj.data.type != "SUN" or not lamp_light.rendered(obj, scene):
             continue
+        if not getattr(obj, "visible_diffuse", True):
+            continue  # Cycles gives diffuse surfaces none of its light
         lamp = obj.data
         toward = np.array(obj.matrix_world.to_3x3(), dtype=np.float64) @ np.array([0.0, 0.0, 1.0])
         length = float(np.linalg.norm(toward))
         if not length > 0.0 or not math.isfinite(length):
             continue  # a lamp scaled to nothing points nowhere
-        gain = float(lamp.energy) * 2.0 ** float(getattr(lamp, "exposure", 0.0))
-        found.append(BrightLight(toward / length, np.array(lamp.color[:3], dtype=np.float64) * gain,
-                                 float(lamp.angle), 0.0, f"Sun lamp '{obj.name}': {gain:.3g} W/m^2", obj.name))
+        irradiance = lamp_light.emitted(lamp)
+        found.append(BrightLight(toward / length, irradiance, float(lamp.angle), 0.0,
+                                 f"Sun lamp '{obj.name}': {float(irradiance.max()):.3g} W/m^2", obj.name))
     return tuple(found)
 
 

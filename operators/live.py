@@ -20,7 +20,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..prt import frames, relight
+from ..prt import frames, lamps, relight
 from . import lamp_light, lighting, mesh_io, shadows, texel_io
 from .baked import Kind, Problem, baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 
@@ -127,7 +127,13 @@ class _Entry:
                                             order=self.transfer.order, limit=limit)
             self._lamps = (key, lights)
             lamp_words[obj.name] = lamp_light.counts(lights)
-        return self._lamps[1], None
+        lights = self._lamps[1]
+        if obj.data.prt.bounces and group.bounce is None and any(isinstance(x, lamps.LampLight) for x in lights):
+            return lights, Problem(Kind.LAMP_BOUNCE, obj.name,
+                                   f"{obj.name}: its lamps' bounced light is estimated from the SH, not measured "
+                                   "(the bake's bounce paths are kept in memory only, until the file is closed); "
+                                   "re-bake to measure it")
+        return lights, None
 
 
 def make_surface(normals: np.ndarray, albedo: np.ndarray, bounced: np.ndarray | None) -> relight.Surface:

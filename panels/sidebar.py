@@ -60,6 +60,8 @@ class PRT_PT_lighting(_PRTPanel, bpy.types.Panel):
         words = live.lamp_words.get(obj.name) if obj is not None and settings.use_lamps else None
         if words:
             layout.label(text=f"Lamps: {words}", icon="LIGHT_POINT")
+        if obj is not None and live.known_problem(obj, (Kind.LAMP_BOUNCE,)):
+            layout.label(text="Lamps' bounces estimated: re-bake to measure them", icon="INFO")
         found = lighting.cached_lights_text(context.scene)
         if found is not None:
             layout.label(text=f"Bright lights: {found or 'none'}", icon="LIGHT_SUN")

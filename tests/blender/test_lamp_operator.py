@@ -198,3 +198,24 @@ def test_two_dozen_lamps_through_probes_are_cycles_direct_light(scene, capfd):
     # All 24 through probes: their shadows are the order-5 SH's, softer than a 5 cm lamp's.
     assert errors[0][0] <= 0.05 and errors[0][1] <= 0.25, errors
     assert errors[24][1] < errors[8][1] < errors[0][1], errors
+
+
+def test_a_sun_lamps_temperature_is_cycles(scene):
+    """A Sun lamp's Temperature colours its light (Cycles multiplies it in, light.cpp),
+    and one invisible to diffuse rays gives none."""
+    if "use_temperature" not in bpy.types.Light.bl_rna.properties:
+        pytest.skip("Blender before 4.4 has no lamp temperature")
+    scenes.uniform_world(scene, strength=0.0)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=4, y_subdivisions=4, size=2.0)
+    plane = bpy.context.active_object
+    scenes.white_diffuse(plane, (0.8, 0.8, 0.8))
+    sun = scenes.lamp(scene, "SUN", (0.5, -0.3, 2.0), energy=3.0, angle=0.0, use_temperature=True,
+                      temperature=3200.0)
+    assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16) == {"FINISHED"}
+    ours = scenes.colors(plane.data)
+    cycles = scenes.cycles_diffuse_bake(scene, plane, samples=16)
+    assert np.all(ours[:, 0] > 1.5 * ours[:, 2])  # warm
+    np.testing.assert_allclose(ours, cycles, rtol=2e-3)
+    sun.visible_diffuse = False
+    assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16) == {"FINISHED"}
+    np.testing.assert_allclose(scenes.colors(plane.data), 0.0, atol=1e-7)
