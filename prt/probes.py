@@ -172,3 +172,30 @@ def probe_light(probed: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayLi
         values += sh.basis(toward @ rotation, order)[:, :, None] * light[:, None, :]
     blended = grid.blend(values, x).astype(np.float32)
     return ProbeLight(blended, len(probed), len(probes), grid.shape)
+
+
+def taylor_light(probed: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayLike, order: int,
+                 gradient: bool = True) -> ProbeLight:
+    """The anchor the grid is measured against: the probed lamps' SH radiance at the
+    centre of the receivers' bounds and, with ``gradient``, its first-order Taylor
+    expansion to each receiver (Annen, Kautz, Durand and Seidel 2004, "Spherical harmonic
+    gradients for mid-range illumination"; the gradient by central differences over 1 %
+    of the bounds); without, the one probe every receiver shares (light from far away).
+    Arguments as ``probe_light``."""
+    order = sh.check_order(order)
+    x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    step = 0.01 * max(float(np.max(hi - lo)), 1e-6)
+    offsets = np.vstack([np.zeros(3), np.eye(3) * step, -np.eye(3) * step])
+    rotation = np.asarray(turn, dtype=np.float64)
+    channels = max(len(lamp.power) for lamp in probed)
+    values = np.zeros((7, order * order, channels))
+    for lamp in probed:
+        light, toward = facing_light(lamp, centre[None, :] + offsets)
+        values += sh.basis(toward @ rotation, order)[:, :, None] * light[:, None, :]
+    at = np.broadcast_to(values[0], (len(x),) + values.shape[1:])
+    if gradient:
+        slope = (values[1:4] - values[4:7]) / (2.0 * step)  # (3, n2, C): d/dx, d/dy, d/dz
+        at = at + np.einsum("rk,kmc->rmc", x - centre, slope)
+    return ProbeLight(np.ascontiguousarray(at, dtype=np.float32), len(probed), 1, (1, 1, 1))

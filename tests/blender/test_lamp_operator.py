@@ -175,6 +175,26 @@ def _two_dozen_lamps(scene):
     return found
 
 
+def _anchors(scene, obj):
+    """The colours of ``obj`` (baked with every lamp through probes) with the grid's light
+    swapped for Annen et al.'s first-order Taylor expansion, and for one probe."""
+    import sys
+
+    from installed import MODULE
+    addon = sys.modules[MODULE]
+    probes, relight = addon.prt.probes, addon.prt.relight
+    rec = obj.data.prt
+    packed = relight.PackedTransfer(addon.operators.mesh_io.read_transfer(obj.data, rec.order, rec.channels))
+    group, rows, rotation = addon.operators.shadows.for_object(obj, lamps=True)
+    found = addon.operators.lighting.scene_light(scene, rec.order).lamps
+    points = group.positions[rows]
+    grid = relight.probes_radiance(packed, probes.probe_light(found, points, rotation, rec.order))
+    shown = scenes.colors(obj.data)
+    return {name: shown - grid + relight.probes_radiance(packed, probes.taylor_light(found, points, rotation,
+                                                                                     rec.order, gradient))
+            for name, gradient in (("SH gradients (Annen 2004)", True), ("one probe", False))}
+
+
 def test_two_dozen_lamps_through_probes_are_cycles_direct_light(scene, capfd):
     """Past ``max_lamps`` exact lamps the rest go through SH probes around the object,
     lit through the transfer (its soft shadows): against Cycles' direct light, at the
@@ -193,6 +213,11 @@ def test_two_dozen_lamps_through_probes_are_cycles_direct_light(scene, capfd):
         errors[limit] = _compare(f"{limit} exact", scenes.colors(obj.data), cycles)
         if limit < 24:
             assert f"{limit} lamps exact, {24 - limit} through" in out, out
+    # The anchor, on the bake with every lamp through probes: Annen et al.'s SH gradient
+    # at the centre, and one probe shared by every vertex, in place of the grid.
+    for name, light in _anchors(scene, obj).items():
+        errors[name] = _compare(f"all through {name}", light, cycles)
+        assert errors[name][1] > errors[0][1], errors  # the grid beats them
     assert errors[24][0] <= 0.01 and errors[24][1] <= 0.03, errors
     assert errors[8][0] <= 0.03 and errors[8][1] <= 0.08, errors  # the aim, at the defaults
     # All 24 through probes: their shadows are the order-5 SH's, softer than a 5 cm lamp's.

@@ -141,3 +141,19 @@ def test_probe_radiance_is_each_vertex_dot_its_own_light():
                                np.einsum("vkc,vkc->vc", rgb, light[:, :16]), rtol=1e-4, atol=1e-4)
     with pytest.raises(ValueError, match="probe light"):
         relight.probes_radiance(relight.PackedTransfer(rng.normal(size=(50, 36))), got)
+
+
+def test_the_taylor_expansion_is_exact_at_the_centre_and_first_order_around_it():
+    lamp = lamps.Lamp("POINT", _at((0.0, 0.0, 4.0)), [100.0] * 3)
+    x = _box(200, seed=8, half=0.5)
+    x = np.vstack([x, 0.5 * (x.min(axis=0) + x.max(axis=0))])
+    exact = probes.probe_light([lamp], x, np.eye(3), 3)  # a fine grid: within its 5 %
+    far = probes.taylor_light([lamp], x, np.eye(3), 3, gradient=False)
+    near = probes.taylor_light([lamp], x, np.eye(3), 3)
+    l0 = lambda p: p.coefficients[:, 0, 0]  # noqa: E731
+    np.testing.assert_allclose(l0(near)[-1], l0(far)[-1], rtol=1e-12)
+    e, _ = probes.facing_light(lamp, x)
+    truth = e[:, 0] * sh.basis(np.array([[0.0, 0.0, 1.0]]), 3)[0, 0]  # y_00 is the same everywhere
+    # the gradient follows the 1 / d^2 falloff across the box: far closer than one probe
+    assert np.abs(l0(near) - truth).max() < 0.3 * np.abs(l0(far) - truth).max()
+    assert np.abs(l0(exact) - truth).max() < np.abs(l0(near) - truth).max()
