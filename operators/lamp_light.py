@@ -84,42 +84,66 @@ def describe(found) -> str:
 
 
 def lamp_lights(group, rows: np.ndarray, to_bake: np.ndarray, bake_rotation: np.ndarray, found, spread=None,
-                samples: int = SAMPLES, order: int = 0, limit: int | None = None) -> list:
+                samples: int = SAMPLES, order: int = 0, limit: int | None = None, quick: bool = False,
+                kept: dict | None = None) -> list:
     """What each lamp gives the receivers ``rows`` of ``group`` (a GroupShadows in the
     bake's frame): the lamps carried into that frame by ``to_bake`` (4 x 4: the bake
     matrix times the inverse of the object's matrix now), directions turned into the
     object's frame, each array spread (``spread``: a texel bake's rows to its pixels).
     Past ``limit`` exact lamps (None: no limit), those giving the receivers least light
-    go through SH probes of ``order`` (``prt.probes``): one ``ProbeLight`` at the end."""
-    rows = np.asarray(rows, dtype=np.int64)
-    points = group.positions[rows]
+    go through SH probes of ``order`` (``prt.probes``): one ``ProbeLight`` at the end.
+    ``quick``: a first answer while a lamp moves (each lamp as a point at its centre, its
+    bounces from the SH). ``kept``: the caller's dict of what each lamp gave last time,
+    by the lamp as seen, so that of many lamps only the one that changed is traced again."""
+    points = group.at(rows)[0]
     moved = [dataclasses.replace(lamp, matrix=to_bake @ lamp.matrix) for lamp in found]
     exact, probed = probes.choose(moved, points, len(moved) if limit is None else limit)
     keep = spread or (lambda a: a)
     # With the bake's bounces at hand, each lamp's light on every receiver of the group,
     # bounced through them; the object's own rows are some of those.
-    at = group.bounce.index_of(rows) if group.bounce is not None and exact else None
+    at = group.bounce.index_of(rows) if group.bounce is not None and exact and not quick else None
     measured = at is not None and bool(np.all(at >= 0))
     lit = group.bounce.rows if measured else rows
-    if not measured:
-        at = np.arange(len(rows))
+    pick = (lambda a: a[at]) if measured else (lambda a: a)  # the object's rows of those lit
+    last = {} if kept is None else dict(kept)
+    used: dict = {}
     out: list = []
-    leaving = None
     for lamp in exact:
-        got = lamps.irradiance(lamp, group.positions[lit], group.normals[lit],
-                               lambda r, t: group.segments_clear(lit[r], t), samples)
-        toward = got.toward[at] @ bake_rotation  # each row turned by bake_rotation^T: the object's frame
-        incident = None if measured else keep(got.incident[at])
-        out.append(lamps.LampLight(keep(got.irradiance[at]), keep(toward), incident, lamp.name))
-        if measured:
-            leaving = got.irradiance if leaving is None else leaving + got.irradiance
+        key = (state([lamp], np.eye(4)), quick, measured)
+        if key not in last:
+            got = lamps.irradiance(lamp, *group.at(lit), lambda r, t: group.segments_clear(lit[r], t), samples,
+                                   quick=quick)
+            toward = pick(got.toward) @ bake_rotation  # each row turned by bake_rotation^T: the object's frame
+            incident = None if measured else keep(got.incident)
+            last[key] = (lamps.LampLight(keep(pick(got.irradiance)), keep(toward), incident, lamp.name),
+                         got.irradiance)
+        used[key] = last[key]
+        out.append(last[key][0])
     if measured:
-        bounced = group.bounce(leaving * group.bounce.albedo / np.pi)
-        out.append(lamps.BouncedLight(keep(bounced[at].astype(np.float32))))
+        key = ("bounced", tuple(k for k in used))
+        if key not in last:
+            leaving = sum(light[1] for light in used.values())
+            bounced = group.bounce(leaving * group.bounce.albedo / np.pi)
+            last[key] = (lamps.BouncedLight(keep(pick(bounced).astype(np.float32))),)
+        used[key] = last[key]
+        out.append(last[key][0])
     if probed:
-        light = probes.probe_light(probed, points, bake_rotation, order)
-        out.append(dataclasses.replace(light, coefficients=keep(light.coefficients)))
+        key = ("probes", state(probed, np.eye(4)), order)
+        if key not in last:
+            light = probes.probe_light(probed, points, bake_rotation, order)
+            last[key] = (dataclasses.replace(light, coefficients=keep(light.coefficients)),)
+        used[key] = last[key]
+        out.append(last[key][0])
+    if kept is not None:
+        kept.clear()
+        kept.update(used)
     return out
+
+
+def has_extent(lamp: lamps.Lamp) -> bool:
+    """Whether a lamp's full light costs more than its first answer: an area lamp, or a
+    point or spot lamp with a radius."""
+    return lamp.kind == "AREA" or lamp.radius > 0.0
 
 
 def counts(lights) -> str:

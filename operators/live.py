@@ -14,6 +14,7 @@ the console and leaves the colours as they were.
 """
 
 import contextlib
+import time
 import traceback
 
 import bpy
@@ -56,7 +57,8 @@ class _Entry:
         self.dirty = False
         self._surface = None
         self._visibility: dict = {}
-        self._lamps: tuple = (b"", [])  # (the lamps as the object saw them, their light)
+        self._lamps: tuple = (b"", [], False)  # (the lamps as the object saw them, their light, a first answer)
+        self._each_lamp: dict = {}  # what each lamp gave, by the lamp as seen (lamp_light.lamp_lights)
 
     def surface(self, mesh) -> relight.Surface:
         """Albedo, normals in the object's frame (as baked) and the bounced part of the
@@ -121,12 +123,17 @@ class _Entry:
         # Unmoved since the bake: exactly the bake's lamps, so the colours are the bake's bits.
         to_bake = np.eye(4) if np.array_equal(bake, now) else bake @ np.linalg.inv(now)
         key = lamp_light.state(found, to_bake) + b"|%d" % limit
-        if self._lamps[0] != key:
+        if self._lamps[0] != key or (self._lamps[2] and not _quick[0]):
             spread = self._spread if self.texels else None
+            # A first answer only where the full one costs more: a lamp with extent, or bounces to measure.
+            quick = _quick[0] and (group.bounce is not None or any(lamp_light.has_extent(x) for x in found))
             lights = lamp_light.lamp_lights(group, rows, to_bake, bake_rotation, found, spread,
-                                            order=self.transfer.order, limit=limit)
-            self._lamps = (key, lights)
+                                            order=self.transfer.order, limit=limit, quick=quick,
+                                            kept=self._each_lamp)
+            self._lamps = (key, lights, quick)
             lamp_words[obj.name] = lamp_light.counts(lights)
+            if quick:
+                _rough["since"] = time.monotonic()
         lights = self._lamps[1]
         if obj.data.prt.bounces and group.bounce is None and any(isinstance(x, lamps.LampLight) for x in lights):
             return lights, Problem(Kind.LAMP_BOUNCE, obj.name,
@@ -388,9 +395,52 @@ def on_depsgraph_update(scene, depsgraph):
     if world:
         safe_relight(scene, why="the World changed", light_changed=True)
     elif lamps and scene.prt.use_sun_lamps:
-        safe_relight(scene, why="lamps changed", light_changed=True)
+        _relight_lamps(scene)
     elif moved:
         safe_relight(scene, moved, why="objects moved")
+
+
+REST_SECONDS = 0.25  # a lamp unchanged this long is at rest: its light is refined to full quality
+_quick = [False]  # True inside a relight that may give lamps a first answer
+_rough: dict = {"since": 0.0, "scenes": set()}  # when a first answer was last given, and the scenes shown one
+
+
+def _progressive() -> bool:
+    """Whether a lamp's change gets a first answer at once and full quality once it rests:
+    in a UI session, where Blender's timers run (never headless: a script's relight is
+    full quality at once)."""
+    return not bpy.app.background
+
+
+def _relight_lamps(scene) -> None:
+    """A lamp changed: relight, with a first answer for lamps whose full light takes
+    longer (refined by ``lamps_at_rest`` once they rest)."""
+    if not _progressive():
+        safe_relight(scene, why="lamps changed", light_changed=True)
+        return
+    since = _rough["since"]
+    _quick[0] = True
+    try:
+        safe_relight(scene, why="lamps changed", light_changed=True)
+    finally:
+        _quick[0] = False
+    if _rough["since"] != since:  # some object was given a first answer
+        _rough["scenes"].add(scene.name)
+        if not bpy.app.timers.is_registered(lamps_at_rest):
+            bpy.app.timers.register(lamps_at_rest, first_interval=REST_SECONDS)
+
+
+def lamps_at_rest():
+    """Timer: once no lamp has changed for ``REST_SECONDS``, relight the scenes shown a
+    first answer at full quality. Returns when to look again (None: done)."""
+    waited = time.monotonic() - _rough["since"]
+    if waited < REST_SECONDS:
+        return REST_SECONDS - waited
+    names, _rough["scenes"] = _rough["scenes"], set()
+    for scene in bpy.data.scenes:
+        if scene.name in names:
+            safe_relight(scene, why="lamps at rest", light_changed=True)
+    return None
 
 
 def _mark_dirty(mesh) -> None:

@@ -38,7 +38,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Lamp", "LampLight", "BouncedLight", "KINDS", "SHAPES", "irradiance", "spot_mask", "spread_mask", "Visible"]
+__all__ = ["Lamp", "LampLight", "BouncedLight", "facing_light", "KINDS", "SHAPES", "irradiance", "spot_mask",
+           "spread_mask", "Visible"]
 
 KINDS = ("POINT", "SPOT", "AREA")
 SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
@@ -169,11 +170,36 @@ def spread_mask(spread: float, cos_off_normal: np.ndarray) -> np.ndarray:
     return np.maximum((math.tan(half) - tan_a) * norm, 0.0)
 
 
+def facing_light(lamp: Lamp, points: npt.ArrayLike, nearest: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(P, C) the irradiance a surface at each of ``points`` (P, 3) facing the lamp gets,
+    unshadowed, and (P, 3) the unit direction toward it, world space: Cycles' closed form
+    for a point or spot lamp (a soft-falloff disk: I / (d^2 + r^2); a sphere: I / max(d, r)^2;
+    the spot's mask toward the point), an area lamp as a small one (its radiance x area x
+    the cosine and spread off its normal / d^2, nothing behind it). ``nearest``: distances
+    below it count as it (a probe right at a lamp)."""
+    x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    t = lamp.position[None, :] - x
+    d2 = np.maximum(np.einsum("ij,ij->i", t, t), max(nearest * nearest, 1e-300))
+    toward = t / np.sqrt(np.maximum(np.einsum("ij,ij->i", t, t), 1e-300))[:, None]
+    if lamp.kind == "AREA":
+        normal = -lamp.axes[:, 2] / max(np.linalg.norm(lamp.axes[:, 2]), 1e-300)
+        cos_lamp = np.maximum(-toward @ normal, 0.0)
+        falloff = lamp.area * cos_lamp * spread_mask(lamp.spread, cos_lamp) / d2
+        return falloff[:, None] * lamp.radiance()[None, :], toward
+    r = lamp.radius
+    falloff = 1.0 / (d2 + r * r) if lamp.soft_falloff else 1.0 / np.maximum(d2, r * r)
+    if lamp.kind == "SPOT":
+        falloff = falloff * spot_mask(lamp, -toward)
+    return falloff[:, None] * lamp.intensity()[None, :], toward
+
+
 def irradiance(lamp: Lamp, points: npt.ArrayLike, normals: npt.ArrayLike, visible: Visible | None = None,
-               samples: int = 16, seed: int = 0) -> LampLight:
+               samples: int = 16, seed: int = 0, quick: bool = False) -> LampLight:
     """The lamp's light at ``points`` (V, 3) with unit ``normals`` (V, 3) (zero: never
     lit), world space; ``visible`` traces shadows (None, or the lamp casting none: no
-    shadows); ``samples`` points over a lamp with extent."""
+    shadows); ``samples`` points over a lamp with extent. ``quick``: a first answer while
+    the lamp moves, the lamp as a point at its centre (``facing_light``, one ray each:
+    hard shadows), exact for a point lamp of radius 0."""
     x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     if n.shape != x.shape:
@@ -181,11 +207,18 @@ def irradiance(lamp: Lamp, points: npt.ArrayLike, normals: npt.ArrayLike, visibl
     if isinstance(samples, bool) or int(samples) != samples or samples < 1:
         raise ValueError(f"samples must be a whole number >= 1, got {samples!r}")
     shadowed = visible if lamp.cast_shadow else None
+    if quick:
+        return _quick(lamp, x, n, shadowed)
     if lamp.kind == "AREA":
         return _area(lamp, x, n, shadowed, int(samples), seed)
     if lamp.radius <= 0.0:
         return _point(lamp, x, n, shadowed)
     return _round(lamp, x, n, shadowed, int(samples), seed)
+
+
+def _quick(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None) -> LampLight:
+    incident, toward = facing_light(lamp, x)
+    return _toward_centre(lamp, x, n, visible, incident, toward)
 
 
 def _point(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None) -> LampLight:
@@ -195,10 +228,16 @@ def _point(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None) ->
     falloff = 1.0 / np.maximum(d2, 1e-300)
     if lamp.kind == "SPOT":
         falloff = falloff * spot_mask(lamp, -toward)
-    incident = falloff[:, None] * lamp.intensity()[None, :]
+    return _toward_centre(lamp, x, n, visible, falloff[:, None] * lamp.intensity()[None, :], toward)
+
+
+def _toward_centre(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, incident: np.ndarray,
+                   toward: np.ndarray) -> LampLight:
+    """The light of a lamp seen as a point at its centre: ``incident`` (V, C) from
+    ``toward`` (V, 3) times the cosine, one shadow ray each."""
     cos = np.maximum(np.einsum("ij,ij->i", n, toward), 0.0)
     if visible is not None:
-        lit = np.flatnonzero((cos > 0.0) & (falloff > 0.0))
+        lit = np.flatnonzero((cos > 0.0) & (incident.max(axis=1) > 0.0))
         clear = np.zeros(len(x), dtype=bool)
         if lit.size:
             clear[lit] = visible(lit, lamp.position[None, None, :].repeat(lit.size, axis=0))[:, 0]
@@ -294,12 +333,13 @@ def _round(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, co
                                                   1e-300)
     whole = np.all(np.einsum("vkd,vd->vk", outline - x[:, None, :], n) >= 0.0, axis=1)
     vector[whole] = closed[whole, None] * toward[whole]
-    share, mask_mean = _share(points, masks, x, n, visible, -toward, count)
-    total = np.einsum("vd,vd->v", n, vector) * share
+    facing = np.einsum("vd,vd->v", n, vector)
+    share, mask_mean = _share(points, masks, x, n, visible, -toward, count, facing > 0.0)
+    total = facing * share
     total = np.where(inside, math.pi, total)  # inside a sphere every direction sees it (no mask)
     # What a surface facing the lamp gets, unshadowed: the disk's or the sphere's closed form.
-    facing = math.pi * r * r / (d * d + r * r) if lamp.soft_falloff else math.pi * (r / np.maximum(d, r)) ** 2
-    incident = np.where(inside, math.pi, facing * mask_mean)
+    toward_it = math.pi * r * r / (d * d + r * r) if lamp.soft_falloff else math.pi * (r / np.maximum(d, r)) ** 2
+    incident = np.where(inside, math.pi, toward_it * mask_mean)
     return LampLight(total[:, None] * L[None, :], toward, incident[:, None] * L[None, :], lamp.name)
 
 
@@ -315,7 +355,8 @@ _MASK_ROWS = 2048  # receivers whose mask points are made at once
 
 def _share(points: Callable[[np.ndarray, int], np.ndarray],
            masks: Callable[[np.ndarray, np.ndarray], np.ndarray] | None, x: np.ndarray, n: np.ndarray,
-           visible: Visible | None, lamp_normal: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+           visible: Visible | None, lamp_normal: np.ndarray, count: int,
+           lit: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(V,) the share of a lamp's light above each receiver's horizon that reaches it,
     and (V,) the mean mask. ``points(rows, per)`` (R, per, 3) gives stratified points on
     the lamp for those receivers, each weighed by the cosines and the inverse square
@@ -324,7 +365,8 @@ def _share(points: Callable[[np.ndarray, int], np.ndarray],
     ``MASK_SAMPLES`` points (no rays: it is geometry alone) times the share of the
     masked light in view over ``count`` points; a receiver whose points are neither all
     in view nor all hidden (a penumbra) is asked again with ``PENUMBRA_SAMPLES``, so the
-    rays go where the shadow's edge is."""
+    rays go where the shadow's edge is. ``lit`` (V,) bool: the receivers the lamp lights
+    at all (None: every one); no ray is traced from the others (their share is 0)."""
     every = np.arange(len(x))
     masked, mask_mean = np.ones(len(x)), np.ones(len(x))
     if masks is not None:
@@ -338,9 +380,11 @@ def _share(points: Callable[[np.ndarray, int], np.ndarray],
             mask_mean[rows] = mask.mean(axis=1)
     if visible is None:
         return masked, mask_mean
-    seen, mixed = _in_view(points, masks, x, n, visible, lamp_normal, every, count)
+    traced = every if lit is None else every[lit]
+    seen = np.zeros(len(x))
+    seen[traced], mixed = _in_view(points, masks, x, n, visible, lamp_normal, traced, count)
     if count < PENUMBRA_SAMPLES and mixed.any():
-        rows = every[mixed]
+        rows = traced[mixed]
         seen[rows], _ = _in_view(points, masks, x, n, visible, lamp_normal, rows, PENUMBRA_SAMPLES)
     return masked * seen, mask_mean
 
@@ -460,7 +504,10 @@ def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, cou
     def points(rows: np.ndarray, per: int) -> np.ndarray:
         u, v = _strata(per, len(x), seed, rows)
         a, b = _disk(u, v) if lamp.shape in ("DISK", "ELLIPSE") else (2.0 * u - 1.0, 2.0 * v - 1.0)
-        return lamp.position[None, None, :] + a[..., None] * half_u + b[..., None] * half_v
+        out = a[..., None] * half_u
+        out += b[..., None] * half_v
+        out += lamp.position
+        return out
 
     def spread(rows: np.ndarray, targets: np.ndarray) -> np.ndarray:
         off_normal = -np.einsum("vnk,k->vn", _units(targets - x[rows, None, :]), normal)
@@ -472,8 +519,10 @@ def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, cou
     vector = _clipped_vector(outline, x, n, whole)
     if lamp.shape in ("DISK", "ELLIPSE"):  # the inscribed polygon's area stands for the ellipse's
         vector /= _POLYGON_AREA
-    share, mask_mean = _share(points, spread if lamp.spread < math.pi else None, x, n, visible, normal, count)
-    total = np.where(front, np.einsum("vd,vd->v", n, vector) * share, 0.0)
+    facing = np.where(front, np.einsum("vd,vd->v", n, vector), 0.0)
+    share, mask_mean = _share(points, spread if lamp.spread < math.pi else None, x, n, visible, normal, count,
+                              facing > 0.0)
+    total = facing * share
     length = np.linalg.norm(whole, axis=1)
     toward = np.divide(whole, length[:, None], out=np.tile(-normal, (len(x), 1)), where=length[:, None] > 0)
     toward *= np.where(np.einsum("vd,vd->v", toward, lamp.position[None, :] - x) < 0.0, -1.0, 1.0)[:, None]

@@ -4,7 +4,7 @@ The PRT survey's answer to light near the object: "find the lighting at several 
 around the object and interpolate by the vertex's position". The lamps past a limit
 (those giving the receivers least light, ``choose``) are each projected into SH at the
 points of a grid over the receivers' bounds, as a delta toward the lamp carrying what a
-surface facing it would get (``facing_light``), and each receiver takes the grid's
+surface facing it would get (``prt.lamps.facing_light``), and each receiver takes the grid's
 trilinear blend at its position. The relight then lights it through the whole transfer,
 so these lamps get PRT's soft shadows and bounces at one product per receiver, no rays.
 
@@ -25,9 +25,9 @@ import numpy as np
 import numpy.typing as npt
 
 from . import sh
-from .lamps import Lamp, spot_mask, spread_mask
+from .lamps import Lamp, facing_light
 
-__all__ = ["ProbeLight", "Grid", "choose", "facing_light", "grid_over", "probe_light", "SPACING", "MAX_CELLS",
+__all__ = ["ProbeLight", "Grid", "choose", "grid_over", "probe_light", "SPACING", "MAX_CELLS",
            "BUDGET"]
 
 SPACING = 0.25  # grid spacing over the nearest probed lamp's distance to the receivers' bounds
@@ -64,46 +64,27 @@ class Grid:
         axes = [self.lo[k] + self.spacing[k] * np.arange(self.shape[k]) for k in range(3)]
         return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
-    def blend(self, values: np.ndarray, points: np.ndarray) -> np.ndarray:
+    def blend(self, values: np.ndarray, points: np.ndarray, dtype: type[np.floating] = np.float64) -> np.ndarray:
         """(R, ...) ``values`` (P, ...) at the probes blended trilinearly at ``points`` (R, 3)
-        (clamped to the box)."""
+        (clamped to the box), summed in ``dtype``."""
         shape = np.array(self.shape)
         cells = np.maximum(shape - 1, 1)
         scaled = np.divide(points - self.lo, self.spacing, out=np.zeros_like(points), where=self.spacing > 0)
         scaled = np.clip(scaled, 0.0, shape - 1)
         first = np.minimum(np.floor(scaled).astype(np.int64), cells - 1) * (shape > 1)
         t: np.ndarray = scaled - first
-        grid = values.reshape(tuple(self.shape) + values.shape[1:])
-        out = np.zeros((len(points),) + values.shape[1:], dtype=np.float64)
+        flat = np.ascontiguousarray(values.reshape(len(values), -1), dtype=dtype)
+        out = np.zeros((len(points), flat.shape[1]), dtype=dtype)
+        part = np.empty_like(out)
         for corner in range(8):
             step = np.array([(corner >> 2) & 1, (corner >> 1) & 1, corner & 1])
-            weight = np.prod(np.where(step, t, 1.0 - t), axis=1)
+            if np.any(step & (shape == 1)):
+                continue  # a flat axis has one probe: its far corners weigh nothing
             index = np.minimum(first + step, shape - 1)
-            out += weight.reshape((-1,) + (1,) * (values.ndim - 1)) * grid[index[:, 0], index[:, 1], index[:, 2]]
-        return out
-
-
-def facing_light(lamp: Lamp, points: npt.ArrayLike, nearest: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(P, C) the irradiance a surface at each of ``points`` (P, 3) facing the lamp gets,
-    unshadowed, and (P, 3) the unit direction toward it, world space: Cycles' closed form
-    for a point or spot lamp (a soft-falloff disk: I / (d^2 + r^2); a sphere: I / max(d, r)^2;
-    the spot's mask toward the point), an area lamp as a small one (its radiance x area x
-    the cosine and spread off its normal / d^2, nothing behind it). ``nearest``: distances
-    below it count as it (a probe right at a lamp)."""
-    x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    t = lamp.position[None, :] - x
-    d2 = np.maximum(np.einsum("ij,ij->i", t, t), max(nearest * nearest, 1e-300))
-    toward = t / np.sqrt(np.maximum(np.einsum("ij,ij->i", t, t), 1e-300))[:, None]
-    if lamp.kind == "AREA":
-        normal = -lamp.axes[:, 2] / max(np.linalg.norm(lamp.axes[:, 2]), 1e-300)
-        cos_lamp = np.maximum(-toward @ normal, 0.0)
-        falloff = lamp.area * cos_lamp * spread_mask(lamp.spread, cos_lamp) / d2
-        return falloff[:, None] * lamp.radiance()[None, :], toward
-    r = lamp.radius
-    falloff = 1.0 / (d2 + r * r) if lamp.soft_falloff else 1.0 / np.maximum(d2, r * r)
-    if lamp.kind == "SPOT":
-        falloff = falloff * spot_mask(lamp, -toward)
-    return falloff[:, None] * lamp.intensity()[None, :], toward
+            np.take(flat, (index[:, 0] * shape[1] + index[:, 1]) * shape[2] + index[:, 2], axis=0, out=part)
+            part *= np.prod(np.where(step, t, 1.0 - t), axis=1).astype(dtype)[:, None]
+            out += part
+        return out.reshape((len(points),) + values.shape[1:])
 
 
 def choose(found: Sequence[Lamp], points: npt.ArrayLike, limit: int) -> tuple[list[Lamp], list[Lamp]]:
@@ -170,7 +151,7 @@ def probe_light(probed: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayLi
     for lamp in probed:
         light, toward = facing_light(lamp, probes, nearest)
         values += sh.basis(toward @ rotation, order)[:, :, None] * light[:, None, :]
-    blended = grid.blend(values, x).astype(np.float32)
+    blended = grid.blend(values, x, np.float32)
     return ProbeLight(blended, len(probed), len(probes), grid.shape)
 
 

@@ -120,5 +120,19 @@ class GroupShadows:
         self._gathered[key] = (rows, gathered)  # the array kept, so its id is not reused
         return gathered
 
+    def at(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (R, 3), normals (R, 3)) of the receivers ``rows``, gathered once per
+        rows array, as ``_receivers`` is."""
+        key = ("at", id(rows))
+        hit = self._gathered.get(key)
+        if hit is not None and hit[0] is rows:
+            return hit[1]
+        picked = np.asarray(rows, dtype=np.int64).ravel()
+        gathered = (self.positions[picked], self.normals[picked])
+        if len(self._gathered) >= 16:
+            self._gathered.clear()
+        self._gathered[key] = (rows, gathered)
+        return gathered
+
     def close(self) -> None:
         self.scene.close()

@@ -244,3 +244,37 @@ def test_a_sun_lamps_temperature_is_cycles(scene):
     sun.visible_diffuse = False
     assert bpy.ops.prt.bake(order=2, effects="SHADOWED", rays=16) == {"FINISHED"}
     np.testing.assert_allclose(scenes.colors(plane.data), 0.0, atol=1e-7)
+
+
+def test_a_moving_area_lamp_gives_a_first_answer_then_full_quality_at_rest(scene, monkeypatch):
+    """In a UI session a lamp's change is shown at once as the lamp at its centre (one
+    ray per vertex), and once the lamp rests (``live.lamps_at_rest``, a timer) at full
+    quality: then equal to a fresh bake's colours."""
+    import sys
+
+    from installed import MODULE
+    live = sys.modules[MODULE].operators.live
+    monkeypatch.setattr(live, "_progressive", lambda: True)
+    scenes.uniform_world(scene, strength=0.0)
+    obj = scenes.suzanne(levels=1, albedo=0.8)
+    lamp = scenes.lamp(scene, "AREA", (1.0, -1.0, 1.0), energy=50.0, size=0.8)
+    assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
+    lamp.location = (-1.0, -1.2, 0.5)
+    bpy.context.view_layer.update()
+    first = scenes.colors(obj.data).copy()
+    assert bpy.app.timers.is_registered(live.lamps_at_rest)
+    live._rough["since"] -= live.REST_SECONDS  # the lamp has rested
+    try:
+        assert live.lamps_at_rest() is None
+    finally:
+        if bpy.app.timers.is_registered(live.lamps_at_rest):
+            bpy.app.timers.unregister(live.lamps_at_rest)
+    rested = scenes.colors(obj.data).copy()
+    assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
+    baked = scenes.colors(obj.data)
+    np.testing.assert_allclose(rested, baked, rtol=0, atol=1e-5)
+    lit = baked.mean(axis=1) > 0.0
+    err = scenes.relative_error(first[lit], baked[lit])
+    print(f"area lamp, first answer against full, lit vertices: median {np.median(err):.2%}, "
+          f"p95 {np.percentile(err, 95):.2%}")
+    assert 0.0 < np.median(err) < 0.1  # a first answer, near the full one

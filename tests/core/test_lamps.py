@@ -199,3 +199,19 @@ def test_a_lamp_of_no_power_or_no_size_gives_nothing_and_bad_settings_are_refuse
         lamps.Lamp("POINT", _matrix(), [1.0], radius=-1.0)
     with pytest.raises(ValueError, match="matrix"):
         lamps.Lamp("POINT", np.full((4, 4), np.nan), [1.0])
+
+
+def test_the_quick_answer_is_the_lamp_as_a_point_at_its_centre():
+    """While a lamp moves the live relight shows it as a point at its centre: exact for
+    a point lamp of radius 0, and within 1 % for a small area lamp far away (its form
+    factor tends to the point's A cos / d^2)."""
+    p, n = _plane()
+    point = lamps.Lamp("POINT", _matrix((0.3, -0.2, 1.5)), [100.0, 50.0, 10.0])
+    full, quick = lamps.irradiance(point, p, n), lamps.irradiance(point, p, n, quick=True)
+    np.testing.assert_allclose(quick.irradiance, full.irradiance, rtol=1e-12)
+    area = lamps.Lamp("AREA", _down((0.5, 0.0, 12.0)), [100.0, 100.0, 100.0], size=0.3)
+    full, quick = lamps.irradiance(area, p, n), lamps.irradiance(area, p, n, quick=True)
+    np.testing.assert_allclose(quick.irradiance, full.irradiance, rtol=1e-2)
+    near = lamps.Lamp("AREA", _down((0.0, 0.0, 0.3)), [100.0, 100.0, 100.0], size=1.0)
+    assert not np.allclose(lamps.irradiance(near, p, n, quick=True).irradiance, lamps.irradiance(near, p, n).irradiance,
+                           rtol=0.05)  # near, it is only a first answer

@@ -55,7 +55,7 @@ def test_a_flat_grid_blends_in_the_plane():
 def test_the_light_facing_a_lamp_is_its_inverse_square_law(settings, formula):
     lamp = lamps.Lamp(matrix=_at((0.2, -0.1, 2.0)), power=[100.0, 100.0, 100.0], **settings)
     points = _box(500, seed=2, half=1.0)
-    light, toward = probes.facing_light(lamp, points)
+    light, toward = lamps.facing_light(lamp, points)
     t = np.array([0.2, -0.1, 2.0]) - points
     d = np.linalg.norm(t, axis=1)
     cos_spot = t[:, 2] / d  # the spot points down, -Z, toward the points below it
@@ -66,7 +66,7 @@ def test_the_light_facing_a_lamp_is_its_inverse_square_law(settings, formula):
 def test_a_small_area_lamp_far_away_is_its_form_factor():
     lamp = lamps.Lamp("AREA", _at((0.0, 0.0, 10.0)), [200.0, 200.0, 200.0], size=0.2)
     points = _box(50, seed=3)
-    light, toward = probes.facing_light(lamp, points)
+    light, toward = lamps.facing_light(lamp, points)
     exact = lamps.irradiance(lamp, points, toward)  # Lambert's polygon form factor, facing the lamp
     np.testing.assert_allclose(light, exact.irradiance, rtol=2e-3)
 
@@ -121,7 +121,7 @@ def test_a_lamp_through_probes_and_a_cosine_transfer_is_the_inverse_square_law(k
     transfer = albedo / math.pi * sh.per_coefficient(sh.clamped_cosine(order), order)[None, :] * sh.basis(n, order)
     got = probes.probe_light([lamp], x, np.eye(3), order)
     colors = relight.probes_radiance(relight.PackedTransfer(transfer.astype(np.float32)), got)
-    e, toward = probes.facing_light(lamp, x)
+    e, toward = lamps.facing_light(lamp, x)
     cos = np.einsum("vd,vd->v", n, toward)
     expected = albedo / math.pi * e * np.maximum(cos, 0.0)[:, None]
     lit = cos > 0.3
@@ -152,7 +152,7 @@ def test_the_taylor_expansion_is_exact_at_the_centre_and_first_order_around_it()
     near = probes.taylor_light([lamp], x, np.eye(3), 3)
     l0 = lambda p: p.coefficients[:, 0, 0]  # noqa: E731
     np.testing.assert_allclose(l0(near)[-1], l0(far)[-1], rtol=1e-12)
-    e, _ = probes.facing_light(lamp, x)
+    e, _ = lamps.facing_light(lamp, x)
     truth = e[:, 0] * sh.basis(np.array([[0.0, 0.0, 1.0]]), 3)[0, 0]  # y_00 is the same everywhere
     # the gradient follows the 1 / d^2 falloff across the box: far closer than one probe
     assert np.abs(l0(near) - truth).max() < 0.3 * np.abs(l0(far) - truth).max()
