@@ -370,6 +370,9 @@ class PRT_OT_bake(bpy.types.Operator):
                     if plan.light.lamps else [])
             if near:
                 lamp_words.append(f"{obj.name}: {lamp_light.counts(near)}")
+                live.lamp_words[obj.name] = lamp_light.counts(near)  # what the panel shows
+            else:
+                live.lamp_words.pop(obj.name, None)
             rgb = relight.relit_colors(spread(transfer), plan.light.unturned, geom.rotation,
                                        context.scene.prt.exposure, lights=directional, surface=surface,
                                        light_only=context.scene.prt.color_output == "LIGHT",

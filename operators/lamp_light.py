@@ -158,13 +158,10 @@ def counts(lights) -> str:
 
 def state(found, to_bake: np.ndarray) -> bytes:
     """What the object's lamp light depends on: each lamp as it sees it."""
-    parts = []
-    for lamp in found:
-        fields = dataclasses.asdict(lamp)
-        fields["matrix"] = (to_bake @ lamp.matrix).tobytes()
-        fields["power"] = lamp.power.tobytes()
-        parts.append(repr(sorted(fields.items())))
-    return "|".join(parts).encode()
+    names = [f.name for f in dataclasses.fields(lamps.Lamp) if f.name not in ("matrix", "power")]
+    parts = [repr([getattr(lamp, name) for name in names]).encode() + (to_bake @ lamp.matrix).tobytes()
+             + lamp.power.tobytes() for lamp in found]
+    return b"|".join(parts)
 
 
 def emitting_objects(scene) -> list[str]:

@@ -186,6 +186,7 @@ def forget(mesh=None):
     _reshaped.clear()
     if mesh is None:
         _cache.clear()
+        lamp_words.clear()
         shadows.forget()
     else:
         _cache.pop(mesh.as_pointer(), None)

@@ -336,11 +336,35 @@ def _round(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, co
     facing = np.einsum("vd,vd->v", n, vector)
     share, mask_mean = _share(points, masks, x, n, visible, -toward, count, facing > 0.0)
     total = facing * share
-    total = np.where(inside, math.pi, total)  # inside a sphere every direction sees it (no mask)
+    if inside.any():  # inside a sphere every direction above the horizon sees it (no mask)
+        within = np.flatnonzero(inside)
+        total[within] = math.pi * _seen_inside(lamp, x, n, visible, within, seed)
     # What a surface facing the lamp gets, unshadowed: the disk's or the sphere's closed form.
     toward_it = math.pi * r * r / (d * d + r * r) if lamp.soft_falloff else math.pi * (r / np.maximum(d, r)) ** 2
     incident = np.where(inside, math.pi, toward_it * mask_mean)
     return LampLight(total[:, None] * L[None, :], toward, incident[:, None] * L[None, :], lamp.name)
+
+
+def _seen_inside(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, rows: np.ndarray,
+                 seed: int) -> np.ndarray:
+    """(R,) the cosine-weighted share of the hemisphere above each receiver ``rows``
+    inside a sphere lamp that sees the lamp: ``PENUMBRA_SAMPLES`` stratified directions
+    (Malley's method over the concentric disk), each traced to where it leaves the
+    sphere. A receiver with no normal sees nothing."""
+    has_normal = np.linalg.norm(n[rows], axis=1) > 0.5
+    if visible is None:
+        return has_normal.astype(np.float64)
+    a, b = _disk(*_strata(PENUMBRA_SAMPLES, len(x), seed, rows))
+    up = np.sqrt(np.maximum(1.0 - a * a - b * b, 0.0))
+    normal = np.where(has_normal[:, None], n[rows], [0.0, 0.0, 1.0])
+    e1, e2 = _basis_about(normal)
+    w = a[..., None] * e1[:, None, :] + b[..., None] * e2[:, None, :] + up[..., None] * normal[:, None, :]
+    offset = x[rows] - lamp.position  # inside: |offset| <= r, so each ray leaves the sphere once
+    along = np.einsum("rd,rkd->rk", offset, w)
+    reach = -along + np.sqrt(np.maximum(along * along - (np.einsum("rd,rd->r", offset, offset)
+                                                         - lamp.radius ** 2)[:, None], 0.0))
+    clear = visible(rows, x[rows, None, :] + reach[..., None] * w)
+    return clear.mean(axis=1) * has_normal
 
 
 def _units(vectors: np.ndarray) -> np.ndarray:

@@ -215,3 +215,23 @@ def test_the_quick_answer_is_the_lamp_as_a_point_at_its_centre():
     near = lamps.Lamp("AREA", _down((0.0, 0.0, 0.3)), [100.0, 100.0, 100.0], size=1.0)
     assert not np.allclose(lamps.irradiance(near, p, n, quick=True).irradiance, lamps.irradiance(near, p, n).irradiance,
                            rtol=0.05)  # near, it is only a first answer
+
+
+def test_what_stands_inside_a_sphere_lamp_shadows_the_receivers_inside_it():
+    """A receiver inside a sphere lamp gets pi L over the hemisphere it sees: a wall
+    through it hiding every direction with x > 0 hides half the cosine-weighted
+    hemisphere, and one tilted to hide the directions within 60 degrees of +Z hides
+    sin^2(60) = 3/4 of it."""
+    lamp = lamps.Lamp("POINT", _matrix((0.0, 0.0, 0.0)), [100.0] * 3, radius=0.5, soft_falloff=False)
+    x = np.array([[0.0, 0.0, 0.1], [0.1, -0.1, 0.0]])
+    n = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    L = 100.0 / (4.0 * math.pi ** 2 * 0.25)
+    half = lamps.irradiance(lamp, x, n, lambda rows, targets: targets[..., 0] < x[rows, None, 0])
+    np.testing.assert_allclose(half.irradiance[:, 0], 0.5 * math.pi * L, rtol=0.02)
+    cone = lamps.irradiance(lamp, x, n, lambda rows, targets: _off_z(targets - x[rows, None, :]) > math.radians(60))
+    np.testing.assert_allclose(cone.irradiance[:, 0], 0.25 * math.pi * L, rtol=0.03)
+    np.testing.assert_allclose(lamps.irradiance(lamp, x, n).irradiance[:, 0], math.pi * L, rtol=1e-12)
+
+
+def _off_z(vectors):
+    return np.arccos(np.clip(vectors[..., 2] / np.linalg.norm(vectors, axis=-1), -1.0, 1.0))
