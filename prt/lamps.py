@@ -418,11 +418,15 @@ def _weights(targets: np.ndarray, xr: np.ndarray, nr: np.ndarray, lamp_normal: n
     """(R, N) each lamp point's share of the light: cos at the lamp x cos+ at the
     receiver / distance^2 (zero behind the lamp or below the horizon)."""
     ray = targets - xr[:, None, :]
-    dist2 = np.einsum("vnk,vnk->vn", ray, ray)
-    unit = ray / np.sqrt(np.maximum(dist2, 1e-300))[..., None]
-    normal = lamp_normal[rows] if np.ndim(lamp_normal) == 2 else np.broadcast_to(lamp_normal, xr.shape)
-    cos_lamp = -np.einsum("vnk,vk->vn", unit, normal)
-    return np.maximum(cos_lamp, 0.0) * np.maximum(np.einsum("vnk,vk->vn", unit, nr), 0.0) / np.maximum(dist2, 1e-300)
+    dist2 = np.maximum(np.einsum("vnk,vnk->vn", ray, ray), 1e-300)
+    # The cosines from the unnormalised ray, over the distance once: no (R, N, 3) unit rays.
+    if np.ndim(lamp_normal) == 2:
+        toward_lamp = -np.einsum("vnk,vk->vn", ray, lamp_normal[rows])
+    else:
+        toward_lamp = -(ray @ np.asarray(lamp_normal, dtype=np.float64))
+    np.maximum(toward_lamp, 0.0, out=toward_lamp)
+    toward_lamp *= np.maximum(np.einsum("vnk,vk->vn", ray, nr), 0.0)
+    return toward_lamp / (dist2 * dist2)
 
 
 def _in_view(points: Callable[[np.ndarray, int], np.ndarray],
@@ -466,20 +470,22 @@ def _polygon_vector(outline: np.ndarray, x: np.ndarray, count: np.ndarray | None
     a normal n that sees all of it. ``count`` (V,): only the first so many corners of
     each polygon are its own. Signed by the winding."""
     k = outline.shape[1]
+    a = outline - x[:, None, :]
     if count is None:
-        nxt = np.broadcast_to((np.arange(k) + 1) % k, outline.shape[:2])
-        used = np.ones(outline.shape[:2], dtype=bool)
+        b = np.roll(a, -1, axis=1)
     else:
         j = np.arange(k)[None, :]
-        nxt = np.where(j + 1 < count[:, None], j + 1, 0)
-        used = j < count[:, None]
-    a = outline - x[:, None, :]
-    b = np.take_along_axis(a, nxt[..., None], axis=1)
-    cross = np.cross(a, b)
-    length = np.linalg.norm(cross, axis=2)
-    gamma = np.arctan2(length, np.einsum("vkd,vkd->vk", a, b)) * used
-    unit = cross / np.maximum(length, 1e-300)[..., None]
-    return 0.5 * np.einsum("vk,vkd->vd", gamma, unit)
+        b = np.take_along_axis(a, np.where(j + 1 < count[:, None], j + 1, 0)[..., None], axis=1)
+    # The cross product by components: np.cross moves axes about, several times slower here.
+    cross = np.empty_like(a)
+    cross[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    cross[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    cross[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    length = np.sqrt(np.einsum("vkd,vkd->vk", cross, cross))
+    gamma = np.arctan2(length, np.einsum("vkd,vkd->vk", a, b))
+    if count is not None:
+        gamma *= np.arange(k)[None, :] < count[:, None]
+    return 0.5 * np.einsum("vk,vkd->vd", gamma / np.maximum(length, 1e-300), cross)
 
 
 def _clipped_vector(outline: np.ndarray, x: np.ndarray, n: np.ndarray,
