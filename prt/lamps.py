@@ -334,7 +334,10 @@ def _round(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, co
     whole = np.all(np.einsum("vkd,vd->vk", outline - x[:, None, :], n) >= 0.0, axis=1)
     vector[whole] = closed[whole, None] * toward[whole]
     facing = np.einsum("vd,vd->v", n, vector)
-    share, mask_mean = _share(points, masks, x, n, visible, -toward, count, facing > 0.0)
+    def rim(rows: np.ndarray) -> np.ndarray:
+        return centre[rows, None, :] + _RIM * (outline[rows, ::_RIM_STEP] - centre[rows, None, :])
+
+    share, mask_mean = _share(points, masks, x, n, visible, -toward, count, facing > 0.0, rim)
     total = facing * share
     if inside.any():  # inside a sphere every direction above the horizon sees it (no mask)
         within = np.flatnonzero(inside)
@@ -372,6 +375,8 @@ def _units(vectors: np.ndarray) -> np.ndarray:
     return vectors / np.maximum(length, 1e-300)
 
 
+_RIM = 0.98  # how far out toward its outline a lamp's rim points lie
+_RIM_STEP = _ELLIPSE_EDGES // 8  # every so many corners of a round outline: 8 rim points
 PENUMBRA_SAMPLES = 256  # points over a lamp for a receiver its first samples find in a penumbra
 MASK_SAMPLES = 1024  # points over a lamp for its mask (a spread, a spot's edge): no rays
 _MASK_ROWS = 2048  # receivers whose mask points are made at once
@@ -380,7 +385,8 @@ _MASK_ROWS = 2048  # receivers whose mask points are made at once
 def _share(points: Callable[[np.ndarray, int], np.ndarray],
            masks: Callable[[np.ndarray, np.ndarray], np.ndarray] | None, x: np.ndarray, n: np.ndarray,
            visible: Visible | None, lamp_normal: np.ndarray, count: int,
-           lit: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+           lit: np.ndarray | None = None,
+           rim: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(V,) the share of a lamp's light above each receiver's horizon that reaches it,
     and (V,) the mean mask. ``points(rows, per)`` (R, per, 3) gives stratified points on
     the lamp for those receivers, each weighed by the cosines and the inverse square
@@ -390,7 +396,9 @@ def _share(points: Callable[[np.ndarray, int], np.ndarray],
     masked light in view over ``count`` points; a receiver whose points are neither all
     in view nor all hidden (a penumbra) is asked again with ``PENUMBRA_SAMPLES``, so the
     rays go where the shadow's edge is. ``lit`` (V,) bool: the receivers the lamp lights
-    at all (None: every one); no ray is traced from the others (their share is 0)."""
+    at all (None: every one); no ray is traced from the others (their share is 0).
+    ``rim(rows)`` (R, K, 3): points just inside the lamp's outline, asked of a receiver
+    whose points are all hidden."""
     every = np.arange(len(x))
     masked, mask_mean = np.ones(len(x)), np.ones(len(x))
     if masks is not None:
@@ -407,6 +415,12 @@ def _share(points: Callable[[np.ndarray, int], np.ndarray],
     traced = every if lit is None else every[lit]
     seen = np.zeros(len(x))
     seen[traced], mixed = _in_view(points, masks, x, n, visible, lamp_normal, traced, count)
+    if rim is not None and count < PENUMBRA_SAMPLES:
+        # All points hidden may be an umbra's edge whose sliver of lamp fell between
+        # them: a receiver that sees a point of the lamp's rim is in a penumbra too.
+        dark = np.flatnonzero(seen[traced] == 0.0)
+        if dark.size:
+            mixed[dark] |= visible(traced[dark], rim(traced[dark])).any(axis=1)
     if count < PENUMBRA_SAMPLES and mixed.any():
         rows = traced[mixed]
         seen[rows], _ = _in_view(points, masks, x, n, visible, lamp_normal, rows, PENUMBRA_SAMPLES)
@@ -550,8 +564,13 @@ def _area(lamp: Lamp, x: np.ndarray, n: np.ndarray, visible: Visible | None, cou
     if lamp.shape in ("DISK", "ELLIPSE"):  # the inscribed polygon's area stands for the ellipse's
         vector /= _POLYGON_AREA
     facing = np.where(front, np.einsum("vd,vd->v", n, vector), 0.0)
+    edge = lamp.position + _RIM * (outline[::_RIM_STEP if len(outline) > 4 else 1] - lamp.position)
+
+    def rim(rows: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(edge, (len(rows),) + edge.shape)
+
     share, mask_mean = _share(points, spread if lamp.spread < math.pi else None, x, n, visible, normal, count,
-                              facing > 0.0)
+                              facing > 0.0, rim)
     total = facing * share
     length = np.linalg.norm(whole, axis=1)
     toward = np.divide(whole, length[:, None], out=np.tile(-normal, (len(x), 1)), where=length[:, None] > 0)

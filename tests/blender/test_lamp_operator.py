@@ -278,3 +278,28 @@ def test_a_moving_area_lamp_gives_a_first_answer_then_full_quality_at_rest(scene
     print(f"area lamp, first answer against full, lit vertices: median {np.median(err):.2%}, "
           f"p95 {np.percentile(err, 95):.2%}")
     assert 0.0 < np.median(err) < 0.1  # a first answer, near the full one
+
+
+@pytest.mark.parametrize("kind", ["POINT", "AREA"])
+def test_a_texel_baked_floor_under_a_lamp_is_cycles_image_bake(scene, kind):
+    """The cube on the 4-vertex floor, texel-baked at 128 x 128, under a soft point lamp
+    or an area lamp and a black World: the floor's light image against Cycles' direct
+    image bake outside the cube's footprint (the cube's soft shadow on it included), the
+    error over the mean radiance."""
+    res = 128
+    floor, cube = scenes.cube_on_floor(scene, "sunrise", res)
+    scenes.uniform_world(scene, strength=0.0)
+    settings = ({"energy": 150.0, "shadow_soft_size": 0.2} if kind == "POINT" else
+                {"energy": 200.0, "shape": "SQUARE", "size": 0.8})
+    scenes.lamp(scene, kind, (1.2, -0.9, 1.8), **settings)
+    scenes.select_only(floor, cube)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=res, order=3, rays=64, effects="SHADOWED") == {"FINISHED"}
+    ours = scenes.image_rgb(floor.data.prt.image)
+    cycles = scenes.cycles_image_bake(scene, floor, res, samples=256, direct_only=True)
+    outside = scenes.outside_footprint(res)
+    error = np.abs(ours - cycles).mean(axis=2)[outside] / cycles.mean(axis=2)[outside].mean()
+    median, p95 = float(np.median(error)), float(np.percentile(error, 95))
+    print(f"texel floor under a {kind.lower()} lamp: median {median:.2%}, p95 {p95:.2%}, max {error.max():.2%}")
+    shade = cycles.mean(axis=2)[outside]
+    assert np.percentile(shade, 2) < 0.5 * np.median(shade)  # the cube's shadow is on the floor
+    assert median <= 0.01 and p95 <= 0.03, (median, p95)
