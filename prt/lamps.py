@@ -414,16 +414,16 @@ def _share(points: Callable[[np.ndarray, int], np.ndarray],
         return masked, mask_mean
     traced = every if lit is None else every[lit]
     seen = np.zeros(len(x))
-    seen[traced], mixed = _in_view(points, masks, x, n, visible, lamp_normal, traced, count)
+    seen[traced], mixed, hidden = _in_view(points, masks, x, n, visible, lamp_normal, traced, count)
     if rim is not None and count < PENUMBRA_SAMPLES:
         # All points hidden may be an umbra's edge whose sliver of lamp fell between
         # them: a receiver that sees a point of the lamp's rim is in a penumbra too.
-        dark = np.flatnonzero(seen[traced] == 0.0)
+        dark = np.flatnonzero(hidden)
         if dark.size:
             mixed[dark] |= visible(traced[dark], rim(traced[dark])).any(axis=1)
     if count < PENUMBRA_SAMPLES and mixed.any():
         rows = traced[mixed]
-        seen[rows], _ = _in_view(points, masks, x, n, visible, lamp_normal, rows, PENUMBRA_SAMPLES)
+        seen[rows] = _in_view(points, masks, x, n, visible, lamp_normal, rows, PENUMBRA_SAMPLES)[0]
     return masked * seen, mask_mean
 
 
@@ -446,9 +446,10 @@ def _weights(targets: np.ndarray, xr: np.ndarray, nr: np.ndarray, lamp_normal: n
 def _in_view(points: Callable[[np.ndarray, int], np.ndarray],
              masks: Callable[[np.ndarray, np.ndarray], np.ndarray] | None, x: np.ndarray, n: np.ndarray,
              visible: Visible, lamp_normal: np.ndarray, rows: np.ndarray,
-             per: int) -> tuple[np.ndarray, np.ndarray]:
-    """(R,) the share of the masked light of ``rows`` in view over ``per`` points, and
-    (R,) which of them are in a penumbra (some points in view, some hidden)."""
+             per: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R,) the share of the masked light of ``rows`` in view over ``per`` points, (R,)
+    which of them are in a penumbra (some points in view, some hidden), and (R,) which
+    see none of the points that light them."""
     targets = points(rows, per)
     weight = _weights(targets, x[rows], n[rows], lamp_normal, rows)
     shown = weight if masks is None else weight * masks(rows, targets)
@@ -460,7 +461,8 @@ def _in_view(points: Callable[[np.ndarray, int], np.ndarray],
     seen = np.count_nonzero(clear & counted, axis=1)
     mixed = (seen > 0) & (seen < np.count_nonzero(counted, axis=1))
     total = shown.sum(axis=1)
-    return np.divide((shown * clear).sum(axis=1), total, out=np.zeros(len(rows)), where=total > 0.0), mixed
+    hidden = (seen == 0) & counted.any(axis=1)
+    return np.divide((shown * clear).sum(axis=1), total, out=np.zeros(len(rows)), where=total > 0.0), mixed, hidden
 
 
 def _area_outline(lamp: Lamp) -> np.ndarray:
