@@ -42,10 +42,13 @@ def test_each_lamp_is_cycles_direct_light(scene, name):
     assert median <= 0.01 and p95 <= 0.03, (median, p95)
 
 
-def test_moving_a_lamp_relights_at_once_as_a_fresh_bake_would(scene):
+@pytest.mark.parametrize("kind, settings", [("POINT", {"energy": 30.0, "shadow_soft_size": 0.1}),
+                                             ("SPOT", {"energy": 60.0, "spot_size": 1.2, "spot_blend": 0.3}),
+                                             ("AREA", {"energy": 50.0, "size": 0.4})])
+def test_moving_a_lamp_relights_at_once_as_a_fresh_bake_would(scene, kind, settings):
     scenes.uniform_world(scene, strength=0.0)
     obj = scenes.suzanne(levels=1, albedo=0.8)
-    lamp = scenes.lamp(scene, "AREA", (1.0, -1.0, 1.0), energy=50.0, size=0.4)
+    lamp = scenes.lamp(scene, kind, (1.0, -1.0, 1.0), **settings)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
     before = scenes.colors(obj.data).copy()
     lamp.location = (-1.0, -1.2, 0.5)
@@ -130,7 +133,7 @@ def _compare(name, ours, cycles):
     return median, p95
 
 
-@pytest.mark.parametrize("kind", ["POINT", "AREA"])
+@pytest.mark.parametrize("kind", ["POINT", "SPOT", "AREA"])
 def test_a_lamp_with_one_bounce_is_cycles_with_one_diffuse_bounce(scene, kind):
     """Suzanne over a floor (a plane baked with it, in one group), lit by a lamp; Cycles
     with DIRECT + INDIRECT + COLOR and one diffuse bounce. The floor's bounced light
@@ -141,7 +144,7 @@ def test_a_lamp_with_one_bounce_is_cycles_with_one_diffuse_bounce(scene, kind):
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=40, y_subdivisions=40, size=4.0, location=(0.0, 0.0, -1.0))
     floor = bpy.context.active_object
     scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
-    settings = LAMPS["point"][1] if kind == "POINT" else LAMPS["area square"][1]
+    settings = LAMPS[{"POINT": "point", "SPOT": "spot", "AREA": "area square"}[kind]][1]
     scenes.lamp(scene, kind, (1.2, -1.0, 0.9), **settings)
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
