@@ -109,7 +109,7 @@ def lamp_lights(group, rows: np.ndarray, to_bake: np.ndarray, bake_rotation: np.
     used: dict = {}
     out: list = []
     for lamp in exact:
-        key = (state([lamp], np.eye(4)), quick, measured)
+        key = (id(group), state([lamp], np.eye(4)), quick, measured)  # a group rebuilt is traced again
         if key not in last:
             got = lamps.irradiance(lamp, *group.at(lit), lambda r, t: group.segments_clear(lit[r], t), samples,
                                    quick=quick)
@@ -128,7 +128,7 @@ def lamp_lights(group, rows: np.ndarray, to_bake: np.ndarray, bake_rotation: np.
         used[key] = last[key]
         out.append(last[key][0])
     if probed:
-        key = ("probes", state(probed, np.eye(4)), order)
+        key = ("probes", id(group), state(probed, np.eye(4)), order)
         if key not in last:
             light = probes.probe_light(probed, points, bake_rotation, order)
             last[key] = (dataclasses.replace(light, coefficients=keep(light.coefficients)),)

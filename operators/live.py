@@ -533,4 +533,6 @@ def unregister():
     for handlers, fn in _HANDLERS:
         if fn in handlers:
             handlers.remove(fn)
+    if bpy.app.timers.is_registered(lamps_at_rest):
+        bpy.app.timers.unregister(lamps_at_rest)
     forget()
