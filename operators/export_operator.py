@@ -240,6 +240,9 @@ def temporary_lamps(scene, bright_lights, undo) -> list:
         if light.lamp:
             obj = bpy.data.objects.get(light.lamp)
             if obj is not None:
+                values = _temperature_in_color(obj.data)  # 5.0's exporter fails on a Temperature
+                undo.callback(_put_back, obj.data, {name: _copied(getattr(obj.data, name)) for name in values})
+                _put_back(obj.data, values)
                 pairs.append((obj, light))
             continue
         made += 1
@@ -270,6 +273,16 @@ def _put_back(datablock, values: dict) -> None:
         setattr(datablock, name, value)
 
 
+def _temperature_in_color(data) -> dict:
+    """A Light's Temperature folded into its colour (above 1, as glTF's colour may not be,
+    into the energy): the settings that light as Cycles does with Temperature off."""
+    if not getattr(data, "use_temperature", False):
+        return {}
+    color = np.array(data.color[:3]) * np.array(data.temperature_color[:3])
+    peak = max(float(color.max()), 1.0)  # glTF's colour is at most 1: the rest goes into the energy
+    return {"use_temperature": False, "color": tuple(color / peak), "energy": float(data.energy) * peak}
+
+
 def _as_cycles_means(data) -> dict:
     """The Light settings for which Blender's exporter writes what Cycles renders
     (docs/lamps_gltf.md): the Temperature's colour in the colour (5.0's exporter fails
@@ -278,12 +291,8 @@ def _as_cycles_means(data) -> dict:
     fails on it too), no custom distance (EEVEE's cut-off, which Cycles ignores, would be written
     as the light's range), and a spot blend that puts the exported inner cone where
     Cycles' blend ends."""
-    values, energy = {}, float(data.energy)
-    if getattr(data, "use_temperature", False):
-        color = np.array(data.color[:3]) * np.array(data.temperature_color[:3])
-        peak = max(float(color.max()), 1.0)  # glTF's colour is at most 1: the rest goes into the energy
-        values.update(use_temperature=False, color=tuple(color / peak))
-        energy *= peak
+    values = _temperature_in_color(data)
+    energy = float(values.get("energy", data.energy))
     if not getattr(data, "normalize", True):  # Cycles: P / pi at radius 0, P r^2 at radius r, from afar
         radius = float(data.shadow_soft_size)
         values["normalize"] = True

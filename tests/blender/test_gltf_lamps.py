@@ -223,3 +223,26 @@ def test_an_unnormalized_lamp_leaves_with_cycles_light(scene, tmp_path, radius):
     assert bpy.ops.prt.export_gltf(filepath=str(path)) == {"FINISHED"}
     _intensities_are_ours(scene, _khr(Glb(path)), (point, spot))
     assert not point.data.normalize and not spot.data.normalize
+
+
+@pytest.mark.skipif(not NEW_LIGHTS, reason="Blender 4.2 has no lamp Temperature")
+def test_a_sun_lamp_with_a_temperature_leaves_with_cycles_light(scene, tmp_path):
+    """A Sun lamp with Temperature on: Blender 5.0's exporter fails on it, so the export
+    writes its Temperature in its colour (and the rest in the energy) for the exporter,
+    then puts the Light back: the KHR directional light's colour x intensity is 683 x
+    colour x temperature colour x strength, as Cycles lights with it."""
+    scenes.uniform_world(scene, (0.05, 0.05, 0.05))
+    obj = _grid(cuts=2)
+    sun = scenes.sun_lamp(scene, (0.3, -0.2, 1.0), 4.0, color=(1.0, 0.9, 0.8))
+    sun.data.use_temperature, sun.data.temperature = True, 3500.0
+    before = _settings(sun.data)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    path = tmp_path / "warm_sun.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path)) == {"FINISHED"}
+    node, light = _khr(Glb(path))[sun.name]
+    want = LUMENS_PER_WATT * _power(sun.data)
+    np.testing.assert_allclose(np.array(light["color"]) * light["intensity"], want, rtol=1e-5)
+    assert _settings(sun.data) == before
+    (report,) = validate(path)
+    assert report["errors"] == 0, report["messages"]
