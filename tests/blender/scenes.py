@@ -328,7 +328,8 @@ def outside_footprint(resolution):
 
 def image_error(ours, cycles, mask) -> tuple[float, float]:
     """(median, p95) over ``mask`` of the per-texel error of ``ours`` against ``cycles``
-    ((res, res, 3) each): the mean absolute RGB difference over Cycles' mean radiance."""
+    ((res, res, 3) each): the mean absolute RGB difference over Cycles' own radiance at
+    that texel (relative per texel, so it is strict in the shadows)."""
     error = (np.abs(ours - cycles).mean(axis=2) / np.maximum(cycles.mean(axis=2), 1e-6))[mask]
     return float(np.median(error)), float(np.percentile(error, 95))
 
