@@ -135,10 +135,11 @@ def transfer_attributes(order: int) -> list:
     return [mesh_io.coefficient_name(j).upper() for j in range(order * order)]
 
 
-def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=()) -> dict:
+def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=(), lamp_bounce: bool = False) -> dict:
     """The node's ``extras.prt`` for ``obj`` (``prt.gltf.extras``); ``lamps`` the (lamp
     object, BrightLight) pairs of the bright lights; ``near`` the Point, Spot and Area
-    lamps (``prt.lamps.Lamp``) whose light the colours hold."""
+    lamps (``prt.lamps.Lamp``) whose light the colours hold; ``lamp_bounce``: their
+    measured bounced light is in the temporary ``LAMP_BOUNCE_ATTRIBUTE``."""
     rec = obj.data.prt
     lights = [gltf.ExportedLight(light.direction, light.irradiance, light.angle, light.source, not light.lamp,
                                  lamp.name) for lamp, light in lamps]
@@ -155,7 +156,25 @@ def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=()) -
     albedo = mesh_io.ALBEDO_ATTRIBUTE.upper() if obj.data.attributes.get(mesh_io.ALBEDO_ATTRIBUTE) else ""
     normal = mesh_io.NORMAL_ATTRIBUTE.upper() if obj.data.attributes.get(mesh_io.NORMAL_ATTRIBUTE) else ""
     return gltf.extras(**common, attributes=transfer_attributes(rec.order), albedo_attribute=albedo,
-                       normal_attribute=normal, bounce_attributes=bounce)
+                       normal_attribute=normal, bounce_attributes=bounce,
+                       lamp_bounce_attribute=LAMP_BOUNCE_ATTRIBUTE.upper() if lamp_bounce else "")
+
+
+LAMP_BOUNCE_ATTRIBUTE = "_prt_lamp_bounce"  # the lamps' measured bounced light, for the export only
+
+
+def temporary_lamp_bounce(mesh, radiance, undo) -> None:
+    """The lamps' measured bounced light (V, 3) in a temporary FLOAT_VECTOR POINT
+    attribute, which Blender's exporter writes as ``_PRT_LAMP_BOUNCE``; ``undo`` removes it."""
+    attr = mesh.attributes.new(LAMP_BOUNCE_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    undo.callback(_remove_attribute, mesh, LAMP_BOUNCE_ATTRIBUTE)
+    attr.data.foreach_set("vector", np.ascontiguousarray(radiance, dtype=np.float32).ravel())
+
+
+def _remove_attribute(mesh, name) -> None:
+    attr = mesh.attributes.get(name)
+    if attr is not None:
+        mesh.attributes.remove(attr)
 
 
 # -------------------------------------------------------------- temporary state
@@ -469,6 +488,7 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         users, shared = one_user_per_mesh(objects)  # a mesh holds one set of colours
         lit = [(obj, object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name])) for obj in users
                if obj not in texel_objects]
+        bounced = {obj.name: live.lamp_bounce(obj) for obj, _ in lit} if self.include_transfer else {}
         texels = [export_texels.prepare(obj, scene_light, exposure, self.include_transfer) for obj in users
                   if obj in texel_objects]
         light = scene_light.coefficients
@@ -486,8 +506,13 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                 export_texels.temporary_without_arrays(obj.data, undo)
             for obj in objects if plan.export_materials != "NONE" else ():
                 export_looks.temporary_own_materials(obj, undo)
+            for obj, _ in lit:
+                if bounced.get(obj.name) is not None:
+                    temporary_lamp_bounce(obj.data, bounced[obj.name], undo)
             for obj in objects if self.include_transfer else ():
-                temporary_extras(obj, extras_for(obj, scene.prt, light, exposure, lamps, scene_light.lamps), undo)
+                extras = extras_for(obj, scene.prt, light, exposure, lamps, scene_light.lamps,
+                                    obj.data.attributes.get(LAMP_BOUNCE_ATTRIBUTE) is not None)
+                temporary_extras(obj, extras, undo)
             written_lamps = [lamp for lamp, _ in lamps] + punctual
             temporary_selection(context.view_layer, list(objects) + written_lamps, undo)
             gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels),

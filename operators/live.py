@@ -341,6 +341,18 @@ def object_colors(obj, light, exposure: float, light_only: bool = False):
     return rgb, problem
 
 
+def lamp_bounce(obj):
+    """(V, 3) float32 the lamps' bounced light in ``obj``'s last relight as the bake
+    measured it (before exposure), or None (no lamps, no bounces, or their bounces
+    estimated from the SH)."""
+    entry = _cache.get(obj.data.as_pointer())
+    found = [x for x in (entry._lamps[1] if entry is not None else ()) if isinstance(x, lamps.BouncedLight)]
+    if not found:
+        return None
+    radiance = np.asarray(found[0].radiance, dtype=np.float32)
+    return np.repeat(radiance, 3, axis=1) if radiance.shape[1] == 1 else radiance
+
+
 def safe_relight(scene, objects=None, why="update", light_changed=False):
     """relight_objects for callbacks: never raises; prints new problems once."""
     try:

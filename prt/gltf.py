@@ -82,7 +82,10 @@ LAMPS_RADIANCE = (
     "one-sided toward direction_world, times the spread mask; cast_shadow false: no visibility. Where "
     "bounce_attributes is not empty, per lamp: radiance[c] += gain * max(incident[c] * sum_j B_j[c] * "
     "y_j(w_local), 0), w_local = object_rotation^T w and incident what a surface facing the lamp gets "
-    "unshadowed (radius 0: intensity[c] * spot mask / d^2). The formulas and figures: docs/lamps.md")
+    "unshadowed (radius 0: intensity[c] * spot mask / d^2); where lamp_bounce_attribute is named instead (a "
+    "VEC3 attribute: the lamps' bounced light as the bake measured it, through its own bounce paths, before "
+    "gain), radiance[c] += gain * that attribute[c], in place of that estimate. The formulas and figures: "
+    "docs/lamps.md")
 
 FRAME = ("transfer and light.local are functions of directions in the node's rotation frame, in Blender's axes "
          "(Z up): a direction (x, y, z) in this node's mesh (the frame of POSITION and NORMAL) is (x, -z, y) there, "
@@ -230,7 +233,7 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
            rotation_euler_xyz: Iterable[float], object_matrix: npt.ArrayLike, strength: float, source: str,
            exposure: float, lights: Sequence[ExportedLight] = (), albedo_attribute: str = "",
            normal_attribute: str = "", bounce_attributes: Sequence[str] = (), texels: dict | None = None,
-           lamps: Sequence[ExportedLamp] = ()) -> dict:
+           lamps: Sequence[ExportedLamp] = (), lamp_bounce_attribute: str = "") -> dict:
     """The node's ``extras.prt`` (JSON-ready).
 
     ``attributes``: the glTF names of the transfer attributes, coefficient j first;
@@ -242,7 +245,8 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
     (VEC3) and of the part of the transfer bounces added (coefficient j first; none
     without bounces); ``texels`` a texel bake's block (``prt.gltf_texels.add_texel_bake``),
     its transfer then in buffer views and ``attributes`` empty; ``lamps`` the Point, Spot
-    and Area lamps whose light the colours hold."""
+    and Area lamps whose light the colours hold; ``lamp_bounce_attribute`` the glTF name
+    of their measured bounced light (VEC3), if the bake measured it."""
     order = sh.check_order(order)
     n2 = order * order
     names = list(attributes)
@@ -295,6 +299,7 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
         "albedo_attribute": albedo_attribute,
         "normal_attribute": normal_attribute,
         "bounce_attributes": list(bounce_attributes),
+        "lamp_bounce_attribute": lamp_bounce_attribute,
         "exposure": float(exposure),
         "gain": float(2.0 ** exposure),
         "radiance": "radiance[c] = gain * sum_j T_j[c] * light.local[j][c] (grey transfer: T_j[c] = T_j), "

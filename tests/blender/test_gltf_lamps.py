@@ -246,3 +246,28 @@ def test_a_sun_lamp_with_a_temperature_leaves_with_cycles_light(scene, tmp_path)
     assert _settings(sun.data) == before
     (report,) = validate(path)
     assert report["errors"] == 0, report["messages"]
+
+
+def test_the_lamps_measured_bounce_leaves_in_an_attribute_and_the_mesh_keeps_none(scene, tmp_path):
+    """Baked with a bounce, the lamps' bounced light is what the bake measured through its
+    own bounce paths: the export writes it per vertex (lamp_bounce_attribute, VEC3, before
+    the gain) and takes its temporary attribute away again; the viewer adds it
+    (tests/blender/test_viewer_lamps.py holds its colours to Blender's)."""
+    scenes.uniform_world(scene, (0.0, 0.0, 0.0))
+    obj = _grid(cuts=8)
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, 0.5))
+    cube = bpy.context.active_object
+    scenes.white_diffuse(cube, (0.8, 0.8, 0.8))
+    scenes.lamp(scene, "POINT", (1.2, -0.8, 1.5), energy=80.0, shadow_soft_size=0.0)
+    scenes.select_only(obj, cube)
+    assert bpy.ops.prt.bake(order=3, effects="INTERREFLECTED", bounces=1, rays=64) == {"FINISHED"}
+    path = tmp_path / "bounce.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    prt = Glb(path).extras(obj.name)["prt"]
+    assert prt["lamp_bounce_attribute"] == "_PRT_LAMP_BOUNCE"
+    assert obj.data.attributes.get("_prt_lamp_bounce") is None
+    glb = Glb(path)
+    bounced = glb.attribute(obj.name, "_PRT_LAMP_BOUNCE")
+    assert bounced.shape[1] == 3 and bounced.min() >= 0.0 and bounced.max() > 0.0  # the cube lights the floor
+    (report,) = validate(path)
+    assert report["errors"] == 0, report["messages"]

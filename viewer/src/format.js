@@ -64,6 +64,7 @@ export function readPrt(extras, name) {
     })),
     albedo: prt.version >= 2 && prt.albedo_attribute ? String(prt.albedo_attribute).toLowerCase() : "",
     bounce: bounce.map((a) => String(a).toLowerCase()),
+    lampBounce: prt.lamp_bounce_attribute ? String(prt.lamp_bounce_attribute).toLowerCase() : "",
     exposure: Number.isFinite(prt.exposure) ? prt.exposure : 0,
     source: String(light.source || ""),
   };

@@ -219,8 +219,12 @@ export class PrtViewer {
       ? packTransfer(record, attrs, object.name, record.bounce) : null;
     const relighter = new Relighter(record, transfer, record.lights.length ? bounce : null);
     const frame = blenderRotation(object);
-    // The lamps stay put as the environment turns: their bounced light is made once.
-    const lampLight = bounce && drawn ? lampBounce(record, bounce, worldPositions(object), frame) : null;
+    // The lamps stay put as the environment turns: their bounced light is made once, or
+    // read as the bake measured it (lamp_bounce_attribute).
+    const measured = record.lampBounce && attrs[record.lampBounce];
+    const lampLight = measured ? Float32Array.from({ length: transfer.count * 3 },
+      (_, i) => measured.getComponent(Math.floor(i / 3), i % 3))
+      : bounce && drawn ? lampBounce(record, bounce, worldPositions(object), frame) : null;
     const count = transfer.count;
     if (record.albedo && !attrs[record.albedo]) {
       throw new PrtFormatError(`${object.name}: the albedo attribute ${record.albedo.toUpperCase()} is missing`);
