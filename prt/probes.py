@@ -8,7 +8,7 @@ surface facing it would get (``prt.lamps.facing_light``), and each receiver take
 trilinear blend at its position. The relight then lights it through the whole transfer,
 so these lamps get PRT's soft shadows and bounces at one product per receiver, no rays.
 
-The grid follows the lamps' distances (``cells``): light from a lamp at distance D falls
+The grid follows the lamps' distances (``grid_over``): light from a lamp at distance D falls
 as 1 / D^2, whose trilinear blend over a spacing h errs by about (3/4) (h / D)^2, so the
 spacing is ``SPACING`` (1/4: under 5 %) of the nearest probed lamp's distance to the
 bounds, at most ``MAX_CELLS`` per axis, and the lamps x probes evaluated stay within
@@ -27,8 +27,8 @@ import numpy.typing as npt
 from . import sh
 from .lamps import Lamp, facing_light
 
-__all__ = ["ProbeLight", "Grid", "choose", "grid_over", "probe_light", "SPACING", "MAX_CELLS",
-           "BUDGET"]
+__all__ = ["ProbeLight", "Grid", "choose", "grid_over", "project", "probe_light", "taylor_light", "SPACING",
+           "MAX_CELLS", "BUDGET"]
 
 SPACING = 0.25  # grid spacing over the nearest probed lamp's distance to the receivers' bounds
 MAX_CELLS = 12  # per axis: 13^3 = 2,197 probes at most
@@ -134,6 +134,21 @@ def grid_over(probed: Sequence[Lamp], points: npt.ArrayLike) -> Grid:
     return Grid(lo, step, (shape[0], shape[1], shape[2]))
 
 
+def project(found: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayLike, order: int,
+            nearest: float = 0.0) -> np.ndarray:
+    """(P, n2, C) the SH radiance (order ``order``) the lamps ``found`` give each of
+    ``points`` (P, 3) world space: each a delta toward the lamp carrying what a surface
+    facing it gets (``facing_light``, distances below ``nearest`` counted as it), its
+    directions turned into the object's frame by ``turn`` (a world row d becomes d @ turn)."""
+    rotation = np.asarray(turn, dtype=np.float64)
+    x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    values = np.zeros((len(x), order * order, max(len(lamp.power) for lamp in found)))
+    for lamp in found:
+        light, toward = facing_light(lamp, x, nearest)
+        values += sh.basis(toward @ rotation, order)[:, :, None] * light[:, None, :]
+    return values
+
+
 def probe_light(probed: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayLike, order: int) -> ProbeLight:
     """The probed lamps' SH radiance (order ``order``) at each receiver at ``points``
     (R, 3) world space: projected at the probes of ``grid_over`` (each lamp a delta
@@ -145,12 +160,7 @@ def probe_light(probed: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayLi
     probes = grid.points
     spacing = grid.spacing[grid.spacing > 0]
     nearest = 0.5 * float(spacing.min()) if spacing.size else 0.0
-    channels = max(len(lamp.power) for lamp in probed)
-    values = np.zeros((len(probes), order * order, channels))
-    rotation = np.asarray(turn, dtype=np.float64)
-    for lamp in probed:
-        light, toward = facing_light(lamp, probes, nearest)
-        values += sh.basis(toward @ rotation, order)[:, :, None] * light[:, None, :]
+    values = project(probed, probes, turn, order, nearest)
     blended = grid.blend(values, x, np.float32)
     return ProbeLight(blended, len(probed), len(probes), grid.shape)
 
@@ -169,12 +179,7 @@ def taylor_light(probed: Sequence[Lamp], points: npt.ArrayLike, turn: npt.ArrayL
     centre = 0.5 * (lo + hi)
     step = 0.01 * max(float(np.max(hi - lo)), 1e-6)
     offsets = np.vstack([np.zeros(3), np.eye(3) * step, -np.eye(3) * step])
-    rotation = np.asarray(turn, dtype=np.float64)
-    channels = max(len(lamp.power) for lamp in probed)
-    values = np.zeros((7, order * order, channels))
-    for lamp in probed:
-        light, toward = facing_light(lamp, centre[None, :] + offsets)
-        values += sh.basis(toward @ rotation, order)[:, :, None] * light[:, None, :]
+    values = project(probed, centre[None, :] + offsets, turn, order)
     at = np.broadcast_to(values[0], (len(x),) + values.shape[1:])
     if gradient:
         slope = (values[1:4] - values[4:7]) / (2.0 * step)  # (3, n2, C): d/dx, d/dy, d/dz

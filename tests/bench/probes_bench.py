@@ -19,7 +19,7 @@ import numpy as np
 import provenance
 from scipy.spatial import Delaunay
 
-from prt import lamps, probes, sh
+from prt import lamps, probes
 
 ORDER = 5
 
@@ -39,11 +39,7 @@ def _scene():
 
 def exact(found, points):
     """(R, n2, 3) each receiver's own projection."""
-    out = np.zeros((len(points), ORDER * ORDER, 3))
-    for lamp in found:
-        light, toward = lamps.facing_light(lamp, points)
-        out += sh.basis(toward, ORDER)[:, :, None] * light[:, None, :]
-    return out
+    return probes.project(found, points, np.eye(3), ORDER)
 
 
 def tetrahedral(found, points):

@@ -35,9 +35,7 @@ def test_each_lamp_is_cycles_direct_light(scene, name):
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=64) == {"FINISHED"}
     ours = scenes.colors(obj.data)
     cycles = scenes.cycles_diffuse_bake(scene, obj, samples=1024)
-    err = scenes.relative_error(ours, cycles)
-    median, p95 = float(np.median(err)), float(np.percentile(err, 95))
-    print(f"{name}: median {median:.2%}, p95 {p95:.2%} (mean radiance {cycles.mean():.3g})")
+    median, p95 = _compare(name, ours, cycles)
     assert cycles.mean() > 0.01  # the lamp lights it
     assert median <= 0.01 and p95 <= 0.03, (median, p95)
 
