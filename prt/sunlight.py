@@ -11,6 +11,8 @@ object's frame stays the same (``prt.relight`` then needs no rays at all).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
@@ -108,30 +110,27 @@ class GroupShadows:
     def _receivers(self, rows: npt.ArrayLike | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Normals as (3, R) rows, usable flags and ray origins of ``rows``, gathered
         once per rows array (the relight asks with the same array on every turn)."""
-        key = None if rows is None else id(rows)
-        hit = self._gathered.get(key)
-        if hit is not None and hit[0] is rows:
-            return hit[1]
-        picked = np.arange(self.count) if rows is None else np.asarray(rows, dtype=np.int64).ravel()
-        gathered = (np.ascontiguousarray(self.normals[picked].T), self.usable[picked],
+        def gather(picked: np.ndarray) -> tuple:
+            return (np.ascontiguousarray(self.normals[picked].T), self.usable[picked],
                     np.ascontiguousarray(self.origins[picked]))
-        if len(self._gathered) >= 16:
-            self._gathered.clear()
-        self._gathered[key] = (rows, gathered)  # the array kept, so its id is not reused
-        return gathered
+        return self._once("receivers", rows, gather)
 
     def at(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(positions (R, 3), normals (R, 3)) of the receivers ``rows``, gathered once per
         rows array, as ``_receivers`` is."""
-        key = ("at", id(rows))
+        return self._once("at", rows, lambda picked: (self.positions[picked], self.normals[picked]))
+
+    def _once(self, what: str, rows: npt.ArrayLike | None, gather: Callable[[np.ndarray], tuple]) -> tuple:
+        """``gather(picked rows)``, kept per ``what`` and rows array (None: all rows)."""
+        key = (what, None if rows is None else id(rows))
         hit = self._gathered.get(key)
         if hit is not None and hit[0] is rows:
             return hit[1]
-        picked = np.asarray(rows, dtype=np.int64).ravel()
-        gathered = (self.positions[picked], self.normals[picked])
+        picked = np.arange(self.count) if rows is None else np.asarray(rows, dtype=np.int64).ravel()
+        gathered = gather(picked)
         if len(self._gathered) >= 16:
             self._gathered.clear()
-        self._gathered[key] = (rows, gathered)
+        self._gathered[key] = (rows, gathered)  # the array kept, so its id is not reused
         return gathered
 
     def close(self) -> None:
