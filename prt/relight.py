@@ -100,6 +100,20 @@ class PackedTransfer:
         self.blocks = ([np.ascontiguousarray(t)] if self.grey else
                        [np.ascontiguousarray(t[:, :, c]) for c in range(self.channels)])
 
+    @classmethod
+    def from_major(cls, major: np.ndarray, channels: int) -> PackedTransfer:
+        """A transfer held coefficient-major, (n2, C * V) with each channel's vertices in
+        a run (``prt.shapes``): each channel's block is a (V, n2) view of it, no copy."""
+        n2, width = major.shape
+        if width % channels:
+            raise ValueError(f"{width} columns do not split into {channels} channels")
+        count = width // channels
+        packed = cls.__new__(cls)
+        packed.order = sh.order_of(n2, "transfer")
+        packed.grey, packed.channels, packed.count, packed.dtype = channels == 1, channels, count, major.dtype
+        packed.blocks = [major[:, c * count:(c + 1) * count].T for c in range(channels)]
+        return packed
+
     @property
     def coefficients(self) -> int:
         return self.order * self.order

@@ -44,6 +44,7 @@ __all__ = [
     "lengths_and_units",
     "rotate_zyz",
     "rotate_zyz_cs",
+    "rotate_zyz_major",
     "rotate_all",
     "rotate",
     "basis",
@@ -622,11 +623,35 @@ def rotate_zyz(coeffs: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike,
 def rotate_zyz_cs(coeffs: npt.ArrayLike, alpha: _CosSin, beta: _CosSin, gamma: _CosSin) -> np.ndarray:
     """``rotate_zyz`` with each angle given as a (cos, sin) pair of (V,) arrays."""
     c = np.asarray(coeffs, dtype=np.float64)
-    order = order_of(c.shape[1], "coeffs")
     major = np.ascontiguousarray(np.moveaxis(c, 1, 0))  # (n2, V[, C]): rows stream
+    return np.ascontiguousarray(np.moveaxis(rotate_zyz_major(major, alpha, beta, gamma), 0, 1))
+
+
+def rotate_zyz_major(major: np.ndarray, alpha: _CosSin, beta: _CosSin, gamma: _CosSin,
+                     by_band: bool = False) -> np.ndarray:
+    """``rotate_zyz_cs`` on coefficient-major rows ``major`` (n2, V[, C]), C-contiguous,
+    in their own dtype (float32 rows with float32 pairs stay float32: the live relight's
+    per-vertex turn, at half the time of float64); ``major`` is overwritten, the result
+    is a new array of its shape. ``by_band``: the two fixed 90-degree turns as one
+    matrix product per band (several times faster; a row's bits may then depend on how
+    many rows there are, as a BLAS product's do)."""
+    order = order_of(major.shape[0], "coeffs")
+    x90 = _apply_x90_by_band if by_band else _apply_x90
     _turn_z(major, *gamma, order)
-    major = _apply_x90(major, order, transpose=True)
+    major = x90(major, order, transpose=True)
     _turn_z(major, *beta, order)
-    major = _apply_x90(major, order, transpose=False)
+    major = x90(major, order, transpose=False)
     _turn_z(major, *alpha, order)
-    return np.ascontiguousarray(np.moveaxis(major, 0, 1))
+    return major
+
+
+def _apply_x90_by_band(coeffs: np.ndarray, order: int, transpose: bool) -> np.ndarray:
+    """``_apply_x90`` as one product per band: M(Rx(-90 deg)) is block diagonal."""
+    m = _x90_matrix(order).astype(coeffs.dtype)
+    flat = coeffs.reshape(coeffs.shape[0], -1)
+    out = np.empty_like(flat)
+    for l in range(order):
+        rows = slice(l * l, (l + 1) * (l + 1))
+        block = m[rows, rows]
+        np.matmul(block.T if transpose else block, flat[rows], out=out[rows])
+    return out.reshape(coeffs.shape)

@@ -1,0 +1,220 @@
+"""Transfer for a mesh that changes shape: a blend of its baked shapes, each turned
+with the surface.
+
+A mesh baked at several shapes (the basis and each shape key at value 1 alone, or
+frames of an animation) holds one transfer per shape j, ``T_j``, in the object's frame.
+A shape shown between them is a linear blend of the baked ones with coefficients
+``c_j`` (``key_coefficients``, ``frame_coefficients``), and so is its light, but for one
+thing: where the surface turns, each baked transfer's lobes point the way that baked
+surface faced. So each is first taken into its vertex's local frame ``F_j`` (tangent
+toward a fixed neighbour, bitangent, normal: columns, object frame), blended there, and
+the blend is turned into the shown surface's frame ``F``:
+
+    T = M(F) sum_j c_j M(F_j^T) T_j        (M: the SH rotation, ``prt.sh``)
+
+A rigid turn of the surface near a vertex is then undone exactly, twist about the
+normal included. A blend that is one baked shape exactly (its coefficient 1, the others
+0) returns that shape's transfer bit for bit. The turn cannot know what the motion does
+to the shadows and bounces themselves (an ear bending toward a cheek): that is what a
+bake of the shape in between adds.
+
+Layout: the turned transfers are kept coefficient-major, (n2, C * V) float32, every
+channel's vertices after the previous channel's, so the per-vertex turn streams over
+whole rows and each channel's block is a (V, n2) view for the product.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from . import relight, sh
+
+__all__ = ["local_frames", "frame_pairs", "neighbours", "zyz_pairs", "key_coefficients", "frame_coefficients",
+           "ShapeTransfers"]
+
+_SIN_FLOOR = 1e-9  # below this sin(beta) the ZYZ split is degenerate: alpha taken as 0
+
+
+def neighbours(edges: npt.ArrayLike, count: int) -> np.ndarray:
+    """(V,) int64: for each of ``count`` vertices the other end of its first edge in
+    ``edges`` (E, 2), or the vertex itself when it has none: a fixed neighbour whose
+    direction gives each shape's tangent."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    out = np.arange(count, dtype=np.int64)
+    if len(e) == 0:
+        return out
+    ends = np.concatenate([e[:, 0], e[:, 1]])
+    others = np.concatenate([e[:, 1], e[:, 0]])
+    edge = np.tile(np.arange(len(e)), 2)
+    order = np.lexsort((edge, ends))  # by vertex, each vertex's edges in their order
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = ends[order][1:] != ends[order][:-1]
+    out[ends[order][first]] = others[order][first]
+    return out
+
+
+def _columns(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike, dtype) -> tuple:
+    """The frames' columns tangent, bitangent, normal as (3, V) arrays in ``dtype``,
+    component by component (no (V, 3, 3) temporaries: the live relight makes them on
+    every change of shape); and where a vertex has a normal."""
+    p = np.ascontiguousarray(np.asarray(positions).reshape(-1, 3).T, dtype=dtype)  # rows: x, y, z
+    n = np.ascontiguousarray(np.asarray(normals).reshape(-1, 3).T, dtype=dtype)
+    length = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    has_normal = length > 0.5
+    n = np.where(has_normal, n / np.where(has_normal, length, 1.0), np.array([[0.0], [0.0], [1.0]], dtype))
+    t = p[:, np.asarray(neighbour, dtype=np.int64)] - p
+    t -= (t[0] * n[0] + t[1] * n[1] + t[2] * n[2]) * n
+    t_len = np.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+    scale = np.maximum(np.abs(p).max(axis=0), 1.0)
+    weak = t_len <= 1e-5 * scale if dtype == np.float32 else t_len <= 1e-9 * scale
+    if np.any(weak):
+        nw = n[:, weak]
+        axis = np.where(np.abs(nw[0]) < 0.9, np.array([[1.0], [0.0], [0.0]], dtype),
+                        np.array([[0.0], [1.0], [0.0]], dtype))
+        t[:, weak] = axis - (axis * nw).sum(axis=0) * nw
+        t_len[weak] = np.sqrt((t[:, weak] ** 2).sum(axis=0))
+    t /= t_len
+    b = np.stack([n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]])
+    return t, b, n, has_normal
+
+
+def local_frames(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike) -> np.ndarray:
+    """(V, 3, 3) float64 rotations: per vertex the columns tangent, bitangent, normal
+    (object frame). The tangent is the direction to the vertex's ``neighbour`` made
+    perpendicular to the unit ``normals`` (V, 3); where that fails (no neighbour, or
+    one along the normal) a fixed axis stands in; a vertex without a normal (zero)
+    gets the identity."""
+    t, b, n, has_normal = _columns(positions, normals, neighbour, np.float64)
+    frames = np.stack([t.T, b.T, n.T], axis=2)
+    frames[~has_normal] = np.eye(3)
+    return frames
+
+
+def frame_pairs(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike,
+                dtype=np.float32) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """``zyz_pairs(local_frames(positions, normals, neighbour))``, read off the frames'
+    columns without building the matrices: the shown surface's turn, made on every
+    change of shape."""
+    t, b, n, has_normal = _columns(positions, normals, neighbour, dtype)
+    t[:, ~has_normal] = np.array([[1.0], [0.0], [0.0]], dtype)  # the identity's columns
+    b[:, ~has_normal] = np.array([[0.0], [1.0], [0.0]], dtype)
+    return _pairs(n[0], n[1], n[2], t[2], b[2], t[1], b[1])
+
+
+def _pairs(r02, r12, r22, r20, r21, r10, r11) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """(cos, sin) of alpha, beta, gamma of R = Rz(alpha) Ry(beta) Rz(gamma) from the
+    entries of R that decide them; where sin(beta) vanishes alpha is 0 and gamma
+    carries the whole turn about Z."""
+    sin_b = np.sqrt(r02 * r02 + r12 * r12)
+    split = sin_b > _SIN_FLOOR
+    safe = np.where(split, sin_b, 1.0)
+    one, zero = np.ones_like(sin_b), np.zeros_like(sin_b)
+    pairs = ((np.where(split, r02 / safe, one), np.where(split, r12 / safe, zero)),
+             (np.clip(r22, -1.0, 1.0), sin_b),
+             (np.where(split, -r20 / safe, r11), np.where(split, r21 / safe, r10)))
+    # Renormalise each pair: entries rounded apart by a few ulps must still make a turn.
+    out = []
+    for c, s in pairs:
+        h = np.sqrt(c * c + s * s)
+        out.append((c / h, s / h))
+    return tuple(out)
+
+
+def zyz_pairs(rotations: npt.ArrayLike, dtype=np.float64) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """(cos, sin) pairs of (alpha, beta, gamma) with R_v = Rz(alpha) Ry(beta) Rz(gamma)
+    for each rotation (V, 3, 3), as ``sh.rotate_zyz_cs`` takes them, in ``dtype``.
+    Built from the matrix entries (no trigonometric calls)."""
+    r = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3).astype(dtype)
+    return _pairs(r[:, 0, 2], r[:, 1, 2], r[:, 2, 2], r[:, 2, 0], r[:, 2, 1], r[:, 1, 0], r[:, 1, 1])
+
+
+def key_coefficients(values: npt.ArrayLike) -> np.ndarray:
+    """Coefficients of the baked shapes (basis, then one per key) for relative shape
+    keys at ``values`` (K,): the shown shape is the basis plus each key's displacement
+    times its value (Blender's relative keys, each baked at value 1 alone with its
+    vertex group and relative key as Blender evaluates them), so c = (1 - sum v, v_1 ..
+    v_K). A muted key's value is 0."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    if not np.all(np.isfinite(v)):
+        raise ValueError("shape key values must be finite")
+    return np.concatenate([[1.0 - v.sum()], v])
+
+
+def frame_coefficients(baked: npt.ArrayLike, frame: float) -> np.ndarray | None:
+    """Coefficients of shapes baked at the ascending frames ``baked`` for ``frame``:
+    linear between the two around it, exactly one at a baked frame; None outside the
+    baked range (no blend is known there)."""
+    f = np.asarray(baked, dtype=np.float64).ravel()
+    if len(f) == 0 or np.any(np.diff(f) <= 0.0):
+        raise ValueError("baked frames must be given in ascending order, without repeats")
+    c = np.zeros(len(f))
+    if not f[0] <= frame <= f[-1]:
+        return None
+    hi = int(np.searchsorted(f, frame, side="left"))
+    if f[hi] == frame:
+        c[hi] = 1.0
+        return c
+    t = (frame - f[hi - 1]) / (f[hi] - f[hi - 1])
+    c[hi - 1], c[hi] = 1.0 - t, t
+    return c
+
+
+def _major(transfer: np.ndarray) -> np.ndarray:
+    """(V, n2[, C]) -> (n2, C * V) coefficient-major, each channel's vertices in a run."""
+    t = transfer if transfer.ndim == 3 else transfer[:, :, None]
+    return np.ascontiguousarray(np.transpose(t, (1, 2, 0)).reshape(t.shape[1], -1))
+
+
+def _turned(major: np.ndarray, pairs, channels: int) -> np.ndarray:
+    """``major`` (n2, C * V) with vertex v's rows turned by its ``pairs``; overwritten."""
+    tiled = [tuple(np.tile(x, channels) for x in pair) for pair in pairs]
+    return sh.rotate_zyz_major(major, *tiled, by_band=True)
+
+
+class ShapeTransfers:
+    """The transfers of a mesh's baked shapes, ``transfers[j]`` (V, n2) or (V, n2, C) in
+    the object's frame, with each shape's ``frames[j]`` (V, 3, 3, ``local_frames``),
+    kept turned into the local frames for ``blend``."""
+
+    def __init__(self, transfers: Sequence[npt.ArrayLike], frames: Sequence[npt.ArrayLike]) -> None:
+        if not transfers or len(transfers) != len(frames):
+            raise ValueError(f"need one frame array per transfer, got {len(transfers)} transfers and "
+                             f"{len(frames)} frame arrays")
+        raw = [np.asarray(t, dtype=np.float32) for t in transfers]
+        shape = raw[0].shape
+        if raw[0].ndim not in (2, 3) or any(t.shape != shape for t in raw):
+            raise ValueError(f"every shape's transfer must be (V, n2[, C]) alike, got {[t.shape for t in raw]}")
+        sh.order_of(shape[1], "transfer")
+        self.raw = raw
+        self.count = shape[0]
+        self.channels = 1 if len(shape) == 2 else shape[2]
+        self.local = []
+        for t, f in zip(raw, frames, strict=True):
+            f = np.asarray(f, dtype=np.float64)
+            if f.shape != (self.count, 3, 3):
+                raise ValueError(f"frames must be ({self.count}, 3, 3), got {f.shape}")
+            turned = _turned(_major(t.astype(np.float64)), zyz_pairs(np.transpose(f, (0, 2, 1))), self.channels)
+            self.local.append(turned.astype(np.float32))
+
+    def blend(self, coefficients: npt.ArrayLike, shown_pairs=None) -> relight.PackedTransfer:
+        """The transfer for the shape shown: coefficients (S,) over the baked shapes, and
+        the shown surface's turn ``shown_pairs`` (``frame_pairs`` of its local frames);
+        one baked shape exactly gives its own transfer (``shown_pairs`` may then be None)."""
+        c = np.asarray(coefficients, dtype=np.float64).ravel()
+        if len(c) != len(self.raw) or not np.all(np.isfinite(c)):
+            raise ValueError(f"need {len(self.raw)} finite coefficients, got {c}")
+        used = np.flatnonzero(c)
+        if len(used) == 1 and c[used[0]] == 1.0:
+            return relight.PackedTransfer(self.raw[used[0]])
+        if shown_pairs is None:
+            raise ValueError("a blend of several shapes needs the shown surface's frames")
+        out = np.zeros_like(self.local[0])
+        scratch = np.empty_like(out)
+        for j in used:
+            np.multiply(self.local[j], np.float32(c[j]), out=scratch)
+            out += scratch
+        pairs = tuple((np.asarray(cos, np.float32), np.asarray(sin, np.float32)) for cos, sin in shown_pairs)
+        return relight.PackedTransfer.from_major(_turned(out, pairs, self.channels), self.channels)

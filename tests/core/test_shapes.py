@@ -1,0 +1,149 @@
+"""prt.shapes: the per-vertex turn against scipy's SH, the local frames, and the blend's
+exactness at baked shapes and under rigid motion."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from prt import sh, shapes
+
+from sh_reference import basis, random_directions
+
+ORDER = 5
+
+
+def _rotations(rng, count):
+    return Rotation.random(count, random_state=rng.integers(1 << 31)).as_matrix()
+
+
+def _rz(a):
+    return Rotation.from_euler("z", a).as_matrix()
+
+
+def _ry(b):
+    return Rotation.from_euler("y", b).as_matrix()
+
+
+@pytest.mark.parametrize("special", ["random", "identity", "half_turn_y", "tiny_tilt"])
+def test_zyz_pairs_rebuild_each_rotation(special):
+    rng = np.random.default_rng(1)
+    r = _rotations(rng, 50)
+    if special == "identity":
+        r[:] = np.eye(3)
+    elif special == "half_turn_y":
+        r = np.einsum("ij,vjk->vik", _ry(np.pi), _rotations(rng, 50) * 0 + _rz(0.7))
+    elif special == "tiny_tilt":
+        r = np.stack([_rz(0.3) @ _ry(1e-12) @ _rz(-1.1)] * 50)
+    (ca, sa), (cb, sb), (cg, sg) = shapes.zyz_pairs(r)
+    for v in range(len(r)):
+        rebuilt = _rz(np.arctan2(sa[v], ca[v])) @ _ry(np.arctan2(sb[v], cb[v])) @ _rz(np.arctan2(sg[v], cg[v]))
+        assert np.abs(rebuilt - r[v]).max() < 1e-9
+
+
+def test_a_blend_turns_every_vertex_by_its_frame_as_scipy_says():
+    """Two equal shapes in the identity frame, blended half and half and shown in frame
+    R_v: each vertex's function becomes f(R_v^T w), checked at random directions with
+    scipy's SH (float32 within 1e-5 of the function's size)."""
+    rng = np.random.default_rng(2)
+    count = 40
+    t = rng.standard_normal((count, ORDER * ORDER))
+    eye = np.broadcast_to(np.eye(3), (count, 3, 3))
+    blend = shapes.ShapeTransfers([t, t], [eye, eye])
+    r = _rotations(rng, count)
+    packed = blend.blend([0.5, 0.5], shapes.zyz_pairs(r))
+    turned = packed.blocks[0]
+    dirs = random_directions(rng, 64)
+    for v in range(count):
+        expected = basis(dirs @ r[v], ORDER) @ t[v]  # f(R^T w): rows of dirs @ R are R^T w
+        got = basis(dirs, ORDER) @ turned[v]
+        assert np.abs(got - expected).max() < 1e-5 * np.abs(t[v]).sum()
+
+
+def test_rgb_transfer_turns_each_channel_alike():
+    rng = np.random.default_rng(3)
+    count = 30
+    t = rng.standard_normal((count, ORDER * ORDER, 3))
+    eye = np.broadcast_to(np.eye(3), (count, 3, 3))
+    r = _rotations(rng, count)
+    packed = shapes.ShapeTransfers([t, t], [eye, eye]).blend([0.25, 0.75], shapes.zyz_pairs(r))
+    for c in range(3):
+        grey = shapes.ShapeTransfers([t[:, :, c], t[:, :, c]], [eye, eye]).blend([0.25, 0.75], shapes.zyz_pairs(r))
+        assert np.array_equal(packed.blocks[c], grey.blocks[0])
+
+
+def test_one_baked_shape_exactly_is_its_own_transfer_bit_for_bit():
+    rng = np.random.default_rng(4)
+    t0, t1 = (rng.standard_normal((20, ORDER * ORDER)).astype(np.float32) for _ in range(2))
+    f = _rotations(rng, 20)
+    blend = shapes.ShapeTransfers([t0, t1], [f, f])
+    assert np.array_equal(blend.blend([1.0, 0.0], None).blocks[0], t0)
+    assert np.array_equal(blend.blend([0.0, 1.0], None).blocks[0], t1)
+    with pytest.raises(ValueError, match="frames"):
+        blend.blend([0.5, 0.5], None)
+    with pytest.raises(ValueError, match="2 finite coefficients"):
+        blend.blend([0.5, np.nan], shapes.zyz_pairs(f))
+
+
+def test_a_rigid_turn_of_the_surface_is_undone_and_the_blend_is_continuous():
+    """Shape 1 is shape 0 turned by R, surface and light lobes alike: shown at shape 0's
+    frames, any blend of the two is shape 0's transfer; shown turned by R it is shape
+    1's; and toward c = (0, 1) with frames toward shape 1's the blend tends to T1."""
+    rng = np.random.default_rng(5)
+    count = 25
+    t0 = rng.standard_normal((count, ORDER * ORDER))
+    f0 = _rotations(rng, count)
+    turn = Rotation.from_rotvec([0.0, 1.2, 0.4]).as_matrix()
+    t1 = sh.rotate_all(t0, turn)
+    f1 = np.einsum("ij,vjk->vik", turn, f0)
+    blend = shapes.ShapeTransfers([t0, t1], [f0, f1])
+    for c in (0.3, 0.5, 0.9):
+        assert np.abs(blend.blend([1.0 - c, c], shapes.zyz_pairs(f0)).blocks[0] - t0).max() < 1e-5
+        assert np.abs(blend.blend([1.0 - c, c], shapes.zyz_pairs(f1)).blocks[0] - t1).max() < 1e-5
+    near = blend.blend([1e-7, 1.0 - 1e-7], shapes.zyz_pairs(f1)).blocks[0]
+    assert np.abs(near - t1).max() < 1e-5
+
+
+def test_local_frames_are_right_handed_carry_the_normal_and_turn_with_the_mesh():
+    rng = np.random.default_rng(6)
+    p = rng.standard_normal((30, 3))
+    n = random_directions(rng, 30)
+    nbr = np.roll(np.arange(30), 1)
+    f = shapes.local_frames(p, n, nbr)
+    assert np.abs(np.einsum("vji,vjk->vik", f, f) - np.eye(3)).max() < 1e-12
+    assert np.allclose(np.linalg.det(f), 1.0)
+    assert np.abs(f[:, :, 2] - n).max() < 1e-12
+    r = _rotations(rng, 1)[0]
+    turned = shapes.local_frames(p @ r.T + 5.0, n @ r.T, nbr)
+    assert np.abs(turned - np.einsum("ij,vjk->vik", r, f)).max() < 1e-9
+    lonely = shapes.local_frames(p[:3], np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), [0, 1, 2])
+    assert np.allclose(lonely[1], np.eye(3)) and np.allclose(np.linalg.det(lonely), 1.0)
+
+
+def test_frame_pairs_are_the_frames_pairs_in_float32():
+    rng = np.random.default_rng(7)
+    p = rng.standard_normal((200, 3))
+    n = random_directions(rng, 200)
+    n[:3] = [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]]
+    nbr = np.roll(np.arange(200), 1)
+    fast = shapes.frame_pairs(p, n, nbr)
+    slow = shapes.zyz_pairs(shapes.local_frames(p, n, nbr))
+    for (c1, s1), (c2, s2) in zip(fast, slow, strict=True):
+        assert c1.dtype == np.float32
+        assert np.abs(c1 - c2).max() < 1e-5 and np.abs(s1 - s2).max() < 1e-5
+
+
+def test_neighbours_are_each_vertexs_first_edge():
+    got = shapes.neighbours([[0, 1], [1, 2], [3, 1]], 5)
+    assert got.tolist() == [1, 0, 1, 1, 4]
+
+
+def test_key_and_frame_coefficients():
+    assert shapes.key_coefficients([0.5, 0.25]).tolist() == [0.25, 0.5, 0.25]
+    assert shapes.key_coefficients([1.0]).tolist() == [0.0, 1.0]
+    assert shapes.key_coefficients([-0.5, 2.0]).tolist() == [-0.5, -0.5, 2.0]
+    assert shapes.frame_coefficients([1, 6, 11], 6).tolist() == [0.0, 1.0, 0.0]
+    assert shapes.frame_coefficients([1, 6, 11], 7).tolist() == pytest.approx([0.0, 0.8, 0.2])
+    assert shapes.frame_coefficients([1, 6, 11], 1).tolist() == [1.0, 0.0, 0.0]
+    assert shapes.frame_coefficients([1, 6, 11], 12) is None
+    with pytest.raises(ValueError, match="ascending"):
+        shapes.frame_coefficients([3, 1], 2)
