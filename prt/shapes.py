@@ -35,6 +35,7 @@ from . import relight, sh
 __all__ = ["local_frames", "frame_pairs", "neighbours", "zyz_pairs", "key_coefficients", "frame_coefficients",
            "ShapeTransfers"]
 
+Pairs = tuple[tuple[np.ndarray, np.ndarray], ...]  # (cos, sin) of alpha, beta, gamma, (V,) each
 _SIN_FLOOR = 1e-9  # below this sin(beta) the ZYZ split is degenerate: alpha taken as 0
 
 
@@ -56,12 +57,12 @@ def neighbours(edges: npt.ArrayLike, count: int) -> np.ndarray:
     return out
 
 
-def _columns(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike, dtype) -> tuple:
+def _columns(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike, dtype: type) -> tuple:
     """The frames' columns tangent, bitangent, normal as (3, V) arrays in ``dtype``,
     component by component (no (V, 3, 3) temporaries: the live relight makes them on
     every change of shape); and where a vertex has a normal."""
-    p = np.ascontiguousarray(np.asarray(positions).reshape(-1, 3).T, dtype=dtype)  # rows: x, y, z
-    n = np.ascontiguousarray(np.asarray(normals).reshape(-1, 3).T, dtype=dtype)
+    p: np.ndarray = np.ascontiguousarray(np.asarray(positions).reshape(-1, 3).T, dtype=dtype)  # rows: x, y, z
+    n: np.ndarray = np.ascontiguousarray(np.asarray(normals).reshape(-1, 3).T, dtype=dtype)
     length = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
     has_normal = length > 0.5
     n = np.where(has_normal, n / np.where(has_normal, length, 1.0), np.array([[0.0], [0.0], [1.0]], dtype))
@@ -94,7 +95,7 @@ def local_frames(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: np
 
 
 def frame_pairs(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike,
-                dtype=np.float32) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+                dtype: type = np.float32) -> Pairs:
     """``zyz_pairs(local_frames(positions, normals, neighbour))``, read off the frames'
     columns without building the matrices: the shown surface's turn, made on every
     change of shape."""
@@ -104,7 +105,8 @@ def frame_pairs(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt
     return _pairs(n[0], n[1], n[2], t[2], b[2], t[1], b[1])
 
 
-def _pairs(r02, r12, r22, r20, r21, r10, r11) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+def _pairs(r02: np.ndarray, r12: np.ndarray, r22: np.ndarray, r20: np.ndarray, r21: np.ndarray,
+           r10: np.ndarray, r11: np.ndarray) -> Pairs:
     """(cos, sin) of alpha, beta, gamma of R = Rz(alpha) Ry(beta) Rz(gamma) from the
     entries of R that decide them; where sin(beta) vanishes alpha is 0 and gamma
     carries the whole turn about Z."""
@@ -123,11 +125,11 @@ def _pairs(r02, r12, r22, r20, r21, r10, r11) -> tuple[tuple[np.ndarray, np.ndar
     return tuple(out)
 
 
-def zyz_pairs(rotations: npt.ArrayLike, dtype=np.float64) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+def zyz_pairs(rotations: npt.ArrayLike, dtype: type = np.float64) -> Pairs:
     """(cos, sin) pairs of (alpha, beta, gamma) with R_v = Rz(alpha) Ry(beta) Rz(gamma)
     for each rotation (V, 3, 3), as ``sh.rotate_zyz_cs`` takes them, in ``dtype``.
     Built from the matrix entries (no trigonometric calls)."""
-    r = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3).astype(dtype)
+    r: np.ndarray = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3).astype(dtype)
     return _pairs(r[:, 0, 2], r[:, 1, 2], r[:, 2, 2], r[:, 2, 0], r[:, 2, 1], r[:, 1, 0], r[:, 1, 1])
 
 
@@ -168,10 +170,10 @@ def _major(transfer: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(t, (1, 2, 0)).reshape(t.shape[1], -1))
 
 
-def _turned(major: np.ndarray, pairs, channels: int) -> np.ndarray:
+def _turned(major: np.ndarray, pairs: Pairs, channels: int) -> np.ndarray:
     """``major`` (n2, C * V) with vertex v's rows turned by its ``pairs``; overwritten."""
-    tiled = [tuple(np.tile(x, channels) for x in pair) for pair in pairs]
-    return sh.rotate_zyz_major(major, *tiled, by_band=True)
+    a, b, c = (tuple(np.tile(x, channels) for x in pair) for pair in pairs)
+    return sh.rotate_zyz_major(major, a, b, c, by_band=True)  # type: ignore[arg-type]
 
 
 class ShapeTransfers:
@@ -199,7 +201,7 @@ class ShapeTransfers:
             turned = _turned(_major(t.astype(np.float64)), zyz_pairs(np.transpose(f, (0, 2, 1))), self.channels)
             self.local.append(turned.astype(np.float32))
 
-    def blend(self, coefficients: npt.ArrayLike, shown_pairs=None) -> relight.PackedTransfer:
+    def blend(self, coefficients: npt.ArrayLike, shown_pairs: Pairs | None = None) -> relight.PackedTransfer:
         """The transfer for the shape shown: coefficients (S,) over the baked shapes, and
         the shown surface's turn ``shown_pairs`` (``frame_pairs`` of its local frames);
         one baked shape exactly gives its own transfer (``shown_pairs`` may then be None)."""
