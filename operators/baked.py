@@ -1,7 +1,7 @@
 """Which objects hold a bake, and why one cannot be written, relit or exported now.
 
 The leaf of the Blender layer: every operator and the live relight ask here, and it
-imports no other operator module (only ``mesh_io`` and ``shown``), so nothing in the layer imports in
+imports no other operator module (only ``mesh_io``, ``shape_keys`` and ``shown``), so nothing in the layer imports in
 a circle. A problem is data: a ``Problem`` with a ``Kind``, the object's name and a
 sentence for the user. Code decides on the kind; only people read the text.
 """
@@ -12,7 +12,7 @@ import enum
 import numpy as np
 
 from ..prt import frames
-from . import mesh_io, shown
+from . import mesh_io, shape_keys, shown
 
 
 class Kind(enum.Enum):
@@ -80,6 +80,10 @@ def stale_problem(obj):
                                              f"baked with {rec.vertex_count}; re-bake")
     if mesh_io.geometry_hash(obj.data) != rec.geometry_hash:
         return Problem(Kind.STALE, obj.name, f"{obj.name}: the mesh was edited since its bake; re-bake")
+    baked = shape_keys.read_record(rec)
+    changed = shape_keys.edited(obj.data, baked) if baked is not None else ""
+    if changed:
+        return Problem(Kind.STALE, obj.name, f"{obj.name}: {changed} since the bake, which baked each key; re-bake")
     return None
 
 
@@ -95,8 +99,9 @@ def reshaped_problem(obj):
     if not rec.shown_signature:
         return None
     changed = []
-    if shown.same_surface(rec.shown_signature, shown.signature(obj)) is False:
-        changed.append("its modifiers or shape keys")
+    keys_baked = shape_keys.read_record(rec) is not None
+    if shown.same_surface(rec.shown_signature, shown.signature(obj, keys_baked)) is False:
+        changed.append("its modifiers" if keys_baked else "its modifiers or shape keys")
     try:
         baked_at = frames.stretch(mesh_io.bake_matrix(rec))
         if np.abs(frames.stretch(np.array(obj.matrix_world)) - baked_at).max() > 1e-5:

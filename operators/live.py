@@ -22,7 +22,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ..prt import frames, lamps, relight
-from . import lamp_light, lighting, mesh_io, shadows, texel_io
+from . import lamp_light, lighting, mesh_io, shadows, shape_keys, shaped, texel_io
 from .baked import Kind, Problem, baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
@@ -52,6 +52,8 @@ class _Entry:
             count = len(mesh.vertices)
             transfer = mesh_io.read_transfer(mesh, rec.order, rec.channels)
         self.transfer = relight.PackedTransfer(transfer)
+        self.shaped = None if self.texels else shaped.load(mesh)  # a bake of every shape key
+        self._shaped_group = None  # the lights' ray scene with the shape shown
         self.positions = mesh_io.vertex_positions(mesh)
         self.rgba = np.ones((count, 4), dtype=np.float32)
         self.dirty = False
@@ -63,6 +65,8 @@ class _Entry:
     def surface(self, mesh) -> relight.Surface:
         """Albedo, normals in the object's frame (as baked) and the bounced part of the
         transfer; KeyError if the bake stored no albedo (a bake from before lights)."""
+        if self._surface is None and self.shaped is not None:
+            self._surface = self.shaped.surface(mesh_io.read_vectors(mesh, mesh_io.ALBEDO_ATTRIBUTE), make_surface)
         if self._surface is None:
             rec = mesh.prt
             bounced = None
@@ -78,6 +82,37 @@ class _Entry:
             self._surface = make_surface(mesh_io.read_vectors(mesh, mesh_io.NORMAL_ATTRIBUTE),
                                          mesh_io.read_vectors(mesh, mesh_io.ALBEDO_ATTRIBUTE), bounced)
         return self._surface
+
+    def follow_shape(self, obj) -> None:
+        """A bake of every shape key: make the transfer, the surface and the lights' ray
+        scene those of the shape shown, when the keys' values changed since the last."""
+        if self.shaped is None or not self.shaped.update(obj):
+            return
+        self.transfer = self.shaped.transfer
+        self._surface = None
+        self._visibility.clear()
+        self._lamps = (b"", [], False)
+        self._each_lamp.clear()
+        if self._shaped_group is not None:
+            self._shaped_group.close()
+            self._shaped_group = None
+
+    def _group(self, obj, lamps: bool = False):
+        """``shadows.for_object``, with this mesh in the shape shown when its keys were
+        each baked (None where its group cannot be had)."""
+        found = shadows.for_object(obj, lamps=lamps)
+        if found is None or self.shaped is None:
+            return found
+        group, rows, rotation = found
+        if self._shaped_group is None:
+            span = shadows.span_of(obj)
+            positions, normals = self.shaped.shown_world
+            if span is None or span[1] != len(positions):
+                return None
+            self._shaped_group = group.reshaped(span[0], positions, normals)
+            if self.shaped.pure == 0:
+                self._shaped_group.bounce = group.bounce  # the bake's own bounces, of the basis
+        return self._shaped_group, rows, rotation
 
     def write(self, mesh) -> None:
         """The relit colours (``rgba``) into the mesh: its PRT colour attribute, or its
@@ -97,7 +132,7 @@ class _Entry:
         that faces it)."""
         key = local_direction.tobytes()
         if key not in self._visibility:
-            found = shadows.for_object(obj)
+            found = self._group(obj)
             if found is None:
                 return None
             group, rows, bake_rotation = found
@@ -113,7 +148,7 @@ class _Entry:
         traced on the group as baked, kept while the lamps as the object sees them stay
         the same: (lamp lights, Problem or None). Past ``limit`` lamps, the rest go through
         SH probes (``lamp_light.lamp_lights``)."""
-        got = shadows.for_object(obj, lamps=True)
+        got = self._group(obj, lamps=True)
         if got is None:
             return [], Problem(Kind.NO_SHADOWS, obj.name, f"{obj.name}: an object baked with it was removed (or a "
                                                          "scene occluder renamed), so its lamps cannot light it; "
@@ -203,8 +238,8 @@ def _entry(obj, verify=False, writing=True):
     entry = _cache.get(key)
     if entry is not None and entry.dirty:
         entry.dirty = False
-        if len(mesh.vertices) != len(entry.positions) or not np.array_equal(mesh_io.vertex_positions(mesh),
-                                                                              entry.positions):
+        if len(mesh.vertices) != len(entry.positions) or not np.array_equal(
+                mesh_io.vertex_positions(mesh), entry.positions) or (entry.shaped and entry.shaped.keys_edited(mesh)):
             entry = None
             del _cache[key]
     if entry is None:
@@ -276,6 +311,7 @@ def colors_into(entry, obj, light, exposure: float, out: np.ndarray, light_only:
         rotation = object_rotation(obj)
     except ValueError as err:
         return Problem(Kind.BAD_MATRIX, obj.name, f"{obj.name}: {err}")
+    entry.follow_shape(obj)
     directional, surface, problem, near = [], None, None, []
     if light.lights or light.lamps or light_only:
         try:
@@ -391,6 +427,13 @@ def on_light_change(settings, context):
 def on_depsgraph_update(scene, depsgraph):
     if _paused[0]:
         return
+    # Paused inside: a relight that reads a surface anew (a group's ray scene rebuilt)
+    # updates the depsgraph, which must not call this handler again from within.
+    with paused():
+        _on_updates(scene, depsgraph)
+
+
+def _on_updates(scene, depsgraph):
     moved, lamps, world = [], False, False
     for update in depsgraph.updates:
         data = update.id.original if hasattr(update.id, "original") else update.id
@@ -403,7 +446,7 @@ def on_depsgraph_update(scene, depsgraph):
         elif isinstance(data, bpy.types.Object) and data.type == "MESH" and data.data.prt.is_baked:
             if update.is_updated_geometry:
                 _mark_dirty(data.data)
-            if update.is_updated_transform:
+            if update.is_updated_transform or (update.is_updated_geometry and _keys_moved(data)):
                 moved.append(data)
     if world:
         safe_relight(scene, why="the World changed", light_changed=True)
@@ -456,6 +499,17 @@ def lamps_at_rest():
     return None
 
 
+def _keys_moved(obj) -> bool:
+    """Whether ``obj``, baked at every shape key, shows other key values than it was
+    last relit for (a slider, a driver, an animation): not its own colour writes."""
+    if not obj.data.prt.shapes:
+        return False
+    entry = _cache.get(obj.data.as_pointer())
+    if entry is None or entry.shaped is None or entry.shaped.coefficients is None:
+        return True
+    return not np.array_equal(entry.shaped.coefficients_now(obj), entry.shaped.coefficients)
+
+
 def _mark_dirty(mesh) -> None:
     entry = _cache.get(mesh.as_pointer())
     if entry is not None:
@@ -486,7 +540,8 @@ def on_frame_change(scene, depsgraph=None):
     if _paused[0]:
         return
     settings = scene.prt
-    state = (tuple(settings.rotation), settings.strength, settings.exposure, _lamp_state(scene))
+    keys = tuple((o.name, tuple(shape_keys.values(o))) for o in baked_objects(scene) if o.data.prt.shapes)
+    state = (tuple(settings.rotation), settings.strength, settings.exposure, _lamp_state(scene), keys)
     key = scene.as_pointer()
     if _frame_state.get(key) != state:
         _frame_state[key] = state

@@ -109,7 +109,7 @@ def _transformed(points, matrix):
     return np.einsum("vj,ij->vi", points.astype(np.float64), matrix)
 
 
-def _world(obj, mesh, matrix=None):
+def world_surface(obj, mesh, matrix=None):
     """World positions, unit world normals and validity of ``mesh``'s vertices, at the
     object's world matrix (or ``matrix``, 4x4)."""
     world = np.array(obj.matrix_world if matrix is None else matrix, dtype=np.float64)
@@ -157,7 +157,7 @@ def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=N
                              f"{len(mesh.vertices) / len(base.vertices):.0f} shown for each, which Blender "
                              "interpolates); apply_modifiers=True bakes every shown vertex")
             rotation = frames.rotation_part(np.array(obj.matrix_world if matrix is None else matrix))
-            positions, normals, valid = _world(obj, mesh, matrix)
+            positions, normals, valid = world_surface(obj, mesh, matrix)
             faces = triangles(mesh)
             albedo, albedo_notes = albedo_of(obj, mesh, depsgraph)
         finally:
@@ -190,19 +190,76 @@ def write_transfer(mesh, transfer: np.ndarray, albedo: np.ndarray, bounced: np.n
     unit normals baked (V, 3, object frame) as ``_prt_normal``, replacing any earlier
     bake's (including extra coefficients of a higher order)."""
     clear_transfer(mesh)
-    for prefix, part in ((PREFIX, transfer), (BOUNCE_PREFIX, bounced)):
-        if part is None:
-            continue
-        kind = "FLOAT" if part.ndim == 2 else "FLOAT_VECTOR"
-        field = "value" if kind == "FLOAT" else "vector"
-        data = np.ascontiguousarray(part, dtype=np.float32)
-        for j in range(data.shape[1]):
-            attr = mesh.attributes.new(coefficient_name(j, prefix), kind, "POINT")
-            attr.data.foreach_set(field, data[:, j].ravel())
-    for name, values in ((ALBEDO_ATTRIBUTE, albedo), (NORMAL_ATTRIBUTE, normals)):
-        if values is not None:
-            attr = mesh.attributes.new(name, "FLOAT_VECTOR", "POINT")
-            attr.data.foreach_set("vector", np.ascontiguousarray(values, dtype=np.float32).ravel())
+    _write_coefficients(mesh, PREFIX, transfer)
+    _write_coefficients(mesh, BOUNCE_PREFIX, bounced)
+    _write_vectors(mesh, ALBEDO_ATTRIBUTE, albedo)
+    _write_vectors(mesh, NORMAL_ATTRIBUTE, normals)
+
+
+def _write_coefficients(mesh, prefix: str, part: np.ndarray | None) -> None:
+    """One POINT attribute per SH coefficient of ``part`` (V, n2) or (V, n2, 3), named
+    ``prefix`` + its index."""
+    if part is None:
+        return
+    kind = "FLOAT" if part.ndim == 2 else "FLOAT_VECTOR"
+    field = "value" if kind == "FLOAT" else "vector"
+    data = np.ascontiguousarray(part, dtype=np.float32)
+    for j in range(data.shape[1]):
+        attr = mesh.attributes.new(coefficient_name(j, prefix), kind, "POINT")
+        attr.data.foreach_set(field, data[:, j].ravel())
+
+
+def _write_vectors(mesh, name: str, values: np.ndarray | None) -> None:
+    if values is not None:
+        attr = mesh.attributes.new(name, "FLOAT_VECTOR", "POINT")
+        attr.data.foreach_set("vector", np.ascontiguousarray(values, dtype=np.float32).ravel())
+
+
+# Bakes with a shape per shape key: shape j >= 1 beside the basis (the plain ``_prt_``
+# attributes), and every shape's positions, from which the live relight makes its frames.
+SHOWN_ROWS_ATTRIBUTE = "_prt_shown_row"  # INT: the shown vertex each base vertex is (modifiers adding vertices)
+
+
+def shape_prefix(j: int) -> str:
+    """The attribute prefix of baked shape ``j`` >= 1's transfer (``_prt_s01_``)."""
+    return f"{PREFIX}s{j:02d}_"
+
+
+def shape_names(j: int) -> tuple[str, str, str, str]:
+    """(transfer prefix, bounced prefix, normals, positions) attribute names of shape
+    ``j`` (0: the basis, whose transfer, bounced part and normals are the plain ones)."""
+    position = f"{PREFIX}s{j:02d}_position"
+    if j == 0:
+        return PREFIX, BOUNCE_PREFIX, NORMAL_ATTRIBUTE, position
+    prefix = shape_prefix(j)
+    return prefix, prefix + "b", prefix + "normal", position
+
+
+def write_shape(mesh, j: int, transfer, bounced, normals, positions) -> None:
+    """Shape ``j``'s arrays (object frame: transfer (V, n2[, 3]), its bounced part or
+    None, unit normals (V, 3), positions (V, 3)); shape 0's transfer, bounced part and
+    normals are written by ``write_transfer``, only its positions here."""
+    transfer_prefix, bounced_prefix, normal_name, position_name = shape_names(j)
+    if j:
+        _write_coefficients(mesh, transfer_prefix, transfer)
+        _write_coefficients(mesh, bounced_prefix, bounced)
+        _write_vectors(mesh, normal_name, normals)
+    _write_vectors(mesh, position_name, positions)
+
+
+def write_shown_rows(mesh, rows: np.ndarray) -> None:
+    """The shown vertex of each base vertex, where it is not the same index."""
+    attr = mesh.attributes.new(SHOWN_ROWS_ATTRIBUTE, "INT", "POINT")
+    attr.data.foreach_set("value", np.ascontiguousarray(rows, dtype=np.int32))
+
+
+def read_shown_rows(mesh) -> np.ndarray | None:
+    attr = mesh.attributes.get(SHOWN_ROWS_ATTRIBUTE)
+    if attr is None or attr.domain != "POINT" or attr.data_type != "INT":
+        return None
+    out = np.empty(len(mesh.vertices), dtype=np.int32)
+    attr.data.foreach_get("value", out)
+    return out.astype(np.int64)
 
 
 def clear_transfer(mesh) -> None:

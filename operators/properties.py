@@ -63,6 +63,12 @@ BAKE_TARGET_ITEMS = TARGET_ITEMS + [
      "character at its vertices and its floor at its texels, baked together"),
 ]
 
+SHAPE_KEY_ITEMS = [
+    ("EACH", "Each Key", "Bake the basis and every shape key at value 1 alone, so the light follows the keys' "
+     "values live (sliders, drivers, animation): one transfer per key"),
+    ("SHOWN", "Shape Shown", "Bake only the shape shown now; a change of a key's value later is lit as baked"),
+]
+
 ADAPTIVE_DESCRIPTION = (
     "Texel bakes: trace every 8th texel first, then interpolate each texel between them whose neighbours lie on "
     "one smooth surface and agree, and whose own probe of its rays agrees with them (off: every texel traces "
@@ -168,6 +174,9 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
         name="Scene Occluders", default=False,
         description="Let the scene's other visible meshes cast shadows (they are not baked)",
     )
+    bake_shape_keys: EnumProperty(name="Shape Keys", items=SHAPE_KEY_ITEMS, default="EACH",
+                                  description="For meshes with shape keys: bake each key, so the light follows "
+                                              "them, or only the shape shown")
 
 
 class PRT_BakeRecord(bpy.types.PropertyGroup):
@@ -212,6 +221,9 @@ class PRT_BakeRecord(bpy.types.PropertyGroup):
     image: PointerProperty(name="Light Image", type=bpy.types.Image,
                            description="A texel bake's relit light per texel: float, linear, resolution square, in "
                                        "the Colours output's meaning, updated live")
+    shapes: StringProperty(name="Shapes", default="",
+                           description="The shapes baked besides the basis, as JSON: each shape key's name and "
+                                       "fingerprint ('' : one shape baked)")
     group: StringProperty(name="Group", default="",
                           description="The bake's group as JSON: the objects baked together and the occluders, "
                                       "with their world matrices at bake time")

@@ -34,12 +34,14 @@ def _rows(matrix) -> list:
     return [float(x) for row in matrix for x in row]
 
 
-def keep(group_json: str, shadows: sunlight.GroupShadows, objects, rows) -> None:
+def keep(group_json: str, shadows: sunlight.GroupShadows, objects, rows, spans=None) -> None:
     """Keep the ray scene a bake built for its group: ``objects`` and, for each, the
-    scene's rows of the vertices it was written at."""
+    scene's rows of the vertices it was written at, and (``spans``) the (first row,
+    count) of its shown surface, where a vertex bake knows them."""
     key = json.loads(group_json)["key"]
     forget(key)
-    _groups[key] = (shadows, {o.name: r for o, r in zip(objects, rows, strict=True)})
+    _groups[key] = (shadows, {o.name: r for o, r in zip(objects, rows, strict=True)},
+                    {o.name: s for o, s in zip(objects, spans or (), strict=False)})
 
 
 def forget(key=None) -> None:
@@ -112,7 +114,10 @@ def _build(record: dict):
         occ_t = np.concatenate([g[1] + o for g, o in zip(occluders, occ_offsets, strict=False)])
     shadows = sunlight.GroupShadows(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                                     triangles, occ_p, occ_t)
-    return shadows, {o.name: p[3] + offset for o, p, offset in zip(members, parts, offsets[:-1], strict=True)}
+    spans = {o.name: (int(offset), len(p[0])) for o, p, offset in zip(members, parts, offsets[:-1], strict=True)
+             if o.data.prt.target != "TEXELS"}
+    return (shadows, {o.name: p[3] + offset for o, p, offset in zip(members, parts, offsets[:-1], strict=True)},
+            spans)
 
 
 def for_object(obj, lamps: bool = False):
@@ -134,3 +139,13 @@ def for_object(obj, lamps: bool = False):
         forget(record["key"])
         _groups[record["key"]] = entry
     return entry[0], entry[1][obj.name], frames.rotation_part(mesh_io.bake_matrix(rec))
+
+
+def span_of(obj):
+    """(first row, count) of ``obj``'s shown surface in its group's ray scene, or None
+    (not built yet, or a texel bake): where a change of its shape goes."""
+    rec = obj.data.prt
+    if not rec.group:
+        return None
+    entry = _groups.get(json.loads(rec.group)["key"])
+    return None if entry is None else entry[2].get(obj.name)

@@ -72,17 +72,17 @@ def base_rows(keys: np.ndarray, shown) -> np.ndarray | None:
     return rows if np.all(rows >= 0) else None
 
 
-def pose(obj, frame: int) -> str:
+def pose(obj, frame: int, keys: bool = True) -> str:
     """The pose a bake of ``obj`` sees, in words ('' when nothing poses it): the shape
     keys that move it and the armatures bending it, at ``frame``. A later pose is caught
     by ``signature`` (a RESHAPED warning); the record keeps what was baked."""
     parts = []
-    keys = obj.data.shape_keys
-    if keys is not None and len(keys.key_blocks) > 1:
+    blocks = obj.data.shape_keys
+    if keys and blocks is not None and len(blocks.key_blocks) > 1:
         if obj.show_only_shape_key:
             parts.append(f"shape key '{obj.active_shape_key.name}' alone")
         else:
-            moving = [f"'{k.name}' {k.value:.2f}" for k in keys.key_blocks[1:] if k.value != 0.0 and not k.mute]
+            moving = [f"'{k.name}' {k.value:.2f}" for k in blocks.key_blocks[1:] if k.value != 0.0 and not k.mute]
             parts += [f"shape keys {', '.join(moving)}"] if moving else []
     rigs = [m.object.name for m in obj.modifiers if m.type == "ARMATURE" and m.show_viewport and m.object]
     parts += [f"armature '{name}'" for name in rigs]
@@ -146,13 +146,17 @@ def _modifier(obj, mod) -> dict:
     return {"type": mod.type, "settings": settings}
 
 
-def signature(obj) -> str:
+def signature(obj, keys_baked: bool = False) -> str:
     """What decides the surface ``obj`` shows beyond its base mesh, as JSON: the settings
     of every modifier shown in the viewport, in order (an armature's with its rig's pose
-    and place), and the shape keys' values. Compare two with ``same_surface``."""
+    and place), and the shape keys' values; with ``keys_baked`` (a bake of every key,
+    which the relight follows) only which keys there are. Compare two with
+    ``same_surface``."""
     keys = obj.data.shape_keys
     shape_keys = None
-    if keys is not None:
+    if keys is not None and keys_baked:
+        shape_keys = ["each key baked", [k.name for k in keys.key_blocks]]
+    elif keys is not None:
         shape_keys = [obj.show_only_shape_key, obj.active_shape_key_index if obj.show_only_shape_key else -1,
                       [[k.name, round(k.value, 6), k.mute, k.relative_key.name, k.vertex_group]
                        for k in keys.key_blocks]]

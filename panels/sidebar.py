@@ -6,7 +6,7 @@ negative-light readout comes from the lighting module's cache).
 
 import bpy
 
-from ..operators import lighting, live
+from ..operators import lighting, live, shape_keys
 from ..operators.baked import Kind
 
 
@@ -101,12 +101,14 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
             col.operator("prt.lightmap_uv", icon="UV").resolution = settings.bake_resolution
         else:
             layout.prop(settings, "bake_apply_modifiers")
+            if obj is not None and obj.type == "MESH" and obj.data.shape_keys is not None:
+                layout.prop(settings, "bake_shape_keys")
         op = layout.operator("prt.bake", icon="RENDER_STILL")
         op.order, op.rays, op.bounces = settings.bake_order, settings.bake_rays, settings.bake_bounces
         op.effects, op.use_scene_occluders = settings.bake_effects, settings.bake_occluders
         op.apply_modifiers = settings.bake_apply_modifiers and not texels
         op.target, op.resolution, op.uv_map = settings.bake_target, settings.bake_resolution, settings.bake_uv_map
-        op.adaptive = settings.bake_adaptive
+        op.adaptive, op.shape_keys = settings.bake_adaptive, settings.bake_shape_keys
         self._record(layout, context.active_object)
         self._shared(layout, context.scene, context.active_object)
 
@@ -156,6 +158,9 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
             col.label(text=f"{rec.vertex_count:,} vertices, {rec.rays} rays, {rec.seconds:.2f} s, {rec.baked_at}")
         if rec.pose:
             col.label(text=f"Baked in {rec.pose}", icon="ARMATURE_DATA")
+        words = shape_keys.words(rec)
+        if words:
+            col.label(text=words, icon="SHAPEKEY_DATA")
         if rec.shown_vertices > rec.vertex_count:
             col.label(text=f"Baked at {rec.vertex_count:,} of {rec.shown_vertices:,} shown vertices "
                            "(Apply Modifiers bakes them all)", icon="MODIFIER")

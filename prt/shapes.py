@@ -133,16 +133,31 @@ def zyz_pairs(rotations: npt.ArrayLike, dtype: type = np.float64) -> Pairs:
     return _pairs(r[:, 0, 2], r[:, 1, 2], r[:, 2, 2], r[:, 2, 0], r[:, 2, 1], r[:, 1, 0], r[:, 1, 1])
 
 
-def key_coefficients(values: npt.ArrayLike) -> np.ndarray:
-    """Coefficients of the baked shapes (basis, then one per key) for relative shape
-    keys at ``values`` (K,): the shown shape is the basis plus each key's displacement
-    times its value (Blender's relative keys, each baked at value 1 alone with its
-    vertex group and relative key as Blender evaluates them), so c = (1 - sum v, v_1 ..
-    v_K). A muted key's value is 0."""
+def key_coefficients(values: npt.ArrayLike, samples: Sequence[tuple[int, float]]) -> np.ndarray:
+    """Coefficients of the baked shapes for relative shape keys at ``values`` (K,): shape
+    0 is the basis, shape j >= 1 key ``samples[j - 1][0]`` alone at value
+    ``samples[j - 1][1]`` (its vertex group and relative key as Blender evaluates them;
+    value 1, and in-betweens where a key turns the surface far). The shape shown is the
+    basis plus each key's displacement, so its transfer is too: each key's part is the
+    linear blend of its two samples around its value (the basis its sample at 0; past
+    its first or last sample, the nearest segment carried on), less the basis."""
     v = np.asarray(values, dtype=np.float64).ravel()
     if not np.all(np.isfinite(v)):
         raise ValueError("shape key values must be finite")
-    return np.concatenate([[1.0 - v.sum()], v])
+    c = np.zeros(len(samples) + 1)
+    c[0] = 1.0
+    for k in np.flatnonzero(v):
+        own = sorted([(0.0, 0)] + [(float(s), j + 1) for j, (key, s) in enumerate(samples) if key == k])
+        if len(own) < 2:
+            raise ValueError(f"key {k} has a value but no baked shape")
+        at = [s for s, _ in own]
+        i = int(np.clip(np.searchsorted(at, v[k], side="right") - 1, 0, len(own) - 2))
+        (lo, j_lo), (hi, j_hi) = own[i], own[i + 1]
+        t = (v[k] - lo) / (hi - lo)
+        c[j_lo] += 1.0 - t
+        c[j_hi] += t
+        c[0] -= 1.0
+    return c
 
 
 def frame_coefficients(baked: npt.ArrayLike, frame: float) -> np.ndarray | None:

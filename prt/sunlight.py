@@ -38,6 +38,8 @@ class GroupShadows:
         self.positions = p
         self.normals = n
         self.count = len(p)
+        self.triangles = t
+        self._occluders = (occluder_positions, occluder_triangles)
         scene_p, scene_t = p, t
         if occluder_triangles is not None and len(np.asarray(occluder_triangles)):
             occ_p = np.asarray(occluder_positions, dtype=np.float64).reshape(-1, 3)
@@ -132,6 +134,19 @@ class GroupShadows:
             self._gathered.clear()
         self._gathered[key] = (rows, gathered)  # the array kept, so its id is not reused
         return gathered
+
+    def reshaped(self, start: int, positions: npt.ArrayLike, normals: npt.ArrayLike) -> GroupShadows:
+        """The same group with receivers ``start`` .. ``start + len(positions)`` moved to
+        ``positions`` with ``normals`` (one member's surface in another shape, the same
+        triangles), in a ray scene of its own; the bake's bounces are not carried over
+        (they were traced for the shape baked)."""
+        p, n = self.positions.copy(), self.normals.copy()
+        moved = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        if start < 0 or start + len(moved) > self.count:
+            raise ValueError(f"receivers {start} .. {start + len(moved)} are not all in the group of {self.count}")
+        p[start:start + len(moved)] = moved
+        n[start:start + len(moved)] = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        return GroupShadows(p, n, self.triangles, *self._occluders, threads=self.scene.threads)
 
     def close(self) -> None:
         self.scene.close()

@@ -117,12 +117,12 @@ def test_shape_keys_bake_the_pose_shown(scene, capfd):
     key.data.foreach_set("co", (co.reshape(-1, 3) * np.array([1.0, 1.0, 0.2], np.float32)).ravel())
     key.value = 1.0
     scenes.select_only(obj)
-    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED", shape_keys="SHOWN") == {"FINISHED"}
     squashed = _transfer(obj.data, 2)
     assert obj.data.prt.pose == "the pose at frame 1: shape keys 'Squash' 1.00"
     assert "baked in the pose at frame 1: shape keys 'Squash' 1.00 (re-bake for another pose)" in capfd.readouterr().out
     key.value = 0.0
-    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED", shape_keys="SHOWN") == {"FINISHED"}
     assert np.abs(_transfer(obj.data, 2) - squashed).max() > 0.05  # the pose changed the normals
     assert obj.data.prt.pose == ""
 
@@ -149,7 +149,7 @@ def test_a_changed_modifier_shape_key_or_stretch_is_reported_and_undoing_it_clea
     key = obj.shape_key_add(name="Smile")
     key.value = 1.0
     scenes.select_only(obj)
-    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED", shape_keys="SHOWN") == {"FINISHED"}
     assert _reshaped(scene, obj) is None
     obj.rotation_euler = (0.3, 0.2, 1.0)
     obj.location = (1.0, 2.0, 3.0)

@@ -339,7 +339,7 @@ def test_the_bake_record_names_the_pose_it_baked(scene):
     obj.shape_key_add(name="Basis")
     obj.shape_key_add(name="Smile").value = 0.5
     scenes.select_only(obj)
-    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED", shape_keys="SHOWN") == {"FINISHED"}
     assert "Baked in the pose at frame 1: shape keys 'Smile' 0.50" in _bake_labels(obj)
 
 

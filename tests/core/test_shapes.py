@@ -138,9 +138,21 @@ def test_neighbours_are_each_vertexs_first_edge():
 
 
 def test_key_and_frame_coefficients():
-    assert shapes.key_coefficients([0.5, 0.25]).tolist() == [0.25, 0.5, 0.25]
-    assert shapes.key_coefficients([1.0]).tolist() == [0.0, 1.0]
-    assert shapes.key_coefficients([-0.5, 2.0]).tolist() == [-0.5, -0.5, 2.0]
+    ones = [(0, 1.0), (1, 1.0)]
+    assert shapes.key_coefficients([0.5, 0.25], ones).tolist() == [0.25, 0.5, 0.25]
+    assert shapes.key_coefficients([1.0, 0.0], ones).tolist() == [0.0, 1.0, 0.0]
+    assert shapes.key_coefficients([-0.5, 2.0], ones).tolist() == [-0.5, -0.5, 2.0]
+    # Key 0 with an in-between at 1/3 and 2/3: piecewise linear along its samples, each exact.
+    third = np.float32(1 / 3).item()
+    steps = [(0, third), (0, 2 * third), (0, 1.0), (1, 1.0)]
+    assert shapes.key_coefficients([third, 0.0], steps).tolist() == [0.0, 1.0, 0.0, 0.0, 0.0]
+    assert shapes.key_coefficients([0.5, 0.0], steps) == pytest.approx([0.0, 0.5, 0.5, 0.0, 0.0])
+    got = shapes.key_coefficients([0.1, 1.0], steps)
+    assert got == pytest.approx([1.0 - 0.1 / third - 1.0, 0.1 / third, 0.0, 0.0, 1.0])
+    assert shapes.key_coefficients([1.5, 0.0], steps) == pytest.approx([0.0, 0.0, -0.5 / third, 1.0 + 0.5 / third,
+                                                                        0.0])
+    with pytest.raises(ValueError, match="no baked shape"):
+        shapes.key_coefficients([0.0, 0.5], [(0, 1.0)])
     assert shapes.frame_coefficients([1, 6, 11], 6).tolist() == [0.0, 1.0, 0.0]
     assert shapes.frame_coefficients([1, 6, 11], 7).tolist() == pytest.approx([0.0, 0.8, 0.2])
     assert shapes.frame_coefficients([1, 6, 11], 1).tolist() == [1.0, 0.0, 0.0]
