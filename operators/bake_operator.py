@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..prt import bake, raytrace, relight, sh, sunlight, targets
+from ..prt import bake, raytrace, relight, sh, shapes, sunlight, targets
 from . import lamp_light, lighting, lightmap, live, materials, mesh_io, shadows, shape_keys, shown, texel_io
 from .baked import object_mode_poll, write_problem
 from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
@@ -707,14 +707,13 @@ def _in_frame(geom, result_rows, result):
     return transfer, bounced
 
 
-def _shape_arrays(obj, geom, transfer, bounced):
-    """(transfer, bounced, normals, positions) of one baked shape of ``obj``, in its
-    frame (about its origin), float32."""
+def _shape_arrays(geom, transfer, bounced, neighbour):
+    """(transfer, bounced, normals, edges to each vertex's ``neighbour``) of one baked
+    shape, in the object's frame, float32."""
     rows = geom.rows
     normals = (geom.normals[rows] @ geom.rotation).astype(np.float32)
-    origin = np.array(obj.matrix_world, dtype=np.float64)[:3, 3]
-    positions = ((geom.positions[rows] - origin) @ geom.rotation).astype(np.float32)
-    return [transfer, bounced, normals, positions]
+    edges = (shapes.edges_to(geom.positions[rows], neighbour) @ geom.rotation).astype(np.float32)
+    return [transfer, bounced, normals, edges]
 
 
 def _shape_outputs(plans, results, outputs) -> dict:
@@ -724,13 +723,14 @@ def _shape_outputs(plans, results, outputs) -> dict:
     keyed: dict = {}
     for plan, result in zip(plans[1:], results[1:], strict=True):
         index = plan.shape[0]
-        obj = plan.objects[index]
+        mesh = plan.objects[index].data
+        neighbour = shapes.neighbours(mesh_io.edge_vertices(mesh), len(mesh.vertices))
         if index not in keyed:
             basis = plans[0].geoms[index]
             transfer, bounced = outputs[index][0], outputs[index][1]
-            keyed[index] = [_shape_arrays(obj, basis, transfer, bounced)]
+            keyed[index] = [_shape_arrays(basis, transfer, bounced, neighbour)]
         geom = plan.geoms[index]
-        keyed[index].append(_shape_arrays(obj, geom, *_in_frame(geom, plan.picks[index], result)))
+        keyed[index].append(_shape_arrays(geom, *_in_frame(geom, plan.picks[index], result), neighbour))
     for shaped in keyed.values():
         rgb = any(arrays[0].ndim == 3 for arrays in shaped)
         bounced = any(arrays[1] is not None for arrays in shaped)
@@ -781,8 +781,6 @@ def _write_shapes(obj, geom, shaped, shadowed: bool, samples) -> None:
                                shaped[0][2])  # the basis made as rich as its keys
     for j, arrays in enumerate(shaped):
         mesh_io.write_shape(mesh, j, *arrays)
-    if not np.array_equal(geom.rows, np.arange(len(geom.rows))):
-        mesh_io.write_shown_rows(mesh, geom.rows)
     rec = mesh.prt
     rec.channels = 3 if transfer.ndim == 3 else 1
     rec.bounces = max(rec.bounces, 1 if bounced is not None else 0)

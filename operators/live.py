@@ -106,7 +106,7 @@ class _Entry:
         group, rows, rotation = found
         if self._shaped_group is None:
             span = shadows.span_of(obj)
-            positions, normals = self.shaped.shown_world
+            positions, normals = shaped.shown_surface(obj)
             if span is None or span[1] != len(positions):
                 return None
             self._shaped_group = group.reshaped(span[0], positions, normals)

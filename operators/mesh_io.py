@@ -216,9 +216,7 @@ def _write_vectors(mesh, name: str, values: np.ndarray | None) -> None:
 
 
 # Bakes with a shape per shape key: shape j >= 1 beside the basis (the plain ``_prt_``
-# attributes), and every shape's positions, from which the live relight makes its frames.
-SHOWN_ROWS_ATTRIBUTE = "_prt_shown_row"  # INT: the shown vertex each base vertex is (modifiers adding vertices)
-
+# attributes), and every shape's edges, from which the live relight makes its frames.
 
 def shape_prefix(j: int) -> str:
     """The attribute prefix of baked shape ``j`` >= 1's transfer (``_prt_s01_``)."""
@@ -226,40 +224,33 @@ def shape_prefix(j: int) -> str:
 
 
 def shape_names(j: int) -> tuple[str, str, str, str]:
-    """(transfer prefix, bounced prefix, normals, positions) attribute names of shape
-    ``j`` (0: the basis, whose transfer, bounced part and normals are the plain ones)."""
-    position = f"{PREFIX}s{j:02d}_position"
+    """(transfer prefix, bounced prefix, normals, edges) attribute names of shape ``j``
+    (0: the basis, whose transfer, bounced part and normals are the plain ones). The
+    edges: each vertex's edge to its fixed neighbour (``prt.shapes.edges_to``)."""
+    edge = f"{PREFIX}s{j:02d}_edge"
     if j == 0:
-        return PREFIX, BOUNCE_PREFIX, NORMAL_ATTRIBUTE, position
+        return PREFIX, BOUNCE_PREFIX, NORMAL_ATTRIBUTE, edge
     prefix = shape_prefix(j)
-    return prefix, prefix + "b", prefix + "normal", position
+    return prefix, prefix + "b", prefix + "normal", edge
 
 
-def write_shape(mesh, j: int, transfer, bounced, normals, positions) -> None:
+def write_shape(mesh, j: int, transfer, bounced, normals, edges) -> None:
     """Shape ``j``'s arrays (object frame: transfer (V, n2[, 3]), its bounced part or
-    None, unit normals (V, 3), positions (V, 3)); shape 0's transfer, bounced part and
-    normals are written by ``write_transfer``, only its positions here."""
-    transfer_prefix, bounced_prefix, normal_name, position_name = shape_names(j)
+    None, unit normals (V, 3), edges (V, 3)); shape 0's transfer, bounced part and
+    normals are written by ``write_transfer``, only its edges here."""
+    transfer_prefix, bounced_prefix, normal_name, edge_name = shape_names(j)
     if j:
         _write_coefficients(mesh, transfer_prefix, transfer)
         _write_coefficients(mesh, bounced_prefix, bounced)
         _write_vectors(mesh, normal_name, normals)
-    _write_vectors(mesh, position_name, positions)
+    _write_vectors(mesh, edge_name, edges)
 
 
-def write_shown_rows(mesh, rows: np.ndarray) -> None:
-    """The shown vertex of each base vertex, where it is not the same index."""
-    attr = mesh.attributes.new(SHOWN_ROWS_ATTRIBUTE, "INT", "POINT")
-    attr.data.foreach_set("value", np.ascontiguousarray(rows, dtype=np.int32))
-
-
-def read_shown_rows(mesh) -> np.ndarray | None:
-    attr = mesh.attributes.get(SHOWN_ROWS_ATTRIBUTE)
-    if attr is None or attr.domain != "POINT" or attr.data_type != "INT":
-        return None
-    out = np.empty(len(mesh.vertices), dtype=np.int32)
-    attr.data.foreach_get("value", out)
-    return out.astype(np.int64)
+def edge_vertices(mesh) -> np.ndarray:
+    """(E, 2) int64: the two vertices of each edge."""
+    edges = np.empty(len(mesh.edges) * 2, dtype=np.int64)
+    mesh.edges.foreach_get("vertices", edges)
+    return edges.reshape(-1, 2)
 
 
 def clear_transfer(mesh) -> None:

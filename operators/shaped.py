@@ -1,24 +1,20 @@
 """A vertex bake with a shape per shape key, as the live relight holds it.
 
 It keeps every baked shape's transfer (``prt.shapes.ShapeTransfers``, the bounced part
-too) and the keys' positions as baked. On each relight it reads the key values; when
-they differ from the last, it reads the surface Blender shows (positions and normals of
-the evaluated mesh, in the bake's frame, as the bake read them) and makes the transfer,
-the normals and the lights' ray scene of that shape. At a baked shape exactly (the
-basis, or one key at 1) the transfer and normals are that shape's own, bit for bit.
+too), normals and edges. On each relight it reads the key values; when they differ from
+the last, it makes the shape shown from the baked ones alone: the coefficients
+(``prt.shapes.key_coefficients``), the blended normals and edges (the frames the
+transfer is turned into, the normals the lights see) and the blended transfer. Only
+the lights' shadows need Blender's own surface: their ray scene is built from the
+evaluated mesh, when a light asks. At a baked shape exactly (the basis, or one key at a
+baked value) the transfer and normals are that shape's own, bit for bit.
 """
 
 import bpy
 import numpy as np
 
-from ..prt import frames, relight, shapes
+from ..prt import relight, shapes
 from . import mesh_io, shape_keys
-
-
-def _edges(mesh) -> np.ndarray:
-    edges = np.empty(len(mesh.edges) * 2, dtype=np.int64)
-    mesh.edges.foreach_get("vertices", edges)
-    return edges.reshape(-1, 2)
 
 
 class Shaped:
@@ -27,24 +23,22 @@ class Shaped:
     def __init__(self, mesh, order: int, channels: int, baked: dict):
         rec = mesh.prt
         self.samples = shape_keys.samples(baked)
-        self.neighbour = shapes.neighbours(_edges(mesh), len(mesh.vertices))
-        self.rows = mesh_io.read_shown_rows(mesh)
-        transfers, bounced, self.normals, baked_frames = [], [], [], []
+        self.names = baked["names"]
+        transfers, bounced, self.normals, self.edges = [], [], [], []
         for j in range(len(self.samples) + 1):
-            transfer_prefix, bounced_prefix, normal_name, position_name = mesh_io.shape_names(j)
+            transfer_prefix, bounced_prefix, normal_name, edge_name = mesh_io.shape_names(j)
             transfers.append(mesh_io.read_transfer(mesh, order, channels, transfer_prefix))
             if rec.bounces:
                 bounced.append(mesh_io.read_transfer(mesh, order, channels, bounced_prefix))
             self.normals.append(mesh_io.read_vectors(mesh, normal_name))
-            baked_frames.append(shapes.local_frames(mesh_io.read_vectors(mesh, position_name), self.normals[-1],
-                                                    self.neighbour))
-        self.transfers = shapes.ShapeTransfers(transfers, baked_frames)
-        self.bounced = shapes.ShapeTransfers(bounced, baked_frames) if bounced else None
+            self.edges.append(mesh_io.read_vectors(mesh, edge_name))
+        frames = [shapes.local_frames(e, n) for e, n in zip(self.edges, self.normals, strict=True)]
+        self.transfers = shapes.ShapeTransfers(transfers, frames)
+        self.bounced = shapes.ShapeTransfers(bounced, frames) if bounced else None
         self.key_positions = [shape_keys.coordinates(b) for b in shape_keys.key_blocks(mesh)]
         self.coefficients: np.ndarray | None = None
         self.transfer = self.bounced_now = None  # PackedTransfer of the shape shown
         self.normals_now = self.normals[0]
-        self.shown_world = None  # (positions, normals) of every shown vertex, bake frame, for the ray scene
         self.pure = 0  # the baked shape shown exactly, or -1
 
     def keys_edited(self, mesh) -> bool:
@@ -57,7 +51,7 @@ class Shaped:
         """The baked shapes' coefficients for the keys' values shown (the basis alone when
         the keys are no longer those baked: the stale check says so)."""
         values = shape_keys.values(obj)
-        if len(values) != len(shape_keys.read_record(obj.data.prt)["names"]) - 1:
+        if len(values) != len(self.names) - 1:
             return np.eye(len(self.transfers.raw))[0]
         return shapes.key_coefficients(values, self.samples)
 
@@ -69,34 +63,15 @@ class Shaped:
         self.coefficients = c
         used = np.flatnonzero(c)
         self.pure = int(used[0]) if len(used) == 1 and c[used[0]] == 1.0 else -1
-        self.shown_world = self._shown_world(obj)
         pairs = None
         if self.pure >= 0:
             self.normals_now = self.normals[self.pure]
         else:
-            positions, normals = self._in_object_frame(obj, *self.shown_world)
-            self.normals_now = normals
-            pairs = shapes.frame_pairs(positions, normals, self.neighbour)
+            self.normals_now = _blend(self.normals, c)
+            pairs = shapes.frame_pairs(_blend(self.edges, c), self.normals_now)
         self.transfer = self.transfers.blend(c, pairs)
         self.bounced_now = self.bounced.blend(c, pairs) if self.bounced is not None else None
         return True
-
-    def _shown_world(self, obj):
-        """(positions, normals) float64 of every vertex of the surface shown, in the bake's
-        world frame (the object at its bake matrix), normals zero where unusable."""
-        evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
-        positions, normals, valid = mesh_io.world_surface(obj, evaluated, mesh_io.bake_matrix(obj.data.prt))
-        return positions, np.where(valid[:, None], normals, 0.0)
-
-    def _in_object_frame(self, obj, positions, normals):
-        """The base vertices' shown positions and normals, float32, in the object's frame
-        as the bake stored its own."""
-        bake = mesh_io.bake_matrix(obj.data.prt)
-        rotation = frames.rotation_part(bake)
-        rows = self.rows if self.rows is not None else slice(None)
-        p = ((positions[rows] - bake[:3, 3]) @ rotation).astype(np.float32)
-        n = (normals[rows] @ rotation).astype(np.float32)
-        return p, n
 
     def surface(self, albedo, make_surface) -> relight.Surface:
         """The shape shown's ``relight.Surface``, through the live relight's own
@@ -105,6 +80,23 @@ class Shaped:
         if self.bounced_now is None:
             return surface
         return relight.Surface(surface.albedo, surface.normals, self.bounced_now)
+
+
+def _blend(arrays, c) -> np.ndarray:
+    """sum_j c_j arrays[j] over the shapes used, float32."""
+    out = np.zeros_like(arrays[0])
+    for j in np.flatnonzero(c):
+        out += np.float32(c[j]) * arrays[j]
+    return out
+
+
+def shown_surface(obj):
+    """(positions, normals) float64 of every vertex of the surface Blender shows for
+    ``obj``, in the bake's world frame (the object at its bake matrix, as the bake read
+    it), normals zero where unusable: the shape the lights' shadows are traced on."""
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    positions, normals, valid = mesh_io.world_surface(obj, evaluated, mesh_io.bake_matrix(obj.data.prt))
+    return positions, np.where(valid[:, None], normals, 0.0)
 
 
 def load(mesh):

@@ -7,8 +7,10 @@ A shape shown between them is a linear blend of the baked ones with coefficients
 ``c_j`` (``key_coefficients``, ``frame_coefficients``), and so is its light, but for one
 thing: where the surface turns, each baked transfer's lobes point the way that baked
 surface faced. So each is first taken into its vertex's local frame ``F_j`` (tangent
-toward a fixed neighbour, bitangent, normal: columns, object frame), blended there, and
-the blend is turned into the shown surface's frame ``F``:
+along its edge to a fixed neighbour, bitangent, normal: columns, object frame), blended
+there, and the blend is turned into the shown surface's frame ``F``, made from the
+blended normals and edges (the edges are linear in the positions, so theirs is exact;
+the normals' blend, renormalised, is close where each baked shape spans a moderate turn):
 
     T = M(F) sum_j c_j M(F_j^T) T_j        (M: the SH rotation, ``prt.sh``)
 
@@ -32,8 +34,8 @@ import numpy.typing as npt
 
 from . import relight, sh
 
-__all__ = ["local_frames", "frame_pairs", "neighbours", "zyz_pairs", "key_coefficients", "frame_coefficients",
-           "ShapeTransfers"]
+__all__ = ["local_frames", "frame_pairs", "neighbours", "edges_to", "zyz_pairs", "key_coefficients",
+           "frame_coefficients", "ShapeTransfers"]
 
 Pairs = tuple[tuple[np.ndarray, np.ndarray], ...]  # (cos, sin) of alpha, beta, gamma, (V,) each
 _SIN_FLOOR = 1e-9  # below this sin(beta) the ZYZ split is degenerate: alpha taken as 0
@@ -57,20 +59,27 @@ def neighbours(edges: npt.ArrayLike, count: int) -> np.ndarray:
     return out
 
 
-def _columns(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike, dtype: type) -> tuple:
+def edges_to(positions: npt.ArrayLike, neighbour: npt.ArrayLike) -> np.ndarray:
+    """(V, 3) each vertex's edge to its fixed ``neighbour`` (``neighbours``): where its
+    tangent points. Linear in the positions, so a blend of shapes' edges is the blended
+    shape's edge."""
+    p = np.asarray(positions)
+    return p[np.asarray(neighbour, dtype=np.int64)] - p
+
+
+def _columns(edges: npt.ArrayLike, normals: npt.ArrayLike, dtype: type) -> tuple:
     """The frames' columns tangent, bitangent, normal as (3, V) arrays in ``dtype``,
     component by component (no (V, 3, 3) temporaries: the live relight makes them on
     every change of shape); and where a vertex has a normal."""
-    p: np.ndarray = np.ascontiguousarray(np.asarray(positions).reshape(-1, 3).T, dtype=dtype)  # rows: x, y, z
+    e: np.ndarray = np.ascontiguousarray(np.asarray(edges).reshape(-1, 3).T, dtype=dtype)  # rows: x, y, z
     n: np.ndarray = np.ascontiguousarray(np.asarray(normals).reshape(-1, 3).T, dtype=dtype)
     length = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
     has_normal = length > 0.5
     n = np.where(has_normal, n / np.where(has_normal, length, 1.0), np.array([[0.0], [0.0], [1.0]], dtype))
-    t = p[:, np.asarray(neighbour, dtype=np.int64)] - p
-    t -= (t[0] * n[0] + t[1] * n[1] + t[2] * n[2]) * n
+    e_len = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    t = e - (e[0] * n[0] + e[1] * n[1] + e[2] * n[2]) * n
     t_len = np.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
-    scale = np.maximum(np.abs(p).max(axis=0), 1.0)
-    weak = t_len <= 1e-5 * scale if dtype == np.float32 else t_len <= 1e-9 * scale
+    weak = t_len <= (1e-3 if dtype == np.float32 else 1e-6) * e_len  # no edge, or one along the normal
     if np.any(weak):
         nw = n[:, weak]
         axis = np.where(np.abs(nw[0]) < 0.9, np.array([[1.0], [0.0], [0.0]], dtype),
@@ -82,24 +91,22 @@ def _columns(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.Ar
     return t, b, n, has_normal
 
 
-def local_frames(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike) -> np.ndarray:
+def local_frames(edges: npt.ArrayLike, normals: npt.ArrayLike) -> np.ndarray:
     """(V, 3, 3) float64 rotations: per vertex the columns tangent, bitangent, normal
-    (object frame). The tangent is the direction to the vertex's ``neighbour`` made
-    perpendicular to the unit ``normals`` (V, 3); where that fails (no neighbour, or
-    one along the normal) a fixed axis stands in; a vertex without a normal (zero)
-    gets the identity."""
-    t, b, n, has_normal = _columns(positions, normals, neighbour, np.float64)
+    (object frame). The tangent is the vertex's edge to its fixed neighbour
+    (``edges_to``) made perpendicular to the unit ``normals`` (V, 3); where that fails
+    (no edge, or one along the normal) a fixed axis stands in; a vertex without a
+    normal (zero) gets the identity."""
+    t, b, n, has_normal = _columns(edges, normals, np.float64)
     frames = np.stack([t.T, b.T, n.T], axis=2)
     frames[~has_normal] = np.eye(3)
     return frames
 
 
-def frame_pairs(positions: npt.ArrayLike, normals: npt.ArrayLike, neighbour: npt.ArrayLike,
-                dtype: type = np.float32) -> Pairs:
-    """``zyz_pairs(local_frames(positions, normals, neighbour))``, read off the frames'
-    columns without building the matrices: the shown surface's turn, made on every
-    change of shape."""
-    t, b, n, has_normal = _columns(positions, normals, neighbour, dtype)
+def frame_pairs(edges: npt.ArrayLike, normals: npt.ArrayLike, dtype: type = np.float32) -> Pairs:
+    """``zyz_pairs(local_frames(edges, normals))``, read off the frames' columns without
+    building the matrices: the shown surface's turn, made on every change of shape."""
+    t, b, n, has_normal = _columns(edges, normals, dtype)
     t[:, ~has_normal] = np.array([[1.0], [0.0], [0.0]], dtype)  # the identity's columns
     b[:, ~has_normal] = np.array([[0.0], [1.0], [0.0]], dtype)
     return _pairs(n[0], n[1], n[2], t[2], b[2], t[1], b[1])

@@ -127,10 +127,21 @@ def test_blending_is_continuous_in_the_value(scene):
     assert np.abs(_relight(scene, obj)[0] - seen[-1]).max() < 1e-3
 
 
+def _edges(mesh, positions):
+    """Each vertex's edge to the other end of its first edge (lowest edge index)."""
+    pairs = np.empty(len(mesh.edges) * 2, np.int64)
+    mesh.edges.foreach_get("vertices", pairs)
+    pairs = pairs.reshape(-1, 2)
+    neighbour = np.arange(len(mesh.vertices))
+    for a, b in pairs[::-1]:  # the first edge of each vertex written last
+        neighbour[a], neighbour[b] = b, a
+    return positions[neighbour] - positions
+
+
 def test_muted_keys_relative_keys_and_vertex_groups_are_baked_as_blender_evaluates_them(scene):
     """A key limited by a vertex group and a key relative to another are each baked on the
-    shape Blender shows for it alone (its stored positions are Blender's evaluated ones);
-    a muted key lights as if at 0, bit for bit."""
+    shape Blender shows for it alone (its stored edges are those of Blender's evaluated
+    positions); a muted key lights as if at 0, bit for bit."""
     scenes.world_with_hdri(scene, "forest")
     obj, fold = _fold_grid(60, keys=("Fold", "Left"))
     left = obj.data.shape_keys.key_blocks["Left"]
@@ -151,7 +162,7 @@ def test_muted_keys_relative_keys_and_vertex_groups_are_baked_as_blender_evaluat
         obj.data.shape_keys.key_blocks[k].value = 1.0
         bpy.context.view_layer.update()
         shown = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
-        expected = scenes.positions(shown)
+        expected = _edges(obj.data, scenes.positions(shown))
         stored = mesh_io.read_vectors(obj.data, mesh_io.shape_names(j)[3])
         assert np.abs(stored - expected).max() < 1e-6, obj.data.shape_keys.key_blocks[k].name
     moved = scenes.positions(shown)[np.array(front)] - scenes.positions(obj.data)[np.array(front)]
@@ -216,7 +227,7 @@ def test_a_driven_key_is_baked_at_its_own_shape_and_followed_live(scene):
     samples = _operators().shape_keys.read_record(obj.data.prt)["samples"]
     assert samples == [[1, 0.5], [1, 1.0]]  # 45 degrees of turn: an in-between at 0.5
     stored = mesh_io.read_vectors(obj.data, mesh_io.shape_names(2)[3])
-    assert np.abs(stored - _key_co(key)).max() < 1e-6  # the key's own shape, not the driver's value of it
+    assert np.abs(stored - _edges(obj.data, _key_co(key))).max() < 1e-6  # the key's own shape, not the driver's
     driven = _relight(scene, obj)[0]
     obj["amount"] = 0.75
     bpy.context.view_layer.update()

@@ -108,14 +108,14 @@ def test_local_frames_are_right_handed_carry_the_normal_and_turn_with_the_mesh()
     p = rng.standard_normal((30, 3))
     n = random_directions(rng, 30)
     nbr = np.roll(np.arange(30), 1)
-    f = shapes.local_frames(p, n, nbr)
+    f = shapes.local_frames(shapes.edges_to(p, nbr), n)
     assert np.abs(np.einsum("vji,vjk->vik", f, f) - np.eye(3)).max() < 1e-12
     assert np.allclose(np.linalg.det(f), 1.0)
     assert np.abs(f[:, :, 2] - n).max() < 1e-12
     r = _rotations(rng, 1)[0]
-    turned = shapes.local_frames(p @ r.T + 5.0, n @ r.T, nbr)
+    turned = shapes.local_frames(shapes.edges_to(p @ r.T + 5.0, nbr), n @ r.T)
     assert np.abs(turned - np.einsum("ij,vjk->vik", r, f)).max() < 1e-9
-    lonely = shapes.local_frames(p[:3], np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), [0, 1, 2])
+    lonely = shapes.local_frames(np.zeros((3, 3)), np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
     assert np.allclose(lonely[1], np.eye(3)) and np.allclose(np.linalg.det(lonely), 1.0)
 
 
@@ -124,9 +124,9 @@ def test_frame_pairs_are_the_frames_pairs_in_float32():
     p = rng.standard_normal((200, 3))
     n = random_directions(rng, 200)
     n[:3] = [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]]
-    nbr = np.roll(np.arange(200), 1)
-    fast = shapes.frame_pairs(p, n, nbr)
-    slow = shapes.zyz_pairs(shapes.local_frames(p, n, nbr))
+    edges = shapes.edges_to(p, np.roll(np.arange(200), 1))
+    fast = shapes.frame_pairs(edges, n)
+    slow = shapes.zyz_pairs(shapes.local_frames(edges, n))
     for (c1, s1), (c2, s2) in zip(fast, slow, strict=True):
         assert c1.dtype == np.float32
         assert np.abs(c1 - c2).max() < 1e-5 and np.abs(s1 - s2).max() < 1e-5
