@@ -17,8 +17,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..prt import bake, raytrace, relight, sh, shapes, sunlight, targets
-from . import lamp_light, lighting, lightmap, live, materials, mesh_io, shadows, shape_keys, shown, texel_io
+from ..prt import bake, raytrace, relight, sh, sunlight, targets
+from . import lamp_light, lighting, lightmap, live, materials, mesh_io, shadows, shape_bake, shape_keys, shown, texel_io
 from .baked import object_mode_poll, write_problem
 from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
 
@@ -148,7 +148,8 @@ class _Plan:
         self.group, self.rows, self.picks = layout
         self.light = light  # a lighting.SceneLight
         self.record = shadows.new_record(objects, occluders)  # the group, for the lights' shadows later
-        self.shape = (-1, 0, 0.0)  # (object index, key index, value) this plan poses; -1: each as shown
+        self.posed: tuple = ()  # the objects (indices) whose shape this plan gives, of several baked
+        self.sample = None  # which shape: (key index, value), a frame, or None (the basis)
 
     def spans(self):
         """(first row, count) of each object's shown surface in the group, for a vertex
@@ -264,6 +265,14 @@ class PRT_OT_bake(bpy.types.Operator):
     shape_keys: EnumProperty(name="Shape Keys", items=SHAPE_KEY_ITEMS, default="EACH",
                              description="Meshes with shape keys: bake the basis and each key, so the light follows "
                                          "the keys live, or only the shape shown")
+    frame_step: IntProperty(name="Frame Step", default=0, min=0, soft_max=50,
+                            description="Bake the surface shown every this many frames, so the light follows any "
+                                        "animation (armatures, keys, modifiers) between them (0: the frame shown)")
+    frame_start: IntProperty(name="Start Frame", default=0,
+                             description="First frame a frame-step bake bakes (with End Frame below it: the scene's "
+                                         "range)")
+    frame_end: IntProperty(name="End Frame", default=-1,
+                           description="Last frame a frame-step bake bakes (below Start Frame: the scene's range)")
 
     @classmethod
     def poll(cls, context):
@@ -287,46 +296,34 @@ class PRT_OT_bake(bpy.types.Operator):
                                  seed=self.seed, memory_budget=int(self.memory_gib * 2**30))
 
     def _prepare(self, context):
-        """Check everything and read the selection: (plans, notes). The first plan bakes
-        every object as shown (a mesh baked at each shape key at its basis); each other
-        one poses one key of one such mesh alone at value 1 (``_Plan.shape``)."""
+        """Check everything and read the selection: (plans, notes). One plan bakes every
+        object as shown; with shape keys baked each or with ``frame_step``, one plan per
+        shape (``shape_bake``), the first the basis or the first frame."""
         self._check_settings()
         objects, twins, notes = _targets(context, self.single_user)
-        keyed = self._keyed(objects, notes)
-        if not keyed:
-            plan, more = self._read(context, objects, twins, set())
-            return [plan], notes + more
-        names = {o.name for o in keyed}
-        poses = [(-1, 0, 0.0)] + [(objects.index(o), k, 1.0) for o in keyed
-                                  for k in range(1, len(shape_keys.key_blocks(o.data)))]
-        plans = self._read_poses(context, objects, twins, names, keyed, poses, notes)
-        between, words = _in_betweens(plans)
-        self._turn_words = words
-        plans += self._read_poses(context, objects, twins, names, keyed, between, [])
-        plans[1:] = sorted(plans[1:], key=lambda p: p.shape)
-        self._check_shape_memory(plans)
-        return plans, notes
-
-    def _read_poses(self, context, objects, twins, names, keyed, poses, notes) -> list:
-        """A plan per pose (object index, key index, value: that key alone at that value
-        on that object, every other keyed object at its basis; index -1: all at their
-        basis), the first one's notes added to ``notes``."""
-        plans = []
-        with live.paused():
+        if self.frame_step > 0:
+            framed = [i for i, o in enumerate(objects) if self._target_of(o) == "VERTICES"]
+            notes += [f"{o.name}: a texel bake bakes the frame shown" for o in objects if o not in
+                      [objects[i] for i in framed]]
             try:
-                for index, key, value in poses:
-                    pose = {o: (0, 0.0) for o in keyed}
-                    if index >= 0:
-                        pose[objects[index]] = (key, value)
-                    with shape_keys.posed(pose) as held:
-                        context.view_layer.update()
-                        plan, more = self._read(context, objects, twins, names)
-                    plan.shape = (index, key, held[objects[index]] if index >= 0 else 0.0)
-                    plans.append(plan)
-                    notes += more if len(plans) == 1 else []
-            finally:
-                context.view_layer.update()  # the keys as they were, before the live relight wakes
-        return plans
+                frames = shape_bake.frames_to_bake(context.scene, self.frame_start, self.frame_end, self.frame_step)
+            except ValueError as err:
+                raise BakeInputError(str(err)) from err
+            read = functools.partial(self._read, context, objects, twins, set())
+            plans, more = shape_bake.frame_plans(context, read, frames, framed)
+        else:
+            keyed = self._keyed(objects, notes)
+            read = functools.partial(self._read, context, objects, twins, {o.name for o in keyed})
+            if not keyed:
+                plan, more = read()
+                return [plan], notes + more
+            plans, more = shape_bake.key_plans(context, read, objects, keyed)
+        try:
+            shape_bake.check_memory(plans, self.order, self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED"),
+                                    self.memory_gib)
+        except ValueError as err:
+            raise BakeInputError(str(err)) from err
+        return plans, notes + more
 
     def _keyed(self, objects, notes) -> list:
         """The objects whose shape keys are each baked (``shape_keys`` EACH), with notes on
@@ -346,25 +343,6 @@ class PRT_OT_bake(bpy.types.Operator):
             elif not (self.apply_modifiers and obj.modifiers):  # applying them is refused with its own message
                 keyed.append(obj)
         return keyed
-
-    def _check_shape_memory(self, plans) -> None:
-        """BakeInputError when the transfers of every baked shape (kept until all are
-        baked, then stored) would exceed the memory budget."""
-        counts = {}
-        for plan in plans[1:]:
-            index = plan.shape[0]
-            counts[index] = counts.get(index, 1) + 1
-        n2 = self.order ** 2
-        parts = 2 if self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED") else 1
-        vertices = sum(len(plans[0].geoms[i].rows) * shapes_count for i, shapes_count in counts.items())
-        need = vertices * n2 * 3 * 4 * parts  # float32, RGB at most
-        budget = self.memory_gib * 2**30
-        if need > budget:
-            raise BakeInputError(
-                f"Baking each shape key keeps {sum(counts.values())} transfers ({need / 2**30:.2f} GiB at order "
-                f"{self.order}, RGB{' with bounces' if parts == 2 else ''}), over the memory budget of "
-                f"{self.memory_gib:.2f} GiB: raise Memory Budget, lower the order, or bake the shape shown "
-                "(shape_keys='SHOWN')")
 
     def _read(self, context, objects, twins, keyed_names):
         """The plan of one bake of ``objects`` as they are shown now, and its notes; the
@@ -518,23 +496,16 @@ class PRT_OT_bake(bpy.types.Operator):
     def _complete(self, context, plans, notes, job):
         plan, result = plans[0], job.results[0]
         outputs, group_shadows, lamp_words = self._outputs(context, plan, result)
-        keyed = _shape_outputs(plans, job.results, outputs)
+        shaped = shape_bake.outputs(plans, job.results, {i: outputs[i][:2] for i in plan.posed})
         self._write(plan, result, outputs)  # everything is computed: now, and only now, write
-        for index, shaped in keyed.items():
-            own = [(p, r) for p, r in zip(plans[1:], job.results[1:], strict=True) if p.shape[0] == index]
-            _write_shapes(plan.objects[index], plan.geoms[index], shaped, any(r.shadowed for _, r in own),
-                          [p.shape[1:] for p, _ in own])
+        for index, arrays in shaped.items():
+            shape_bake.write(plan.objects[index], arrays, plans, job.results, index)
         if group_shadows is not None:
             shadows.keep(plan.record, group_shadows, plan.objects, plan.rows, plan.spans())
-        if keyed:
-            with live.paused():
-                context.view_layer.update()  # the bake's own writes, spent before the shapes relight
-            done, problems = live.relight_objects(context.scene, [plan.objects[i] for i in keyed])
-            notes += [str(p) for p in problems]
-            for index in keyed:
-                self.report({"INFO"}, _shapes_words(plan.objects[index], plans, job.results, index))
-            for words in self._turn_words:
-                self.report({"INFO"}, words)
+        if shaped:
+            notes += [str(p) for p in shape_bake.relight(context, [plan.objects[i] for i in shaped])]
+            for index in shaped:
+                self.report({"INFO"}, shape_bake.words(plan.objects[index], plans, job.results, index))
         for n in notes:
             self.report({"WARNING"}, n)
         if plan.light.lights:
@@ -550,7 +521,7 @@ class PRT_OT_bake(bpy.types.Operator):
     def execute(self, context):
         try:
             plans, notes = self._prepare(context)
-            job = _Chain([p.group for p in plans], self._settings())
+            job = shape_bake.Chain([p.group for p in plans], self._settings())
             _drive(job, printing=bpy.app.background)
         except (BakeInputError, lighting.LightingError, bake.BakeError, raytrace.RaytraceUnavailable) as err:
             self.report({"ERROR"}, str(err))
@@ -562,7 +533,7 @@ class PRT_OT_bake(bpy.types.Operator):
             return self.execute(context)
         try:
             self._plans, self._notes = self._prepare(context)
-            self._job = _Chain([p.group for p in self._plans], self._settings())
+            self._job = shape_bake.Chain([p.group for p in self._plans], self._settings())
         except (BakeInputError, lighting.LightingError, bake.BakeError, raytrace.RaytraceUnavailable) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -672,129 +643,6 @@ def _summary(name, result, counts, rays):
         rays_text += (f" ({texels - result.interpolated:,} texels traced, {result.interpolated:,} interpolated "
                       "from neighbours that agree)")
     return f"{name}: {result.effects} ({result.reason}); {rays_text} in {result.seconds:.2f} s"
-
-
-class _Chain:
-    """The bakes of several groups (the shapes of meshes baked at each key), one after
-    another, as one job: its steps' progress runs over all of them; ``results`` in order."""
-
-    def __init__(self, groups, settings):
-        self.groups, self.settings = groups, settings
-        self.results: list = []
-        self.seconds: list = []  # wall time of each bake
-        self.rays_traced, self.ray_seconds = 0, 0.0
-
-    def steps(self):
-        for i, group in enumerate(self.groups):
-            job = bake.Bake(group, self.settings)
-            rays, seconds = self.rays_traced, self.ray_seconds
-            started = time.perf_counter()
-            for fraction in job.steps():
-                self.rays_traced, self.ray_seconds = rays + job.rays_traced, seconds + job.ray_seconds
-                yield (i + fraction) / len(self.groups)
-            self.rays_traced, self.ray_seconds = rays + job.rays_traced, seconds + job.ray_seconds
-            self.results.append(job.result)
-            self.seconds.append(time.perf_counter() - started)
-
-
-def _in_frame(geom, result_rows, result):
-    """One object's rows of a bake ``result`` in its own frame, float32: (transfer,
-    bounced part or None)."""
-    transfer = sh.rotate_all(result.transfer[result_rows], geom.rotation.T).astype(np.float32)
-    bounced = None
-    if result.bounced is not None:
-        bounced = sh.rotate_all(result.bounced[result_rows], geom.rotation.T).astype(np.float32)
-    return transfer, bounced
-
-
-def _shape_arrays(geom, transfer, bounced, neighbour):
-    """(transfer, bounced, normals, edges to each vertex's ``neighbour``) of one baked
-    shape, in the object's frame, float32."""
-    rows = geom.rows
-    normals = (geom.normals[rows] @ geom.rotation).astype(np.float32)
-    edges = (shapes.edges_to(geom.positions[rows], neighbour) @ geom.rotation).astype(np.float32)
-    return [transfer, bounced, normals, edges]
-
-
-def _shape_outputs(plans, results, outputs) -> dict:
-    """Per object baked at each key (its index in the group): the arrays of every shape,
-    the basis first, all with as many channels and parts as the richest (a grey shape
-    among RGB ones made RGB; a shape without bounces given a zero bounced part)."""
-    keyed: dict = {}
-    for plan, result in zip(plans[1:], results[1:], strict=True):
-        index = plan.shape[0]
-        mesh = plan.objects[index].data
-        neighbour = shapes.neighbours(mesh_io.edge_vertices(mesh), len(mesh.vertices))
-        if index not in keyed:
-            basis = plans[0].geoms[index]
-            transfer, bounced = outputs[index][0], outputs[index][1]
-            keyed[index] = [_shape_arrays(basis, transfer, bounced, neighbour)]
-        geom = plan.geoms[index]
-        keyed[index].append(_shape_arrays(geom, *_in_frame(geom, plan.picks[index], result), neighbour))
-    for shaped in keyed.values():
-        rgb = any(arrays[0].ndim == 3 for arrays in shaped)
-        bounced = any(arrays[1] is not None for arrays in shaped)
-        for arrays in shaped:
-            if rgb and arrays[0].ndim == 2:
-                arrays[0] = np.repeat(arrays[0][:, :, None], 3, axis=2)
-                arrays[1] = None if arrays[1] is None else np.repeat(arrays[1][:, :, None], 3, axis=2)
-            if bounced and arrays[1] is None:
-                arrays[1] = np.zeros_like(arrays[0])
-    return keyed
-
-
-def _in_betweens(plans) -> tuple[list, list]:
-    """The poses to bake between the basis and each key at 1 where the key turns the
-    surface far: one shape per ``MAX_TURN`` of its normals' turn (99th percentile over
-    the vertices), at most ``MAX_STEPS`` per key; and the words that say so."""
-    poses, words = [], []
-    for plan in plans[1:]:
-        index, key, _ = plan.shape
-        basis, keyed = plans[0].geoms[index], plan.geoms[index]
-        usable = basis.valid[basis.rows] & keyed.valid[keyed.rows]
-        cosine = np.einsum("vi,vi->v", basis.normals[basis.rows][usable], keyed.normals[keyed.rows][usable])
-        turn = float(np.degrees(np.percentile(np.arccos(np.clip(cosine, -1.0, 1.0)), 99))) if cosine.size else 0.0
-        steps = int(min(MAX_STEPS, max(1, np.ceil((turn - TURN_SLACK) / MAX_TURN))))
-        name = f"'{shape_keys.key_blocks(plan.objects[index].data)[key].name}'"
-        if steps > 1:
-            poses += [(index, key, i / steps) for i in range(1, steps)]
-            words.append(f"{name} turns the surface by up to {turn:.0f} deg: baked at "
-                         f"{', '.join(f'{i / steps:.2f}' for i in range(1, steps))} too (a shape per {MAX_TURN:.0f} "
-                         "deg of turn)")
-    return poses, words
-
-
-MAX_TURN = 30.0  # degrees of a key's turn of the normals one baked shape spans; more gets in-betweens
-MAX_STEPS = 6  # shapes baked per key at most
-TURN_SLACK = 1.0  # degrees: a key turning 30.4 deg (a 30 deg fold, rounded) needs no in-between
-
-
-def _write_shapes(obj, geom, shaped, shadowed: bool, samples) -> None:
-    """A mesh baked at each key: every shape's arrays beside the basis's (which
-    ``_write`` stored), the record of its keys and its ``samples`` (key index, value)
-    after the basis, and what its bake record says of them (``shadowed``: some shape's
-    bake traced shadows)."""
-    mesh = obj.data
-    transfer, bounced = shaped[0][0], shaped[0][1]
-    if transfer.ndim == 3 and mesh.prt.channels == 1 or (bounced is not None and not mesh.prt.bounces):
-        mesh_io.write_transfer(mesh, transfer, mesh_io.read_vectors(mesh, mesh_io.ALBEDO_ATTRIBUTE), bounced,
-                               shaped[0][2])  # the basis made as rich as its keys
-    for j, arrays in enumerate(shaped):
-        mesh_io.write_shape(mesh, j, *arrays)
-    rec = mesh.prt
-    rec.channels = 3 if transfer.ndim == 3 else 1
-    rec.bounces = max(rec.bounces, 1 if bounced is not None else 0)
-    rec.shadowed = rec.shadowed or shadowed
-    rec.shapes = shape_keys.record(mesh, samples)
-
-
-def _shapes_words(obj, plans, results, index) -> str:
-    """The report of one mesh's shapes: how many and how long each took."""
-    blocks = shape_keys.key_blocks(obj.data)
-    times = [f"'{blocks[plan.shape[1]].name}' at {plan.shape[2]:.2f} {result.seconds:.2f} s"
-             for plan, result in zip(plans[1:], results[1:], strict=True) if plan.shape[0] == index]
-    return (f"{obj.name}: baked {len(times) + 1} shapes, the basis ({results[0].seconds:.2f} s) and each shape key "
-            f"alone: {', '.join(times)}; the light follows the keys' values live")
 
 
 CLASSES = (PRT_OT_bake,)

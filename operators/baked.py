@@ -80,7 +80,7 @@ def stale_problem(obj):
                                              f"baked with {rec.vertex_count}; re-bake")
     if mesh_io.geometry_hash(obj.data) != rec.geometry_hash:
         return Problem(Kind.STALE, obj.name, f"{obj.name}: the mesh was edited since its bake; re-bake")
-    baked = shape_keys.read_record(rec)
+    baked = shape_keys.keys_record(rec)
     changed = shape_keys.edited(obj.data, baked) if baked is not None else ""
     if changed:
         return Problem(Kind.STALE, obj.name, f"{obj.name}: {changed} since the bake, which baked each key; re-bake")
@@ -99,8 +99,12 @@ def reshaped_problem(obj):
     if not rec.shown_signature:
         return None
     changed = []
-    keys_baked = shape_keys.read_record(rec) is not None
-    if shown.same_surface(rec.shown_signature, shown.signature(obj, keys_baked)) is False:
+    keys_baked = shape_keys.keys_record(rec) is not None
+    baked_frames = shape_keys.frames_baked(rec)
+    if baked_frames is not None:
+        if not baked_frames[0] <= shown.frame_of(obj) <= baked_frames[-1]:
+            changed.append(f"its frame (baked from {baked_frames[0]} to {baked_frames[-1]})")
+    elif shown.same_surface(rec.shown_signature, shown.signature(obj, keys_baked)) is False:
         changed.append("its modifiers" if keys_baked else "its modifiers or shape keys")
     try:
         baked_at = frames.stretch(mesh_io.bake_matrix(rec))

@@ -540,7 +540,8 @@ def on_frame_change(scene, depsgraph=None):
     if _paused[0]:
         return
     settings = scene.prt
-    keys = tuple((o.name, tuple(shape_keys.values(o))) for o in baked_objects(scene) if o.data.prt.shapes)
+    keys = tuple((o.name, tuple(shape_keys.values(o)) if shape_keys.keys_record(o.data.prt) else scene.frame_current)
+                 for o in baked_objects(scene) if o.data.prt.shapes)
     state = (tuple(settings.rotation), settings.strength, settings.exposure, _lamp_state(scene), keys)
     key = scene.as_pointer()
     if _frame_state.get(key) != state:

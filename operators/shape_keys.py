@@ -1,5 +1,6 @@
-"""Shape keys for a bake and for the live relight: which meshes bake a shape per key,
-posing each key alone for the bake, and the key values the relight blends by.
+"""Shape keys and frames for a bake and for the live relight: which meshes bake a shape
+per key, posing each key alone for the bake, the key values (or the frame) the relight
+blends by, and the record of the shapes a mesh holds (``Mesh.prt.shapes``).
 
 A mesh with relative shape keys is baked at its basis and at each key at value 1 with
 the others at 0 (``posed``): Blender evaluates that shape as it evaluates any, with the
@@ -15,6 +16,7 @@ import json
 import numpy as np
 
 KIND = "keys"  # Mesh.prt.shapes["kind"] of a bake with a shape per shape key
+FRAMES = "frames"  # ... and of a bake with a shape per baked frame
 
 
 def key_blocks(mesh) -> list:
@@ -72,15 +74,33 @@ def samples(baked: dict) -> list:
     return [(k - 1, v) for k, v in baked["samples"]]
 
 
+def frames_record(frames) -> str:
+    """``Mesh.prt.shapes`` for a bake at ``frames`` (ascending)."""
+    return json.dumps({"kind": FRAMES, "frames": [int(f) for f in frames]})
+
+
 def read_record(rec) -> dict | None:
-    """The shapes a bake record holds (``record``), or None (one shape baked)."""
+    """The shapes a bake record holds (``record``, ``frames_record``), or None (one
+    shape baked)."""
     if not rec.shapes:
         return None
     try:
         found = json.loads(rec.shapes)
     except ValueError:
         return None
-    return found if isinstance(found, dict) and found.get("kind") == KIND else None
+    return found if isinstance(found, dict) and found.get("kind") in (KIND, FRAMES) else None
+
+
+def keys_record(rec) -> dict | None:
+    """The record of a bake of every shape key, or None."""
+    found = read_record(rec)
+    return found if found is not None and found["kind"] == KIND else None
+
+
+def frames_baked(rec) -> list | None:
+    """The frames a frame-step bake baked, or None."""
+    found = read_record(rec)
+    return found["frames"] if found is not None and found["kind"] == FRAMES else None
 
 
 def words(rec) -> str:
@@ -88,6 +108,9 @@ def words(rec) -> str:
     baked = read_record(rec)
     if baked is None:
         return ""
+    if baked["kind"] == FRAMES:
+        frames = baked["frames"]
+        return f"Baked at {len(frames)} frames, {frames[0]} to {frames[-1]}: the light follows the animation"
     keys = len(baked["names"]) - 1
     between = len(baked["samples"]) - keys
     extra = f" and {between} in-between{'s' if between > 1 else ''}" if between > 0 else ""

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from ..prt import relight, shapes
-from . import mesh_io, shape_keys
+from . import mesh_io, shape_keys, shown
 
 
 class Shaped:
@@ -22,10 +22,11 @@ class Shaped:
 
     def __init__(self, mesh, order: int, channels: int, baked: dict):
         rec = mesh.prt
-        self.samples = shape_keys.samples(baked)
-        self.names = baked["names"]
+        self.frames = baked.get("frames")  # a frame-step bake's frames, or None (shape keys)
+        self.samples = shape_keys.samples(baked) if self.frames is None else []
+        self.names = baked.get("names", [])
         transfers, bounced, self.normals, self.edges = [], [], [], []
-        for j in range(len(self.samples) + 1):
+        for j in range(len(self.frames) if self.frames is not None else len(self.samples) + 1):
             transfer_prefix, bounced_prefix, normal_name, edge_name = mesh_io.shape_names(j)
             transfers.append(mesh_io.read_transfer(mesh, order, channels, transfer_prefix))
             if rec.bounces:
@@ -35,21 +36,29 @@ class Shaped:
         frames = [shapes.local_frames(e, n) for e, n in zip(self.edges, self.normals, strict=True)]
         self.transfers = shapes.ShapeTransfers(transfers, frames)
         self.bounced = shapes.ShapeTransfers(bounced, frames) if bounced else None
-        self.key_positions = [shape_keys.coordinates(b) for b in shape_keys.key_blocks(mesh)]
+        self.key_positions = [] if self.frames is not None else [
+            shape_keys.coordinates(b) for b in shape_keys.key_blocks(mesh)]
         self.coefficients: np.ndarray | None = None
         self.transfer = self.bounced_now = None  # PackedTransfer of the shape shown
         self.normals_now = self.normals[0]
         self.pure = 0  # the baked shape shown exactly, or -1
 
     def keys_edited(self, mesh) -> bool:
-        """Whether a key's positions differ from those this was made with."""
+        """Whether a key's positions differ from those this was made with (a bake of
+        frames holds no keys)."""
+        if self.frames is not None:
+            return False
         now = [shape_keys.coordinates(b) for b in shape_keys.key_blocks(mesh)]
         return len(now) != len(self.key_positions) or any(
             not np.array_equal(a, b) for a, b in zip(now, self.key_positions, strict=True))
 
     def coefficients_now(self, obj) -> np.ndarray:
         """The baked shapes' coefficients for the keys' values shown (the basis alone when
-        the keys are no longer those baked: the stale check says so)."""
+        the keys are no longer those baked: the stale check says so), or for the frame
+        shown (the nearest baked frame outside their range: RESHAPED says so)."""
+        if self.frames is not None:
+            frame = min(max(shown.frame_of(obj), self.frames[0]), self.frames[-1])
+            return shapes.frame_coefficients(self.frames, frame)
         values = shape_keys.values(obj)
         if len(values) != len(self.names) - 1:
             return np.eye(len(self.transfers.raw))[0]

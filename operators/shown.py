@@ -164,6 +164,12 @@ def signature(obj, keys_baked: bool = False) -> str:
                        "shape_keys": shape_keys}, sort_keys=True)
 
 
+def frame_of(obj) -> float:
+    """The frame ``obj`` is shown at (the first scene it is in, subframe included)."""
+    scene = obj.users_scene[0] if obj.users_scene else None
+    return 0.0 if scene is None else scene.frame_current + scene.frame_subframe
+
+
 def same_surface(baked: str, now: str) -> bool | None:
     """Whether two signatures describe the same surface: the same modifiers in the same
     order, equal in every setting both name (another Blender version may list settings

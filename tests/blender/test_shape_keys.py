@@ -293,7 +293,7 @@ def test_a_bake_of_every_key_over_the_memory_budget_is_refused_with_the_figure(s
     scenes.uniform_world(scene)
     obj, _ = _fold_grid(90)
     scenes.select_only(obj)
-    with pytest.raises(RuntimeError, match=r"Baking each shape key keeps 4 transfers \(0\.\d\d GiB") as err:
+    with pytest.raises(RuntimeError, match=r"Baking each shape keeps 4 transfers \(0\.\d\d GiB") as err:
         bpy.ops.prt.bake(order=12, rays=16, memory_gib=0.01)
     assert "shape_keys='SHOWN'" in str(err.value)
     assert not obj.data.prt.is_baked and not [a for a in obj.data.attributes if a.name.startswith("_prt_")]
