@@ -88,7 +88,7 @@ class _Entry:
         scene those of the shape shown, when the keys' values changed since the last."""
         if self.shaped is None or not self.shaped.update(obj):
             return
-        self.transfer = self.shaped.transfer
+        self.transfer = self.shaped.now.transfer
         self._surface = None
         self._visibility.clear()
         self._lamps = (b"", [], False)
@@ -110,7 +110,7 @@ class _Entry:
             if span is None or span[1] != len(positions):
                 return None
             self._shaped_group = group.reshaped(span[0], positions, normals)
-            if self.shaped.pure == 0:
+            if self.shaped.now.pure == 0:
                 self._shaped_group.bounce = group.bounce  # the bake's own bounces, of the basis
         return self._shaped_group, rows, rotation
 

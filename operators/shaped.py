@@ -25,23 +25,19 @@ class Shaped:
         self.frames = baked.get("frames")  # a frame-step bake's frames, or None (shape keys)
         self.samples = shape_keys.samples(baked) if self.frames is None else []
         self.names = baked.get("names", [])
-        transfers, bounced, self.normals, self.edges = [], [], [], []
+        transfers, bounced, normals, edges = [], [], [], []
         for j in range(len(self.frames) if self.frames is not None else len(self.samples) + 1):
             transfer_prefix, bounced_prefix, normal_name, edge_name = mesh_io.shape_names(j)
             transfers.append(mesh_io.read_transfer(mesh, order, channels, transfer_prefix))
             if rec.bounces:
                 bounced.append(mesh_io.read_transfer(mesh, order, channels, bounced_prefix))
-            self.normals.append(mesh_io.read_vectors(mesh, normal_name))
-            self.edges.append(mesh_io.read_vectors(mesh, edge_name))
-        frames = [shapes.local_frames(e, n) for e, n in zip(self.edges, self.normals, strict=True)]
-        self.transfers = shapes.ShapeTransfers(transfers, frames)
-        self.bounced = shapes.ShapeTransfers(bounced, frames) if bounced else None
+            normals.append(mesh_io.read_vectors(mesh, normal_name))
+            edges.append(mesh_io.read_vectors(mesh, edge_name))
+        self.baked = shapes.BakedShapes(transfers, normals, edges, bounced or None)
         self.key_positions = [] if self.frames is not None else [
             shape_keys.coordinates(b) for b in shape_keys.key_blocks(mesh)]
         self.coefficients: np.ndarray | None = None
-        self.transfer = self.bounced_now = None  # PackedTransfer of the shape shown
-        self.normals_now = self.normals[0]
-        self.pure = 0  # the baked shape shown exactly, or -1
+        self.now: shapes.Shown | None = None  # the shape shown, as last made
 
     def keys_edited(self, mesh) -> bool:
         """Whether a key's positions differ from those this was made with (a bake of
@@ -61,7 +57,7 @@ class Shaped:
             return shapes.frame_coefficients(self.frames, frame)
         values = shape_keys.values(obj)
         if len(values) != len(self.names) - 1:
-            return np.eye(len(self.transfers.raw))[0]
+            return np.eye(self.baked.count)[0]
         return shapes.key_coefficients(values, self.samples)
 
     def update(self, obj) -> bool:
@@ -70,33 +66,17 @@ class Shaped:
         if self.coefficients is not None and np.array_equal(c, self.coefficients):
             return False
         self.coefficients = c
-        used = np.flatnonzero(c)
-        self.pure = int(used[0]) if len(used) == 1 and c[used[0]] == 1.0 else -1
-        pairs = None
-        if self.pure >= 0:
-            self.normals_now = self.normals[self.pure]
-        else:
-            self.normals_now = _blend(self.normals, c)
-            pairs = shapes.frame_pairs(_blend(self.edges, c), self.normals_now)
-        self.transfer = self.transfers.blend(c, pairs)
-        self.bounced_now = self.bounced.blend(c, pairs) if self.bounced is not None else None
+        self.now = self.baked.shown(c)
         return True
 
     def surface(self, albedo, make_surface) -> relight.Surface:
         """The shape shown's ``relight.Surface``, through the live relight's own
         ``make_surface`` (so a baked shape's normals are the bake's bits)."""
-        surface = make_surface(self.normals_now, albedo, None)
-        if self.bounced_now is None:
+        assert self.now is not None
+        surface = make_surface(self.now.normals, albedo, None)
+        if self.now.bounced is None:
             return surface
-        return relight.Surface(surface.albedo, surface.normals, self.bounced_now)
-
-
-def _blend(arrays, c) -> np.ndarray:
-    """sum_j c_j arrays[j] over the shapes used, float32."""
-    out = np.zeros_like(arrays[0])
-    for j in np.flatnonzero(c):
-        out += np.float32(c[j]) * arrays[j]
-    return out
+        return relight.Surface(surface.albedo, surface.normals, self.now.bounced)
 
 
 def shown_surface(obj):

@@ -27,6 +27,9 @@ whole rows and each channel's block is a (V, n2) view for the product.
 
 from __future__ import annotations
 
+import concurrent.futures
+import dataclasses
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,7 +38,7 @@ import numpy.typing as npt
 from . import relight, sh
 
 __all__ = ["local_frames", "frame_pairs", "neighbours", "edges_to", "zyz_pairs", "key_coefficients",
-           "frame_coefficients", "ShapeTransfers"]
+           "frame_coefficients", "ShapeTransfers", "BakedShapes", "Shown"]
 
 Pairs = tuple[tuple[np.ndarray, np.ndarray], ...]  # (cos, sin) of alpha, beta, gamma, (V,) each
 _SIN_FLOOR = 1e-9  # below this sin(beta) the ZYZ split is degenerate: alpha taken as 0
@@ -187,15 +190,18 @@ def frame_coefficients(baked: npt.ArrayLike, frame: float) -> np.ndarray | None:
 
 
 def _major(transfer: np.ndarray) -> np.ndarray:
-    """(V, n2[, C]) -> (n2, C * V) coefficient-major, each channel's vertices in a run."""
+    """(V, n2[, C]) -> (n2, C, V) coefficient-major, each channel's vertices in a run."""
     t = transfer if transfer.ndim == 3 else transfer[:, :, None]
-    return np.ascontiguousarray(np.transpose(t, (1, 2, 0)).reshape(t.shape[1], -1))
+    return np.ascontiguousarray(np.transpose(t, (1, 2, 0)))
 
 
-def _turned(major: np.ndarray, pairs: Pairs, channels: int) -> np.ndarray:
-    """``major`` (n2, C * V) with vertex v's rows turned by its ``pairs``; overwritten."""
+def _turned(major: np.ndarray, pairs: Pairs) -> np.ndarray:
+    """``major`` (n2, C, V) C-contiguous with vertex v's rows turned by its ``pairs``
+    ((V,) each); overwritten."""
+    n2, channels, count = major.shape
     a, b, c = (tuple(np.tile(x, channels) for x in pair) for pair in pairs)
-    return sh.rotate_zyz_major(major, a, b, c, by_band=True)  # type: ignore[arg-type]
+    flat = sh.rotate_zyz_major(major.reshape(n2, channels * count), a, b, c, by_band=True)  # type: ignore[arg-type]
+    return flat.reshape(n2, channels, count)
 
 
 class ShapeTransfers:
@@ -215,30 +221,130 @@ class ShapeTransfers:
         self.raw = raw
         self.count = shape[0]
         self.channels = 1 if len(shape) == 2 else shape[2]
-        self.local = []
+        self.local = []  # (n2, C, V) float32 per shape, in the local frames
         for t, f in zip(raw, frames, strict=True):
             f = np.asarray(f, dtype=np.float64)
             if f.shape != (self.count, 3, 3):
                 raise ValueError(f"frames must be ({self.count}, 3, 3), got {f.shape}")
-            turned = _turned(_major(t.astype(np.float64)), zyz_pairs(np.transpose(f, (0, 2, 1))), self.channels)
-            self.local.append(turned.astype(np.float32))
+            self.local.append(_turned(_major(t.astype(np.float64)), zyz_pairs(np.transpose(f, (0, 2, 1))))
+                              .astype(np.float32))
+
+    def pure(self, coefficients: np.ndarray) -> int:
+        """The baked shape the coefficients are exactly (one 1, the rest 0), or -1."""
+        used = np.flatnonzero(coefficients)
+        return int(used[0]) if len(used) == 1 and coefficients[used[0]] == 1.0 else -1
 
     def blend(self, coefficients: npt.ArrayLike, shown_pairs: Pairs | None = None) -> relight.PackedTransfer:
         """The transfer for the shape shown: coefficients (S,) over the baked shapes, and
         the shown surface's turn ``shown_pairs`` (``frame_pairs`` of its local frames);
         one baked shape exactly gives its own transfer (``shown_pairs`` may then be None)."""
+        c = self._checked(coefficients)
+        pure = self.pure(c)
+        if pure >= 0:
+            return relight.PackedTransfer(self.raw[pure])
+        if shown_pairs is None:
+            raise ValueError("a blend of several shapes needs the shown surface's frames")
+        out = np.empty_like(self.local[0])
+        self.blend_into(out, c, shown_pairs, slice(0, self.count))
+        return relight.PackedTransfer.from_major(out.reshape(out.shape[0], -1), self.channels)
+
+    def blend_into(self, out: np.ndarray, c: np.ndarray, pairs: Pairs, rows: slice) -> None:
+        """The turned blend of the vertices ``rows`` into ``out[:, :, rows]`` ((n2, C, V));
+        ``pairs`` are those vertices' own. Chunks of rows may run on threads at once."""
+        acc: np.ndarray | None = None
+        scratch = None
+        for j in np.flatnonzero(c):
+            part = self.local[j][:, :, rows]
+            if acc is None:
+                acc = np.multiply(part, np.float32(c[j]))
+                scratch = np.empty_like(acc)
+            else:
+                np.multiply(part, np.float32(c[j]), out=scratch)
+                acc += scratch
+        assert acc is not None
+        out[:, :, rows] = _turned(acc, pairs)
+
+    def _checked(self, coefficients: npt.ArrayLike) -> np.ndarray:
         c = np.asarray(coefficients, dtype=np.float64).ravel()
         if len(c) != len(self.raw) or not np.all(np.isfinite(c)):
             raise ValueError(f"need {len(self.raw)} finite coefficients, got {c}")
-        used = np.flatnonzero(c)
-        if len(used) == 1 and c[used[0]] == 1.0:
-            return relight.PackedTransfer(self.raw[used[0]])
-        if shown_pairs is None:
-            raise ValueError("a blend of several shapes needs the shown surface's frames")
-        out = np.zeros_like(self.local[0])
-        scratch = np.empty_like(out)
-        for j in used:
-            np.multiply(self.local[j], np.float32(c[j]), out=scratch)
-            out += scratch
-        pairs = tuple((np.asarray(cos, np.float32), np.asarray(sin, np.float32)) for cos, sin in shown_pairs)
-        return relight.PackedTransfer.from_major(_turned(out, pairs, self.channels), self.channels)
+        return c
+
+
+@dataclasses.dataclass(frozen=True)
+class Shown:
+    """The shape shown, made from the baked ones: its ``transfer`` and ``bounced`` part
+    (``relight.PackedTransfer``, bounced None without bounces), its unit ``normals``
+    (V, 3) float32 (object frame: the lights' cosine), and the baked shape it is exactly
+    (``pure``, -1 for a blend)."""
+
+    transfer: relight.PackedTransfer
+    bounced: relight.PackedTransfer | None
+    normals: np.ndarray
+    pure: int
+
+
+class BakedShapes:
+    """Everything a mesh baked at several shapes holds per shape j, object frame: its
+    ``transfers[j]`` (V, n2[, C]), ``bounced[j]`` part (or None), unit ``normals[j]``
+    (V, 3) and ``edges[j]`` (V, 3, ``edges_to``). ``shown(c)`` makes the shape for
+    coefficients c: normals and edges blended, their frames, the transfers blended and
+    turned, in chunks of vertices on ``threads`` threads (numpy releases the GIL)."""
+
+    def __init__(self, transfers: Sequence[npt.ArrayLike], normals: Sequence[npt.ArrayLike],
+                 edges: Sequence[npt.ArrayLike], bounced: Sequence[npt.ArrayLike] | None = None,
+                 threads: int | None = None) -> None:
+        self.normals = [np.asarray(n, dtype=np.float32) for n in normals]
+        self.edges = [np.asarray(e, dtype=np.float32) for e in edges]
+        frames = [local_frames(e, n) for e, n in zip(self.edges, self.normals, strict=True)]
+        self.transfers = ShapeTransfers(transfers, frames)
+        self.bounced = ShapeTransfers(bounced, frames) if bounced else None
+        self.threads = threads or min(os.cpu_count() or 1, 4)
+
+    @property
+    def count(self) -> int:
+        return len(self.normals)
+
+    def shown(self, coefficients: npt.ArrayLike) -> Shown:
+        c = self.transfers._checked(coefficients)
+        pure = self.transfers.pure(c)
+        if pure >= 0:
+            bounced = None if self.bounced is None else relight.PackedTransfer(self.bounced.raw[pure])
+            return Shown(relight.PackedTransfer(self.transfers.raw[pure]), bounced, self.normals[pure], pure)
+        vertices = self.transfers.count
+        normals = np.empty((vertices, 3), dtype=np.float32)
+        parts = [self.transfers] + ([self.bounced] if self.bounced is not None else [])
+        outs = [np.empty_like(part.local[0]) for part in parts]
+
+        def chunk(rows: slice) -> None:
+            n = _blend([x[rows] for x in self.normals], c)
+            length = np.sqrt(np.einsum("vi,vi->v", n, n))
+            n /= np.where(length > 0.0, length, 1.0)[:, None]  # a zero blend stays zero: no light
+            normals[rows] = n
+            pairs = frame_pairs(_blend([x[rows] for x in self.edges], c), n)
+            for part, out in zip(parts, outs, strict=True):
+                part.blend_into(out, c, pairs, rows)
+
+        bounds = np.linspace(0, vertices, self.threads + 1).astype(int)
+        chunks = [slice(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True) if hi > lo]
+        list(_pool(self.threads).map(chunk, chunks))
+        packed = [relight.PackedTransfer.from_major(o.reshape(o.shape[0], -1), part.channels)
+                  for part, o in zip(parts, outs, strict=True)]
+        return Shown(packed[0], packed[1] if len(packed) > 1 else None, normals, -1)
+
+
+def _blend(arrays: Sequence[np.ndarray], c: np.ndarray) -> np.ndarray:
+    """sum_j c_j arrays[j] over the shapes used, float32."""
+    out = np.zeros_like(arrays[0])
+    for j in np.flatnonzero(c):
+        out += np.float32(c[j]) * arrays[j]
+    return out
+
+
+_pools: dict = {}
+
+
+def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
+    if threads not in _pools:
+        _pools[threads] = concurrent.futures.ThreadPoolExecutor(threads, thread_name_prefix="prt-shapes")
+    return _pools[threads]
