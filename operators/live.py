@@ -54,6 +54,7 @@ class _Entry:
         self.transfer = relight.PackedTransfer(transfer)
         self.shaped = None if self.texels else shaped.load(mesh)  # a bake of every shape key
         self._shaped_group = None  # the lights' ray scene with the shape shown
+        self._shadows_behind = False  # the shadows are those of an earlier shape (a first answer)
         self.positions = mesh_io.vertex_positions(mesh)
         self.rgba = np.ones((count, 4), dtype=np.float32)
         self.dirty = False
@@ -84,12 +85,23 @@ class _Entry:
         return self._surface
 
     def follow_shape(self, obj) -> None:
-        """A bake of every shape key: make the transfer, the surface and the lights' ray
-        scene those of the shape shown, when the keys' values changed since the last."""
-        if self.shaped is None or not self.shaped.update(obj):
+        """A bake of several shapes: make the transfer and the surface those of the
+        shape shown, when the keys' values (or the frame) changed since the last; and its
+        lights' shadows, traced on it. In a first answer (a UI session, the shape still
+        moving) the shadows stay those of the last shape at rest, and are traced once it
+        rests (``lamps_at_rest``): a new shape's ray scene costs more than the rest."""
+        if self.shaped is None:
             return
-        self.transfer = self.shaped.now.transfer
-        self._surface = None
+        if self.shaped.update(obj):
+            self.transfer = self.shaped.now.transfer
+            self._surface = None
+            self._shadows_behind = True
+        if not self._shadows_behind:
+            return
+        if _quick[0] and (self._visibility or self._lamps[1]):
+            _rough["since"] = time.monotonic()
+            return
+        self._shadows_behind = False
         self._visibility.clear()
         self._lamps = (b"", [], False)
         self._each_lamp.clear()
@@ -451,12 +463,12 @@ def _on_updates(scene, depsgraph):
     if world:
         safe_relight(scene, why="the World changed", light_changed=True)
     elif lamps and scene.prt.use_sun_lamps:
-        _relight_lamps(scene)
+        _relight_progressive(scene, None, "lamps changed")
     elif moved:
-        safe_relight(scene, moved, why="objects moved")
+        _relight_progressive(scene, moved, "objects moved or changed shape")
 
 
-REST_SECONDS = 0.25  # a lamp unchanged this long is at rest: its light is refined to full quality
+REST_SECONDS = 0.25  # a lamp or a shape unchanged this long is at rest: its light is refined to full quality
 _quick = [False]  # True inside a relight that may give lamps a first answer
 _rough: dict = {"since": 0.0, "scenes": set()}  # when a first answer was last given, and the scenes shown one
 
@@ -468,16 +480,19 @@ def _progressive() -> bool:
     return not bpy.app.background
 
 
-def _relight_lamps(scene) -> None:
-    """A lamp changed: relight, with a first answer for lamps whose full light takes
-    longer (refined by ``lamps_at_rest`` once they rest)."""
+def _relight_progressive(scene, objects, why) -> None:
+    """A lamp changed (``objects`` None), or objects moved or changed shape: relight,
+    with a first answer where the full light takes longer (lamps with extent, the
+    shadows on a new shape), refined by ``lamps_at_rest`` once nothing has changed for
+    ``REST_SECONDS``."""
+    light_changed = objects is None
     if not _progressive():
-        safe_relight(scene, why="lamps changed", light_changed=True)
+        safe_relight(scene, objects, why=why, light_changed=light_changed)
         return
     since = _rough["since"]
     _quick[0] = True
     try:
-        safe_relight(scene, why="lamps changed", light_changed=True)
+        safe_relight(scene, objects, why=why, light_changed=light_changed)
     finally:
         _quick[0] = False
     if _rough["since"] != since:  # some object was given a first answer
@@ -487,8 +502,8 @@ def _relight_lamps(scene) -> None:
 
 
 def lamps_at_rest():
-    """Timer: once no lamp has changed for ``REST_SECONDS``, relight the scenes shown a
-    first answer at full quality. Returns when to look again (None: done)."""
+    """Timer: once no lamp and no shape has changed for ``REST_SECONDS``, relight the
+    scenes shown a first answer at full quality. Returns when to look again (None: done)."""
     waited = time.monotonic() - _rough["since"]
     if waited < REST_SECONDS:
         return REST_SECONDS - waited

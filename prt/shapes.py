@@ -27,9 +27,7 @@ whole rows and each channel's block is a (V, n2) view for the product.
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
-import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -221,13 +219,14 @@ class ShapeTransfers:
         self.raw = raw
         self.count = shape[0]
         self.channels = 1 if len(shape) == 2 else shape[2]
-        self.local = []  # (n2, C, V) float32 per shape, in the local frames
-        for t, f in zip(raw, frames, strict=True):
+        # Every shape in its local frames, (S, n2, C, V) float32 in one block: a blend is
+        # one matrix-vector product over it (BLAS, on every core).
+        self.local = np.empty((len(raw), shape[1], self.channels, self.count), dtype=np.float32)
+        for j, (t, f) in enumerate(zip(raw, frames, strict=True)):
             f = np.asarray(f, dtype=np.float64)
             if f.shape != (self.count, 3, 3):
                 raise ValueError(f"frames must be ({self.count}, 3, 3), got {f.shape}")
-            self.local.append(_turned(_major(t.astype(np.float64)), zyz_pairs(np.transpose(f, (0, 2, 1))))
-                              .astype(np.float32))
+            self.local[j] = _turned(_major(t.astype(np.float64)), zyz_pairs(np.transpose(f, (0, 2, 1))))
 
     def pure(self, coefficients: np.ndarray) -> int:
         """The baked shape the coefficients are exactly (one 1, the rest 0), or -1."""
@@ -244,25 +243,9 @@ class ShapeTransfers:
             return relight.PackedTransfer(self.raw[pure])
         if shown_pairs is None:
             raise ValueError("a blend of several shapes needs the shown surface's frames")
-        out = np.empty_like(self.local[0])
-        self.blend_into(out, c, shown_pairs, slice(0, self.count))
-        return relight.PackedTransfer.from_major(out.reshape(out.shape[0], -1), self.channels)
-
-    def blend_into(self, out: np.ndarray, c: np.ndarray, pairs: Pairs, rows: slice) -> None:
-        """The turned blend of the vertices ``rows`` into ``out[:, :, rows]`` ((n2, C, V));
-        ``pairs`` are those vertices' own. Chunks of rows may run on threads at once."""
-        acc: np.ndarray | None = None
-        scratch = None
-        for j in np.flatnonzero(c):
-            part = self.local[j][:, :, rows]
-            if acc is None:
-                acc = np.multiply(part, np.float32(c[j]))
-                scratch = np.empty_like(acc)
-            else:
-                np.multiply(part, np.float32(c[j]), out=scratch)
-                acc += scratch
-        assert acc is not None
-        out[:, :, rows] = _turned(acc, pairs)
+        blended = (c.astype(np.float32) @ self.local.reshape(len(c), -1)).reshape(self.local.shape[1:])
+        turned = _turned(blended, shown_pairs)
+        return relight.PackedTransfer.from_major(turned.reshape(turned.shape[0], -1), self.channels)
 
     def _checked(self, coefficients: npt.ArrayLike) -> np.ndarray:
         c = np.asarray(coefficients, dtype=np.float64).ravel()
@@ -289,17 +272,16 @@ class BakedShapes:
     ``transfers[j]`` (V, n2[, C]), ``bounced[j]`` part (or None), unit ``normals[j]``
     (V, 3) and ``edges[j]`` (V, 3, ``edges_to``). ``shown(c)`` makes the shape for
     coefficients c: normals and edges blended, their frames, the transfers blended and
-    turned, in chunks of vertices on ``threads`` threads (numpy releases the GIL)."""
+    turned."""
 
     def __init__(self, transfers: Sequence[npt.ArrayLike], normals: Sequence[npt.ArrayLike],
-                 edges: Sequence[npt.ArrayLike], bounced: Sequence[npt.ArrayLike] | None = None,
-                 threads: int | None = None) -> None:
+                 edges: Sequence[npt.ArrayLike], bounced: Sequence[npt.ArrayLike] | None = None) -> None:
         self.normals = [np.asarray(n, dtype=np.float32) for n in normals]
-        self.edges = [np.asarray(e, dtype=np.float32) for e in edges]
-        frames = [local_frames(e, n) for e, n in zip(self.edges, self.normals, strict=True)]
+        edges32 = [np.asarray(e, dtype=np.float32) for e in edges]
+        frames = [local_frames(e, n) for e, n in zip(edges32, self.normals, strict=True)]
         self.transfers = ShapeTransfers(transfers, frames)
         self.bounced = ShapeTransfers(bounced, frames) if bounced else None
-        self.threads = threads or min(os.cpu_count() or 1, 4)
+        self._vectors = np.stack([np.stack(self.normals), np.stack(edges32)], axis=1)  # (S, 2, V, 3)
 
     @property
     def count(self) -> int:
@@ -311,40 +293,11 @@ class BakedShapes:
         if pure >= 0:
             bounced = None if self.bounced is None else relight.PackedTransfer(self.bounced.raw[pure])
             return Shown(relight.PackedTransfer(self.transfers.raw[pure]), bounced, self.normals[pure], pure)
-        vertices = self.transfers.count
-        normals = np.empty((vertices, 3), dtype=np.float32)
-        parts = [self.transfers] + ([self.bounced] if self.bounced is not None else [])
-        outs = [np.empty_like(part.local[0]) for part in parts]
-
-        def chunk(rows: slice) -> None:
-            n = _blend([x[rows] for x in self.normals], c)
-            length = np.sqrt(np.einsum("vi,vi->v", n, n))
-            n /= np.where(length > 0.0, length, 1.0)[:, None]  # a zero blend stays zero: no light
-            normals[rows] = n
-            pairs = frame_pairs(_blend([x[rows] for x in self.edges], c), n)
-            for part, out in zip(parts, outs, strict=True):
-                part.blend_into(out, c, pairs, rows)
-
-        bounds = np.linspace(0, vertices, self.threads + 1).astype(int)
-        chunks = [slice(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True) if hi > lo]
-        list(_pool(self.threads).map(chunk, chunks))
-        packed = [relight.PackedTransfer.from_major(o.reshape(o.shape[0], -1), part.channels)
-                  for part, o in zip(parts, outs, strict=True)]
-        return Shown(packed[0], packed[1] if len(packed) > 1 else None, normals, -1)
-
-
-def _blend(arrays: Sequence[np.ndarray], c: np.ndarray) -> np.ndarray:
-    """sum_j c_j arrays[j] over the shapes used, float32."""
-    out = np.zeros_like(arrays[0])
-    for j in np.flatnonzero(c):
-        out += np.float32(c[j]) * arrays[j]
-    return out
-
-
-_pools: dict = {}
-
-
-def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
-    if threads not in _pools:
-        _pools[threads] = concurrent.futures.ThreadPoolExecutor(threads, thread_name_prefix="prt-shapes")
-    return _pools[threads]
+        s = len(c)
+        normals, edges = (c.astype(np.float32) @ self._vectors.reshape(s, -1)).reshape(self._vectors.shape[1:])
+        length = np.sqrt(np.einsum("vi,vi->v", normals, normals))
+        normals /= np.where(length > 0.0, length, 1.0)[:, None]  # a zero blend stays zero: no light
+        pairs = frame_pairs(edges, normals)
+        transfer = self.transfers.blend(c, pairs)
+        bounced = self.bounced.blend(c, pairs) if self.bounced is not None else None
+        return Shown(transfer, bounced, normals, -1)

@@ -297,3 +297,31 @@ def test_a_bake_of_every_key_over_the_memory_budget_is_refused_with_the_figure(s
         bpy.ops.prt.bake(order=12, rays=16, memory_gib=0.01)
     assert "shape_keys='SHOWN'" in str(err.value)
     assert not obj.data.prt.is_baked and not [a for a in obj.data.attributes if a.name.startswith("_prt_")]
+
+
+def test_in_a_ui_session_a_key_change_keeps_its_shadows_until_the_keys_rest(scene, monkeypatch):
+    """While a slider moves, the sun's shadows stay those of the last shape at rest (a
+    new shape's ray scene costs the most); once the keys rest the relight traces them
+    on the shape shown, and then equals a relight from a fresh read."""
+    live = _operators().live
+    monkeypatch.setattr(live, "_progressive", lambda: True)
+    scenes.world_with_hdri(scene, "forest")
+    scenes.sun_lamp(scene, (1.0, 0.0, 0.4), 5.0)
+    obj, key = _fold_grid(90)
+    key.value = 0.3
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
+    key.value = 0.9
+    bpy.context.view_layer.update()  # the handler: a first answer
+    first = scenes.colors(obj.data).copy()
+    assert bpy.app.timers.is_registered(live.lamps_at_rest)
+    live._rough["since"] -= live.REST_SECONDS
+    assert live.lamps_at_rest() is None
+    rested = scenes.colors(obj.data).copy()
+    monkeypatch.setattr(live, "_progressive", lambda: False)
+    done, _ = live.relight_objects(scene, [obj], verify=True)
+    assert done == [obj.name]
+    assert np.array_equal(scenes.colors(obj.data), rested)
+    assert np.abs(first - rested).max() > 0.05  # the fold's own shadow, traced once at rest
+    if bpy.app.timers.is_registered(live.lamps_at_rest):
+        bpy.app.timers.unregister(live.lamps_at_rest)

@@ -161,10 +161,10 @@ def test_key_and_frame_coefficients():
         shapes.frame_coefficients([3, 1], 2)
 
 
-def test_baked_shapes_in_chunks_on_threads_equal_one_blend():
+def test_baked_shapes_blend_normals_edges_and_transfers_alike():
     """``BakedShapes.shown`` blends normals and edges into the shown frames and turns
-    the transfers in chunks on threads: the same as one blend of the whole, to float32
-    rounding; a pure shape is its own arrays, bounced part included."""
+    the blended transfers into them, the bounced part alike; a pure shape is its own
+    arrays."""
     rng = np.random.default_rng(8)
     count, shapes_count = 301, 3
     normals = [random_directions(rng, count) for _ in range(shapes_count)]
@@ -172,20 +172,19 @@ def test_baked_shapes_in_chunks_on_threads_equal_one_blend():
     transfers = [rng.standard_normal((count, ORDER * ORDER, 3)) for _ in range(shapes_count)]
     bounced = [0.5 * t for t in transfers]
     c = np.array([0.2, 0.5, 0.3])
-    one = shapes.BakedShapes(transfers, normals, edges, bounced, threads=1).shown(c)
-    many = shapes.BakedShapes(transfers, normals, edges, bounced, threads=3).shown(c)
+    many = shapes.BakedShapes(transfers, normals, edges, bounced).shown(c)
     n = sum(w * x for w, x in zip(c, normals, strict=True))
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     assert np.abs(many.normals - n).max() < 1e-6
     frames = shapes.local_frames(sum(w * x for w, x in zip(c, edges, strict=True)), n)
     alone = shapes.ShapeTransfers(transfers, [shapes.local_frames(e, x) for e, x in zip(edges, normals, strict=True)])
     reference = alone.blend(c, shapes.zyz_pairs(frames))
-    for got in (one, many):
+    for got in (many,):
         assert got.pure == -1
         for ch in range(3):
             assert np.abs(got.transfer.blocks[ch] - reference.blocks[ch]).max() < 1e-5
             assert np.abs(got.bounced.blocks[ch] - 0.5 * reference.blocks[ch]).max() < 1e-5
-    exact = shapes.BakedShapes(transfers, normals, edges, bounced, threads=3).shown([0.0, 1.0, 0.0])
+    exact = shapes.BakedShapes(transfers, normals, edges, bounced).shown([0.0, 1.0, 0.0])
     assert exact.pure == 1
     assert np.array_equal(exact.transfer.blocks[0], transfers[1][:, :, 0].astype(np.float32))
     assert np.array_equal(exact.normals, normals[1].astype(np.float32))
