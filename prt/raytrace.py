@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["RayScene", "RaytraceUnavailable", "EPSILON", "default_threads"]
+__all__ = ["RayScene", "SplitScene", "RaytraceUnavailable", "EPSILON", "default_threads"]
 
 EPSILON = 2e-5          # origin offset, in scene diagonals
 RAYS_PER_TASK = 1 << 16  # embreex has a per-call cost; this amortises it
@@ -49,9 +49,12 @@ def default_threads() -> int:
 
 class RayScene:
     """Triangles (F, 3) indexing positions (P, 3), world space; non-finite vertices and
-    out-of-range or repeated-corner triangles are left out."""
+    out-of-range or repeated-corner triangles are left out. ``frame`` (centre (3,),
+    scale): normalise by it instead of the triangles' own bounds (scenes queried
+    together must share one)."""
 
-    def __init__(self, positions: npt.ArrayLike, triangles: npt.ArrayLike, threads: int | None = None) -> None:
+    def __init__(self, positions: npt.ArrayLike, triangles: npt.ArrayLike, threads: int | None = None,
+                 frame: tuple[np.ndarray, float] | None = None) -> None:
         rtcore_scene, triangle_mesh = _embreex()
         p = np.asarray(positions, dtype=np.float64)
         t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
@@ -60,9 +63,12 @@ class RayScene:
         finite = np.all(np.isfinite(p), axis=1)
         if not finite.any():
             raise ValueError("positions has no finite vertex")
-        lo, hi = p[finite].min(axis=0), p[finite].max(axis=0)
-        self.center = (lo + hi) / 2.0
-        self.scale = float(np.linalg.norm(hi - lo)) or 1.0
+        if frame is None:
+            lo, hi = p[finite].min(axis=0), p[finite].max(axis=0)
+            self.center = (lo + hi) / 2.0
+            self.scale = float(np.linalg.norm(hi - lo)) or 1.0
+        else:
+            self.center, self.scale = np.asarray(frame[0], dtype=np.float64), float(frame[1])
         keep = np.all((t >= 0) & (t < len(p)), axis=1)
         keep[keep] &= np.all(finite[t[keep]], axis=1)
         keep &= (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
@@ -140,6 +146,46 @@ class RayScene:
         tri = np.full(n, -1, dtype=np.int64)
         tri[hit] = self.triangle_ids[prim[hit]]
         return tri, found["u"], found["v"]
+
+
+class SplitScene:
+    """Occlusion by two ray scenes in one frame, as if one: a ``still`` part (kept, and
+    not closed here) and a ``moving`` part (a mesh's triangles that changed shape). A
+    new shape then builds only its moving triangles: embreex takes about 0.75 us per
+    triangle to take a mesh in and 0.4 us to build its tree, so a whole 200,000-triangle
+    group costs a quarter of a second."""
+
+    def __init__(self, still: RayScene, moving: RayScene) -> None:
+        if not (np.array_equal(still.center, moving.center) and still.scale == moving.scale):
+            raise ValueError("the two parts of a split scene must share one frame")
+        self.still, self.moving = still, moving
+        self.center, self.scale, self.threads = still.center, still.scale, still.threads
+
+    @property
+    def empty(self) -> bool:
+        return self.still.empty and self.moving.empty
+
+    def normalise(self, points: np.ndarray) -> np.ndarray:
+        return self.still.normalise(points)
+
+    def origins(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        return self.still.origins(positions, normals)
+
+    def map(self, fn: Callable[[_T], _R], items: Iterable[_T]) -> list[_R]:
+        return self.moving.map(fn, items)
+
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray | None = None) -> np.ndarray:
+        """(N,) bool: whether each ray hits either part (the moving part asked only for
+        the rays the still part lets through)."""
+        blocked = self.still.occluded(origins, dirs, reach)
+        through = np.flatnonzero(~blocked)
+        if through.size:
+            blocked[through] = self.moving.occluded(origins[through], dirs[through],
+                                                    None if reach is None else np.asarray(reach)[through])
+        return blocked
+
+    def close(self) -> None:
+        self.moving.close()
 
 
 def _rays(origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

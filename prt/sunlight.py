@@ -29,7 +29,7 @@ class GroupShadows:
 
     def __init__(self, positions: npt.ArrayLike, normals: npt.ArrayLike, triangles: npt.ArrayLike,
                  occluder_positions: npt.ArrayLike | None = None, occluder_triangles: npt.ArrayLike | None = None,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, scene: raytrace.RayScene | raytrace.SplitScene | None = None) -> None:
         p = np.asarray(positions, dtype=np.float64)
         n = np.asarray(normals, dtype=np.float64)
         t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
@@ -39,13 +39,9 @@ class GroupShadows:
         self.normals = n
         self.count = len(p)
         self.triangles = t
+        self._stills: dict = {}  # still parts of split scenes, by which triangles moved (``reshaped``)
         self._occluders = (occluder_positions, occluder_triangles)
-        scene_p, scene_t = p, t
-        if occluder_triangles is not None and len(np.asarray(occluder_triangles)):
-            occ_p = np.asarray(occluder_positions, dtype=np.float64).reshape(-1, 3)
-            scene_p = np.concatenate([p, occ_p])
-            scene_t = np.concatenate([t, np.asarray(occluder_triangles, dtype=np.int64).reshape(-1, 3) + len(p)])
-        self.scene = raytrace.RayScene(scene_p, scene_t, threads=threads)
+        self.scene = scene if scene is not None else raytrace.RayScene(*self._everything(p), threads=threads)
         usable = np.all(np.isfinite(p), axis=1) & (np.linalg.norm(n, axis=1) > 0.5)
         self.usable = usable
         self.origins = self.scene.origins(np.where(usable[:, None], p, 0.0), n)
@@ -135,18 +131,51 @@ class GroupShadows:
         self._gathered[key] = (rows, gathered)  # the array kept, so its id is not reused
         return gathered
 
+    def _everything(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(positions, triangles) of the whole ray scene: receivers then occluders."""
+        occ_p, occ_t = self._occluders
+        if occ_t is None or not len(np.asarray(occ_t)):
+            return positions, self.triangles
+        occ_p = np.asarray(occ_p, dtype=np.float64).reshape(-1, 3)
+        return (np.concatenate([positions, occ_p]),
+                np.concatenate([self.triangles, np.asarray(occ_t, dtype=np.int64).reshape(-1, 3) + len(positions)]))
+
     def reshaped(self, start: int, positions: npt.ArrayLike, normals: npt.ArrayLike) -> GroupShadows:
         """The same group with receivers ``start`` .. ``start + len(positions)`` moved to
         ``positions`` with ``normals`` (one member's surface in another shape, the same
-        triangles), in a ray scene of its own; the bake's bounces are not carried over
-        (they were traced for the shape baked)."""
+        triangles). Where under half the triangles moved, its ray scene is split: the
+        triangles that kept their corners in a still part, built once for each set of
+        moved triangles and kept, and the moved ones built anew (``raytrace.SplitScene``).
+        The bake's bounces are not carried over (they were traced for the shape baked)."""
         p, n = self.positions.copy(), self.normals.copy()
         moved = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         if start < 0 or start + len(moved) > self.count:
             raise ValueError(f"receivers {start} .. {start + len(moved)} are not all in the group of {self.count}")
         p[start:start + len(moved)] = moved
         n[start:start + len(moved)] = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-        return GroupShadows(p, n, self.triangles, *self._occluders, threads=self.scene.threads)
+        changed = np.zeros(self.count, dtype=bool)
+        changed[start:start + len(moved)] = np.any(self.positions[start:start + len(moved)] != moved, axis=1)
+        moving = changed[self.triangles].any(axis=1)
+        if moving.mean() > 0.5 or self.scene.empty:
+            return GroupShadows(p, n, self.triangles, *self._occluders, threads=self.scene.threads)
+        frame = (self.scene.center, self.scene.scale)
+        key = np.packbits(moving).tobytes()
+        still = self._stills.get(key)
+        if still is None:
+            everything, triangles = self._everything(self.positions)
+            keep = np.concatenate([~moving, np.ones(len(triangles) - len(moving), dtype=bool)])
+            still = raytrace.RayScene(everything, triangles[keep], threads=self.scene.threads, frame=frame)
+            for old in list(self._stills)[:-1]:  # keep two: a slider's drag and the last other
+                self._stills.pop(old).close()
+            self._stills[key] = still
+        corners = self.triangles[moving]
+        used = np.zeros(self.count, dtype=bool)
+        used[corners.ravel()] = True  # only the moving triangles' corners: embreex takes in every vertex given
+        part = raytrace.RayScene(p[used], (np.cumsum(used) - 1)[corners], threads=self.scene.threads, frame=frame)
+        return GroupShadows(p, n, self.triangles, *self._occluders, scene=raytrace.SplitScene(still, part))
 
     def close(self) -> None:
         self.scene.close()
+        for still in self._stills.values():
+            still.close()
+        self._stills.clear()

@@ -25,9 +25,12 @@ CHANGES = 24
 KEYS = 4
 
 
-def _scene(extraction):
+def _scene(extraction, local=False):
     """The UV sphere with ``KEYS`` keys, each bulging a side by up to 0.15 (normals
-    turned under 30 degrees: one baked shape per key), baked at order 5 with shadows."""
+    turned under 30 degrees: one baked shape per key), baked at order 5 with shadows.
+    Each key moves the hemisphere around its side (every vertex moves: the hard case),
+    or with ``local`` the cap within 37 degrees of it (a tenth of the sphere each, as a
+    face's keys move a part of it)."""
     import bpy
 
     import demo
@@ -45,7 +48,8 @@ def _scene(extraction):
     co = scenes.positions(obj.data).astype(np.float64)
     for k in range(KEYS):
         side = np.array([np.cos(k * np.pi / 2), np.sin(k * np.pi / 2), 0.0])
-        reach = np.clip(co @ side, 0.0, None) ** 4 * 0.15
+        along = co @ side
+        reach = (np.clip((along - 0.8) / 0.2, 0.0, None) ** 2 if local else np.clip(along, 0.0, None) ** 4) * 0.15
         key = obj.shape_key_add(name=f"Bulge {k}")
         key.data.foreach_set("co", (co * (1.0 + reach[:, None])).astype(np.float32).ravel())
         key.value = 0.5
@@ -144,6 +148,10 @@ def main():
     figures["sun_first_answer_ms"], figures["sun_at_rest_ms"] = first_answers(obj)
     figures["sun_turn_ms"] = float(np.median(time_turns(scene)))
     figures["raw_build_ms"], figures["raw_trace_ms"], figures["sun_rays"] = raw_shadows(obj, scene)
+    scene, obj, _ = _scene("AUTO", local=True)
+    figures["local_sun_key_change_ms"] = float(np.median(time_key_changes(obj)))
+    moving = sys.modules["prt_bake"].operators.live._cache[obj.data.as_pointer()]._shaped_group.scene.moving
+    figures["local_moving_triangles"] = len(moving.triangles)
     print(f"shape keys, {figures['vertices']:,} vertices, order 5, {KEYS} keys active ({figures['shapes']} shapes "
           f"baked in {figures['bake_seconds']:.1f} s): a key change relights in {figures['sh_key_change_ms']:.1f} ms "
           f"with SH light only (aim <= 30, goal 15; the blend alone {figures['sh_blend_alone_ms']:.1f} ms, a turn of "
@@ -152,7 +160,9 @@ def main():
           f"ms with the shadows of the shape last at rest and {figures['sun_at_rest_ms']:.1f} ms once the keys rest "
           f"(raw embreex builds the new shape's ray scene in "
           f"{figures['raw_build_ms']:.1f} ms and traces one sun's {figures['sun_rays']:,} rays in "
-          f"{figures['raw_trace_ms']:.1f} ms; a turn {figures['sun_turn_ms']:.1f} ms)")
+          f"{figures['raw_trace_ms']:.1f} ms; a turn {figures['sun_turn_ms']:.1f} ms); with keys that each move a "
+          f"tenth of the sphere, {figures['local_sun_key_change_ms']:.1f} ms with the suns (the still triangles' "
+          f"scene kept, {figures['local_moving_triangles']:,} moving ones built anew)")
     provenance.write("shape_keys_bench", figures)
 
 
