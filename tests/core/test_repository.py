@@ -115,11 +115,12 @@ def test_a_cycle_is_found(tree):
 
 
 def test_the_baked_module_is_a_leaf():
-    """operators/baked.py imports no other operator module but the mesh glue (mesh_io
-    and the shown surface under it, which imports no operator module)."""
-    assert import_graph(ROOT)["operators.shown"] <= {"prt"} | {m for m in import_graph(ROOT) if m.startswith("prt.")}
-    assert import_graph(ROOT)["operators.baked"] <= {"operators.mesh_io", "operators.shown", "prt"} | {
-        m for m in import_graph(ROOT) if m.startswith("prt.")}
+    """operators/baked.py imports no other operator module but the mesh glue (mesh_io,
+    the shown surface and the shape keys under it, which import no operator module)."""
+    graph = import_graph(ROOT)
+    core = {"prt"} | {m for m in graph if m.startswith("prt.")}
+    assert graph["operators.shown"] <= core and graph["operators.shape_keys"] <= core
+    assert graph["operators.baked"] <= {"operators.mesh_io", "operators.shown", "operators.shape_keys"} | core
 
 
 def _bpy_importers(root):
