@@ -177,6 +177,9 @@ class PRT_SceneSettings(bpy.types.PropertyGroup):
     bake_shape_keys: EnumProperty(name="Shape Keys", items=SHAPE_KEY_ITEMS, default="EACH",
                                   description="For meshes with shape keys: bake each key, so the light follows "
                                               "them, or only the shape shown")
+    bake_frame_step: IntProperty(name="Frame Step", default=0, min=0, soft_max=50,
+                                 description="Bake the surface shown every this many frames of the scene's range, "
+                                             "so the light follows any animation between them (0: the frame shown)")
 
 
 class PRT_BakeRecord(bpy.types.PropertyGroup):

@@ -102,13 +102,17 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         else:
             layout.prop(settings, "bake_apply_modifiers")
             if obj is not None and obj.type == "MESH" and obj.data.shape_keys is not None:
-                layout.prop(settings, "bake_shape_keys")
+                row = layout.row()
+                row.active = settings.bake_frame_step == 0
+                row.prop(settings, "bake_shape_keys")
+            layout.prop(settings, "bake_frame_step")
         op = layout.operator("prt.bake", icon="RENDER_STILL")
         op.order, op.rays, op.bounces = settings.bake_order, settings.bake_rays, settings.bake_bounces
         op.effects, op.use_scene_occluders = settings.bake_effects, settings.bake_occluders
         op.apply_modifiers = settings.bake_apply_modifiers and not texels
         op.target, op.resolution, op.uv_map = settings.bake_target, settings.bake_resolution, settings.bake_uv_map
         op.adaptive, op.shape_keys = settings.bake_adaptive, settings.bake_shape_keys
+        op.frame_step = settings.bake_frame_step if not texels else 0
         self._record(layout, context.active_object)
         self._shared(layout, context.scene, context.active_object)
 

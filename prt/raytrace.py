@@ -155,15 +155,15 @@ class SplitScene:
     triangle to take a mesh in and 0.4 us to build its tree, so a whole 200,000-triangle
     group costs a quarter of a second."""
 
-    def __init__(self, still: RayScene, moving: RayScene) -> None:
-        if not (np.array_equal(still.center, moving.center) and still.scale == moving.scale):
+    def __init__(self, still: RayScene, moving: RayScene | None) -> None:
+        if moving is not None and not (np.array_equal(still.center, moving.center) and still.scale == moving.scale):
             raise ValueError("the two parts of a split scene must share one frame")
         self.still, self.moving = still, moving
         self.center, self.scale, self.threads = still.center, still.scale, still.threads
 
     @property
     def empty(self) -> bool:
-        return self.still.empty and self.moving.empty
+        return self.still.empty and (self.moving is None or self.moving.empty)
 
     def normalise(self, points: np.ndarray) -> np.ndarray:
         return self.still.normalise(points)
@@ -172,20 +172,21 @@ class SplitScene:
         return self.still.origins(positions, normals)
 
     def map(self, fn: Callable[[_T], _R], items: Iterable[_T]) -> list[_R]:
-        return self.moving.map(fn, items)
+        return (self.moving or self.still).map(fn, items)
 
     def occluded(self, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray | None = None) -> np.ndarray:
         """(N,) bool: whether each ray hits either part (the moving part asked only for
         the rays the still part lets through)."""
         blocked = self.still.occluded(origins, dirs, reach)
         through = np.flatnonzero(~blocked)
-        if through.size:
+        if through.size and self.moving is not None:
             blocked[through] = self.moving.occluded(origins[through], dirs[through],
                                                     None if reach is None else np.asarray(reach)[through])
         return blocked
 
     def close(self) -> None:
-        self.moving.close()
+        if self.moving is not None:
+            self.moving.close()
 
 
 def _rays(origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -168,10 +168,13 @@ class GroupShadows:
             for old in list(self._stills)[:-1]:  # keep two: a slider's drag and the last other
                 self._stills.pop(old).close()
             self._stills[key] = still
-        corners = self.triangles[moving]
-        used = np.zeros(self.count, dtype=bool)
-        used[corners.ravel()] = True  # only the moving triangles' corners: embreex takes in every vertex given
-        part = raytrace.RayScene(p[used], (np.cumsum(used) - 1)[corners], threads=self.scene.threads, frame=frame)
+        part = None  # nothing moved: the still part is all of it
+        if moving.any():
+            corners = self.triangles[moving]
+            used = np.zeros(self.count, dtype=bool)
+            used[corners.ravel()] = True  # only the moving triangles' corners: embreex takes in every vertex given
+            part = raytrace.RayScene(p[used], (np.cumsum(used) - 1)[corners], threads=self.scene.threads,
+                                     frame=frame)
         return GroupShadows(p, n, self.triangles, *self._occluders, scene=raytrace.SplitScene(still, part))
 
     def close(self) -> None:

@@ -196,3 +196,18 @@ def test_ten_frames_of_a_30k_vertex_mesh_at_order_5_fit_the_blend_and_reopen(sce
     print(f"10 frames of {len(grid.data.vertices):,} vertices at order 5, grey: {path.stat().st_size / 2**20:.1f} MiB "
           f"file, {per_frame / 2**20:.2f} MiB per frame ({per_frame / len(grid.data.vertices):.0f} bytes per vertex)")
     assert 0.8 < per_frame / (len(grid.data.vertices) * (25 + 6) * 4) < 1.2  # transfer, normal, edge: float32
+
+
+def test_undo_takes_a_frame_bake_away(scene):
+    scenes.uniform_world(scene)
+    column, _ = _bending_column(scene)
+    scenes.select_only(column)
+    bpy.ops.ed.undo_push(message="Before")
+    assert bpy.ops.prt.bake("EXEC_DEFAULT", True, order=2, rays=8, frame_step=10) == {"FINISHED"}
+    assert bpy.data.objects["Column"].data.attributes.get("_prt_s01_edge") is not None
+    with bpy.context.temp_override(window=bpy.context.window_manager.windows[0]):
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+    mesh = bpy.data.objects["Column"].data
+    assert not mesh.prt.is_baked and not mesh.prt.shapes
+    assert not [a.name for a in mesh.attributes if a.name.startswith("_prt_")]
+    assert bpy.context.scene.frame_current == 1

@@ -343,6 +343,22 @@ def test_the_bake_record_names_the_pose_it_baked(scene):
     assert "Baked in the pose at frame 1: shape keys 'Smile' 0.50" in _bake_labels(obj)
 
 
+def test_the_panel_offers_shape_keys_and_frame_step_and_says_what_the_mesh_holds(scene):
+    scenes.uniform_world(scene)
+    obj = scenes.suzanne(levels=0)
+    _bake_labels(obj)
+    assert ("prop", "bake_shape_keys") not in _bake_labels.log and ("prop", "bake_frame_step") in _bake_labels.log
+    obj.shape_key_add(name="Basis")
+    obj.shape_key_add(name="Smile").value = 0.5
+    scene.prt.bake_frame_step = 0
+    _bake_labels(obj)
+    assert ("prop", "bake_shape_keys") in _bake_labels.log and ("set", "shape_keys") in _bake_labels.log
+    assert ("set", "frame_step") in _bake_labels.log
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert "Baked at the basis and 1 shape key: the light follows the keys' values" in _bake_labels(obj)
+
+
 def test_the_panel_offers_the_texel_target_and_says_what_a_texel_bake_holds(scene):
     floor, _ = scenes.cube_on_floor(scene, "forest", 128)
     scenes.select_only(floor)

@@ -43,6 +43,15 @@ def test_a_split_scene_sees_what_a_whole_scene_of_the_new_shape_sees(lift):
         shadows.close()
 
 
+def test_a_shape_that_moved_nothing_keeps_one_still_part():
+    positions, normals, triangles = height_field(size=20)
+    base = sunlight.GroupShadows(positions, normals, triangles)
+    same = base.reshaped(0, positions.copy(), normals)
+    assert same.scene.moving is None
+    d = np.array([0.3, 0.1, 0.5]) / np.linalg.norm([0.3, 0.1, 0.5])
+    assert np.array_equal(same.visible(d), base.visible(d))
+
+
 def test_a_change_of_most_of_the_mesh_builds_one_scene():
     positions, normals, triangles = height_field(size=20)
     base = sunlight.GroupShadows(positions, normals, triangles)
