@@ -6,7 +6,9 @@ selected: every selected mesh must hold a fresh bake (an unbaked or stale one is
 error naming it), other selected types (cameras, lights) are left out with a note. With
 nothing selected, or ``use_selection`` off, every visible baked mesh of the view layer.
 Only these objects are written, without animation; the base mesh is written, modifiers
-not applied, since that is where the bake keeps its transfer. Every material written is
+not applied, since that is where the bake keeps its transfer, and its shape keys as the
+exporter's morph targets: for a mesh baked at every shape key, COLOR_0 is the basis's
+light and each target carries its key's (``export_shapes``). Every material written is
 unlit (``KHR_materials_unlit``: COLOR_0 holds the light, a lit material would light it
 twice): white under the radiance, or, with ``Scene.prt.color_output`` LIGHT, the mesh's
 own base colour and texture under the light arriving (``export_looks``).
@@ -55,7 +57,7 @@ from bpy.props import BoolProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..prt import gltf, gltf_texels
-from . import export_looks, export_texels, lighting, live, mesh_io
+from . import export_looks, export_shapes, export_texels, lighting, live, mesh_io
 from .baked import Kind, Problem, object_mode_poll, one_user_per_mesh, stale_problem
 
 COLOR_NAME = "PRT_export"  # no leading "_": the exporter would also write it as a custom attribute
@@ -135,11 +137,13 @@ def transfer_attributes(order: int) -> list:
     return [mesh_io.coefficient_name(j).upper() for j in range(order * order)]
 
 
-def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=(), lamp_bounce: bool = False) -> dict:
+def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=(), lamp_bounce: bool = False,
+               shapes: dict | None = None) -> dict:
     """The node's ``extras.prt`` for ``obj`` (``prt.gltf.extras``); ``lamps`` the (lamp
     object, BrightLight) pairs of the bright lights; ``near`` the Point, Spot and Area
     lamps (``prt.lamps.Lamp``) whose light the colours hold; ``lamp_bounce``: their
-    measured bounced light is in the temporary ``LAMP_BOUNCE_ATTRIBUTE``."""
+    measured bounced light is in the temporary ``LAMP_BOUNCE_ATTRIBUTE``; ``shapes``: the
+    block of a mesh baked at every shape key (``export_shapes``)."""
     rec = obj.data.prt
     lights = [gltf.ExportedLight(light.direction, light.irradiance, light.angle, light.source, not light.lamp,
                                  lamp.name) for lamp, light in lamps]
@@ -157,7 +161,7 @@ def extras_for(obj, settings, light_world, exposure: float, lamps=(), near=(), l
     normal = mesh_io.NORMAL_ATTRIBUTE.upper() if obj.data.attributes.get(mesh_io.NORMAL_ATTRIBUTE) else ""
     return gltf.extras(**common, attributes=transfer_attributes(rec.order), albedo_attribute=albedo,
                        normal_attribute=normal, bounce_attributes=bounce,
-                       lamp_bounce_attribute=LAMP_BOUNCE_ATTRIBUTE.upper() if lamp_bounce else "")
+                       lamp_bounce_attribute=LAMP_BOUNCE_ATTRIBUTE.upper() if lamp_bounce else "", shapes=shapes)
 
 
 LAMP_BOUNCE_ATTRIBUTE = "_prt_lamp_bounce"  # the lamps' measured bounced light, for the export only
@@ -371,10 +375,11 @@ def run_exporter(path: str, options: dict) -> None:
         raise ExportError(f"Blender's glTF exporter returned {result}; nothing was written")
 
 
-def write_glb(path: str, options: dict, looks: gltf.Looks, texels=()) -> None:
+def write_glb(path: str, options: dict, looks: gltf.Looks, texels=(), shapes=(), include_transfer=True) -> None:
     """Blender's exporter into ``path``, then every material made unlit as ``looks`` says
-    and the lights made optional (COLOR_0 holds their light already); the texel bakes'
-    light textures and layers (``export_texels``) added."""
+    and the lights made optional (COLOR_0 holds their light already); the shape-keyed
+    meshes' morph colours (``export_shapes``) and the texel bakes' light textures and
+    layers (``export_texels``) added."""
     run_exporter(path, options)
 
     def edit(document):
@@ -382,16 +387,19 @@ def write_glb(path: str, options: dict, looks: gltf.Looks, texels=()) -> None:
         gltf.lights_optional(document)
 
     gltf.rewrite_glb_json(path, edit)
+    if shapes:  # before the texels: it renumbers buffer views, which their extras name
+        gltf_texels.rewrite_glb(path, lambda document, binary: export_shapes.add_to(document, binary, shapes,
+                                                                                     include_transfer))
     if texels:
         gltf_texels.rewrite_glb(path, lambda document, binary: export_texels.add_to(document, binary, texels))
 
 
-def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=()) -> None:
+def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=(), shapes=()) -> None:
     """The exporter wrote what this export promises for every object: COLOR_0 (and the
-    _PRT attributes and extras), unlit materials with the textures ``plan`` names, and
-    every lamp object of ``lamps`` as its KHR_lights_punctual light (a bright light as a
-    directional light, a Point or Spot lamp as a point or spot light); ExportError
-    naming what is missing otherwise."""
+    _PRT attributes and extras), unlit materials with the textures ``plan`` names, every
+    lamp object of ``lamps`` as its KHR_lights_punctual light (a bright light as a
+    directional light, a Point or Spot lamp as a point or spot light), and a COLOR_0 in
+    every morph target of ``shapes``; ExportError naming what is missing otherwise."""
     try:
         written = gltf.read_glb_json(path)
     except gltf.GltfError as err:
@@ -406,6 +414,7 @@ def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=Non
         if lacking:
             raise ExportError(f"Blender's glTF exporter did not write {lacking}; nothing was saved")
     lacking = export_looks.base_colors_problem(written, plan, objects) if plan is not None else ""
+    lacking = lacking or export_shapes.missing(written, shapes)
     if lacking:
         raise ExportError(f"Blender's glTF exporter did not write {lacking}; nothing was saved")
     lacking = gltf.missing_lights(written, {lamp.name: PUNCTUAL.get(lamp.data.type, "directional") for lamp in lamps})
@@ -486,8 +495,15 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         scene_light = lighting.scene_light(scene, max(o.data.prt.order for o in objects))
         notes += [str(p) for p in (scene_light.problem(),) if p] + plan.notes
         users, shared = one_user_per_mesh(objects)  # a mesh holds one set of colours
-        lit = [(obj, object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name])) for obj in users
-               if obj not in texel_objects]
+        shaped = export_shapes.prepare_all([o for o in users if o not in texel_objects], scene_light, exposure,
+                                           plan.light_only)  # COLOR_0 at the basis, and each key's
+        if shaped and not self.include_transfer:
+            options["export_attributes"] = True  # for the vertex map; every custom attribute is taken off after
+        notes += export_shapes.clamp_notes(shaped.values())
+        lit = [(obj, shaped[obj.name].base if obj.name in shaped else
+                object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name]))
+               for obj in users if obj not in texel_objects]
+        blocks = {obj.data.as_pointer(): shaped[obj.name].block for obj in users if obj.name in shaped}
         bounced = {obj.name: live.lamp_bounce(obj) for obj, _ in lit} if self.include_transfer else {}
         texels = [export_texels.prepare(obj, scene_light, exposure, self.include_transfer) for obj in users
                   if obj in texel_objects]
@@ -509,15 +525,20 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
             for obj, _ in lit:
                 if bounced.get(obj.name) is not None:
                     temporary_lamp_bounce(obj.data, bounced[obj.name], undo)
+                if obj.name in shaped:
+                    export_shapes.temporary_vertex_map(obj.data, undo)
             for obj in objects if self.include_transfer else ():
                 extras = extras_for(obj, scene.prt, light, exposure, lamps, scene_light.lamps,
-                                    obj.data.attributes.get(LAMP_BOUNCE_ATTRIBUTE) is not None)
+                                    obj.data.attributes.get(LAMP_BOUNCE_ATTRIBUTE) is not None,
+                                    blocks.get(obj.data.as_pointer()))
                 temporary_extras(obj, extras, undo)
             written_lamps = [lamp for lamp, _ in lamps] + punctual
             temporary_selection(context.view_layer, list(objects) + written_lamps, undo)
-            gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels),
+            exports = list(shaped.values())
+            gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels, exports,
+                                                              self.include_transfer),
                                   lambda tmp: check_written(tmp, objects, self.include_transfer, written_lamps, plan,
-                                                            texels))
+                                                            texels, exports))
         notes += [f"{name}: baked at texels, exported as its light texture (the radiance) through its lightmap UV "
                   "map" for name in (t.name for t in texels)]
         return path, lit, notes + [str(p) for p in shared], export_looks.looks_note(plan)

@@ -53,7 +53,10 @@ CHANGES = ("version 3: target says where the transfer is: 'vertices' (the attrib
            "attributes is then empty); lamps lists the Point, Spot and Area lamps whose light COLOR_0 holds (as "
            "the suns', it is in no light.* row: a reader that ignores lamps and relights from the transfer shows "
            "the object without them; lamps_radiance says how to add them); Point and Spot lamps are also "
-           "KHR_lights_punctual point and spot lights (node), Area lamps have no glTF type. "
+           "KHR_lights_punctual point and spot lights (node), Area lamps have no glTF type; shapes (null for a mesh "
+           "baked at one shape) holds a mesh baked at every shape key: its baked shapes' attributes and how to "
+           "blend them by the morph targets' weights (a reader that ignores it relights the basis, which the base "
+           "COLOR_0 and the plain attributes are). "
            "version 2: light.local, light.world and light.environment hold the environment without its bright "
            "lights (suns taken out of the HDRI) and Sun lamps; each of those is an entry of lights and a "
            "KHR_lights_punctual directional light. A version 1 reader, which knows only light.*, shows the "
@@ -233,7 +236,7 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
            rotation_euler_xyz: Iterable[float], object_matrix: npt.ArrayLike, strength: float, source: str,
            exposure: float, lights: Sequence[ExportedLight] = (), albedo_attribute: str = "",
            normal_attribute: str = "", bounce_attributes: Sequence[str] = (), texels: dict | None = None,
-           lamps: Sequence[ExportedLamp] = (), lamp_bounce_attribute: str = "") -> dict:
+           lamps: Sequence[ExportedLamp] = (), lamp_bounce_attribute: str = "", shapes: dict | None = None) -> dict:
     """The node's ``extras.prt`` (JSON-ready).
 
     ``attributes``: the glTF names of the transfer attributes, coefficient j first;
@@ -246,7 +249,9 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
     without bounces); ``texels`` a texel bake's block (``prt.gltf_texels.add_texel_bake``),
     its transfer then in buffer views and ``attributes`` empty; ``lamps`` the Point, Spot
     and Area lamps whose light the colours hold; ``lamp_bounce_attribute`` the glTF name
-    of their measured bounced light (VEC3), if the bake measured it."""
+    of their measured bounced light (VEC3), if the bake measured it; ``shapes`` a mesh
+    baked at every shape key's block (``prt.gltf_shapes.shapes_block``), the attributes
+    then the basis's."""
     order = sh.check_order(order)
     n2 = order * order
     names = list(attributes)
@@ -300,6 +305,7 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
         "normal_attribute": normal_attribute,
         "bounce_attributes": list(bounce_attributes),
         "lamp_bounce_attribute": lamp_bounce_attribute,
+        "shapes": shapes,
         "exposure": float(exposure),
         "gain": float(2.0 ** exposure),
         "radiance": "radiance[c] = gain * sum_j T_j[c] * light.local[j][c] (grey transfer: T_j[c] = T_j), "
