@@ -5,7 +5,10 @@
 //                       "screenshots": [path|null per angle], "screenshot": path|null,
 //                       "viewport": {width, height}, "camera": {position, target, fov} (glTF axes),
 //                       "hidePanel": bool, "via": "url"|"pick"|"drop", "ui": bool,
-//                       "overtaken": bool (first open it twice at once)}],
+//                       "overtaken": bool (first open it twice at once),
+//                       "states": [[[mesh, target, weight], ...], ...] (setMorph calls, then every mesh's colours),
+//                       "plain": [[weight per target], ...] (three.js's own morph of COLOR_0, per mesh),
+//                       "wait": ms (before the angles: the file's animations play)}],
 //            "benches": [{"file": path, "updates": N}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors (a
@@ -121,6 +124,7 @@ async function runLoad(load, i) {
     result.meshes = result.summary.meshes.map((m, index) => ({ ...m, index, colors: [], relightMs: [] }));
     for (const m of result.meshes) m.positions = await page.evaluate((k) => window.prtViewer.vertexPositions(k), m.index);
     result.lights = [];
+    if (load.wait) await new Promise((done) => setTimeout(done, load.wait));
     for (const [k, angle] of (load.angles || []).entries()) {
       const info = await page.evaluate((a) => window.prtViewer.setRotation(a), angle);
       for (const m of result.meshes) {
@@ -134,11 +138,49 @@ async function runLoad(load, i) {
       result.lights.push(info.lights);
       if (load.screenshots && load.screenshots[k]) await page.screenshot({ path: load.screenshots[k] });
     }
+    result.states = [];
+    for (const calls of load.states || []) {
+      const state = { colors: [], infos: [] };
+      for (const [mesh, target, weight] of calls) {
+        state.infos.push(await page.evaluate((m, t, w) => window.prtViewer.setMorph(m, t, w), mesh, target, weight));
+      }
+      for (const m of result.meshes) state.colors.push(m.prt ? await page.evaluate((j) => window.prtViewer.vertexColors(j), m.index) : null);
+      result.states.push(state);
+    }
+    if (load.plain) result.plain = await page.evaluate(plainMorphs, `/files/${i}.glb`, load.plain);
     result.info = await page.evaluate(() => window.prtViewer.info());
   }
   if (load.screenshot) await page.screenshot({ path: load.screenshot });
   await page.close();
   return result;
+}
+
+// In the page, with nothing of the viewer's: the file loaded by three.js's own GLTFLoader,
+// and per mesh what its morphing gives the vertex colours at each set of weights, as
+// three.js's shader does it for relative morph targets (morphcolor_vertex: the colour
+// plus each weight times its target's colour): {positions, colors: [per weights]}.
+async function plainMorphs(url, weightSets) {
+  const { GLTFLoader } = await import("three/addons/loaders/GLTFLoader.js");
+  const gltf = await new GLTFLoader().parseAsync(await (await fetch(url)).arrayBuffer(), "");
+  const meshes = [];
+  gltf.scene.traverse((o) => {
+    if (!o.isMesh) return;
+    const g = o.geometry, base = g.attributes.color, morphs = g.morphAttributes.color || [];
+    const colors = weightSets.map((weights) => {
+      const out = [];
+      for (let v = 0; v < base.count; v++) {
+        for (let c = 0; c < 4; c++) {
+          let x = base.getComponent(v, c);
+          morphs.forEach((m, t) => { x += (weights[t] || 0) * m.getComponent(v, c); });
+          out.push(x);
+        }
+      }
+      return out;
+    });
+    meshes.push({ name: o.name, relative: g.morphTargetsRelative, targets: morphs.length, itemSize: base.itemSize,
+      dictionary: o.morphTargetDictionary, positions: Array.from(g.attributes.position.array), colors });
+  });
+  return meshes;
 }
 
 // In the page: the same relight timed with the kernel and with the JavaScript loop

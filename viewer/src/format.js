@@ -45,6 +45,7 @@ export function readPrt(extras, name) {
   });
   const bounce = prt.version >= 2 && Array.isArray(prt.bounce_attributes) ? prt.bounce_attributes : [];
   if (bounce.length && bounce.length !== n2) fail(`bounce_attributes must name ${n2} attributes or none`);
+  const shapes = prt.version >= 3 && prt.shapes && !texels ? readShapes(prt.shapes, n2, fail) : null;
   return {
     version: prt.version, order, n2, channels: prt.channels, target: texels ? "texels" : "vertices",
     texels: texels ? prt.texels : null,
@@ -65,9 +66,49 @@ export function readPrt(extras, name) {
     albedo: prt.version >= 2 && prt.albedo_attribute ? String(prt.albedo_attribute).toLowerCase() : "",
     bounce: bounce.map((a) => String(a).toLowerCase()),
     lampBounce: prt.lamp_bounce_attribute ? String(prt.lamp_bounce_attribute).toLowerCase() : "",
+    shapes,
     exposure: Number.isFinite(prt.exposure) ? prt.exposure : 0,
     source: String(light.source || ""),
   };
+}
+
+const lower = (names) => names.map((a) => String(a).toLowerCase());
+
+/** A mesh baked at every shape key (extras.prt.shapes, version 3): its keys, the key of
+ *  each morph target, and per baked shape j its key, value, target and attribute names
+ *  (lower-cased, as three.js names them). A key or target the file leaves out (Blender
+ *  drops nulls from extras) is none. */
+function readShapes(block, n2, fail) {
+  if (typeof block !== "object" || block.kind !== "keys") fail("extras.prt.shapes is not a shape-key block");
+  const keys = Array.isArray(block.keys) ? block.keys.map(String) : fail("shapes.keys is missing");
+  const targets = Array.isArray(block.targets) ? block.targets : [];
+  if (!targets.every((k) => Number.isInteger(k) && k > 0 && k < keys.length)) fail("shapes.targets names a key the mesh has not");
+  const samples = Array.isArray(block.samples) ? block.samples : [];
+  if (!samples.length || samples[0].key !== 0) fail("shapes.samples must start with the basis");
+  return {
+    keys, targets,
+    samples: samples.map((s, j) => {
+      if (!s || !Number.isInteger(s.key) || s.key < 0 || s.key >= keys.length || !Number.isFinite(s.value)) {
+        fail(`shapes.samples[${j}] names no key and value`);
+      }
+      if (!Array.isArray(s.attributes) || s.attributes.length !== n2) fail(`shapes.samples[${j}] must name ${n2} transfer attributes`);
+      const bounce = Array.isArray(s.bounce_attributes) ? s.bounce_attributes : [];
+      if (bounce.length && bounce.length !== n2) fail(`shapes.samples[${j}] must name ${n2} bounce attributes or none`);
+      if (!s.normal_attribute || !s.edge_attribute) fail(`shapes.samples[${j}] lacks its normal or edge attribute`);
+      return {
+        key: s.key, value: Number(s.value), target: Number.isInteger(s.target) ? s.target : null,
+        attributes: lower(s.attributes), bounce: lower(bounce),
+        normal: String(s.normal_attribute).toLowerCase(), edge: String(s.edge_attribute).toLowerCase(),
+      };
+    }),
+  };
+}
+
+/** (V * 3) Float32Array of a VEC3 attribute (a baked normal or edge). */
+export function readVectors(attributes, name, label) {
+  const a = attributes[name];
+  if (!a || a.itemSize !== 3) throw new PrtFormatError(`${label}: the attribute ${name.toUpperCase()} is missing or not VEC3`);
+  return Float32Array.from({ length: a.count * 3 }, (_, i) => a.getComponent(Math.floor(i / 3), i % 3));
 }
 
 /** A texel bake's block: its resolution, TEXCOORD and the transfer's layers (enough for

@@ -25,7 +25,46 @@ function showState() {
   $("status").textContent = prt.length
     ? `${prt.length} PRT mesh(es), ${vertices.toLocaleString("en")} vertices, order ${prt[0].order}; `
       + `${info.lights.length} light(s); relight ${info.relightMs.toFixed(1)} ms (${info.kernel})`
+      + (info.morphs.some((m) => m.shapes) ? `, of which shapes ${info.shapeMs.toFixed(1)} ms` : "")
     : `${info.meshes.length} mesh(es), none with PRT data`;
+}
+
+/** A slider per morph target of every node with any (its weight; a mesh baked at every
+ *  shape key relights on each change), and Play for the file's animations. */
+function showMorphs() {
+  const info = viewer.info(), box = $("morphs");
+  box.replaceChildren();
+  for (const node of info.morphs) {
+    node.targets.forEach((name, t) => {
+      const label = document.createElement("label"), slider = document.createElement("input"), out = document.createElement("output");
+      label.append(`${name}`, slider, out);
+      label.title = `${node.name}: morph target ${t}${node.shapes ? " (relit from its baked shapes)" : ""}`;
+      Object.assign(slider, { type: "range", min: "0", max: "1", step: "0.01", value: String(node.weights[t]) });
+      slider.dataset.mesh = node.mesh;
+      slider.dataset.target = t;
+      out.textContent = node.weights[t].toFixed(2);
+      slider.addEventListener("input", () => {
+        viewer.setMorph(node.mesh, t, Number(slider.value));
+        out.textContent = Number(slider.value).toFixed(2);
+        $("play").checked = false;
+        showState();
+      });
+      box.append(label);
+    });
+  }
+  $("animations").hidden = !info.animations;
+  $("play").checked = info.playing;
+}
+
+/** The sliders where the weights are now (the animations move them). */
+function showWeights() {
+  const info = viewer.info();
+  for (const slider of $("morphs").querySelectorAll("input")) {
+    const node = info.morphs.find((m) => m.mesh === Number(slider.dataset.mesh));
+    const w = node ? node.weights[Number(slider.dataset.target)] : 0;
+    slider.value = String(w);
+    slider.nextElementSibling.textContent = w.toFixed(2);
+  }
 }
 
 function load(source, label) {
@@ -39,6 +78,7 @@ async function loadNow(source, label) {
   try {
     const summary = await viewer.load(source);
     say(summary.problems.join("\n"));
+    showMorphs();
     showState();
     return summary;
   } catch (err) {
@@ -53,6 +93,8 @@ async function start() {
   window.addEventListener("resize", () => viewer.resize());
   $("rotation").addEventListener("input", (e) => { viewer.setRotation((Number(e.target.value) * Math.PI) / 180); showState(); });
   $("exposure").addEventListener("input", (e) => { viewer.setExposure(Number(e.target.value)); showState(); });
+  $("play").addEventListener("change", (e) => { viewer.playAnimations(e.target.checked); showState(); });
+  setInterval(() => { if (viewer.playing) showWeights(); }, 250);
   $("file").addEventListener("change", (e) => {
     const file = e.target.files[0];
     if (file) file.arrayBuffer().then((data) => load(data, file.name)).catch(() => {});
@@ -78,6 +120,14 @@ async function start() {
   window.prtViewer.load = (source) => load(source, typeof source === "string" ? source : "the file");
   window.prtViewer.setRotation = (radians) => { viewer.setRotation(radians); showState(); return viewer.info(); };
   window.prtViewer.setExposure = (stops) => { viewer.setExposure(stops); showState(); return viewer.info(); };
+  window.prtViewer.setMorph = (mesh, target, weight) => {
+    viewer.setMorph(mesh, target, weight);
+    showWeights();
+    $("play").checked = false;
+    showState();
+    return viewer.info();
+  };
+  window.prtViewer.playAnimations = (on) => { viewer.playAnimations(on); $("play").checked = viewer.playing; return viewer.info(); };
   window.prtViewer.vertexColors = (index) => viewer.vertexColors(index);
   window.prtViewer.vertexPositions = (index) => viewer.vertexPositions(index);
   window.prtViewer.lightmap = (index) => {

@@ -6,15 +6,20 @@
 // as Blender adds them; the Point and Spot lamps (extras.prt.lamps) likewise as three.js
 // point and spot lights with shadow maps (lamps.js), their bounced light added to the
 // vertices' radiance. The sky is the SH environment itself, reconstructed per pixel.
+// A mesh baked at every shape key (extras.prt.shapes) relights on every change of its
+// morph weights (setMorph, the sliders, the file's animations) from its baked shapes
+// blended (shapes.js); three.js morphs its positions and normals, never its colours
+// (this page's colours are the relight: the file's COLOR_0 deltas are not used).
 // Display: linear light times 2^exposure, clamped, sRGB-encoded: Blender's Standard view.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import * as sh from "./sh.js";
-import { PrtFormatError, packTransfer, readPrt } from "./format.js";
+import { PrtFormatError, packTransfer, readPrt, readVectors } from "./format.js";
 import { Relighter } from "./relight.js";
 import { TexelRelight, texelViews } from "./texels.js";
 import { DRAWN, lampBounce, lampInfo, makeLamp } from "./lamps.js";
+import { ShapeBlend } from "./shapes.js";
 
 // Blender (x, y, z) -> glTF (x, z, -y), as a matrix acting on Blender column vectors.
 const C = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
@@ -28,6 +33,28 @@ function blenderRotation(object) {
   const Q = sh.polarFactor(G);
   const B = sh.multiply(sh.transpose(C), sh.multiply(Q, C));
   return sh.det3(G) < 0 ? B.map((r) => r.map((x) => -x)) : B;
+}
+
+/** The glTF node a three.js mesh belongs to: the walk up from a primitive stops at its
+ *  own node, so a child never takes its parent's. */
+function nodeOf(object, isNode) {
+  let node = object;
+  while (node && !isNode(node)) node = node.parent;
+  return node;
+}
+
+/** A mesh baked at every shape key: its baked shapes read and taken into their local
+ *  frames (shapes.js), the basis's transfer given; ``bounce`` whether the relight adds
+ *  the lights' bounced light (then every shape's bounce part is blended too). */
+function prepareShapes(record, attrs, name, basis, bounce) {
+  const shapes = record.shapes.samples.map((s, j) => ({
+    transfer: j === 0 ? basis.packed : packTransfer(record, attrs, name, s.attributes).packed,
+    bounce: bounce && s.bounce.length ? packTransfer(record, attrs, name, s.bounce).packed : null,
+    normals: readVectors(attrs, s.normal, name),
+    edges: readVectors(attrs, s.edge, name),
+  }));
+  const samples = record.shapes.samples.slice(1).map((s) => [s.key, s.value]);
+  return new ShapeBlend(record, shapes, samples, basis.count);
 }
 
 /** (V * 3) the mesh's vertex positions in the world, Blender's axes. */
@@ -118,6 +145,10 @@ export class PrtViewer {
     this.rotation = 0;
     this.exposure = 0;
     this.lastRelightMs = 0;
+    this.lastShapeMs = 0;
+    this.tickAt = 0; // performance.now() of the last animation frame
+    this.mixer = null;
+    this.playing = false;
     this.record = null;
     this.resize();
   }
@@ -161,7 +192,7 @@ export class PrtViewer {
     try {
       root.traverse((object) => {
         if (!object.isMesh) return;
-        const entry = { object, name: object.name, prt: null };
+        const entry = { object, name: object.name, prt: null, node: nodeOf(object, isNode) };
         try {
           entry.prt = this.prepare(object, isNode);
         } catch (err) {
@@ -188,6 +219,7 @@ export class PrtViewer {
       this.addLamps();
     }
     this.frame(root);
+    this.startAnimations(gltf.animations || []);
     this.update();
     const unshown = this.info().unshown;
     if (unshown.length) {
@@ -206,8 +238,7 @@ export class PrtViewer {
    *  tells a glTF node from the groups three.js adds for a mesh's primitives: the walk
    *  up from a primitive stops at its own node, so a child never takes its parent's. */
   prepare(object, isNode) {
-    let node = object;
-    while (node && !isNode(node)) node = node.parent;
+    const node = nodeOf(object, isNode);
     const prt = node && node.userData && node.userData.prt;
     if (!prt || prt.format !== "prt-bake") return null;
     const record = readPrt(node.userData, node.name || object.name);
@@ -218,6 +249,7 @@ export class PrtViewer {
     const bounce = record.bounce.length && (record.lights.length || drawn)
       ? packTransfer(record, attrs, object.name, record.bounce) : null;
     const relighter = new Relighter(record, transfer, record.lights.length ? bounce : null);
+    const shapes = record.shapes ? prepareShapes(record, attrs, object.name, transfer, Boolean(relighter.bounced)) : null;
     const frame = blenderRotation(object);
     // The lamps stay put as the environment turns: their bounced light is made once, or
     // read as the bake measured it (lamp_bounce_attribute).
@@ -239,6 +271,10 @@ export class PrtViewer {
     for (const [name, attribute] of Object.entries(attrs)) if (!name.startsWith("_prt_")) geometry.setAttribute(name, attribute);
     geometry.setIndex(source.index);
     for (const group of source.groups) geometry.addGroup(group.start, group.count, group.materialIndex);
+    // three.js morphs the positions and normals; never the colours: "color" is the albedo here,
+    // and the relight is the shape's light (the file's COLOR_0 deltas would add to it).
+    for (const name of ["position", "normal"]) if (source.morphAttributes[name]) geometry.morphAttributes[name] = source.morphAttributes[name];
+    geometry.morphTargetsRelative = source.morphTargetsRelative;
     object.geometry = geometry;
     geometry.setAttribute("color", new THREE.BufferAttribute(color, 3));
     const radiance = new THREE.BufferAttribute(relighter.radiance, 3); // the relight writes it in place
@@ -246,7 +282,7 @@ export class PrtViewer {
     geometry.setAttribute("prtRadiance", radiance);
     object.material = prtMaterial(Array.isArray(object.material) ? object.material[0] : object.material);
     object.castShadow = object.receiveShadow = true;
-    return { record, relighter, radiance, frame, source, lampLight };
+    return { record, relighter, radiance, frame, source, lampLight, shapes };
   }
 
   /** A texel bake: relit per pixel on the GPU (texels.js), drawn through its lightmap. */
@@ -363,6 +399,9 @@ export class PrtViewer {
       three.dispose(); // its shadow map
     }
     this.lamps = [];
+    this.playing = false;
+    if (this.mixer) this.mixer.stopAllAction();
+    this.mixer = null;
     this.root = this.sky = null;
     this.meshes = [];
     this.lights = [];
@@ -392,7 +431,7 @@ export class PrtViewer {
    *  time (performance.now(), milliseconds) is info().relightMs. */
   relight() {
     const start = performance.now();
-    let kernelMs = 0;
+    let kernelMs = 0, shapeMs = 0;
     if (this.record) {
       const [a, b] = this.record.rotation;
       const R = sh.eulerXYZ([a, b, this.rotation]);
@@ -401,7 +440,8 @@ export class PrtViewer {
       const world = sh.apply(sh.rotation(sh.transpose(R), order), this.record.environment);
       const directions = this.record.lights.map((l) => (l.turns ? sh.times(sh.transpose(R), l.directionEnvironment) : l.directionWorld));
       this.lightDirections = directions;
-      for (const { prt } of this.meshes) {
+      for (const entry of this.meshes) {
+        const { prt } = entry;
         if (!prt) continue;
         const Q = sh.transpose(sh.multiply(R, prt.frame)); // local = M(O^T R^T) environment
         const local = sh.apply(sh.rotation(Q, prt.record.order), prt.record.environment);
@@ -412,6 +452,11 @@ export class PrtViewer {
             const y = sh.basis(sh.times(sh.transpose(prt.frame), d), prt.record.order);
             for (let j = 0; j < y.length; j++) for (let c = 0; c < 3; c++) lightsLocal[j][c] += y[j] * prt.record.lights[i].irradiance[c];
           });
+        }
+        if (prt.shapes) {
+          const shapeStart = performance.now();
+          this.followShape(entry.object, prt);
+          shapeMs += performance.now() - shapeStart;
         }
         const product = performance.now();
         if (prt.texels) {
@@ -431,6 +476,79 @@ export class PrtViewer {
     }
     this.lastRelightMs = performance.now() - start;
     this.lastKernelMs = kernelMs; // the products alone; the rest is the SH rotations
+    this.lastShapeMs = shapeMs; // the shapes' blends and per-vertex turns (0 where no weight changed)
+  }
+
+  /** A mesh baked at every shape key: the transfer (and bounce part) of the shape its
+   *  morph weights show, written into the relight's own arrays when they changed. */
+  followShape(object, prt) {
+    const { shapes: block } = prt.record, weights = object.morphTargetInfluences || [];
+    const values = new Float64Array(block.keys.length);
+    block.targets.forEach((k, t) => { values[k] = weights[t] || 0; });
+    const { main, bounced } = prt.relighter;
+    prt.shapes.blendInto(prt.shapes.coefficientsFor(values), main.transfer, bounced ? bounced.transfer : null);
+  }
+
+  /** The meshes of the glTF node of mesh ``index`` (a node's primitives share its weights). */
+  nodeMeshes(index) {
+    const entry = this.meshes[index];
+    if (!entry) throw new RangeError(`no mesh ${index} (the file has ${this.meshes.length})`);
+    return this.meshes.filter((m) => m.node === entry.node);
+  }
+
+  /** Morph target ``target`` of mesh ``index`` (and its node's other primitives) at
+   *  ``weight``, then relight. Stops the file's animations, which would set it again. */
+  setMorph(index, target, weight) {
+    const meshes = this.nodeMeshes(index);
+    const count = (meshes[0].object.morphTargetInfluences || []).length;
+    if (!Number.isInteger(target) || target < 0 || target >= count) {
+      throw new RangeError(`mesh ${index} has no morph target ${target} (it has ${count})`);
+    }
+    this.playAnimations(false);
+    for (const m of meshes) m.object.morphTargetInfluences[target] = Number(weight);
+    this.update();
+  }
+
+  /** Every node with morph targets: its first mesh's index, its name, its targets' names
+   *  and weights. */
+  morphs() {
+    const seen = new Set(), out = [];
+    this.meshes.forEach((m, index) => {
+      const weights = m.object.morphTargetInfluences;
+      if (!weights || !weights.length || seen.has(m.node)) return;
+      seen.add(m.node);
+      const names = [];
+      for (const [name, t] of Object.entries(m.object.morphTargetDictionary || {})) names[t] = name;
+      out.push({ mesh: index, name: (m.node && m.node.name) || m.name, targets: weights.map((_, t) => names[t] || `target ${t}`),
+        weights: Array.from(weights), shapes: Boolean(m.prt && m.prt.shapes) });
+    });
+    return out;
+  }
+
+  /** Play the file's animations (their morph weights relight each frame), from the start. */
+  startAnimations(clips) {
+    this.clips = clips;
+    if (!clips.length) return;
+    this.mixer = new THREE.AnimationMixer(this.root);
+    for (const clip of clips) this.mixer.clipAction(clip).play();
+    this.playAnimations(true);
+  }
+
+  /** Animations on or off (a file without any: nothing to do). */
+  playAnimations(on) {
+    if (!this.mixer || this.playing === Boolean(on)) return;
+    this.playing = Boolean(on);
+    if (!this.playing) return;
+    this.tickAt = performance.now();
+    const tick = () => {
+      if (!this.playing || !this.mixer) return;
+      const now = performance.now();
+      this.mixer.update((now - this.tickAt) / 1000);
+      this.tickAt = now;
+      this.update();
+      requestAnimationFrame(tick);
+    };
+    requestAnimationFrame(tick);
   }
 
   /** Milliseconds per relight over ``updates`` turns of the environment (after 5 to warm
@@ -502,7 +620,8 @@ export class PrtViewer {
 
   info() {
     return {
-      rotation: this.rotation, exposure: this.exposure, relightMs: this.lastRelightMs,
+      rotation: this.rotation, exposure: this.exposure, relightMs: this.lastRelightMs, shapeMs: this.lastShapeMs,
+      morphs: this.morphs(), animations: (this.clips || []).length, playing: this.playing,
       kernel: this.meshes.some((m) => m.prt && m.prt.relighter && m.prt.relighter.simd) ? "wasm-simd" : "javascript",
       version: this.record ? this.record.version : null,
       // direction: toward the light, Blender's world axes, for the current rotation

@@ -1,0 +1,295 @@
+"""Meshes baked at every shape key in the browser viewer (viewer/, headless Chromium
+through tests/gltf/viewer.mjs): setMorph's weights relight the page from the file's
+baked shapes, and its colours equal Blender's relight at the same key values (a value
+between baked samples, several keys at once, a grey and an RGB transfer); three.js's
+own morphing of COLOR_0 is Blender's at weights 0 and 1; the file's animations play
+and relight; the per-vertex SH turn and the key coefficients hold to their definitions
+(tests/gltf/shapes.mjs)."""
+
+import json
+import math
+import sys
+
+import bpy
+import numpy as np
+import pygltflib
+import pytest
+
+import scenes
+import sh_reference as ref
+from gltf_readers import browser_viewer, matched, node, to_blender
+from installed import MODULE
+
+EXPOSURE = 0.5  # the page's colours are before exposure: Blender's divided by 2^exposure
+# Blender's key values for each state: a value between the fold's baked samples (1/3, 2/3),
+# several keys at once, each key alone, the basis again.
+STATES = ({"Fold": 0.5}, {"Fold": 0.8, "Left": 0.6}, {"Left": 1.0}, {"Fold": 1.0}, {"Fold": 0.25, "Left": 0.3},
+          {})
+TARGETS = ("Fold", "Left")
+
+
+def fold_grid(name, size, fold_degrees, left_degrees, color, location=(0.0, 0.0, 0.0)):
+    """A grid 2 m wide whose half x > 0 folds up by ``fold_degrees`` (key 'Fold') and whose
+    half x < 0 folds up by ``left_degrees`` (key 'Left', limited to y > 0 by a vertex group)."""
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=size - 1, y_subdivisions=size - 1, size=2.0, location=location)
+    obj = bpy.context.object
+    obj.name = name
+    scenes.white_diffuse(obj, color)
+    obj.shape_key_add(name="Basis")
+    flat = scenes.positions(obj.data)
+    for key_name, degrees, side in (("Fold", fold_degrees, 1.0), ("Left", left_degrees, -1.0)):
+        co, angle = flat.copy(), math.radians(degrees)
+        half = co[:, 0] * side > 1e-6
+        x = co[half, 0]
+        co[half, 0], co[half, 2] = x * math.cos(angle), np.abs(x) * math.sin(angle)
+        key = obj.shape_key_add(name=key_name)
+        key.data.foreach_set("co", co.astype(np.float32).ravel())
+        key.value = 0.0
+    group = obj.vertex_groups.new(name="Back")
+    group.add([v.index for v in obj.data.vertices if v.co.y > 0.0], 1.0, "REPLACE")
+    obj.data.shape_keys.key_blocks["Left"].vertex_group = "Back"
+    return obj
+
+
+def _pose(objects, values):
+    for obj in objects:
+        for block in obj.data.shape_keys.key_blocks[1:]:
+            block.value = values.get(block.name, 0.0)
+    bpy.context.view_layer.update()
+
+
+def blender_colors(scene, objects, values):
+    """Blender's relight of ``objects`` with their keys at ``values``: radiance before exposure."""
+    _pose(objects, values)
+    done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, objects)
+    assert sorted(done) == sorted(o.name for o in objects), problems
+    return {o.name: scenes.colors(o.data) / 2.0 ** EXPOSURE for o in objects}
+
+
+def _calls(indices, values):
+    """setMorph calls for every mesh and target: the values of ``values``, others 0."""
+    return [[index, t, values.get(name, 0.0)] for index in indices for t, name in enumerate(TARGETS)]
+
+
+def add_weights_animation(path, node_index, weights):
+    """Give the .glb at ``path`` one animation holding node ``node_index``'s morph weights
+    at ``weights`` from 0 s to 2 s (linear between equal keys, so the same throughout)."""
+    glb = pygltflib.GLTF2().load(str(path))
+    blob = bytearray(glb.binary_blob())
+    times = np.array([0.0, 2.0], "<f4")
+    values = np.array([weights, weights], "<f4").ravel()
+    accessors = []
+    for data, kind in ((times, "SCALAR"), (values, "SCALAR")):
+        blob.extend(b"\x00" * (-len(blob) % 4))
+        glb.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=data.nbytes))
+        blob.extend(data.tobytes())
+        glb.accessors.append(pygltflib.Accessor(bufferView=len(glb.bufferViews) - 1, componentType=5126,
+                                                count=len(data), type=kind,
+                                                **({"min": [0.0], "max": [2.0]} if data is times else {})))
+        accessors.append(len(glb.accessors) - 1)
+    glb.animations.append(pygltflib.Animation(
+        name="Hold", samplers=[pygltflib.AnimationSampler(input=accessors[0], output=accessors[1])],
+        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(
+            node=node_index, path="weights"))]))
+    glb.buffers[0].byteLength = len(blob)
+    glb.set_binary_blob(bytes(blob))
+    glb.save_binary(str(path))
+
+
+@pytest.fixture(scope="module")
+def viewed(addon, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("viewer-shapes")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.7))
+    scene.prt.light_extraction = "NONE"  # the transfer's light alone: the page's colours are all of it
+    scene.prt.exposure = EXPOSURE
+    grey = fold_grid("Grey", 21, 90.0, 40.0, (0.8, 0.8, 0.8))
+    tint = fold_grid("Tint", 15, 60.0, 100.0, (0.9, 0.5, 0.2), location=(3.0, 0.0, 0.0))
+    tint.rotation_euler = (0.2, -0.1, 0.9)  # the shapes turn in the node's own frame
+    for obj in (grey, tint):
+        scenes.select_only(obj)
+        assert bpy.ops.prt.bake(order=4, rays=32) == {"FINISHED"}
+    assert grey.data.prt.channels == 1 and tint.data.prt.channels == 3
+    objects = [grey, tint]
+    expected = [blender_colors(scene, objects, values) for values in STATES]
+    plain_values = ({}, {"Fold": 1.0}, {"Left": 1.0})
+    clamped = [{o.name: np.clip(c[o.name] * 2.0 ** EXPOSURE, 0.0, 1.0) for o in objects}
+               for c in (blender_colors(scene, objects, v) for v in plain_values)]
+    _pose(objects, {})
+    scenes.select_only(*objects)
+    path = folder / "shapes.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    animated = folder / "animated.glb"
+    animated.write_bytes(path.read_bytes())
+    nodes = [n.name for n in pygltflib.GLTF2().load(str(path)).nodes]
+    add_weights_animation(animated, nodes.index("Grey"), [0.5, 0.0])
+    animation = blender_colors(scene, objects, {"Fold": 0.5})["Grey"]
+    positions = {o.name: scenes.positions(o.data) for o in objects}
+    first = {"file": path, "angles": [], "screenshot": folder / "shapes.png",
+             "states": [_calls([0, 1], values) for values in STATES],
+             "plain": [[values.get(n, 0.0) for n in TARGETS] for values in plain_values]}
+    report = browser_viewer({"loads": [first, {"file": animated, "angles": [0.0], "wait": 1500}]}, folder)
+    return {"report": report["loads"], "expected": expected, "clamped": clamped, "positions": positions,
+            "animation": animation, "folder": folder}
+
+
+def _mesh(load, name):
+    (mesh,) = [m for m in load["meshes"] if m["name"] == name]
+    return mesh
+
+
+def _page(load, state, name):
+    mesh = _mesh(load, name)
+    return np.array(load["states"][state]["colors"][mesh["index"]]).reshape(-1, 3), mesh
+
+
+def test_the_file_loads_with_a_slider_per_target(viewed):
+    load = viewed["report"][0]
+    assert load["errors"] == [] and "error" not in load and load["message"] == "", (load.get("error"), load)
+    morphs = {m["name"]: m for m in load["info"]["morphs"]}
+    assert set(morphs) == {"Grey", "Tint"}
+    for m in morphs.values():
+        assert m["targets"] == list(TARGETS) and m["shapes"]
+    assert load["info"]["animations"] == 0 and not load["info"]["playing"]
+
+
+def test_the_pages_colours_at_key_values_are_blenders_relight(viewed):
+    """At every state (a value between baked samples, two keys at once, each key alone),
+    each mesh's colours equal Blender's relight at those values within 1e-3, grey and RGB."""
+    load = viewed["report"][0]
+    for state, values in enumerate(STATES):
+        for name, blender in viewed["expected"][state].items():
+            page, mesh = _page(load, state, name)
+            want = matched(to_blender(np.array(mesh["positions"]).reshape(-1, 3)), page, viewed["positions"][name],
+                           blender)
+            error = np.abs(page - want).max() / np.abs(blender).mean()
+            ms = load["states"][state]["infos"][-1]["relightMs"]
+            print(f"{values or 'basis'} {name}: max |page - Blender| = {error:.1e} of Blender's mean ({ms:.1f} ms)")
+            np.testing.assert_allclose(page, want, rtol=1e-3, atol=1e-3 * np.abs(blender).mean())
+
+
+def test_a_blend_is_not_a_baked_shape(viewed):
+    """The states differ from one another: the weights reach the light."""
+    load = viewed["report"][0]
+    page = [_page(load, s, "Grey")[0] for s in range(len(STATES))]
+    for a in range(len(page)):
+        for b in range(a + 1, len(page)):
+            assert np.abs(page[a] - page[b]).max() > 1e-3, (STATES[a], STATES[b])
+
+
+def test_three_js_morphing_color_0_alone_is_blenders_relight_at_weights_0_and_1(viewed):
+    """three.js's own GLTFLoader reads every target's COLOR_0 as a relative morph, and the
+    colour it morphs to at all weights 0 and at one weight 1 is Blender's clamped relight."""
+    load = viewed["report"][0]
+    for mesh in load["plain"]:
+        assert mesh["relative"] and mesh["targets"] == 2 and mesh["itemSize"] == 4
+        assert mesh["dictionary"] == {"Fold": 0, "Left": 1}
+        positions = to_blender(np.array(mesh["positions"]).reshape(-1, 3))
+        for k, colors in enumerate(mesh["colors"]):
+            shown = np.array(colors).reshape(-1, 4)
+            blender = viewed["clamped"][k][mesh["name"]]
+            want = matched(positions, shown[:, :3], viewed["positions"][mesh["name"]], blender)
+            assert np.abs(shown[:, :3] - want).max() < 1e-6 and np.allclose(shown[:, 3], 1.0), (mesh["name"], k)
+
+
+def test_the_files_animation_plays_and_relights(viewed):
+    load = viewed["report"][1]
+    assert load["errors"] == [] and "error" not in load, load.get("error")
+    info = load["info"]
+    assert info["animations"] == 1 and info["playing"]
+    grey = next(m for m in info["morphs"] if m["name"] == "Grey")
+    assert grey["weights"] == pytest.approx([0.5, 0.0])
+    mesh = _mesh(load, "Grey")
+    page = np.array(mesh["colors"][0]).reshape(-1, 3)
+    blender = viewed["animation"]
+    want = matched(to_blender(np.array(mesh["positions"]).reshape(-1, 3)), page, viewed["positions"]["Grey"], blender)
+    np.testing.assert_allclose(page, want, rtol=1e-3, atol=1e-3 * np.abs(blender).mean())
+
+
+def test_the_per_vertex_turn_is_the_sh_rotation_of_the_stated_frame(tmp_path):
+    """tests/gltf/shapes.mjs: each frame is the definition's (tangent from the edge made
+    perpendicular to the normal, or the fixed axis; bitangent n x t; columns t, b, n;
+    identity for a normal shorter than 0.5), and turning coefficients c by its pairs gives c' with
+    y(F d) . c' = y(d) . c (scipy's harmonics), for F and F^T, orders 1 to 6, by the plain
+    loops and by the unrolled kernel of the hot path."""
+    out = tmp_path / "shapes.json"
+    node("shapes.mjs", out)
+    found = json.loads(out.read_text())
+    for case in found["frames"]:
+        n, e = np.array(case["normal"]), np.array(case["edge"])
+        if np.linalg.norm(n) <= 0.5:  # no normal (the stated rule: shorter than 0.5)
+            frame = np.eye(3)
+        else:
+            n = n / np.linalg.norm(n)
+            t = e - (e @ n) * n
+            if np.linalg.norm(t) <= 1e-6 * np.linalg.norm(e) or np.linalg.norm(e) == 0:
+                axis = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+                t = axis - (axis @ n) * n
+            t /= np.linalg.norm(t)
+            frame = np.stack([t, np.cross(n, t), n], axis=1)
+        want = frame.T if case["transpose"] else frame
+        np.testing.assert_allclose(_zyz(case["pairs"]), want, atol=1e-12)
+    rng = np.random.default_rng(3)
+    for case in found["turns"]:
+        order, channels = case["order"], case["channels"]
+        c = np.array(case["coefficients"]).reshape(order * order, channels)
+        d = ref.random_directions(rng, 40)
+        rotated = d @ _zyz(case["pairs"]).T
+        for key in ("turned", "unrolled"):
+            turned = np.array(case[key]).reshape(order * order, channels)
+            np.testing.assert_allclose(ref.basis(rotated, order) @ turned, ref.basis(d, order) @ c, atol=1e-12)
+
+
+def _zyz(pairs):
+    """Rz(a) Ry(b) Rz(g) from [cos a, sin a, cos b, sin b, cos g, sin g]."""
+    ca, sa, cb, sb, cg, sg = pairs
+
+    def rz(c, s):
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    ry = np.array([[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]])
+    return rz(ca, sa) @ ry @ rz(cg, sg)
+
+
+def test_key_coefficients_follow_the_stated_rule(tmp_path):
+    """Key 1 baked at 1/3, 2/3 and 1 (shapes 1 to 3), key 2 at 1 (shape 4), key 3 at 0.5
+    and 1 (shapes 5, 6): the coefficients worked out by hand from the rule in the extras."""
+    out = tmp_path / "shapes.json"
+    node("shapes.mjs", out)
+    found = {tuple(c["values"]): c["c"] for c in json.loads(out.read_text())["coefficients"]}
+    by_hand = {(0, 0, 0, 0): [1, 0, 0, 0, 0, 0, 0],
+               (0, 0.5, 0, 0): [0, 0.5, 0.5, 0, 0, 0, 0],  # between 1/3 and 2/3
+               (0, 1 / 3, 0, 0): [0, 1, 0, 0, 0, 0, 0],  # a baked value: that shape alone
+               (0, 1, 1, 0): [-1, 0, 0, 1, 1, 0, 0],  # two keys at 1: each key's part less the basis
+               (0, 1.5, -0.5, 0.25): [0, 0, -1.5, 2.5, -0.5, 0.5, 0],  # past the ends: the end segments carried on
+               (0, 0.2, 0, 0.75): [-0.6, 0.6, 0, 0, 0, 0.5, 0.5]}
+    for values, c in by_hand.items():
+        np.testing.assert_allclose(found[values], c, atol=1e-12)
+
+
+
+def test_the_time_of_one_weight_change_at_30k_vertices_order_5(addon, tmp_path):
+    """Printed, not held to a figure: a 174 x 174 grid (30,276 vertices) whose fold turns
+    90 degrees (4 baked shapes), RGB transfer at order 5; the page's time for one weight
+    change between baked samples (the blend and per-vertex turn, then the product), and
+    for one landing on a baked sample (its own transfer, copied)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scenes.world_with_hdri(scene, "forest")
+    scene.prt.light_extraction = "NONE"
+    obj = fold_grid("Big", 174, 90.0, 20.0, (0.9, 0.5, 0.2))
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=5, effects="UNSHADOWED") == {"FINISHED"}
+    assert obj.data.prt.channels == 3 and len(obj.data.vertices) == 30276
+    path = tmp_path / "big.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    weights = [0.05 + 0.9 * k / 23 for k in range(24)] + [1.0]  # the first 8 warm the page's JIT up
+    load = {"file": path, "angles": [], "states": [[[0, 0, w]] for w in weights]}
+    (found,) = browser_viewer({"loads": [load]}, tmp_path)["loads"]
+    assert found["errors"] == [] and "error" not in found, found.get("error")
+    infos = [s["infos"][-1] for s in found["states"]]
+    blends, changes = [i["shapeMs"] for i in infos[8:-1]], [i["relightMs"] for i in infos[8:-1]]
+    print(f"{len(obj.data.vertices):,} vertices, order 5, RGB, {path.stat().st_size / 1e6:.1f} MB: one weight "
+          f"change {np.median(changes):.1f} ms (median of {len(changes)}, p95 {np.percentile(changes, 95):.1f}; of "
+          f"which the blend and turn {np.median(blends):.1f} ms); onto a baked sample {infos[-1]['relightMs']:.1f} ms")
