@@ -293,3 +293,70 @@ def test_the_time_of_one_weight_change_at_30k_vertices_order_5(addon, tmp_path):
     print(f"{len(obj.data.vertices):,} vertices, order 5, RGB, {path.stat().st_size / 1e6:.1f} MB: one weight "
           f"change {np.median(changes):.1f} ms (median of {len(changes)}, p95 {np.percentile(changes, 95):.1f}; of "
           f"which the blend and turn {np.median(blends):.1f} ms); onto a baked sample {infos[-1]['relightMs']:.1f} ms")
+
+
+def _coefficients(values, samples):
+    """The baked shapes' coefficients by the rule extras.prt.shapes states (written out
+    here again: ``values`` by key index, ``samples`` [(key, value)] of shapes 1..S)."""
+    c = np.zeros(len(samples) + 1)
+    c[0] = 1.0
+    for key, v in values.items():
+        if v == 0.0:
+            continue
+        own = sorted([(0.0, 0)] + [(s, j + 1) for j, (k, s) in enumerate(samples) if k == key])
+        below = [i for i, (s, _) in enumerate(own) if s <= v]  # the segment holding v, the end ones carried on
+        i = min(len(own) - 2, below[-1] if below else 0)
+        (lo, j_lo), (hi, j_hi) = own[i], own[i + 1]
+        u = (v - lo) / (hi - lo)
+        c[j_lo] += 1.0 - u
+        c[j_hi] += u
+        c[0] -= 1.0
+    return c
+
+
+def test_a_sun_lamps_bounced_light_follows_the_shape(addon, tmp_path):
+    """A Sun lamp and one bounce: the page's colours (the transfer relit and the sun's
+    bounced light, blended by the weights like the transfer) plus the sun's direct light
+    at the blended baked normals (albedo / pi E max(n . l, 0): nothing shadows this fold
+    from this sun) are Blender's relight at the same key values, within 1e-3."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scenes.uniform_world(scene, (0.05, 0.05, 0.05))
+    scene.prt.exposure = EXPOSURE
+    toward = np.array([-0.5, 0.0, 1.0]) / np.linalg.norm([-0.5, 0.0, 1.0])
+    strength, albedo = 3.0, 0.8
+    scenes.sun_lamp(scene, toward, strength)
+    obj = fold_grid("Sunny", 21, 90.0, 0.0, (albedo,) * 3)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=3, effects="INTERREFLECTED", bounces=1, rays=64) == {"FINISHED"}
+    states = ({"Fold": 0.5}, {"Fold": 0.8}, {"Fold": 1.0}, {})
+    expected = [blender_colors(scene, [obj], values)[obj.name] for values in states]
+    record = json.loads(obj.data.prt.shapes)
+    samples = [tuple(s) for s in record["samples"]]
+    mesh_io = sys.modules[MODULE].operators.mesh_io
+    normals = []
+    for j in range(len(samples) + 1):
+        values = np.empty(len(obj.data.vertices) * 3, np.float32)
+        obj.data.attributes[mesh_io.shape_names(j)[2]].data.foreach_get("vector", values)
+        normals.append(values.reshape(-1, 3).astype(np.float64))
+    _pose([obj], {})
+    scenes.select_only(obj)
+    path = tmp_path / "sunny.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    load = {"file": path, "angles": [], "states": [_calls([0], values) for values in states]}
+    (found,) = browser_viewer({"loads": [load]}, tmp_path)["loads"]
+    assert found["errors"] == [] and "error" not in found, found.get("error")
+    positions = to_blender(np.array(found["meshes"][0]["positions"]).reshape(-1, 3))
+    for state, values in enumerate(states):
+        c = _coefficients({1: values.get("Fold", 0.0)}, samples)
+        n = sum(w * normals[j] for j, w in enumerate(c) if w)
+        n /= np.linalg.norm(n, axis=1)[:, None]
+        direct = albedo / np.pi * strength * np.maximum(n @ toward, 0.0)[:, None] * np.ones(3)
+        page = np.array(found["states"][state]["colors"][0]).reshape(-1, 3)
+        blender = expected[state]
+        want = matched(positions, page, scenes.positions(obj.data), blender - direct)
+        error = np.abs(page - want).max() / np.abs(blender).mean()
+        print(f"{values or 'basis'}: max |page + direct - Blender| = {error:.1e} of Blender's mean")
+        np.testing.assert_allclose(page, want, rtol=1e-3, atol=1e-3 * np.abs(blender).mean())
+        if values:  # the sun's bounced light is much of the page's: far above what the dim world gives
+            assert page.max() > 2.0 * 0.05 * albedo
