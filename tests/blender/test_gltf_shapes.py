@@ -61,6 +61,11 @@ def fold_grid(size=21, name="Grid"):
     muted = key("Muted", flat + np.array([0.0, 0.0, 0.5]))
     muted.mute = True
     assert basis.name == obj.data.shape_keys.key_blocks[0].name
+    # Two materials: two glTF primitives, each with its own vertices and targets.
+    obj.data.materials.append(obj.data.materials[0].copy())
+    centres = np.empty(len(obj.data.polygons) * 3, np.float32)
+    obj.data.polygons.foreach_get("center", centres)
+    obj.data.polygons.foreach_set("material_index", (centres.reshape(-1, 3)[:, 1] > 0.3).astype(np.int32))
     return obj
 
 
@@ -150,6 +155,7 @@ def exported(addon, tmp_path_factory):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.4))
+    scene.prt.color_output = "LIGHT"  # its materials kept, so two primitives (the viewer's tests export RADIANCE)
     obj = fold_grid()
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
@@ -178,6 +184,7 @@ def test_the_validator_finds_no_errors_and_no_warnings(exported):
 
 def test_the_unmuted_keys_are_the_morph_targets_with_their_values_as_weights(exported):
     morphs = exported["morphs"][True]
+    assert len(morphs.mesh.primitives) == 2
     assert morphs.mesh.extras["targetNames"] == ["Fold", "Left", "Lift"]  # 'Muted' is no target
     assert morphs.mesh.weights == pytest.approx([0.25, 0.0, 0.0])
     for target in morphs.targets:
