@@ -5,10 +5,11 @@ Which objects: with ``use_selection`` (the default) the selected objects, when a
 selected: every selected mesh must hold a fresh bake (an unbaked or stale one is an
 error naming it), other selected types (cameras, lights) are left out with a note. With
 nothing selected, or ``use_selection`` off, every visible baked mesh of the view layer.
-Only these objects are written, without animation; the base mesh is written, modifiers
-not applied, since that is where the bake keeps its transfer, and its shape keys as the
-exporter's morph targets: for a mesh baked at every shape key, COLOR_0 is the basis's
-light and each target carries its key's (``export_shapes``). Every material written is
+Only these objects are written, without animation (but for the shape keys' of a mesh
+baked at every key); the base mesh is written, modifiers not applied, since that is
+where the bake keeps its transfer, and its shape keys as the exporter's morph targets:
+for a mesh baked at every shape key, COLOR_0 is the basis's light and each target
+carries its key's (``export_shapes``). Every material written is
 unlit (``KHR_materials_unlit``: COLOR_0 holds the light, a lit material would light it
 twice): white under the radiance, or, with ``Scene.prt.color_output`` LIGHT, the mesh's
 own base colour and texture under the light arriving (``export_looks``).
@@ -365,6 +366,12 @@ def exporter_options(include_transfer: bool, export_materials: str = "NONE") -> 
     return options
 
 
+def exporter_animation(wanted: dict) -> dict:
+    """Of the animation options ``wanted``, those this Blender's exporter has."""
+    have = bpy.ops.export_scene.gltf.get_rna_type().properties.keys()
+    return {k: v for k, v in wanted.items() if k in have}
+
+
 def run_exporter(path: str, options: dict) -> None:
     """Blender's glTF exporter into ``path``; ExportError if it fails."""
     try:
@@ -535,6 +542,9 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
             written_lamps = [lamp for lamp, _ in lamps] + punctual
             temporary_selection(context.view_layer, list(objects) + written_lamps, undo)
             exports = list(shaped.values())
+            if any(export_shapes.animated(obj) for obj in users if obj.name in shaped):
+                options.update(exporter_animation(export_shapes.ANIMATION_OPTIONS))  # the keys' weights, alone
+                export_shapes.temporary_without_actions(list(objects) + written_lamps, undo)
             gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels, exports,
                                                               self.include_transfer),
                                   lambda tmp: check_written(tmp, objects, self.include_transfer, written_lamps, plan,

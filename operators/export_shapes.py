@@ -13,6 +13,10 @@ writes the keys as morph targets; this adds the baked light to them.
   alone (``Object.shape_key_add(from_mix=True)`` into a key removed at once).
 * Muted keys are no targets (the exporter skips them; Blender shows them as at 0); their
   baked shapes stay in the transfer attributes, with no target in ``extras.prt.shapes``.
+* Keys animated by an action leave as the file's animation of the morph weights (the
+  exporter samples them), and nothing else animated: the other exported objects' own
+  actions are taken off for the export (a moving node would need its frame anew on
+  every frame, which the extras do not hold).
 
 Blender's vertex of each glTF vertex reaches the rewrite through a temporary float
 attribute the exporter writes like any other custom attribute (``VERTEX_ATTRIBUTE``);
@@ -146,6 +150,33 @@ def clamp_notes(exports) -> list:
             notes.append(f"{export.name}: its morph targets' COLOR_0 (each key alone at 1): {above + below:,} of "
                          f"{total:,} colour components clamped to [0, 1] ({above:,} above 1, {below:,} below 0)")
     return notes
+
+
+ANIMATION_OPTIONS = {"export_animations": True, "export_animation_mode": "ACTIVE_ACTIONS",
+                     "export_morph_animation": True, "export_anim_slide_to_zero": False}
+
+
+def animated(obj) -> bool:
+    """Whether ``obj``'s shape keys are animated by an action (drivers are not exported)."""
+    anim = obj.data.shape_keys.animation_data if obj.data.shape_keys is not None else None
+    return anim is not None and anim.action is not None
+
+
+def temporary_without_actions(objects, undo: contextlib.ExitStack) -> None:
+    """The objects' own actions (not their keys') taken off for the exporter, which would
+    write them too; ``undo`` puts them back, with their slot (Blender 4.4 and later)."""
+    for obj in objects:
+        anim = obj.animation_data
+        if anim is None or anim.action is None:
+            continue
+        undo.callback(_put_action, anim, anim.action, getattr(anim, "action_slot", None))
+        anim.action = None
+
+
+def _put_action(anim, action, slot) -> None:
+    anim.action = action
+    if slot is not None:
+        anim.action_slot = slot
 
 
 def temporary_vertex_map(mesh, undo: contextlib.ExitStack) -> None:

@@ -277,3 +277,46 @@ def test_without_the_transfer_the_file_has_the_morph_colours_and_no_custom_attri
 
 def test_the_export_leaves_the_keys_and_attributes_as_they_were(exported):
     assert exported["after"] == exported["before"]
+
+
+def test_an_animated_key_leaves_as_the_files_weights_animation_and_nothing_else(addon, tmp_path):
+    """A key animated by an action leaves as a glTF animation of the node's weights
+    (Blender's exporter samples it: each time's weights are the keys' values then); the
+    object's own animation, which the extras' frame could not follow, is left out, and
+    put back after the export."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scenes.world_with_hdri(scene, "forest")
+    obj = fold_grid(size=11)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, rays=16) == {"FINISHED"}
+    fold = _blocks(obj)["Fold"]
+    for frame, value in ((1, 0.0), (11, 0.8), (21, 0.3)):
+        fold.value = value
+        fold.keyframe_insert("value", frame=frame)
+    for frame, x in ((1, 0.0), (21, 2.0)):
+        obj.location.x = x
+        obj.keyframe_insert("location", frame=frame)
+    scene.frame_set(1)
+    action = obj.animation_data.action
+    path = tmp_path / "animated.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    assert obj.animation_data.action == action and obj.data.shape_keys.animation_data.action is not None
+    assert validate(path)[0]["errors"] == 0
+    glb = pygltflib.GLTF2().load(str(path))
+    morphs = Morphs(path, obj.name, scenes.positions(obj.data))
+    node = glb.nodes.index(morphs.node)
+    channels = [(a, c) for a in glb.animations for c in a.channels]
+    assert [(c.target.node, c.target.path) for _, c in channels] == [(node, "weights")]
+    animation, channel = channels[0]
+    sampler = animation.samplers[channel.sampler]
+    times = morphs.accessor(sampler.input)[:, 0]
+    weights = morphs.accessor(sampler.output).reshape(len(times), -1)
+    fps = scene.render.fps / scene.render.fps_base
+    expected = []
+    for t in times:
+        scene.frame_set(int(round(t * fps)))
+        expected.append([_blocks(obj)[n].value for n in ("Fold", "Left", "Lift")])
+    scene.frame_set(1)
+    assert len(times) >= 20  # sampled at every frame
+    np.testing.assert_allclose(weights, expected, atol=1e-6)
