@@ -271,9 +271,9 @@ def test_key_coefficients_follow_the_stated_rule(tmp_path):
 
 def test_the_time_of_one_weight_change_at_30k_vertices_order_5(addon, tmp_path):
     """Printed, not held to a figure: a 174 x 174 grid (30,276 vertices) whose fold turns
-    90 degrees (4 baked shapes), RGB transfer at order 5; the page's time for one weight
-    change between baked samples (the blend and per-vertex turn, then the product), and
-    for one landing on a baked sample (its own transfer, copied)."""
+    90 degrees (in-betweens), RGB transfer at order 5; the page's time for one weight
+    change between baked samples (the blend and per-vertex turn, then the product),
+    nothing drawn between (prtViewer.benchmarkMorphs, after the first frames are drawn)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scenes.world_with_hdri(scene, "forest")
@@ -284,15 +284,15 @@ def test_the_time_of_one_weight_change_at_30k_vertices_order_5(addon, tmp_path):
     assert obj.data.prt.channels == 3 and len(obj.data.vertices) == 30276
     path = tmp_path / "big.glb"
     assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
-    weights = [0.05 + 0.9 * k / 23 for k in range(24)] + [1.0]  # the first 8 warm the page's JIT up
-    load = {"file": path, "angles": [], "states": [[[0, 0, w]] for w in weights]}
-    (found,) = browser_viewer({"loads": [load]}, tmp_path)["loads"]
-    assert found["errors"] == [] and "error" not in found, found.get("error")
-    infos = [s["infos"][-1] for s in found["states"]]
-    blends, changes = [i["shapeMs"] for i in infos[8:-1]], [i["relightMs"] for i in infos[8:-1]]
-    print(f"{len(obj.data.vertices):,} vertices, order 5, RGB, {path.stat().st_size / 1e6:.1f} MB: one weight "
-          f"change {np.median(changes):.1f} ms (median of {len(changes)}, p95 {np.percentile(changes, 95):.1f}; of "
-          f"which the blend and turn {np.median(blends):.1f} ms); onto a baked sample {infos[-1]['relightMs']:.1f} ms")
+    (bench,) = browser_viewer({"benches": [{"file": path, "updates": 30, "morphs": True}]}, tmp_path)["benches"]
+    assert bench["errors"] == [], bench["errors"]
+    assert (bench["order"], bench["channels"]) == (5, 3) and bench["vertices"] >= 30276 and bench["baked"] >= 4
+    changes, blends = np.array(bench["relight"]), np.array(bench["shapes"])
+    print(f"{len(obj.data.vertices):,} vertices ({bench['vertices']:,} in glTF), order 5, RGB, "
+          f"{bench['baked']} baked shapes, "
+          f"{path.stat().st_size / 1e6:.1f} MB: one weight change {np.median(changes):.1f} ms (median of "
+          f"{len(changes)}, p95 {np.percentile(changes, 95):.1f}), of which the blend and turn "
+          f"{np.median(blends):.1f} ms")
 
 
 def _coefficients(values, samples):

@@ -8,8 +8,9 @@
 //                       "overtaken": bool (first open it twice at once),
 //                       "states": [[[mesh, target, weight], ...], ...] (setMorph calls, then every mesh's colours),
 //                       "plain": [[weight per target], ...] (three.js's own morph of COLOR_0, per mesh),
-//                       "wait": ms (before the angles: the file's animations play)}],
-//            "benches": [{"file": path, "updates": N}]}
+//                       "wait": ms (before the angles: the file's animations play),
+//                       "settle": ms (before each state: the last one drawn)}],
+//            "benches": [{"file": path, "updates": N, "morphs": bool (weight changes, not turns)}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors (a
 // texel bake's lightmap too),
@@ -17,7 +18,8 @@
 // out.json per load: the summary or the error, the page's message, info(), each mesh's
 // positions and colours per angle, and any page errors. Each bench turns the
 // environment N times and reports the relight's milliseconds (performance.now() in the
-// page) with the WebAssembly kernel and with the JavaScript loop, in the same page.
+// page) with the WebAssembly kernel and with the JavaScript loop, in the same page; a
+// "morphs" bench changes the first shape-keyed mesh's weight N times instead.
 // Chromium: $PRT_CHROMIUM, else chromium / chromium-browser / google-chrome on PATH.
 import { readFile, writeFile } from "node:fs/promises";
 import { existsSync } from "node:fs";
@@ -141,6 +143,8 @@ async function runLoad(load, i) {
     result.states = [];
     for (const calls of load.states || []) {
       const state = { colors: [], infos: [] };
+      // The software GPU draws the last change on the same cores: let it finish first.
+      if (load.settle) await new Promise((done) => setTimeout(done, load.settle));
       for (const [mesh, target, weight] of calls) {
         state.infos.push(await page.evaluate((m, t, w) => window.prtViewer.setMorph(m, t, w), mesh, target, weight));
       }
@@ -185,14 +189,15 @@ async function plainMorphs(url, weightSets) {
 
 // In the page: the same relight timed with the kernel and with the JavaScript loop
 // (Product.run = null), N turns each, after a few to warm up.
-async function runBench({ updates = 60 }, i) {
+async function runBench({ updates = 60, morphs = false }, i) {
   const { page, errors } = await openPage();
   await page.evaluate((u) => window.prtViewer.load(u), `/files/bench-${i}.glb`);
   // Let the first frames finish drawing: the software GPU (SwiftShader) rasterises them
   // on the same two cores, and a relight timed beside it measures the two at once.
   await page.evaluate(() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done))));
   await new Promise((done) => setTimeout(done, 1500));
-  const figures = await page.evaluate((n) => window.prtViewer.benchmark(n), updates);
+  const figures = await page.evaluate((n, m) => (m ? window.prtViewer.benchmarkMorphs(n) : window.prtViewer.benchmark(n)),
+    updates, Boolean(morphs));
   await page.close();
   return { ...figures, errors, userAgent: await browser.userAgent() };
 }

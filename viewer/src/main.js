@@ -137,6 +137,7 @@ async function start() {
   window.prtViewer.info = () => ({ ...viewer.info(), simd });
   window.prtViewer.message = () => $("message").textContent;
   window.prtViewer.benchmark = (updates) => viewer.benchmark(updates);
+  window.prtViewer.benchmarkMorphs = (updates) => viewer.benchmarkMorphs(updates);
   window.prtViewer.setCamera = (view) => { viewer.setCamera(view); return viewer.info(); };
   const file = new URLSearchParams(location.search).get("file");
   if (file) await load(file, file).catch(() => {});

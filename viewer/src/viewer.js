@@ -585,6 +585,26 @@ export class PrtViewer {
     return { ...result, ...this.info() };
   }
 
+  /** Milliseconds per weight change of the first mesh baked at every shape key, over
+   *  ``updates`` changes of its first target's weight (after 5 to warm up; nothing
+   *  drawn): each the whole relight and, of it, the shapes' blend and turn. Never onto a
+   *  baked sample (that is a copy): the weights step through (0.05, 0.95) off them. */
+  benchmarkMorphs(updates = 30) {
+    const entry = this.meshes.find((m) => m.prt && m.prt.shapes);
+    if (!entry) return null;
+    const weights = entry.object.morphTargetInfluences, kept = Array.from(weights);
+    const relight = [], shapes = [];
+    for (let i = 0; i < updates + 5; i++) {
+      weights[0] = 0.05 + (0.9 * ((i * 7919) % 997)) / 997 + 1e-4; // scattered over the range
+      this.relight();
+      if (i >= 5) { relight.push(this.lastRelightMs); shapes.push(this.lastShapeMs); }
+    }
+    kept.forEach((w, t) => { weights[t] = w; });
+    this.update();
+    return { updates, relight, shapes, vertices: entry.object.geometry.attributes.position.count,
+      order: entry.prt.record.order, channels: entry.prt.record.channels, baked: entry.prt.record.shapes.samples.length };
+  }
+
   render() {
     this.renderer.toneMappingExposure = 2 ** this.exposure;
     this.renderer.render(this.scene, this.camera);
