@@ -502,8 +502,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         scene_light = lighting.scene_light(scene, max(o.data.prt.order for o in objects))
         notes += [str(p) for p in (scene_light.problem(),) if p] + plan.notes
         users, shared = one_user_per_mesh(objects)  # a mesh holds one set of colours
-        shaped = export_shapes.prepare_all([o for o in users if o not in texel_objects], scene_light, exposure,
-                                           plan.light_only)  # COLOR_0 at the basis, and each key's
+        shaped = export_shapes.prepare_all([o for o in users if o not in texel_objects], objects, scene_light,
+                                           exposure, plan.light_only)  # COLOR_0 at the basis, and each key's
         if shaped and not self.include_transfer:
             options["export_attributes"] = True  # for the vertex map; every custom attribute is taken off after
         notes += export_shapes.clamp_notes(shaped.values())

@@ -39,14 +39,15 @@ _MAX_VERTICES = 2 ** 24  # float32 holds every vertex index exactly below this
 
 @dataclasses.dataclass
 class ShapeExport:
-    """What the export adds to the .glb for one mesh baked at every shape key: its node
-    ``name``; the key index of each morph target (``targets``); the colours of the basis
-    (``base``) and of each target's key alone at 1 (``colors``); Blender's displacement
-    of the targets whose exporter's POSITION is another (``positions``: target -> (V, 3))
-    and the basis's positions where the exporter's base is another key (``base_position``);
-    the ``extras.prt.shapes`` block."""
+    """What the export adds to the .glb for one mesh baked at every shape key: its nodes
+    ``names`` (the objects exported with that mesh, its user first); the key index of
+    each morph target (``targets``); the colours of the basis (``base``) and of each
+    target's key alone at 1 (``colors``); Blender's displacement of the targets whose
+    exporter's POSITION is another (``positions``: target -> (V, 3)) and the basis's
+    positions where the exporter's base is another key (``base_position``); the
+    ``extras.prt.shapes`` block."""
 
-    name: str
+    names: list
     targets: list
     base: gltf.Color0
     colors: list
@@ -121,19 +122,21 @@ def prepare(obj, light, exposure: float, light_only: bool) -> ShapeExport | None
     samples = [(int(k), float(v)) for k, v in baked["samples"]]
     block = gltf_shapes.shapes_block(keys=baked["names"], samples=samples, targets=targets,
                                      names=[_shape_names(j, rec.order, bounces) for j in range(len(samples) + 1)])
-    return ShapeExport(obj.name, targets, base, colors, positions, reference if wrong_base else None, block)
+    return ShapeExport([obj.name], targets, base, colors, positions, reference if wrong_base else None, block)
 
 
-def prepare_all(objects, light, exposure: float, light_only: dict) -> dict:
-    """ShapeExport by object name for those of ``objects`` baked at every shape key;
-    ``light_only`` by mesh name (``export_looks.plan``). The keys are posed while the
-    live relight is paused, and the view layer updated before it resumes."""
+def prepare_all(users, objects, light, exposure: float, light_only: dict) -> dict:
+    """ShapeExport by object name for those of ``users`` (one object per mesh) baked at
+    every shape key, naming every one of ``objects`` that shares its mesh; ``light_only``
+    by mesh name (``export_looks.plan``). The keys are posed while the live relight is
+    paused, and the view layer updated before it resumes."""
     found = {}
     with live.paused():
         try:
-            for obj in objects:
+            for obj in users:
                 export = prepare(obj, light, exposure, light_only[obj.data.name])
                 if export is not None:
+                    export.names += [o.name for o in objects if o.data == obj.data and o.name != obj.name]
                     found[obj.name] = export
         finally:
             bpy.context.view_layer.update()  # spends the restores' updates while paused
@@ -147,7 +150,7 @@ def clamp_notes(exports) -> list:
         above, below = sum(c.above for c in export.colors), sum(c.below for c in export.colors)
         if above + below:
             total = sum(c.rgb.size for c in export.colors)
-            notes.append(f"{export.name}: its morph targets' COLOR_0 (each key alone at 1): {above + below:,} of "
+            notes.append(f"{export.names[0]}: its morph targets' COLOR_0 (each key alone at 1): {above + below:,} of "
                          f"{total:,} colour components clamped to [0, 1] ({above:,} above 1, {below:,} below 0)")
     return notes
 
@@ -198,7 +201,7 @@ def add_to(document: dict, binary: bytearray, exports, include_transfer: bool) -
     BIN chunk; without the transfer, the custom attributes the exporter wrote taken off;
     then what nothing references dropped. In place."""
     for export in exports:
-        gltf_shapes.add_shape_morphs(document, binary, export.name, export.base.rgb, [c.rgb for c in export.colors],
+        gltf_shapes.add_shape_morphs(document, binary, export.names, export.base.rgb, [c.rgb for c in export.colors],
                                      export.base_position, export.positions)
     if not include_transfer:
         gltf_shapes.strip_custom(document)
@@ -207,4 +210,5 @@ def add_to(document: dict, binary: bytearray, exports, include_transfer: bool) -
 
 def missing(document: dict, exports) -> str:
     """What the written ``document`` lacks of ``exports`` ('' if nothing)."""
-    return next((p for p in (gltf_shapes.morph_problem(document, e.name, len(e.targets)) for e in exports) if p), "")
+    return next((p for p in (gltf_shapes.morph_problem(document, e.names, len(e.targets)) for e in exports) if p),
+                "")

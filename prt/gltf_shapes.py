@@ -169,29 +169,31 @@ def _to_gltf(vectors: np.ndarray) -> np.ndarray:
     return np.stack([v[:, 0], v[:, 2], -v[:, 1]], axis=1)
 
 
-def _mesh_of(document: dict, node_name: str) -> dict:
-    node = next((n for n in document.get("nodes", []) if n.get("name") == node_name and "mesh" in n), None)
-    if node is None:
-        raise gltf.GltfError(f"the exported file has no mesh node {node_name!r}")
-    return document["meshes"][node["mesh"]]
+def _meshes_of(document: dict, node_names: Sequence[str]) -> list:
+    """The glTF meshes of the nodes named (each once: nodes may share one)."""
+    found = sorted({n["mesh"] for n in document.get("nodes", []) if n.get("name") in node_names and "mesh" in n})
+    if not found:
+        raise gltf.GltfError(f"the exported file has no mesh node {', '.join(node_names)}")
+    return [document["meshes"][i] for i in found]
 
 
-def add_shape_morphs(document: dict, binary: bytearray, node_name: str, base: npt.ArrayLike,
+def add_shape_morphs(document: dict, binary: bytearray, node_names: Sequence[str], base: npt.ArrayLike,
                      colors: Sequence[npt.ArrayLike], base_position: npt.ArrayLike | None = None,
                      positions: Mapping[int, npt.ArrayLike] | None = None) -> None:
-    """Per primitive of node ``node_name``'s mesh: COLOR_0 = ``base`` (V, 3) in [0, 1] per
+    """Per primitive of the meshes of the nodes ``node_names`` (one Blender mesh's users:
+    the exporter may write them one glTF mesh or several): COLOR_0 = ``base`` (V, 3) in [0, 1] per
     Blender vertex, alpha 1, as float32 (the exporter's 16 bits would leave the base 1e-5
     off), and target t's COLOR_0 = ``colors[t]`` (V, 3) less it, alpha 0; POSITION =
     ``base_position`` (V, 3, Blender's axes) if given, and target t's POSITION =
     ``positions[t]`` (V, 3 displacements, Blender's axes) for each t given. The vertex
     map attribute (``VERTEX_ATTRIBUTE``) is taken off. In place."""
-    mesh = _mesh_of(document, node_name)
-    for primitive in mesh.get("primitives", []):
+    for primitive in [p for mesh in _meshes_of(document, node_names) for p in mesh.get("primitives", [])]:
         attributes, targets = primitive.get("attributes", {}), primitive.get("targets", [])
         if VERTEX_ATTRIBUTE not in attributes or "COLOR_0" not in attributes:
-            raise gltf.GltfError(f"{node_name}: the exporter wrote no {VERTEX_ATTRIBUTE} or COLOR_0")
+            raise gltf.GltfError(f"{node_names[0]}: the exporter wrote no {VERTEX_ATTRIBUTE} or COLOR_0")
         if len(targets) != len(colors):
-            raise gltf.GltfError(f"{node_name}: the exporter wrote {len(targets)} morph targets, not {len(colors)}")
+            raise gltf.GltfError(f"{node_names[0]}: the exporter wrote {len(targets)} morph targets, not "
+                                 f"{len(colors)}")
         vertex = np.rint(read_accessor(document, binary, attributes.pop(VERTEX_ATTRIBUTE))[:, 0]).astype(np.int64)
         shown = np.ones((len(vertex), 4), dtype=np.float32)
         shown[:, :3] = np.asarray(base, dtype=np.float32)[vertex]
@@ -208,19 +210,19 @@ def add_shape_morphs(document: dict, binary: bytearray, node_name: str, base: np
                                                       bounds=True)
 
 
-def morph_problem(document: dict, node_name: str, count: int) -> str:
-    """What node ``node_name``'s primitives lack of ``count`` morph targets each with a
-    COLOR_0 ('' if nothing)."""
+def morph_problem(document: dict, node_names: Sequence[str], count: int) -> str:
+    """What the primitives of the nodes ``node_names`` lack of ``count`` morph targets
+    each with a COLOR_0, or hold of the vertex map ('' if nothing)."""
     try:
-        mesh = _mesh_of(document, node_name)
+        meshes = _meshes_of(document, node_names)
     except gltf.GltfError:
-        return f"the mesh of {node_name}"
-    for primitive in mesh.get("primitives", []):
+        return f"the mesh of {node_names[0]}"
+    for primitive in [p for mesh in meshes for p in mesh.get("primitives", [])]:
         targets = primitive.get("targets", [])
         if len(targets) != count or any("COLOR_0" not in t for t in targets):
-            return f"the COLOR_0 of {count} morph target(s) of {node_name}"
+            return f"the COLOR_0 of {count} morph target(s) of {node_names[0]}"
         if VERTEX_ATTRIBUTE in primitive.get("attributes", {}):
-            return f"{node_name} without its vertex map"
+            return f"{node_names[0]} without its vertex map"
     return ""
 
 

@@ -320,3 +320,26 @@ def test_an_animated_key_leaves_as_the_files_weights_animation_and_nothing_else(
     scene.frame_set(1)
     assert len(times) >= 20  # sampled at every frame
     np.testing.assert_allclose(weights, expected, atol=1e-6)
+
+
+def test_a_linked_duplicate_shares_the_morph_colours_and_the_extras(addon, tmp_path):
+    """Two objects of one mesh: each node's mesh has a COLOR_0 in every target and no vertex
+    map, and both nodes' extras hold the shapes."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scenes.world_with_hdri(bpy.context.scene, "forest")
+    obj = fold_grid(size=9)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=2, rays=16) == {"FINISHED"}
+    twin = obj.copy()
+    twin.name = "Twin"
+    bpy.context.scene.collection.objects.link(twin)
+    twin.location = (3.0, 0.0, 0.0)
+    scenes.select_only(obj, twin)
+    path = tmp_path / "linked.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    assert validate(path)[0]["errors"] == 0
+    for name in (obj.name, twin.name):
+        morphs = Morphs(path, name, scenes.positions(obj.data))
+        assert len(morphs.targets) == 3 and all("COLOR_0" in t for t in morphs.targets)
+        assert "_PRT_VERTEX" not in morphs.base
+        assert morphs.node.extras["prt"]["shapes"]["targets"] == [1, 2, 3]
