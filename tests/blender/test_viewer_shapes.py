@@ -17,7 +17,7 @@ import pytest
 
 import scenes
 import sh_reference as ref
-from gltf_readers import browser_viewer, matched, node, to_blender
+from gltf_readers import browser_viewer, matched, node, not_blank, to_blender
 from installed import MODULE
 
 EXPOSURE = 0.5  # the page's colours are before exposure: Blender's divided by 2^exposure
@@ -128,7 +128,7 @@ def viewed(addon, tmp_path_factory):
     positions = {o.name: scenes.positions(o.data) for o in objects}
     first = {"file": path, "angles": [], "screenshot": folder / "shapes.png",
              "states": [_calls([0, 1], values) for values in STATES],
-             "plain": [[values.get(n, 0.0) for n in TARGETS] for values in plain_values]}
+             "plain": [[values.get(n, 0.0) for n in TARGETS] for values in plain_values], "slider": [3, 0.4]}
     report = browser_viewer({"loads": [first, {"file": animated, "angles": [0.0], "wait": 1500}]}, folder)
     return {"report": report["loads"], "expected": expected, "clamped": clamped, "positions": positions,
             "animation": animation, "folder": folder}
@@ -152,6 +152,9 @@ def test_the_file_loads_with_a_slider_per_target(viewed):
     for m in morphs.values():
         assert m["targets"] == list(TARGETS) and m["shapes"]
     assert load["info"]["animations"] == 0 and not load["info"]["playing"]
+    assert not_blank(viewed["folder"] / "shapes.png")
+    slid = {m["name"]: m["weights"] for m in load["slid"]}  # the fourth slider: the second node's 'Left'
+    assert slid[load["info"]["morphs"][1]["name"]] == pytest.approx([0.0, 0.4])
 
 
 def test_the_pages_colours_at_key_values_are_blenders_relight(viewed):

@@ -9,7 +9,8 @@
 //                       "states": [[[mesh, target, weight], ...], ...] (setMorph calls, then every mesh's colours),
 //                       "plain": [[weight per target], ...] (three.js's own morph of COLOR_0, per mesh),
 //                       "wait": ms (before the angles: the file's animations play),
-//                       "settle": ms (before each state: the last one drawn)}],
+//                       "settle": ms (before each state: the last one drawn),
+//                       "slider": [k, value] (the k-th morph slider moved, last)}],
 //            "benches": [{"file": path, "updates": N, "morphs": bool (weight changes, not turns)}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors (a
@@ -152,6 +153,14 @@ async function runLoad(load, i) {
       result.states.push(state);
     }
     if (load.plain) result.plain = await page.evaluate(plainMorphs, `/files/${i}.glb`, load.plain);
+    if (load.slider) { // a morph slider moved as a user moves it: [which, value]
+      result.slid = await page.evaluate(([k, v]) => {
+        const el = document.querySelectorAll("#morphs input")[k];
+        el.value = String(v);
+        el.dispatchEvent(new Event("input"));
+        return window.prtViewer.info().morphs;
+      }, load.slider);
+    }
     result.info = await page.evaluate(() => window.prtViewer.info());
   }
   if (load.screenshot) await page.screenshot({ path: load.screenshot });

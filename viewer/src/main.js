@@ -35,6 +35,12 @@ function showMorphs() {
   const info = viewer.info(), box = $("morphs");
   box.replaceChildren();
   for (const node of info.morphs) {
+    if (info.morphs.length > 1) { // whose sliders these are
+      const title = document.createElement("div");
+      title.className = "node";
+      title.textContent = node.name;
+      box.append(title);
+    }
     node.targets.forEach((name, t) => {
       const label = document.createElement("label"), slider = document.createElement("input"), out = document.createElement("output");
       label.append(`${name}`, slider, out);
