@@ -121,7 +121,8 @@ class _Entry:
             positions, normals = shaped.shown_surface(obj)
             if span is None or span[1] != len(positions):
                 return None
-            self._shaped_group = group.reshaped(span[0], positions, normals)
+            # A baked shape's own (not split) scene: its shadows are then a fresh bake's, to the bit.
+            self._shaped_group = group.reshaped(span[0], positions, normals, split=self.shaped.now.pure < 0)
             if self.shaped.now.pure == 0:
                 self._shaped_group.bounce = group.bounce  # the bake's own bounces, of the basis
         return self._shaped_group, rows, rotation

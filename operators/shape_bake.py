@@ -221,6 +221,9 @@ def write(obj, arrays, plans, results, index) -> None:
     rec.channels = 3 if transfer.ndim == 3 else 1
     rec.bounces = max(rec.bounces, 1 if bounced is not None else 0)
     rec.shadowed = rec.shadowed or any(r.shadowed for _, r in own)
+    others = sorted({r.effects for _, r in own[1:]} - {rec.effects})
+    if others:  # e.g. a flat basis needs no rays, its folded key does
+        rec.effects = f"{rec.effects} (the first shape; the others: {', '.join(others)})"
     if isinstance(plans[0].sample, int):
         rec.shapes = shape_keys.frames_record([p.sample for p, _ in own])
     else:

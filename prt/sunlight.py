@@ -140,13 +140,17 @@ class GroupShadows:
         return (np.concatenate([positions, occ_p]),
                 np.concatenate([self.triangles, np.asarray(occ_t, dtype=np.int64).reshape(-1, 3) + len(positions)]))
 
-    def reshaped(self, start: int, positions: npt.ArrayLike, normals: npt.ArrayLike) -> GroupShadows:
+    def reshaped(self, start: int, positions: npt.ArrayLike, normals: npt.ArrayLike,
+                 split: bool = True) -> GroupShadows:
         """The same group with receivers ``start`` .. ``start + len(positions)`` moved to
         ``positions`` with ``normals`` (one member's surface in another shape, the same
         triangles). Where under half the triangles moved, its ray scene is split: the
         triangles that kept their corners in a still part, built once for each set of
         moved triangles and kept, and the moved ones built anew (``raytrace.SplitScene``).
-        The bake's bounces are not carried over (they were traced for the shape baked)."""
+        ``split`` False builds one scene of it all, as a bake of that shape does (so its
+        shadows are the bake's to the bit: a split scene's frame is the group's as it
+        was, and a ray grazing an edge may round the other way). The bake's bounces are
+        not carried over (they were traced for the shape baked)."""
         p, n = self.positions.copy(), self.normals.copy()
         moved = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         if start < 0 or start + len(moved) > self.count:
@@ -156,7 +160,7 @@ class GroupShadows:
         changed = np.zeros(self.count, dtype=bool)
         changed[start:start + len(moved)] = np.any(self.positions[start:start + len(moved)] != moved, axis=1)
         moving = changed[self.triangles].any(axis=1)
-        if moving.mean() > 0.5 or self.scene.empty:
+        if not split or moving.mean() > 0.5 or self.scene.empty:
             return GroupShadows(p, n, self.triangles, *self._occluders, threads=self.scene.threads)
         frame = (self.scene.center, self.scene.scale)
         key = np.packbits(moving).tobytes()

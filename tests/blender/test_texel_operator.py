@@ -299,16 +299,17 @@ def test_a_texel_bake_stopped_midway_leaves_nothing_made(scene):
         order, rays, bounces, effects, seed, memory_gib = 4, 256, 1, "AUTO", 0, 2.0
         use_scene_occluders = single_user = apply_modifiers = False
         target, resolution, uv_map, adaptive = "TEXELS", TEXELS, "", True
+        shape_keys, frame_step, frame_start, frame_end = "EACH", 0, 0, -1
         reports: list = []
 
         def report(self, kind, text):
             self.reports.append(text)
 
-    for name in ("_check_settings", "_settings", "_prepare", "_read_texels", "_target_of"):
+    for name in ("_check_settings", "_settings", "_prepare", "_read", "_keyed", "_read_texels", "_target_of"):
         setattr(Modal, name, getattr(operator_class, name))
     modal = Modal()
-    plan, _ = modal._prepare(bpy.context)
-    steps = operators.bake_operator.bake.Bake(plan.group, modal._settings()).steps()
+    plans, _ = modal._prepare(bpy.context)
+    steps = operators.shape_bake.Chain([p.group for p in plans], modal._settings()).steps()
     for _ in range(3):
         assert next(steps) < 1.0
     steps.close()  # Esc
