@@ -127,6 +127,7 @@ bench: $(VENV)/.installed
 	$(SCRIPT) tests/bench/texel_bench.py
 	$(SCRIPT) tests/bench/lamp_bench.py
 	$(SCRIPT) tests/bench/probes_bench.py
+	$(SCRIPT) tests/bench/shape_keys_bench.py
 	$(SCRIPT) tests/bench/modifiers_bench.py
 	$(SCRIPT) tests/bench/viewer_bench.py
 
