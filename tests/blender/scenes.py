@@ -1,10 +1,13 @@
 """Scene builders and readers shared by the Blender-side tests."""
 
 import os
+import sys
 import warnings
 
 import bpy
 import numpy as np
+
+from installed import MODULE
 
 HDRIS = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
 
@@ -360,3 +363,53 @@ def lamp(scene, kind, location, target=(0.0, 0.0, 0.0), **settings):
     obj.rotation_quaternion = (Vector(location) - Vector(target)).normalized().to_track_quat("Z", "Y")
     bpy.context.view_layer.update()
     return obj
+
+
+# ------------------------------------------------------------------- shape keys
+
+def fold_grid(degrees, name="Grid", size=41, keys=("Fold",)):
+    """A ``size`` x ``size`` grid 2 m wide, grey; key 'Fold' folds its half x > 0 up about
+    the y axis by ``degrees`` (value 0: flat); a second key 'Left' folds the half x < 0."""
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=size - 1, y_subdivisions=size - 1, size=2.0)
+    obj = bpy.context.object
+    obj.name = name
+    white_diffuse(obj, (0.8, 0.8, 0.8))
+    obj.shape_key_add(name="Basis")
+    flat = positions(obj.data).astype(np.float64)
+    angle = np.radians(degrees)
+    made = []
+    for key_name, side in zip(keys, (1.0, -1.0), strict=False):
+        key = obj.shape_key_add(name=key_name)
+        co = flat.copy()
+        half = co[:, 0] * side > 1e-6
+        x = co[half, 0]
+        co[half, 0], co[half, 2] = x * np.cos(angle), np.abs(x) * np.sin(angle)
+        key.data.foreach_set("co", co.astype(np.float32).ravel())
+        key.value = 0.0
+        made.append(key)
+    return obj, made[0]
+
+
+def baked_copy_at(obj, values, bake=None):
+    """A copy of ``obj`` (its own mesh) with its keys at ``values`` (name -> value), baked
+    alone as shown (``bake``: the bake's settings)."""
+    twin = obj.copy()
+    twin.data = obj.data.copy()
+    twin.name = obj.name + " fresh"
+    bpy.context.scene.collection.objects.link(twin)
+    for name, value in values.items():
+        twin.data.shape_keys.key_blocks[name].value = value
+    select_only(twin)
+    assert bpy.ops.prt.bake(**(bake or {"order": 4, "rays": 64}), shape_keys="SHOWN") == {"FINISHED"}
+    twin.hide_render = True
+    twin.hide_set(True)
+    return twin
+
+
+def relit(scene, obj):
+    """``obj`` relit by the installed extension's live path after the view layer's
+    update: (its colours, copied; the problems)."""
+    bpy.context.view_layer.update()
+    done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, [obj])
+    assert done == [obj.name], problems
+    return colors(obj.data).copy(), problems

@@ -76,13 +76,6 @@ def _operators():
     return sys.modules[MODULE].operators
 
 
-def _relight(scene, obj):
-    bpy.context.view_layer.update()
-    done, problems = _operators().live.relight_objects(scene, [obj])
-    assert done == [obj.name], problems
-    return scenes.colors(obj.data).copy(), problems
-
-
 def _fresh_at(obj, frame, bake):
     """The colours of a fresh bake of ``obj`` as shown at ``frame`` (a copy of it, baked
     alone), then the copy hidden."""
@@ -111,16 +104,16 @@ def test_frame_step_bakes_every_nth_frame_and_the_relight_follows_the_animation(
                                                                "animation")
     fresh = _fresh_at(column, 11, {"order": 3, "rays": 32})
     scene.frame_set(11)
-    colours, problems = _relight(scene, column)
+    colours, problems = scenes.relit(scene, column)
     assert np.array_equal(colours, fresh)
     assert not [p for p in problems if p.kind.name == "RESHAPED"]
     scene.frame_set(13)
-    between, problems = _relight(scene, column)
+    between, problems = scenes.relit(scene, column)
     assert not [p for p in problems if p.kind.name == "RESHAPED"]
     assert np.abs(between - colours).max() > 0.01
     scene.frame_end = 30
     scene.frame_set(25)
-    _, problems = _relight(scene, column)
+    _, problems = scenes.relit(scene, column)
     assert any("its frame (baked from 1 to 21) changed since the bake" in p.text for p in problems), problems
 
 
@@ -144,7 +137,7 @@ def test_a_frame_between_baked_frames_against_cycles(scene):
     scenes.select_only(column)
     assert bpy.ops.prt.bake(**settings, frame_step=5) == {"FINISHED"}
     scene.frame_set(8)
-    blended, _ = _relight(scene, column)
+    blended, _ = scenes.relit(scene, column)
     cycles = scenes.cycles_diffuse_bake(scene, column, samples=1024)
     fresh = _fresh_at(column, 8, settings)
     scene.frame_set(1)
@@ -180,14 +173,14 @@ def test_ten_frames_of_a_30k_vertex_mesh_at_order_5_fit_the_blend_and_reopen(sce
     scenes.select_only(grid)
     assert bpy.ops.prt.bake(order=5, rays=8, bounces=0, frame_step=1) == {"FINISHED"}
     scene.frame_set(7)
-    before = _relight(scene, grid)[0]
+    before = scenes.relit(scene, grid)[0]
     empty = tmp_path / "empty.blend"
     path = tmp_path / "frames.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=False)
     bpy.ops.wm.open_mainfile(filepath=str(path))
     grid = bpy.data.objects["Grid"]
     assert bpy.context.scene.frame_current == 7
-    assert np.array_equal(_relight(bpy.context.scene, grid)[0], before)
+    assert np.array_equal(scenes.relit(bpy.context.scene, grid)[0], before)
     grid.data.prt.shapes = ""
     for name in [a.name for a in grid.data.attributes if a.name.startswith("_prt_")]:
         grid.data.attributes.remove(grid.data.attributes[name])

@@ -12,58 +12,12 @@ import scenes
 from installed import MODULE
 
 
-def _fold_grid(degrees, name="Grid", size=41, keys=("Fold",)):
-    """A ``size`` x ``size`` grid 2 m wide, grey; key 'Fold' folds its half x > 0 up about
-    the y axis by ``degrees`` (value 0: flat); a second key 'Left' folds the half x < 0."""
-    bpy.ops.mesh.primitive_grid_add(x_subdivisions=size - 1, y_subdivisions=size - 1, size=2.0)
-    obj = bpy.context.object
-    obj.name = name
-    scenes.white_diffuse(obj, (0.8, 0.8, 0.8))
-    obj.shape_key_add(name="Basis")
-    flat = scenes.positions(obj.data).astype(np.float64)
-    angle = np.radians(degrees)
-    made = []
-    for key_name, side in zip(keys, (1.0, -1.0), strict=False):
-        key = obj.shape_key_add(name=key_name)
-        co = flat.copy()
-        half = co[:, 0] * side > 1e-6
-        x = co[half, 0]
-        co[half, 0], co[half, 2] = x * np.cos(angle), np.abs(x) * np.sin(angle)
-        key.data.foreach_set("co", co.astype(np.float32).ravel())
-        key.value = 0.0
-        made.append(key)
-    return obj, made[0]
-
-
 def _operators():
     return sys.modules[MODULE].operators
 
 
-def _relight(scene, obj):
-    bpy.context.view_layer.update()
-    done, problems = _operators().live.relight_objects(scene, [obj])
-    assert done == [obj.name], problems
-    return scenes.colors(obj.data).copy(), problems
-
-
 def _kinds(problems):
     return {p.kind.name for p in problems}
-
-
-def _copy_at(obj, values, bake=None):
-    """A copy of ``obj`` (its own mesh) with its keys at ``values`` (name -> value), baked
-    alone as shown (``bake``: the bake's settings)."""
-    twin = obj.copy()
-    twin.data = obj.data.copy()
-    twin.name = obj.name + " fresh"
-    bpy.context.scene.collection.objects.link(twin)
-    for name, value in values.items():
-        twin.data.shape_keys.key_blocks[name].value = value
-    scenes.select_only(twin)
-    assert bpy.ops.prt.bake(**(bake or {"order": 4, "rays": 64}), shape_keys="SHOWN") == {"FINISHED"}
-    twin.hide_render = True
-    twin.hide_set(True)
-    return twin
 
 
 def test_a_key_at_one_is_its_fresh_bake_and_zero_the_basis_bit_for_bit(scene):
@@ -71,15 +25,15 @@ def test_a_key_at_one_is_its_fresh_bake_and_zero_the_basis_bit_for_bit(scene):
     the basis, to the bit, a Sun lamp's shadows included (traced on the surface shown)."""
     scenes.world_with_hdri(scene, "forest")
     scenes.sun_lamp(scene, (0.3, -0.2, 1.0), 3.0)
-    obj, key = _fold_grid(90)
+    obj, key = scenes.fold_grid(90)
     key.value = 0.5
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=4, rays=64) == {"FINISHED"}
     assert obj.data.prt.shapes and obj.data.attributes.get("_prt_s01_000") is not None
-    flat, folded = _copy_at(obj, {"Fold": 0.0}), _copy_at(obj, {"Fold": 1.0})
+    flat, folded = scenes.baked_copy_at(obj, {"Fold": 0.0}), scenes.baked_copy_at(obj, {"Fold": 1.0})
     for value, fresh in ((1.0, folded), (0.0, flat)):
         key.value = value
-        colours, problems = _relight(scene, obj)
+        colours, problems = scenes.relit(scene, obj)
         assert "RESHAPED" not in _kinds(problems), problems
         assert np.array_equal(colours, scenes.colors(fresh.data)), value
 
@@ -89,8 +43,8 @@ def test_a_key_that_turns_the_surface_far_gets_in_betweens_and_the_report_says_s
     its own value; 30 degrees: the key at 1 alone. The report names every shape and its
     time, the panel what the mesh holds."""
     scenes.world_with_hdri(scene, "forest")
-    far, far_key = _fold_grid(90, "Far")
-    near, _ = _fold_grid(30, "Near")
+    far, far_key = scenes.fold_grid(90, "Far")
+    near, _ = scenes.fold_grid(30, "Near")
     for obj in (far, near):
         scenes.select_only(obj)
         assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
@@ -101,9 +55,9 @@ def test_a_key_that_turns_the_surface_far_gets_in_betweens_and_the_report_says_s
     words = _operators().shape_keys.words(far.data.prt)
     assert words == "Baked at the basis and 1 shape key and 2 in-betweens: the light follows the keys' values"
     third = np.float32(1 / 3).item()
-    fresh = _copy_at(far, {"Fold": third}, {"order": 3, "rays": 32})
+    fresh = scenes.baked_copy_at(far, {"Fold": third}, {"order": 3, "rays": 32})
     far_key.value = third
-    colours, _ = _relight(scene, far)
+    colours, _ = scenes.relit(scene, far)
     assert np.array_equal(colours, scenes.colors(fresh.data))
 
 
@@ -111,20 +65,20 @@ def test_blending_is_continuous_in_the_value(scene):
     """Colours move little for a small change of value, across and between the baked
     values, and never jump."""
     scenes.world_with_hdri(scene, "forest")
-    obj, key = _fold_grid(90)
+    obj, key = scenes.fold_grid(90)
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=4, rays=64) == {"FINISHED"}
     values = np.linspace(0.0, 1.0, 61)
     seen = []
     for value in values:
         key.value = value
-        seen.append(_relight(scene, obj)[0])
+        seen.append(scenes.relit(scene, obj)[0])
     steps = np.array([np.abs(b - a).max() for a, b in zip(seen[:-1], seen[1:], strict=True)])
     span = np.abs(seen[-1] - seen[0]).max()
     assert span > 0.3
     assert steps.max() < 0.25 * span, steps  # no jump at a baked value (1/3, 2/3) or between
     key.value = 1.0 - 1e-6
-    assert np.abs(_relight(scene, obj)[0] - seen[-1]).max() < 1e-3
+    assert np.abs(scenes.relit(scene, obj)[0] - seen[-1]).max() < 1e-3
 
 
 def _edges(mesh, positions):
@@ -143,7 +97,7 @@ def test_muted_keys_relative_keys_and_vertex_groups_are_baked_as_blender_evaluat
     shape Blender shows for it alone (its stored edges are those of Blender's evaluated
     positions); a muted key lights as if at 0, bit for bit."""
     scenes.world_with_hdri(scene, "forest")
-    obj, fold = _fold_grid(60, keys=("Fold", "Left"))
+    obj, fold = scenes.fold_grid(60, keys=("Fold", "Left"))
     left = obj.data.shape_keys.key_blocks["Left"]
     group = obj.vertex_groups.new(name="Front")
     front = [v.index for v in obj.data.vertices if v.co.y > 0.0]
@@ -170,18 +124,18 @@ def test_muted_keys_relative_keys_and_vertex_groups_are_baked_as_blender_evaluat
     for key in obj.data.shape_keys.key_blocks[1:]:
         key.value = 0.0
     fold.value = 0.7
-    at_zero = _relight(scene, obj)[0]
+    at_zero = scenes.relit(scene, obj)[0]
     left.value, left.mute = 0.8, True
-    assert np.array_equal(_relight(scene, obj)[0], at_zero)
+    assert np.array_equal(scenes.relit(scene, obj)[0], at_zero)
     left.mute = False
-    assert not np.array_equal(_relight(scene, obj)[0], at_zero)
+    assert not np.array_equal(scenes.relit(scene, obj)[0], at_zero)
 
 
 def test_a_key_change_relights_live_and_only_a_modifier_change_is_reshaped(scene):
     """A slider change relights through the depsgraph, with no RESHAPED warning; an
     animated value and a driver relight at each frame; a modifier change still warns."""
     scenes.world_with_hdri(scene, "forest")
-    obj, key = _fold_grid(45)
+    obj, key = scenes.fold_grid(45)
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
     before = scenes.colors(obj.data).copy()
@@ -189,8 +143,8 @@ def test_a_key_change_relights_live_and_only_a_modifier_change_is_reshaped(scene
     bpy.context.view_layer.update()  # the depsgraph handler relights
     after = scenes.colors(obj.data).copy()
     assert np.abs(after - before).max() > 0.05
-    assert np.array_equal(after, _relight(scene, obj)[0])
-    assert "RESHAPED" not in _kinds(_relight(scene, obj)[1])
+    assert np.array_equal(after, scenes.relit(scene, obj)[0])
+    assert "RESHAPED" not in _kinds(scenes.relit(scene, obj)[1])
     key.value = 0.0
     key.keyframe_insert("value", frame=1)
     key.value = 1.0
@@ -202,16 +156,16 @@ def test_a_key_change_relights_live_and_only_a_modifier_change_is_reshaped(scene
     scene.frame_set(1)
     obj.data.shape_keys.animation_data_clear()
     key.value = value
-    assert np.array_equal(_relight(scene, obj)[0], animated)
+    assert np.array_equal(scenes.relit(scene, obj)[0], animated)
     obj.modifiers.new("Wave", "WAVE")
-    assert "RESHAPED" in _kinds(_relight(scene, obj)[1])
+    assert "RESHAPED" in _kinds(scenes.relit(scene, obj)[1])
 
 
 def test_a_driven_key_is_baked_at_its_own_shape_and_followed_live(scene):
     """A driver holds the key's value; the bake still poses the key alone (drivers held),
     puts the driver back, and the relight follows what the driver gives."""
     scenes.world_with_hdri(scene, "forest")
-    obj, key = _fold_grid(45)
+    obj, key = scenes.fold_grid(45)
     obj["amount"] = 0.25
     fcurve = key.driver_add("value")
     fcurve.driver.type = "AVERAGE"
@@ -228,7 +182,7 @@ def test_a_driven_key_is_baked_at_its_own_shape_and_followed_live(scene):
     assert samples == [[1, 0.5], [1, 1.0]]  # 45 degrees of turn: an in-between at 0.5
     stored = mesh_io.read_vectors(obj.data, mesh_io.shape_names(2)[3])
     assert np.abs(stored - _edges(obj.data, _key_co(key))).max() < 1e-6  # the key's own shape, not the driver's
-    driven = _relight(scene, obj)[0]
+    driven = scenes.relit(scene, obj)[0]
     obj["amount"] = 0.75
     bpy.context.view_layer.update()
     assert key.value == pytest.approx(0.75)
@@ -243,11 +197,11 @@ def _key_co(key):
 
 def test_editing_a_key_after_the_bake_makes_the_mesh_stale_with_a_message(scene):
     scenes.uniform_world(scene)
-    obj, key = _fold_grid(45, size=11)
+    obj, key = scenes.fold_grid(45, size=11)
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=2, rays=16) == {"FINISHED"}
     key.value = 0.5
-    _relight(scene, obj)
+    scenes.relit(scene, obj)
     co = _key_co(key)
     co[:, 2] += 0.1
     key.data.foreach_set("co", co.ravel())
@@ -257,27 +211,27 @@ def test_editing_a_key_after_the_bake_makes_the_mesh_stale_with_a_message(scene)
     assert "its shape key Fold changed since the bake, which baked each key; re-bake" in problems[0].text
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=2, rays=16) == {"FINISHED"}
-    assert "STALE" not in _kinds(_relight(scene, obj)[1])
+    assert "STALE" not in _kinds(scenes.relit(scene, obj)[1])
 
 
 def test_save_reopen_and_undo_keep_the_shapes(scene, tmp_path):
     """The shapes persist in the .blend: reopened, a key change relights as before the
     save; undoing the bake takes every shape away."""
     scenes.world_with_hdri(scene, "forest")
-    obj, key = _fold_grid(90, size=21)
+    obj, key = scenes.fold_grid(90, size=21)
     scenes.select_only(obj)
     bpy.ops.ed.undo_push(message="Before")
     assert bpy.ops.prt.bake("EXEC_DEFAULT", True, order=3, rays=32) == {"FINISHED"}
     key.value = 0.4
-    kept = _relight(scene, obj)[0]
+    kept = scenes.relit(scene, obj)[0]
     path = tmp_path / "keys.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path))
     obj = bpy.data.objects["Grid"]
     key = obj.data.shape_keys.key_blocks["Fold"]
-    assert np.array_equal(_relight(bpy.context.scene, obj)[0], kept)
+    assert np.array_equal(scenes.relit(bpy.context.scene, obj)[0], kept)
     key.value = 0.9
-    assert not np.array_equal(_relight(bpy.context.scene, obj)[0], kept)
+    assert not np.array_equal(scenes.relit(bpy.context.scene, obj)[0], kept)
     with bpy.context.temp_override(window=bpy.context.window_manager.windows[0]):
         bpy.ops.ed.undo_push(message="After reopen")
     scenes.select_only(obj)
@@ -291,7 +245,7 @@ def test_save_reopen_and_undo_keep_the_shapes(scene, tmp_path):
 
 def test_a_bake_of_every_key_over_the_memory_budget_is_refused_with_the_figure(scene):
     scenes.uniform_world(scene)
-    obj, _ = _fold_grid(90)
+    obj, _ = scenes.fold_grid(90)
     scenes.select_only(obj)
     with pytest.raises(RuntimeError, match=r"Baking each shape keeps 4 transfers \(0\.\d\d GiB") as err:
         bpy.ops.prt.bake(order=12, rays=16, memory_gib=0.01)
@@ -307,7 +261,7 @@ def test_in_a_ui_session_a_key_change_keeps_its_shadows_until_the_keys_rest(scen
     monkeypatch.setattr(live, "_progressive", lambda: True)
     scenes.world_with_hdri(scene, "forest")
     scenes.sun_lamp(scene, (1.0, 0.0, 0.4), 5.0)
-    obj, key = _fold_grid(90)
+    obj, key = scenes.fold_grid(90)
     key.value = 0.3
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}

@@ -17,7 +17,6 @@ import sys
 import bpy
 import numpy as np
 import pytest
-from test_shape_keys import _copy_at, _fold_grid, _relight
 
 import scenes
 from installed import MODULE
@@ -60,12 +59,12 @@ def _three_ways(scene, obj, values, samples=SAMPLES):
     ``values`` (name -> value): (a) a SHOWN bake at 0 relit there, (b) ``obj`` relit
     there, (c) a fresh SHOWN bake of that shape; each against Cycles on that shape
     (at ``samples``)."""
-    basis = _copy_at(obj, {name: 0.0 for name in values}, BAKE)
-    fresh = _copy_at(obj, values, BAKE)  # _copy_at leaves its twins out of the render
+    basis = scenes.baked_copy_at(obj, {name: 0.0 for name in values}, BAKE)
+    fresh = scenes.baked_copy_at(obj, values, BAKE)  # _copy_at leaves its twins out of the render
     _set(obj, values)
     _set(basis, values)
-    each = _relight(scene, obj)[0]
-    before = _relight(scene, basis)[0]
+    each = scenes.relit(scene, obj)[0]
+    before = scenes.relit(scene, basis)[0]
     cycles = _cycles(scene, obj, samples)
     return {"a": _figures(before, cycles), "b": _figures(each, cycles),
             "c": _figures(scenes.colors(fresh.data), cycles), "cycles": cycles, "each": each}
@@ -100,7 +99,7 @@ def forest(scene):
 
 
 def _each_baked(degrees, keys=("Fold",)):
-    obj, _ = _fold_grid(degrees, keys=keys)
+    obj, _ = scenes.fold_grid(degrees, keys=keys)
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(**BAKE) == {"FINISHED"}  # shape_keys='EACH', the default
     return obj
