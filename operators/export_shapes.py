@@ -2,7 +2,8 @@
 writes the keys as morph targets; this adds the baked light to them.
 
 * The base COLOR_0 is the colours of the basis (every key at 0), each target's COLOR_0
-  the colours of its key alone at value 1 less the basis's (``prt.gltf_shapes``), each
+  the colours of its key alone at value 1 less the basis's (``prt.gltf_shapes``; a plain
+  morph is additive, so shapes of two keys baked together reach the transfer only), each
   relit by the live relight's own arithmetic with the keys posed (``shape_keys.posed``:
   drivers and action held, everything put back), the lights' shadows traced on the
   shape Blender shows for it.
@@ -98,6 +99,15 @@ def _shape_names(j: int, order: int, bounces: bool) -> dict:
             "normal_attribute": normal.upper(), "edge_attribute": edge.upper()}
 
 
+def _sample(recorded: list) -> tuple:
+    """One baked shape of the bake record (``Mesh.prt.shapes``) as ``shapes_block`` takes
+    it, Blender's key indices: [k, v] one key alone, (k, v); [[ka, va], [kb, vb]] two keys
+    baked together, ((ka, va), (kb, vb))."""
+    if isinstance(recorded[0], (list, tuple)):
+        return tuple((int(k), float(v)) for k, v in recorded)
+    return int(recorded[0]), float(recorded[1])
+
+
 def prepare(obj, light, exposure: float, light_only: bool) -> ShapeExport | None:
     """``obj``'s ShapeExport under ``light`` (a SceneLight) and ``exposure``, or None when
     its bake holds one shape. Call inside ``live.paused()``: posing the keys updates the
@@ -119,9 +129,11 @@ def prepare(obj, light, exposure: float, light_only: bool) -> ShapeExport | None
     base = _colors_posed(obj, (0, 0.0), light, exposure, light_only)  # last: the live cache then holds the basis
     rec = mesh.prt
     bounces = bool(rec.bounces and mesh.attributes.get(mesh_io.coefficient_name(0, mesh_io.BOUNCE_PREFIX)))
-    samples = [(int(k), float(v)) for k, v in baked["samples"]]
+    samples = [_sample(s) for s in baked["samples"]]
+    diagonals = {(int(a), int(b)): str(d) for a, b, d in baked.get("diagonals", [])}  # Blender's key indices
     block = gltf_shapes.shapes_block(keys=baked["names"], samples=samples, targets=targets,
-                                     names=[_shape_names(j, rec.order, bounces) for j in range(len(samples) + 1)])
+                                     names=[_shape_names(j, rec.order, bounces) for j in range(len(samples) + 1)],
+                                     diagonals=diagonals)
     return ShapeExport([obj.name], targets, base, colors, positions, reference if wrong_base else None, block)
 
 

@@ -4,8 +4,8 @@ exporter writes another, and the ``shapes`` block of ``extras.prt`` that says ho
 runtime blends the baked transfers.
 
 * ``shapes_block(...)``: ``extras.prt.shapes``, the samples (which morph target and key
-  each baked shape is, at which value), every shape's attribute names, the frames, the
-  coefficient rule and the blend, as data and text.
+  each baked shape is, at which value, or which two keys baked together), every shape's
+  attribute names, the frames, the coefficient rule and the blend, as data and text.
 * ``add_shape_morphs(document, binary, node, ...)``: per primitive of the node's mesh,
   COLOR_0 as float VEC4 and the COLOR_0 delta of each target (float VEC4, alpha delta 0),
   so base + delta is the target's colour to float32 rounding, and POSITION replaced
@@ -31,7 +31,7 @@ import numpy.typing as npt
 
 from . import gltf
 
-__all__ = ["VERTEX_ATTRIBUTE", "FRAMES", "COEFFICIENTS", "BLEND", "COLOR_0", "POSITIONS", "shapes_block",
+__all__ = ["VERTEX_ATTRIBUTE", "DIAGONALS", "FRAMES", "COEFFICIENTS", "BLEND", "COLOR_0", "POSITIONS", "shapes_block",
            "read_accessor", "add_shape_morphs", "strip_custom", "compact", "morph_problem"]
 
 VERTEX_ATTRIBUTE = "_PRT_VERTEX"  # Blender's vertex index of each glTF vertex, float32 (the export's own, removed)
@@ -50,7 +50,18 @@ COEFFICIENTS = (
     "(s_1, j_1) < ...; i the segment with s_i <= v_k < s_(i+1) (below 0 the first, past the last sample the last, "
     "carried on); u = (v_k - s_i) / (s_(i+1) - s_i); c[j_i] += 1 - u; c[j_(i+1)] += u; c[0] -= 1. The shape shown "
     "is Blender's basis plus each key's displacement times its value, so these are exact at every baked value "
-    "and linear between")
+    "and linear between. A key's baked shapes here are the samples with that key (the key alone). A sample with "
+    "together [{key a, value}, {key b, value}] (a < b; no key or value of its own) is a shape of two keys baked at "
+    "once, at values each was baked at alone, and two keys baked together have one at every pair of their values "
+    "alone (0 aside); the block's together lists each such pair, {keys: [a, b], diagonal}. For each pair with "
+    "v_a != 0 and v_b != 0, their sum is replaced by the blend over their grid: (A0, A1, u) key a's segment above "
+    "(j_i, j_(i+1), its u), (B0, B1, w) key b's; S(x, y) the shape of a at x's value and b at y's (the basis if "
+    "both are 0, the one alone if one is 0, else the together sample at those two values); the cell's triangle: "
+    "for diagonal 'falling', if u + w <= 1, (A0, B0) 1 - u - w, (A1, B0) u, (A0, B1) w, else (A1, B1) u + w - 1, "
+    "(A1, B0) 1 - w, (A0, B1) 1 - u; for 'rising', if u >= w, (A0, B0) 1 - u, (A1, B0) u - w, (A1, B1) w, else "
+    "(A0, B0) 1 - w, (A0, B1) w - u, (A1, B1) u; c[S(x, y)] += each weight; then c[A0] -= 1 - u, c[A1] -= u, "
+    "c[B0] -= 1 - w, c[B1] -= w, c[0] += 1 (the two keys' parts taken back). Exact at every shape baked, linear "
+    "within each triangle, continuous")
 
 BLEND = (
     "per vertex: T = M(F) sum_j c_j M(F_j^T) T_j over the shapes with c_j != 0, M(R) the SH rotation of sh.rotation "
@@ -67,7 +78,9 @@ COLOR_0 = (
     "difference, so a viewer that only morphs (base + sum_t weight_t delta_t) shows Blender's relight exactly at "
     "every weight 0 and at one weight 1, and between them the straight line between those colours, not the "
     "relight (the blend above is not linear; an in-between's own light is in the transfer only); several "
-    "weights at once can leave [0, 1]: clamp. mesh.weights are the keys' values at export (Blender's exporter)")
+    "weights at once can leave [0, 1]: clamp. A plain morph is additive: the shapes of two keys baked together "
+    "(the samples with together) are in the transfer only, no COLOR_0 delta has them. mesh.weights are the keys' "
+    "values at export (Blender's exporter)")
 
 POSITIONS = (
     "POSITION deltas of target t are Blender's displacement of its key alone at value 1 (its vertex group and its "
@@ -86,27 +99,85 @@ _ARRAY_BUFFER = 34962
 _OPAQUE = ("EXT_mesh_gpu_instancing", "KHR_draco_mesh_compression", "EXT_meshopt_compression")
 
 
-def shapes_block(*, keys: Sequence[str], samples: Sequence[tuple[int, float]], targets: Sequence[int],
-                 names: Sequence[Mapping[str, object]]) -> dict:
+DIAGONALS = ("falling", "rising")  # how two keys baked together split their grid's cells (prt.shapes.DIAGONALS)
+
+
+def shapes_block(*, keys: Sequence[str], samples: Sequence, targets: Sequence[int],
+                 names: Sequence[Mapping[str, object]], diagonals: Mapping[tuple[int, int], str] | None = None) -> dict:
     """``extras.prt.shapes`` of a mesh baked at every shape key.
 
     ``keys``: Blender's key names, the basis first (the key indices below count from
-    it); ``samples``: per baked shape j >= 1, (its key's index, its value); ``targets``:
-    the key index of each morph target, in the glTF mesh's order (``extras.targetNames``);
-    ``names``: per baked shape j >= 0, its glTF attribute names (``attributes``,
-    ``bounce_attributes``, ``normal_attribute``, ``edge_attribute``)."""
+    it); ``samples``: per baked shape j >= 1, one key alone, (its key's index, its
+    value), or two keys baked together, ((key a, value a), (key b, value b)), each value
+    one its key was baked at alone; ``targets``: the key index of each morph target, in
+    the glTF mesh's order (``extras.targetNames``); ``names``: per baked shape j >= 0,
+    its glTF attribute names (``attributes``, ``bounce_attributes``, ``normal_attribute``,
+    ``edge_attribute``). A shape of two keys is a row with ``together`` (both keys' key,
+    name, value and target, the lower key first) and no key, name, value or target of
+    its own (None: null in the file, or absent where an exporter drops nulls);
+    ``diagonals`` by (key a, key b), a < b, how each two keys baked together split their
+    grid's cells (``DIAGONALS``), listed in the block's ``together``."""
     if len(names) != len(samples) + 1:
         raise gltf.GltfError(f"need attribute names for {len(samples) + 1} shapes, got {len(names)}")
     target_of = {int(k): t for t, k in enumerate(targets)}
     rows = [{"shape": 0, "key": 0, "name": keys[0], "value": 0.0, "target": None, **names[0]}]
-    for j, (k, value) in enumerate(samples, start=1):
-        if not 0 < int(k) < len(keys):
-            raise gltf.GltfError(f"shape {j} is of key {k}, which the mesh has not")
-        rows.append({"shape": j, "key": int(k), "name": keys[int(k)], "value": float(value),
-                     "target": target_of.get(int(k)), **names[j]})
+    for j, sample in enumerate(samples, start=1):
+        if isinstance(sample[0], (tuple, list)):
+            both = sorted((_key_row(j, k, v, keys, target_of) for k, v in sample), key=lambda row: row["key"])
+            if len(both) != 2:
+                raise gltf.GltfError(f"shape {j} holds {len(both)} keys together, not two")
+            if both[0]["key"] == both[1]["key"]:
+                raise gltf.GltfError(f"shape {j} pairs key {both[0]['name']} with itself")
+            rows.append({"shape": j, "key": None, "name": None, "value": None, "target": None, "together": both,
+                         **names[j]})
+        else:
+            rows.append({"shape": j, **_key_row(j, sample[0], sample[1], keys, target_of), **names[j]})
+    pairs = _check_together(rows, keys)
+    together = [{"keys": [a, b], "names": [keys[a], keys[b]], "diagonal": _diagonal(diagonals or {}, a, b, keys)}
+                for a, b in pairs]
     return {"kind": "keys", "keys": list(keys), "targets": [int(k) for k in targets], "samples": rows,
-            "frames": FRAMES, "coefficients": COEFFICIENTS, "blend": BLEND, "color_0": COLOR_0,
+            "together": together, "frames": FRAMES, "coefficients": COEFFICIENTS, "blend": BLEND, "color_0": COLOR_0,
             "positions": POSITIONS}
+
+
+def _key_row(j: int, k: int, value: float, keys: Sequence[str], target_of: Mapping[int, int]) -> dict:
+    """Key ``k`` at ``value`` in shape j's row: its index, name, value and target (None: no target)."""
+    if not 0 < int(k) < len(keys):
+        raise gltf.GltfError(f"shape {j} is of key {k}, which the mesh has not")
+    return {"key": int(k), "name": keys[int(k)], "value": float(value), "target": target_of.get(int(k))}
+
+
+def _diagonal(diagonals: Mapping[tuple[int, int], str], a: int, b: int, keys: Sequence[str]) -> str:
+    found = diagonals.get((a, b))
+    if found not in DIAGONALS:
+        raise gltf.GltfError(f"keys {keys[a]} and {keys[b]} were baked together: their cells' split must be one "
+                             f"of {', '.join(DIAGONALS)}, got {found!r}")
+    return str(found)
+
+
+def _check_together(rows: Sequence[dict], keys: Sequence[str]) -> list:
+    """The (key a, key b) of every two keys baked together, a < b, in their first row's
+    order, each checked to hold what ``COEFFICIENTS`` reads: each shape of both at values
+    each key was baked at alone, and one at every pair of those values."""
+    alone: dict = {}
+    grids: dict = {}
+    for row in rows[1:]:
+        if "together" in row:
+            (a, b) = row["together"]
+            grids.setdefault((a["key"], b["key"]), {})[(a["value"], b["value"])] = row["shape"]
+        else:
+            alone.setdefault(row["key"], set()).add(row["value"])
+    for (a, b), grid in grids.items():
+        for (va, vb), j in grid.items():
+            for k, v in ((a, va), (b, vb)):
+                if v not in alone.get(k, ()):
+                    raise gltf.GltfError(f"shape {j} holds key {keys[k]} at {v:g}, at which it was not baked alone")
+        for va in sorted(alone[a]):
+            for vb in sorted(alone[b]):
+                if (va, vb) not in grid:
+                    raise gltf.GltfError(f"keys {keys[a]} and {keys[b]} were baked together, but not at {va:g} and "
+                                         f"{vb:g}")
+    return list(grids)
 
 
 # -------------------------------------------------------------------- accessors

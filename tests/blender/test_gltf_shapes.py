@@ -237,6 +237,16 @@ def test_morph_positions_are_blenders_shape_with_vertex_groups_and_relative_keys
         assert np.abs(naive - blender).max() > 0.1, name
 
 
+def recorded(row: dict) -> tuple:
+    """A row of ``extras.prt.shapes.samples`` as the bake record holds its shape: (key,
+    value), or ((key a, value a), (key b, value b)) for two keys baked together (the row's
+    ``together``, which has no key or value of its own)."""
+    if "together" in row:
+        assert all(row.get(k) is None for k in ("key", "name", "value", "target")), row  # null or absent
+        return tuple((k["key"], k["value"]) for k in row["together"])
+    return row["key"], row["value"]
+
+
 def test_every_baked_shape_leaves_with_its_transfer_bit_for_bit_and_the_extras_say_how_to_blend(exported):
     obj, morphs = exported["obj"], exported["morphs"][True]
     record = json.loads(obj.data.prt.shapes)
@@ -245,11 +255,16 @@ def test_every_baked_shape_leaves_with_its_transfer_bit_for_bit_and_the_extras_s
     shapes = prt["shapes"]
     assert shapes["kind"] == "keys" and shapes["keys"] == ["Basis", *KEYS]
     assert shapes["targets"] == [1, 2, 3]
-    assert [(s["key"], s["value"]) for s in shapes["samples"][1:]] == [tuple(s) for s in record["samples"]]
+    assert [recorded(s) for s in shapes["samples"][1:]] == [tuple(map(tuple, s)) if isinstance(s[0], list)
+                                                              else tuple(s) for s in record["samples"]]
     assert shapes["samples"][0]["key"] == 0 and shapes["samples"][0]["value"] == 0.0
-    assert len([s for s in shapes["samples"] if s["key"] == 1]) == 3  # 'Fold': 1/3, 2/3 and 1
+    fold = [s["value"] for s in shapes["samples"] if s.get("key") == 1]
+    assert len(fold) >= 3 and fold[-1] == 1.0, fold  # 'Fold' alone: in-betweens (it turns the surface 90 deg) and 1
+    target_of = {1: 0, 2: 1, 3: 2}  # muted: none
     for sample in shapes["samples"]:
-        assert sample.get("target") == {1: 0, 2: 1, 3: 2}.get(sample["key"]), sample  # muted: none
+        for key in sample.get("together", [sample]):
+            assert key.get("target") == target_of.get(key["key"]), sample
+            assert key["name"] == shapes["keys"][key["key"]], sample
         names = sample["attributes"] + sample.get("bounce_attributes", []) + [sample["normal_attribute"],
                                                                                sample["edge_attribute"]]
         for name in names:

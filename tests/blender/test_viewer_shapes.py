@@ -14,10 +14,13 @@ import bpy
 import numpy as np
 import pygltflib
 import pytest
+from scipy.interpolate import LinearNDInterpolator
+
+from prt import shapes as core_shapes
 
 import scenes
 import sh_reference as ref
-from gltf_readers import browser_viewer, matched, node, not_blank, to_blender
+from gltf_readers import VIEWER_DIR, browser_viewer, matched, node, not_blank, to_blender, validate
 from installed import MODULE
 
 EXPOSURE = 0.5  # the page's colours are before exposure: Blender's divided by 2^exposure
@@ -270,6 +273,150 @@ def test_key_coefficients_follow_the_stated_rule(tmp_path):
     for values, c in by_hand.items():
         np.testing.assert_allclose(found[values], c, atol=1e-12)
 
+
+# Keys baked together (viewer form: Blender's key indices, the basis 0): key 1 alone at
+# 1/3, 2/3, 1, key 2 at 0.5, 1, key 3 at 1; keys 1 and 2 together on the grid of those
+# values (listed in mixed order, key 2 first in some), cells split 'falling'; keys 2 and
+# 3 together at (0.5, 1), (1, 1), split 'rising'.
+GRID_1, GRID_2 = (1 / 3, 2 / 3, 1.0), (0.5, 1.0)
+JOINT_SAMPLES = ([[1, v] for v in GRID_1] + [[2, v] for v in GRID_2] + [[3, 1.0]]
+                 + [[[2, b], [1, a]] if i % 2 else [[1, a], [2, b]] for i, (a, b) in
+                    enumerate((a, b) for a in GRID_1 for b in GRID_2)]
+                 + [[[2, b], [3, 1.0]] for b in GRID_2])
+JOINT_DIAGONALS = {(1, 2): "falling", (2, 3): "rising"}
+JOINT_VALUES = ([0, 0.5, 0.75, 0], [0, 2 / 3, 1.0, 0], [0, 0.2, 0.3, 0.6], [0, 0.9, 0.8, 0], [0, 0.9, 0, 1],
+                [0, 0, 0.7, 0.4], [0, 0.4, 0.8, 0], [0, 0.6, 0.1, 0.3], [0, 0, 0, 0], [0, 1.3, -0.2, 0],
+                [0, 0.1, 1.2, 1.0], [0, -0.5, 0.3, 0.2])
+
+
+def _viewer_key_coefficients(samples, diagonals, cases, tmp_path):
+    """viewer/src/shapes.js's keyCoefficients in Node for each of ``cases`` (values by key
+    index) over ``samples`` and ``diagonals`` ({(a, b): diagonal})."""
+    script = tmp_path / "coefficients.mjs"
+    script.write_text(f"import {{ keyCoefficients }} from {json.dumps((VIEWER_DIR / 'src' / 'shapes.js').as_uri())};\n"
+                      "const { samples, diagonals, cases } = JSON.parse(process.argv[2]);\n"
+                      "console.log(JSON.stringify(cases.map((v) => Array.from(keyCoefficients(v, samples, "
+                      "diagonals)))));\n")
+    job = {"samples": samples, "diagonals": {f"{a},{b}": d for (a, b), d in diagonals.items()}, "cases": cases}
+    # node() runs tests/gltf/<script>; an absolute path joined to a folder is that path.
+    return np.array(json.loads(node(str(script), json.dumps(job))))
+
+
+def test_key_coefficients_of_keys_baked_together_are_the_cores_and_linear_over_triangles(tmp_path):
+    """The viewer's coefficients (JavaScript) for samples of keys alone and of two keys
+    together are prt.shapes.key_coefficients' (Python, keys counted after the basis), past
+    the grids too; blending a quantity baked per shape by them is, inside the grid, scipy's
+    linear interpolation over the pair's grid split along its diagonal (Delaunay on the
+    grid sheared so that diagonal is the shorter) plus key 3's linear part (its pair with
+    key 2 adds nothing to a sum); a grid shape exactly."""
+    viewer = _viewer_key_coefficients(JOINT_SAMPLES, JOINT_DIAGONALS, JOINT_VALUES, tmp_path)
+    core_samples = [tuple((k - 1, v) for k, v in s) if isinstance(s[0], list) else (s[0] - 1, s[1])
+                    for s in JOINT_SAMPLES]
+    core_diagonals = {(a - 1, b - 1): d for (a, b), d in JOINT_DIAGONALS.items()}
+    for values, c in zip(JOINT_VALUES, viewer, strict=True):
+        np.testing.assert_allclose(c, core_shapes.key_coefficients(values[1:], core_samples, core_diagonals),
+                                   atol=1e-12)
+    rng = np.random.default_rng(11)
+    axes = ((0.0, *GRID_1), (0.0, *GRID_2))
+    table = rng.normal(size=(len(axes[0]), len(axes[1])))  # at (key 1, key 2), key 3 at 0
+    lift = 0.41  # key 3 alone at 1 adds this; it meets neither other key
+
+    def quantity(v):
+        return table[axes[0].index(v.get(1, 0.0)), axes[1].index(v.get(2, 0.0))] + lift * v.get(3, 0.0)
+
+    baked = np.array([quantity({})] + [quantity(dict(map(tuple, s)) if isinstance(s[0], list) else {s[0]: s[1]})
+                                       for s in JOINT_SAMPLES])
+    shear = 0.1  # 'falling' the shorter diagonal of every cell
+    points = [(a + shear * b, b) for a in axes[0] for b in axes[1]]
+    triangles = LinearNDInterpolator(points, table.ravel())
+    inside = 0
+    for values, c in zip(JOINT_VALUES, viewer, strict=True):
+        assert c.sum() == pytest.approx(1.0)
+        reference = triangles(values[1] + shear * values[2], values[2])[()]
+        if np.isfinite(reference):  # inside the grid
+            inside += 1
+            assert c @ baked == pytest.approx(reference + lift * values[3], abs=1e-12), values
+    assert inside >= 8
+    grid_shape = 1 + next(j for j, s in enumerate(JOINT_SAMPLES)
+                          if isinstance(s[0], list) and sorted(map(tuple, s)) == [(1, 2 / 3), (2, 1.0)])
+    np.testing.assert_array_equal(viewer[1], np.eye(len(baked))[grid_shape])  # (2/3, 1): that shape alone
+
+
+# Two halves folding 90 degrees toward each other shade each other: the bake adds shapes
+# of both keys together. States: between the grid's values, both keys at once, a grid
+# shape (both at 1), each key alone, the basis.
+JOINT_STATES = ({"Fold": 0.5, "Left": 0.5}, {"Fold": 0.4, "Left": 0.8}, {"Fold": 1.0, "Left": 1.0}, {"Fold": 0.5},
+                {"Left": 1.0}, {})
+
+
+@pytest.fixture(scope="module")
+def joint(addon, tmp_path_factory):
+    """A grid whose two halves fold 90 degrees toward each other (scenes.fold_grid, keys
+    'Fold' and 'Left'), baked at every key (the default), exported with its transfer and
+    opened in the viewer at ``JOINT_STATES``; Blender's relight at each."""
+    folder = tmp_path_factory.mktemp("viewer-joint")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.7))
+    scene.prt.light_extraction = "NONE"  # the transfer's light alone: the page's colours are all of it
+    scene.prt.exposure = EXPOSURE
+    obj, _ = scenes.fold_grid(90, name="Joint", size=21, keys=TARGETS)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=4, rays=32) == {"FINISHED"}
+    record = json.loads(obj.data.prt.shapes)
+    expected = [blender_colors(scene, [obj], values)[obj.name] for values in JOINT_STATES]
+    _pose([obj], {})
+    scenes.select_only(obj)
+    path = folder / "joint.glb"
+    assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+    load = {"file": path, "angles": [], "states": [_calls([0], values) for values in JOINT_STATES]}
+    (found,) = browser_viewer({"loads": [load]}, folder)["loads"]
+    return {"obj": obj, "record": record, "path": path, "expected": expected, "load": found,
+            "positions": scenes.positions(obj.data)}
+
+
+def test_keys_that_shade_each_other_are_baked_together_and_leave_as_rows_together(joint):
+    """The bake holds shapes of 'Fold' and 'Left' together ([[1, v], [2, w]] in its record)
+    on the grid of their own values; the file, valid, has a row for each, with
+    ``together`` and no key, name, value or target of its own, in the record's order, and
+    names the pair and its cells' diagonal in ``together``."""
+    samples = joint["record"]["samples"]
+    together = [s for s in samples if isinstance(s[0], list)]
+    assert together, f"the bake made no shapes of two keys together: {samples}"
+    alone = {k: sorted(s[1] for s in samples if not isinstance(s[0], list) and s[0] == k) for k in (1, 2)}
+    assert sorted(tuple(map(tuple, s)) for s in together) == [((1, a), (2, b)) for a in alone[1] for b in alone[2]]
+    report = validate(joint["path"])[0]
+    assert report["errors"] == 0, report["messages"]
+    glb = pygltflib.GLTF2().load(str(joint["path"]))
+    block = next(n for n in glb.nodes if n.name == joint["obj"].name).extras["prt"]["shapes"]
+    assert block["together"] == [{"keys": [1, 2], "names": list(TARGETS), "diagonal": d}
+                                 for d in (d for a, b, d in joint["record"]["diagonals"] if (a, b) == (1, 2))]
+    assert len(block["together"]) == 1
+    rows = block["samples"]
+    assert len(rows) == len(samples) + 1
+    for row, sample in zip(rows[1:], samples, strict=True):
+        if isinstance(sample[0], list):
+            assert all(row.get(k) is None for k in ("key", "name", "value", "target")), row  # null or absent
+            assert [[k["key"], k["value"]] for k in row["together"]] == sample
+            assert [k["name"] for k in row["together"]] == list(TARGETS)
+            assert [k["target"] for k in row["together"]] == [0, 1]
+        else:
+            assert [row["key"], row["value"]] == sample and "together" not in row
+
+
+def test_the_pages_colours_with_keys_baked_together_are_blenders_relight(joint):
+    """At both keys 0.5, at 0.4 and 0.8 (between the grid's values: the bilinear blend), at
+    a shape baked together, each key alone and the basis, the page's colours equal
+    Blender's relight within 1e-3."""
+    load = joint["load"]
+    assert load["errors"] == [] and "error" not in load, load.get("error")
+    for state, values in enumerate(JOINT_STATES):
+        blender = joint["expected"][state]
+        page, mesh = _page(load, state, joint["obj"].name)
+        want = matched(to_blender(np.array(mesh["positions"]).reshape(-1, 3)), page, joint["positions"], blender)
+        error = np.abs(page - want).max() / np.abs(blender).mean()
+        print(f"{values or 'basis'}: max |page - Blender| = {error:.1e} of Blender's mean")
+        np.testing.assert_allclose(page, want, rtol=1e-3, atol=1e-3 * np.abs(blender).mean())
 
 
 def test_the_time_of_one_weight_change_at_30k_vertices_order_5(addon, tmp_path):

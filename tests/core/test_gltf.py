@@ -1,6 +1,6 @@
 """prt.gltf without Blender: COLOR_0 clamping, the extras schema against scipy's basis,
 reading a .glb's JSON chunk, what an export left out, the target path and the atomic
-write."""
+write; prt.gltf_shapes' block of a mesh baked at every shape key."""
 
 import json
 import math
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from prt import gltf, lamps, sh
+from prt import gltf, gltf_shapes, lamps, sh
 
 import sh_reference as ref
 
@@ -397,3 +397,57 @@ def test_rewrite_glb_json_keeps_the_binary_chunk(tmp_path):
     with pytest.raises(gltf.GltfError, match="not a binary glTF"):
         (tmp_path / "b.glb").write_bytes(b"text")
         gltf.rewrite_glb_json(str(tmp_path / "b.glb"), lambda d: None)
+
+
+# ------------------------------------------------------------------ shape keys
+
+def _names(j: int) -> dict:
+    return {"attributes": [f"_PRT_S{j:02d}_000"], "bounce_attributes": [], "normal_attribute": f"_PRT_S{j:02d}_NORMAL",
+            "edge_attribute": f"_PRT_S{j:02d}_EDGE"}
+
+
+def _block(samples, diagonals=None):
+    return gltf_shapes.shapes_block(keys=["Basis", "Fold", "Left", "Muted"], samples=samples, targets=[1, 2],
+                                    names=[_names(j) for j in range(len(samples) + 1)],
+                                    diagonals={(1, 2): "falling"} if diagonals is None else diagonals)
+
+
+GRID = [(1, 0.5), (1, 1.0), (2, 1.0), (3, 1.0), ((2, 1.0), (1, 0.5)), ((1, 1.0), (2, 1.0))]
+
+
+def test_shapes_block_rows_keys_alone_and_two_keys_together():
+    """A key alone keeps its row (key, name, value, target); two keys baked together are a
+    row with ``together``, the lower key first, and no key, name, value or target of its
+    own; the block's ``together`` names each pair and its cells' diagonal."""
+    block = _block(GRID)
+    assert block["together"] == [{"keys": [1, 2], "names": ["Fold", "Left"], "diagonal": "falling"}]
+    assert _block(GRID[:4])["together"] == []
+    rows = block["samples"]
+    assert [r["shape"] for r in rows] == list(range(7))
+    assert rows[0] == {"shape": 0, "key": 0, "name": "Basis", "value": 0.0, "target": None, **_names(0)}
+    assert rows[2] == {"shape": 2, "key": 1, "name": "Fold", "value": 1.0, "target": 0, **_names(2)}
+    assert rows[4]["target"] is None  # 'Muted': no morph target
+    assert rows[5] == {"shape": 5, "key": None, "name": None, "value": None, "target": None,
+                       "together": [{"key": 1, "name": "Fold", "value": 0.5, "target": 0},
+                                    {"key": 2, "name": "Left", "value": 1.0, "target": 1}], **_names(5)}
+    assert [(t["key"], t["value"]) for t in rows[6]["together"]] == [(1, 1.0), (2, 1.0)]
+    assert "together" not in rows[1]
+    assert "for diagonal 'falling', if u + w <= 1" in block["coefficients"]
+
+
+@pytest.mark.parametrize("samples, message", [
+    ([(1, 1.0), (4, 1.0)], "shape 2 is of key 4, which the mesh has not"),
+    ([(1, 1.0), (2, 1.0), ((1, 1.0), (5, 1.0))], "shape 3 is of key 5, which the mesh has not"),
+    ([(1, 1.0), ((1, 1.0), (1, 1.0))], "shape 2 pairs key Fold with itself"),
+    ([(1, 1.0), (2, 1.0), ((1, 1.0), (2, 0.5))], "shape 3 holds key Left at 0.5, at which it was not baked alone"),
+    (GRID[:4] + GRID[5:], "keys Fold and Left were baked together, but not at 0.5 and 1"),
+])
+def test_shapes_block_refuses_shapes_the_mesh_cannot_have(samples, message):
+    with pytest.raises(gltf.GltfError, match=message):
+        _block(samples)
+
+
+@pytest.mark.parametrize("diagonals", [{}, {(1, 2): "diagonal"}, {(2, 1): "falling"}])
+def test_shapes_block_needs_the_diagonal_of_every_two_keys_baked_together(diagonals):
+    with pytest.raises(gltf.GltfError, match="keys Fold and Left were baked together: their cells' split must be"):
+        _block(GRID, diagonals)

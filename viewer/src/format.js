@@ -2,6 +2,8 @@
 // "glTF export" and prt/gltf.py): everything here is checked, so a bad file gets a
 // message instead of a blank canvas.
 
+import { DIAGONALS } from "./shapes.js";
+
 export const FORMAT = "prt-bake";
 export const VERSIONS = [1, 2, 3];
 
@@ -76,27 +78,40 @@ const lower = (names) => names.map((a) => String(a).toLowerCase());
 
 /** A mesh baked at every shape key (extras.prt.shapes, version 3): its keys, the key of
  *  each morph target, and per baked shape j its key, value, target and attribute names
- *  (lower-cased, as three.js names them). A key or target the file leaves out (Blender
- *  drops nulls from extras) is none. */
+ *  (lower-cased, as three.js names them), or for a shape of two keys baked together
+ *  ``together`` [[key a, value a], [key b, value b]] (key, value and target null); and
+ *  ``diagonals`` {"a,b": "falling" | "rising"}, how each pair baked together splits its
+ *  grid's cells. A key or target the file leaves out (a null dropped) is none. */
 function readShapes(block, n2, fail) {
   if (typeof block !== "object" || block.kind !== "keys") fail("extras.prt.shapes is not a shape-key block");
   const keys = Array.isArray(block.keys) ? block.keys.map(String) : fail("shapes.keys is missing");
   const targets = Array.isArray(block.targets) ? block.targets : [];
   if (!targets.every((k) => Number.isInteger(k) && k > 0 && k < keys.length)) fail("shapes.targets names a key the mesh has not");
   const samples = Array.isArray(block.samples) ? block.samples : [];
-  if (!samples.length || samples[0].key !== 0) fail("shapes.samples must start with the basis");
+  if (!samples.length || !samples[0] || samples[0].key !== 0) fail("shapes.samples must start with the basis");
+  const keyed = (s) => s && Number.isInteger(s.key) && s.key >= 0 && s.key < keys.length && Number.isFinite(s.value);
+  const twoKeys = (both) => both.length === 2 && both.every((k) => keyed(k) && k.key > 0) && both[0].key !== both[1].key;
+  const diagonals = {}; // "a,b" -> how the cells of two keys baked together are split
+  for (const pair of Array.isArray(block.together) ? block.together : []) {
+    const [a, b] = pair && Array.isArray(pair.keys) ? pair.keys : [];
+    if (!(Number.isInteger(a) && Number.isInteger(b) && a > 0 && a < b && b < keys.length) || !DIAGONALS.includes(pair.diagonal)) {
+      fail("shapes.together must name two keys and a diagonal for each pair baked together");
+    }
+    diagonals[`${a},${b}`] = pair.diagonal;
+  }
   return {
-    keys, targets,
+    keys, targets, diagonals,
     samples: samples.map((s, j) => {
-      if (!s || !Number.isInteger(s.key) || s.key < 0 || s.key >= keys.length || !Number.isFinite(s.value)) {
-        fail(`shapes.samples[${j}] names no key and value`);
-      }
+      const together = s && Array.isArray(s.together) ? s.together : null;
+      if (together ? !twoKeys(together) : !keyed(s)) fail(`shapes.samples[${j}] names no key and value, nor two keys together`);
       if (!Array.isArray(s.attributes) || s.attributes.length !== n2) fail(`shapes.samples[${j}] must name ${n2} transfer attributes`);
       const bounce = Array.isArray(s.bounce_attributes) ? s.bounce_attributes : [];
       if (bounce.length && bounce.length !== n2) fail(`shapes.samples[${j}] must name ${n2} bounce attributes or none`);
       if (!s.normal_attribute || !s.edge_attribute) fail(`shapes.samples[${j}] lacks its normal or edge attribute`);
       return {
-        key: s.key, value: Number(s.value), target: Number.isInteger(s.target) ? s.target : null,
+        key: together ? null : s.key, value: together ? null : Number(s.value),
+        target: !together && Number.isInteger(s.target) ? s.target : null,
+        together: together ? together.map((k) => [k.key, Number(k.value)]) : null,
         attributes: lower(s.attributes), bounce: lower(bounce),
         normal: String(s.normal_attribute).toLowerCase(), edge: String(s.edge_attribute).toLowerCase(),
       };

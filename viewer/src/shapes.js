@@ -15,25 +15,101 @@ const SIN_FLOOR = 1e-9; // below it the ZYZ split is degenerate: alpha 0, gamma 
 const WEAK_SHOWN = 1e-3; // a tangent shorter than this times its edge is no tangent (the live path's float32 frames)
 const WEAK_BAKED = 1e-6; // the baked shapes' frames (float64, prt.shapes.local_frames)
 
+export const DIAGONALS = ["falling", "rising"]; // how two keys baked together split each cell of their grid
+
 /** Coefficients of the baked shapes (j = 0 the basis) for the keys' ``values`` (by key
- *  index; missing: 0), ``samples`` [[key, value]] of shapes 1..S: prt.shapes.key_coefficients. */
-export function keyCoefficients(values, samples) {
+ *  index; missing: 0): prt.shapes.key_coefficients. ``samples`` of shapes 1..S: [key,
+ *  value], one key alone, or [[key a, value a], [key b, value b]], two keys baked together
+ *  at values each was baked at alone (every pair of their values alone, 0 aside);
+ *  ``diagonals`` {"a,b": "falling" | "rising"} (a < b) how each such pair's grid cells are
+ *  split. Each key's part is linear between its two samples alone around its value; two
+ *  keys baked together are instead linear over the triangle of their grid holding their
+ *  values. */
+export function keyCoefficients(values, samples, diagonals = {}) {
+  const { singles, pairs } = splitSamples(samples);
   const c = new Float64Array(samples.length + 1);
   c[0] = 1;
+  const segments = new Map(); // key -> [lower shape, upper shape, t]
   values.forEach((v, k) => {
     if (!v) return;
-    const own = [[0, 0], ...samples.map(([key, s], j) => [key, s, j + 1]).filter(([key]) => key === k)
-      .map(([, s, j]) => [s, j])].sort((a, b) => a[0] - b[0] || a[1] - b[1]);
-    if (own.length < 2) throw new Error(`key ${k} has a value but no baked shape`);
-    let i = own.length - 2;
-    while (i > 0 && own[i][0] > v) i--; // the segment [s_i, s_(i+1)) holding v, the end ones carried on
-    const [lo, jLo] = own[i], [hi, jHi] = own[i + 1];
-    const t = (v - lo) / (hi - lo);
-    c[jLo] += 1 - t;
-    c[jHi] += t;
+    const seg = segment(v, [[0, 0], ...(singles.get(k) || [])].sort((a, b) => a[0] - b[0] || a[1] - b[1]), k);
+    segments.set(k, seg);
+    c[seg[0]] += 1 - seg[2];
+    c[seg[1]] += seg[2];
     c[0] -= 1;
   });
+  for (const { a, b, grid } of pairs.values()) {
+    if (!segments.has(a) || !segments.has(b)) continue;
+    const diagonal = diagonals[`${a},${b}`];
+    if (!DIAGONALS.includes(diagonal)) {
+      throw new Error(`keys ${a} and ${b} were baked together: say how their cells are split, one of `
+        + `${DIAGONALS.join(", ")}, got ${diagonal}`);
+    }
+    addJoint(c, segments.get(a), segments.get(b), corners(grid, singles, a, b), diagonal);
+  }
   return c;
+}
+
+/** {singles: key -> [[value, shape]], pairs: "a,b" -> {a, b, grid: "va,vb" -> shape}} of
+ *  keyCoefficients' samples, a < b (prt.shapes._split_samples). */
+function splitSamples(samples) {
+  const singles = new Map(), pairs = new Map();
+  samples.forEach((sample, i) => {
+    const j = i + 1;
+    if (Array.isArray(sample[0])) {
+      const [[a, va], [b, vb]] = [...sample].sort((x, y) => x[0] - y[0]);
+      if (a === b) throw new Error(`shape ${j} pairs key ${a} with itself`);
+      if (!pairs.has(`${a},${b}`)) pairs.set(`${a},${b}`, { a, b, grid: new Map() });
+      pairs.get(`${a},${b}`).grid.set(`${va},${vb}`, j); // String(x) round-trips: keys match as the values do
+    } else {
+      const [key, value] = sample;
+      if (!singles.has(key)) singles.set(key, []);
+      singles.get(key).push([value, j]);
+    }
+  });
+  return { singles, pairs };
+}
+
+/** [lower shape, upper shape, t] of the two samples ``own`` ([value, shape], ascending,
+ *  the basis first) around ``v``, t its place between them (the end segments carried
+ *  on: t outside [0, 1]) (prt.shapes._segment). */
+function segment(v, own, key) {
+  if (own.length < 2) throw new Error(`key ${key} has a value but no baked shape`);
+  let i = own.length - 2;
+  while (i > 0 && own[i][0] > v) i--; // the segment [s_i, s_(i+1)) holding v, the end ones carried on
+  const [lo, jLo] = own[i], [hi, jHi] = own[i + 1];
+  return [jLo, jHi, (v - lo) / (hi - lo)];
+}
+
+/** The shape of keys a and b at (shape of a alone, shape of b alone): the basis, one
+ *  alone, or both together from ``grid`` (prt.shapes._corners). */
+function corners(grid, singles, a, b) {
+  const valueOf = (key) => new Map((singles.get(key) || []).map(([s, j]) => [j, s]));
+  const valueA = valueOf(a), valueB = valueOf(b);
+  return (ja, jb) => {
+    if (ja === 0 || jb === 0) return ja + jb;
+    const both = grid.get(`${valueA.get(ja)},${valueB.get(jb)}`);
+    if (both === undefined) {
+      throw new Error(`keys ${a} and ${b} were baked together, but not at ${valueA.get(ja)} and ${valueB.get(jb)}`);
+    }
+    return both;
+  };
+}
+
+/** Two keys' parts in ``c`` (each its segment's blend, less the basis) replaced by the
+ *  blend over the triangle of their grid cell holding (u, v): "falling" splits the cell
+ *  from (a's upper, b's lower) to (a's lower, b's upper), "rising" from the lower corner
+ *  to the upper one (prt.shapes._add_joint). */
+function addJoint(c, [a0, a1, u], [b0, b1, v], shape, diagonal) {
+  let triangle;
+  if (diagonal === "falling") {
+    triangle = u + v <= 1 ? [[a0, b0, 1 - u - v], [a1, b0, u], [a0, b1, v]]
+      : [[a1, b1, u + v - 1], [a1, b0, 1 - v], [a0, b1, 1 - u]];
+  } else {
+    triangle = u >= v ? [[a0, b0, 1 - u], [a1, b0, u - v], [a1, b1, v]] : [[a0, b0, 1 - v], [a0, b1, v - u], [a1, b1, u]];
+  }
+  for (const [ja, jb, w] of triangle) c[shape(ja, jb)] += w;
+  for (const [j, w] of [[a0, 1 - u], [a1, u], [b0, 1 - v], [b1, v], [0, -1]]) c[j] -= w;
 }
 
 /** Sparse rows of M(Rx(-90 deg)) (or its transpose): {start, cols, weights}. */
@@ -194,8 +270,9 @@ function unrolled(order, C, x, xt) {
  *  baked shape j: {transfer, bounce (or null), normals, edges}: Float32Arrays, the
  *  transfer packed [v][j][c] as format.packTransfer makes it (n2 * C a vertex, + 4). */
 export class ShapeBlend {
-  constructor(record, shapes, samples, count) {
-    this.samples = samples; // [[key, value]] of shapes 1..S
+  constructor(record, shapes, samples, count, diagonals = {}) {
+    this.samples = samples; // of shapes 1..S: [key, value] or [[key a, value a], [key b, value b]] (keyCoefficients)
+    this.diagonals = diagonals; // {"a,b": "falling" | "rising"} of the keys baked together
     this.count = count;
     this.width = record.n2 * record.channels;
     this.turn = new Turn(record.order, record.channels);
@@ -219,7 +296,7 @@ export class ShapeBlend {
 
   /** The coefficients for the keys' values, by key index (prt.shapes.key_coefficients). */
   coefficientsFor(values) {
-    return keyCoefficients(values, this.samples);
+    return keyCoefficients(values, this.samples, this.diagonals);
   }
 
   /** The shape for coefficients ``c`` into ``transfer`` (and ``bounce``, when both are

@@ -53,8 +53,8 @@ function prepareShapes(record, attrs, name, basis, bounce) {
     normals: readVectors(attrs, s.normal, name),
     edges: readVectors(attrs, s.edge, name),
   }));
-  const samples = record.shapes.samples.slice(1).map((s) => [s.key, s.value]);
-  return new ShapeBlend(record, shapes, samples, basis.count);
+  const samples = record.shapes.samples.slice(1).map((s) => s.together || [s.key, s.value]); // keyCoefficients' form
+  return new ShapeBlend(record, shapes, samples, basis.count, record.shapes.diagonals);
 }
 
 /** (V * 3) the mesh's vertex positions in the world, Blender's axes. */
