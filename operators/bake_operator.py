@@ -149,7 +149,8 @@ class _Plan:
         self.light = light  # a lighting.SceneLight
         self.record = shadows.new_record(objects, occluders)  # the group, for the lights' shadows later
         self.posed: tuple = ()  # the objects (indices) whose shape this plan gives, of several baked
-        self.sample = None  # which shape: (key index, value), a frame, or None (the basis)
+        self.sample = None  # which shape: ((key index, value), ...), a frame, or None (the basis)
+        self.diagonals: dict = {}  # the basis plan's: (object index, key, key) -> how keys baked together blend
 
     def spans(self):
         """(first row, count) of each object's shown surface in the group, for a vertex

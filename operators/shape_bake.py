@@ -1,23 +1,29 @@
 """The bake of a mesh at several shapes: which shapes (each shape key alone, with
-in-betweens where a key turns the surface far; or frames of an animation), reading the
+in-betweens where a key turns the surface far, and keys that shade each other together;
+or frames of an animation), reading the
 selection in each, running the bakes one after another, and writing every shape's
 arrays beside the first's.
 
 The operator reads the selection once per shape into a plan (``_Plan`` in
 ``bake_operator``); each plan gets ``posed`` (the objects, by index, whose shape it
-gives) and ``sample`` (a key plan: (key index, value); a frame plan: the frame). The
+gives) and ``sample`` (a key plan: ((key index, value), ...); a frame plan: the frame). The
 first plan is the basis (keys) or the first frame, and its arrays are written as a
 one-shape bake's are; the others after it (``mesh_io.write_shape``).
 """
 
+import itertools
+
 import numpy as np
 
-from ..prt import bake, sh, shapes
+from ..prt import bake, joint, sh, shapes
 from . import live, mesh_io, shape_keys
 
 MAX_TURN = 30.0  # degrees of a key's turn of the normals one baked shape spans; more gets in-betweens
 MAX_STEPS = 6  # shapes baked per key at most
 TURN_SLACK = 1.0  # degrees: a key turning 30.4 deg (a 30 deg fold, rounded) needs no in-between
+JOINT_SHADING = 0.05  # sky fraction two keys' sum may miss (95th percentile) before they are baked together
+MAX_TOGETHER = 36  # shapes of keys baked together a mesh may add
+MAX_TURN_TOGETHER = 22.5  # ... for keys baked together: the two parts turn against each other by twice this a cell
 
 
 class Chain:
@@ -44,35 +50,52 @@ class Chain:
 
 def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     """Plans for ``keyed`` objects' shape keys: the basis (every keyed object at its
-    basis), each key alone at 1, then in-betweens where a key turns far; ``read()``
-    reads the selection as shown into (plan, notes). Returns (plans, the first plan's
-    notes and what was chosen, in words)."""
-    poses = [(-1, 0, 0.0)] + [(objects.index(o), k, 1.0) for o in keyed
-                              for k in range(1, len(shape_keys.key_blocks(o.data)))]
+    basis), each key alone at 1, in-betweens where a key turns far, and keys that shade
+    each other baked together, with in-betweens closer for them; ``read()`` reads the
+    selection as shown into (plan, notes). Returns (plans, the first plan's notes and
+    what was chosen, in words)."""
+    poses = [(-1, ())] + [(objects.index(o), ((k, 1.0),)) for o in keyed
+                          for k in range(1, len(shape_keys.key_blocks(o.data)))]
     plans, notes = _posed_plans(context, read, objects, keyed, poses)
-    between, words = in_betweens(plans)
-    plans += _posed_plans(context, read, objects, keyed, between)[0]
-    plans[1:] = sorted(plans[1:], key=lambda p: (p.posed, p.sample))
+    turns = {(p.posed[0], p.sample[0][0]): _turn(plans[0], p) for p in plans[1:]}
+    steps = {k: _steps(t, MAX_TURN) for k, t in turns.items()}
+    between = {k: _posed_plans(context, read, objects, keyed, _between_poses(k, n))[0] for k, n in steps.items()}
+    pairs = shading_pairs(plans[0], plans[1:] + [p for more in between.values() for p in more])
+    closer = {(i, k): _steps(turns[i, k], MAX_TURN_TOGETHER) for i, a, b, _ in pairs for k in (a, b)}
+    closer = {k: n for k, n in closer.items() if n > steps[k]}
+    if closer:  # the pairs' grids finer: measured again on them, for the way each blends
+        steps.update(closer)
+        between.update({k: _posed_plans(context, read, objects, keyed, _between_poses(k, n))[0]
+                        for k, n in closer.items()})
+        alone = plans[1:] + [p for more in between.values() for p in more]
+        pairs = [m for m in shading_pairs(plans[0], alone) if m[:3] in {q[:3] for q in pairs}]
+    plans += [p for more in between.values() for p in more]
+    paired, joint_words, diagonals = together(plans, pairs)
+    plans += _posed_plans(context, read, objects, keyed, paired)[0]
+    plans[1:] = sorted(plans[1:], key=lambda p: (p.posed, len(p.sample), p.sample))
     plans[0].posed = tuple(sorted({i for p in plans[1:] for i in p.posed}))
-    return plans, notes + words
+    plans[0].diagonals = diagonals
+    words = [_between_words(plans[0], k, turns[k], n, k in closer) for k, n in steps.items() if n > 1]
+    return plans, notes + words + joint_words
 
 
 def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
-    """A plan per pose (object index, key index, value: that key alone at that value on
-    that object, every other keyed object at its basis; index -1: all at their basis),
-    and the first one's notes."""
+    """A plan per pose (object index, ((key index, value), ...): those keys at those
+    values on that object, its other keys and every other keyed object at the basis;
+    index -1: all at their basis), and the first one's notes. A plan's ``sample`` is
+    the pose's ((key, value), ...) as Blender holds the values."""
     plans, notes = [], []
     with live.paused():
         try:
-            for index, key, value in poses:
+            for index, keys in poses:
                 pose = {o: (0, 0.0) for o in keyed}
                 if index >= 0:
-                    pose[objects[index]] = (key, value)
+                    pose[objects[index]] = keys
                 with shape_keys.posed(pose) as held:
                     context.view_layer.update()
                     plan, more = read()
                 plan.posed = (index,) if index >= 0 else ()
-                plan.sample = (key, held[objects[index]]) if index >= 0 else None
+                plan.sample = tuple((k, held[objects[index]][k]) for k, _ in keys) if index >= 0 else None
                 plans.append(plan)
                 notes += more if len(plans) == 1 else []
         finally:
@@ -80,25 +103,111 @@ def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
     return plans, notes
 
 
-def in_betweens(plans) -> tuple[list, list]:
-    """The poses to bake between the basis and each key at 1 where the key turns the
-    surface far: one shape per ``MAX_TURN`` of its normals' turn (99th percentile over
-    the vertices), at most ``MAX_STEPS`` per key; and the words that say so."""
-    poses, words = [], []
-    for plan in plans[1:]:
-        index, key = plan.posed[0], plan.sample[0]
-        basis, keyed = plans[0].geoms[index], plan.geoms[index]
-        usable = basis.valid[basis.rows] & keyed.valid[keyed.rows]
-        cosine = np.einsum("vi,vi->v", basis.normals[basis.rows][usable], keyed.normals[keyed.rows][usable])
-        turn = float(np.degrees(np.percentile(np.arccos(np.clip(cosine, -1.0, 1.0)), 99))) if cosine.size else 0.0
-        steps = int(min(MAX_STEPS, max(1, np.ceil((turn - TURN_SLACK) / MAX_TURN))))
-        if steps > 1:
-            name = f"'{shape_keys.key_blocks(plan.objects[index].data)[key].name}'"
-            poses += [(index, key, i / steps) for i in range(1, steps)]
-            words.append(f"{name} turns the surface by up to {turn:.0f} deg: baked at "
-                         f"{', '.join(f'{i / steps:.2f}' for i in range(1, steps))} too (a shape per {MAX_TURN:.0f} "
-                         "deg of turn)")
-    return poses, words
+def _turn(basis_plan, plan) -> float:
+    """Degrees the key of ``plan`` (alone at 1) turns its object's normals from the
+    basis: the 99th percentile over the vertices."""
+    index = plan.posed[0]
+    basis, keyed = basis_plan.geoms[index], plan.geoms[index]
+    usable = basis.valid[basis.rows] & keyed.valid[keyed.rows]
+    cosine = np.einsum("vi,vi->v", basis.normals[basis.rows][usable], keyed.normals[keyed.rows][usable])
+    return float(np.degrees(np.percentile(np.arccos(np.clip(cosine, -1.0, 1.0)), 99))) if cosine.size else 0.0
+
+
+def _steps(turn: float, max_turn: float) -> int:
+    """Shapes a key turning the surface by ``turn`` degrees is baked at: one per
+    ``max_turn`` of it, at most ``MAX_STEPS``."""
+    return int(min(MAX_STEPS, max(1, np.ceil((turn - TURN_SLACK) / max_turn))))
+
+
+def _between_poses(key: tuple, steps: int) -> list:
+    """The poses of one key's in-betweens ((object index, key index), ``steps`` shapes
+    in all, evenly spaced in its value, the last at 1)."""
+    index, k = key
+    return [(index, ((k, i / steps),)) for i in range(1, steps)]
+
+
+def _between_words(basis_plan, key: tuple, turn: float, steps: int, closer: bool) -> str:
+    index, k = key
+    obj = basis_plan.objects[index]
+    why = (f"a shape per {MAX_TURN_TOGETHER:.1f} deg of turn: it is baked together with another key" if closer else
+           f"a shape per {MAX_TURN:.0f} deg of turn")
+    return (f"{obj.name}: '{shape_keys.key_blocks(obj.data)[k].name}' turns the surface by up to {turn:.0f} deg: "
+            f"baked at {', '.join(f'{i / steps:.2f}' for i in range(1, steps))} too ({why})")
+
+
+def shading_pairs(basis_plan, alone_plans) -> list:
+    """[(object index, key a, key b, ``prt.joint.PairMeasure``)] of each object's keys
+    (baked alone in ``alone_plans``) whose motions shade each other: the sky the sum of
+    their parts misses over their grid at least ``JOINT_SHADING`` (95th percentile);
+    the most shading first."""
+    found = []
+    for index in sorted({p.posed[0] for p in alone_plans}):
+        alone = _alone(alone_plans, index)
+        for a, b in itertools.combinations(sorted(alone), 2):
+            measured = _measure(basis_plan.geoms[index], alone[a], alone[b])
+            if measured is not None and measured.shading >= JOINT_SHADING:
+                found.append((index, a, b, measured))
+    return sorted(found, key=lambda m: (m[3].shading, -m[0]), reverse=True)
+
+
+def together(plans, pairs) -> tuple[list, list, dict]:
+    """The poses of keys to bake together, the words that say why, and how each pair's
+    grid is split ({(object index, key a, key b): diagonal}): each pair of
+    ``shading_pairs`` gets a shape at every pair of its keys' samples, in order, up to
+    ``MAX_TOGETHER`` shapes per object."""
+    poses, words, diagonals = [], [], {}
+    budget: dict = {}
+    for index, a, b, found in pairs:
+        alone = _alone(plans[1:], index)
+        grid = [((a, va), (b, vb)) for va in alone[a] for vb in alone[b]]
+        obj = plans[0].objects[index]
+        blocks = shape_keys.key_blocks(obj.data)
+        names = f"{obj.name}: '{blocks[a].name}' and '{blocks[b].name}'"
+        left = budget.setdefault(index, MAX_TOGETHER)
+        if len(grid) > left:
+            words.append(f"{names} shade each other ({found.shading:.0%} of the sky their sum misses) but baking "
+                         f"them together takes {len(grid)} shapes, over the {MAX_TOGETHER} a mesh may add: "
+                         "blended as the sum of each alone")
+            continue
+        budget[index] = left - len(grid)
+        poses += [(index, keys) for keys in grid]
+        diagonals[(index, a, b)] = found.diagonal
+        follows = "sum" if found.diagonal == "falling" else "difference"
+        words.append(f"{names} shade each other ({found.shading:.0%} of the sky their sum misses, 95th "
+                     f"percentile): baked together at {len(grid)} shape{'s' if len(grid) > 1 else ''}, blended by "
+                     f"the {follows} of their values (that predicts the sky between them within "
+                     f"{found.errors[found.diagonal]:.1%}, the other way {_other(found):.1%})")
+    return poses, words, diagonals
+
+
+def _other(found) -> float:
+    return found.errors["rising" if found.diagonal == "falling" else "falling"]
+
+
+def _alone(plans, index) -> dict:
+    """{key: {value: geometry}} of each key of object ``index`` baked alone in ``plans``."""
+    alone: dict = {}
+    for plan in plans:
+        if plan.posed == (index,) and len(plan.sample) == 1:
+            (key, value), = plan.sample
+            alone.setdefault(key, {})[value] = plan.geoms[index]
+    return {k: dict(sorted(v.items())) for k, v in alone.items()}
+
+
+def _measure(basis, samples_a: dict, samples_b: dict):
+    """``prt.joint.measure_pair`` of two keys (their geometries by value), or None where
+    a shape's triangles differ from the basis's (a modifier that changes the topology:
+    nothing to compare vertex by vertex)."""
+    shapes_a, shapes_b = list(samples_a.values()), list(samples_b.values())
+    if any(len(g.positions) != len(basis.positions) or not np.array_equal(g.triangles, basis.triangles)
+           for g in shapes_a + shapes_b):
+        return None
+    p0 = basis.positions
+    moved = np.zeros(len(p0), dtype=bool)
+    for g in shapes_a + shapes_b:
+        moved |= np.any(g.positions != p0, axis=1)
+    return joint.measure_pair(p0, [g.positions for g in shapes_a], [g.positions for g in shapes_b],
+                              basis.triangles, joint.probe_vertices(moved))
 
 
 def frames_to_bake(scene, start: int, end: int, step: int) -> list:
@@ -227,7 +336,8 @@ def write(obj, arrays, plans, results, index) -> None:
     if isinstance(plans[0].sample, int):
         rec.shapes = shape_keys.frames_record([p.sample for p, _ in own])
     else:
-        rec.shapes = shape_keys.record(mesh, [p.sample for p, _ in own[1:]])
+        split = {(a, b): d for (i, a, b), d in plans[0].diagonals.items() if i == index}
+        rec.shapes = shape_keys.record(mesh, [p.sample for p, _ in own[1:]], split)
 
 
 def words(obj, plans, results, index) -> str:
@@ -239,9 +349,12 @@ def words(obj, plans, results, index) -> str:
         return (f"{obj.name}: baked {len(frames)} frames ({', '.join(map(str, frames))}) in {seconds:.2f} s; the "
                 "light follows the animation between them")
     blocks = shape_keys.key_blocks(obj.data)
-    times = [f"'{blocks[p.sample[0]].name}' at {p.sample[1]:.2f} {r.seconds:.2f} s" for p, r in own[1:]]
-    return (f"{obj.name}: baked {len(times) + 1} shapes, the basis ({results[0].seconds:.2f} s) and each shape key "
-            f"alone: {', '.join(times)}; the light follows the keys' values live")
+    times = [f"{' + '.join(f'{blocks[k].name!r} at {v:.2f}' for k, v in p.sample)} {r.seconds:.2f} s"
+             for p, r in own[1:]]
+    paired = sum(1 for p, _ in own[1:] if len(p.sample) > 1)
+    also = f" ({paired} of keys together)" if paired else ""
+    return (f"{obj.name}: baked {len(times) + 1} shapes{also}, the basis ({results[0].seconds:.2f} s), then: "
+            f"{', '.join(times)}; the light follows the keys' values live")
 
 
 def relight(context, objects) -> list:

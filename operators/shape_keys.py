@@ -58,20 +58,36 @@ def fingerprint(block) -> str:
     return h.hexdigest()
 
 
-def record(mesh, samples) -> str:
+def record(mesh, samples, diagonals=None) -> str:
     """``Mesh.prt.shapes`` for a bake of ``mesh``'s basis and every key: the keys' names
-    and fingerprints, in Blender's order, and the shapes baked after the basis, each
-    (key index in ``key_blocks``, value)."""
+    and fingerprints, in Blender's order, the shapes baked after the basis, each ((key
+    index in ``key_blocks``, value), ...): one key, [k, v]; two keys together, [[k, v],
+    [k, v]]; and per pair of keys baked together how its grid is split, [a, b,
+    diagonal] (``prt.shapes.DIAGONALS``)."""
     blocks = key_blocks(mesh)
+    rows = [[int(s[0][0]), float(s[0][1])] if len(s) == 1 else [[int(k), float(v)] for k, v in s] for s in samples]
+    split = [[int(a), int(b), d] for (a, b), d in sorted((diagonals or {}).items())]
     return json.dumps({"kind": KIND, "names": [b.name for b in blocks],
-                       "fingerprints": [fingerprint(b) for b in blocks],
-                       "samples": [[int(k), float(v)] for k, v in samples]})
+                       "fingerprints": [fingerprint(b) for b in blocks], "samples": rows, "diagonals": split})
+
+
+def together(sample) -> bool:
+    """Whether one of a record's samples is of two keys baked together."""
+    return isinstance(sample[0], list)
 
 
 def samples(baked: dict) -> list:
-    """The baked shapes after the basis as ``prt.shapes.key_coefficients`` takes them:
-    (index among the keys after the basis, value)."""
-    return [(k - 1, v) for k, v in baked["samples"]]
+    """The baked shapes after the basis as ``prt.shapes.key_coefficients`` takes them,
+    keys counted from the first after the basis: (key, value), or ((key, value), (key,
+    value)) for keys baked together."""
+    return [tuple((k - 1, v) for k, v in s) if together(s) else (s[0] - 1, s[1]) for s in baked["samples"]]
+
+
+def diagonals(baked: dict) -> dict:
+    """How each pair of keys baked together splits its grid, as
+    ``prt.shapes.key_coefficients`` takes it: {(key a, key b): diagonal}, keys counted
+    as ``samples`` counts them."""
+    return {(a - 1, b - 1): d for a, b, d in baked.get("diagonals", [])}
 
 
 def frames_record(frames) -> str:
@@ -112,8 +128,10 @@ def words(rec) -> str:
         frames = baked["frames"]
         return f"Baked at {len(frames)} frames, {frames[0]} to {frames[-1]}: the light follows the animation"
     keys = len(baked["names"]) - 1
-    between = len(baked["samples"]) - keys
+    joint = sum(1 for s in baked["samples"] if together(s))
+    between = len(baked["samples"]) - keys - joint
     extra = f" and {between} in-between{'s' if between > 1 else ''}" if between > 0 else ""
+    extra += f", {joint} of keys together" if joint else ""
     return (f"Baked at the basis and {keys} shape key{'s' if keys > 1 else ''}{extra}: the light follows the "
             "keys' values")
 
@@ -140,23 +158,27 @@ def values(obj) -> np.ndarray:
 
 @contextlib.contextmanager
 def posed(poses: dict):
-    """Each object of ``poses`` (object -> (key index, value)) shows that key alone at
-    that value (index 0: the basis): the others at 0, its lock off, the keys' drivers
-    and action held, and everything put back on the way out. Yields the values as
-    Blender holds them (float32), by object. Update the view layer inside to see it."""
+    """Each object of ``poses`` (object -> (key index, value), or a tuple of them) shows
+    those keys at those values (index 0: the basis) and every other key at 0: its lock
+    off, the keys' drivers and action held, and everything put back on the way out.
+    Yields the values as Blender holds them (float32): by object, {key index: value}.
+    Update the view layer inside to see it."""
     undo = contextlib.ExitStack()
-    held = {}
+    held: dict = {}
     try:
-        for obj, (index, value) in poses.items():
+        for obj, pose in poses.items():
+            wanted = dict([pose] if isinstance(pose[0], int) else pose)
             undo.enter_context(_held(obj))
-            held[obj] = 0.0
+            held[obj] = {}
             for i, block in enumerate(key_blocks(obj.data)[1:], start=1):
                 block.mute = False
-                if i == index:
+                value = wanted.get(i, 0.0)
+                if i in wanted:
                     block.slider_max = max(block.slider_max, value)
                     block.slider_min = min(block.slider_min, value)
-                block.value = value if i == index else 0.0
-                held[obj] = block.value if i == index else held[obj]
+                block.value = value
+                if i in wanted:
+                    held[obj][i] = block.value
         yield held
     finally:
         undo.close()

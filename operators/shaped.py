@@ -24,6 +24,7 @@ class Shaped:
         rec = mesh.prt
         self.frames = baked.get("frames")  # a frame-step bake's frames, or None (shape keys)
         self.samples = shape_keys.samples(baked) if self.frames is None else []
+        self.diagonals = shape_keys.diagonals(baked) if self.frames is None else {}
         self.names = baked.get("names", [])
         transfers, bounced, normals, edges = [], [], [], []
         for j in range(len(self.frames) if self.frames is not None else len(self.samples) + 1):
@@ -58,7 +59,7 @@ class Shaped:
         values = shape_keys.values(obj)
         if len(values) != len(self.names) - 1:
             return np.eye(self.baked.count)[0]
-        return shapes.key_coefficients(values, self.samples)
+        return shapes.key_coefficients(values, self.samples, self.diagonals)
 
     def update(self, obj) -> bool:
         """Make the shape shown current; True when it changed since the last call."""

@@ -28,7 +28,7 @@ whole rows and each channel's block is a (V, n2) view for the product.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -36,10 +36,12 @@ import numpy.typing as npt
 from . import relight, sh
 
 __all__ = ["local_frames", "frame_pairs", "neighbours", "edges_to", "zyz_pairs", "key_coefficients",
-           "frame_coefficients", "ShapeTransfers", "BakedShapes", "Shown"]
+           "frame_coefficients", "DIAGONALS", "ShapeTransfers", "BakedShapes", "Shown"]
 
 Pairs = tuple[tuple[np.ndarray, np.ndarray], ...]  # (cos, sin) of alpha, beta, gamma, (V,) each
-_SIN_FLOOR = 1e-9  # below this sin(beta) the ZYZ split is degenerate: alpha taken as 0
+# Below this sin(beta) the ZYZ split is degenerate, alpha taken as 0: in float32 the
+# entries that split alpha from gamma (about sin(beta) in size) round to nothing first.
+_SIN_FLOOR = {np.dtype(np.float64): 1e-9, np.dtype(np.float32): 1e-4}
 
 
 def neighbours(edges: npt.ArrayLike, count: int) -> np.ndarray:
@@ -119,7 +121,7 @@ def _pairs(r02: np.ndarray, r12: np.ndarray, r22: np.ndarray, r20: np.ndarray, r
     entries of R that decide them; where sin(beta) vanishes alpha is 0 and gamma
     carries the whole turn about Z."""
     sin_b = np.sqrt(r02 * r02 + r12 * r12)
-    split = sin_b > _SIN_FLOOR
+    split = sin_b > _SIN_FLOOR.get(sin_b.dtype, 1e-9)
     safe = np.where(split, sin_b, 1.0)
     one, zero = np.ones_like(sin_b), np.zeros_like(sin_b)
     pairs = ((np.where(split, r02 / safe, one), np.where(split, r12 / safe, zero)),
@@ -141,31 +143,110 @@ def zyz_pairs(rotations: npt.ArrayLike, dtype: type = np.float64) -> Pairs:
     return _pairs(r[:, 0, 2], r[:, 1, 2], r[:, 2, 2], r[:, 2, 0], r[:, 2, 1], r[:, 1, 0], r[:, 1, 1])
 
 
-def key_coefficients(values: npt.ArrayLike, samples: Sequence[tuple[int, float]]) -> np.ndarray:
-    """Coefficients of the baked shapes for relative shape keys at ``values`` (K,): shape
-    0 is the basis, shape j >= 1 key ``samples[j - 1][0]`` alone at value
-    ``samples[j - 1][1]`` (its vertex group and relative key as Blender evaluates them;
-    value 1, and in-betweens where a key turns the surface far). The shape shown is the
-    basis plus each key's displacement, so its transfer is too: each key's part is the
-    linear blend of its two samples around its value (the basis its sample at 0; past
-    its first or last sample, the nearest segment carried on), less the basis."""
+DIAGONALS = ("falling", "rising")  # how two keys baked together split each cell of their grid
+
+
+def key_coefficients(values: npt.ArrayLike, samples: Sequence, diagonals: Mapping | None = None) -> np.ndarray:
+    """Coefficients of the baked shapes for relative shape keys at ``values`` (K,).
+
+    Shape 0 is the basis; shape j >= 1 is ``samples[j - 1]``: one key alone at a value,
+    (key, value) (value 1, and in-betweens where a key turns the surface far), or two
+    keys together, ((key, value), (key, value)). A key's vertex group and relative key
+    are as Blender evaluates them. The shape shown is the basis plus each key's
+    displacement, so its transfer is too: each key's part is the linear blend of its two
+    samples around its value (the basis its sample at 0; past its first or last sample,
+    the nearest segment carried on), less the basis.
+
+    Two keys baked together at every pair of their own samples (the basis aside) are
+    blended over that grid instead of summed: their part is the linear blend over the
+    triangle of the grid holding their values, each cell split by its diagonal
+    ``diagonals[(a, b)]`` (a < b): "falling" joins (a's lower sample, b's upper) to (a's
+    upper, b's lower), for keys whose joint effect follows the sum of their values (two
+    parts folding toward each other), "rising" joins the lower corner to the upper one
+    (effects that follow their difference). A grid shape is exact; the blend is
+    continuous and linear within each triangle."""
     v = np.asarray(values, dtype=np.float64).ravel()
     if not np.all(np.isfinite(v)):
         raise ValueError("shape key values must be finite")
+    singles, pairs = _split_samples(samples)
     c = np.zeros(len(samples) + 1)
     c[0] = 1.0
+    segments = {}
     for k in np.flatnonzero(v):
-        own = sorted([(0.0, 0)] + [(float(s), j + 1) for j, (key, s) in enumerate(samples) if key == k])
-        if len(own) < 2:
-            raise ValueError(f"key {k} has a value but no baked shape")
-        at = [s for s, _ in own]
-        i = int(np.clip(np.searchsorted(at, v[k], side="right") - 1, 0, len(own) - 2))
-        (lo, j_lo), (hi, j_hi) = own[i], own[i + 1]
-        t = (v[k] - lo) / (hi - lo)
-        c[j_lo] += 1.0 - t
-        c[j_hi] += t
+        segments[k] = _segment(v[k], [(0.0, 0)] + sorted(singles.get(k, [])), k)
+        lo, hi, t = segments[k]
+        c[lo] += 1.0 - t
+        c[hi] += t
         c[0] -= 1.0
+    for (a, b), grid in pairs.items():
+        if a in segments and b in segments:
+            diagonal = (diagonals or {}).get((a, b))
+            if diagonal not in DIAGONALS:
+                raise ValueError(f"keys {a} and {b} were baked together: say how their cells are split, one of "
+                                 f"{DIAGONALS}, got {diagonal!r}")
+            _add_joint(c, segments[a], segments[b], _corners(grid, singles, (a, b)), diagonal)
     return c
+
+
+def _split_samples(samples: Sequence) -> tuple[dict, dict]:
+    """({key: [(value, shape)]}, {(key a, key b): {(value a, value b): shape}}) of
+    ``key_coefficients``' samples, a < b."""
+    singles: dict = {}
+    pairs: dict = {}
+    for j, sample in enumerate(samples, start=1):
+        if isinstance(sample[0], (tuple, list)):
+            (a, va), (b, vb) = sorted((int(k), float(x)) for k, x in sample)
+            if a == b:
+                raise ValueError(f"shape {j} pairs key {a} with itself")
+            pairs.setdefault((a, b), {})[(va, vb)] = j
+        else:
+            singles.setdefault(int(sample[0]), []).append((float(sample[1]), j))
+    return singles, pairs
+
+
+def _segment(value: float, own: list, key: int) -> tuple[int, int, float]:
+    """(lower shape, upper shape, t) of the two samples ``own`` ((value, shape),
+    ascending, the basis first) around ``value``, t its place between them (the end
+    segments carried on: t outside [0, 1])."""
+    if len(own) < 2:
+        raise ValueError(f"key {key} has a value but no baked shape")
+    at = [s for s, _ in own]
+    i = int(np.clip(np.searchsorted(at, value, side="right") - 1, 0, len(own) - 2))
+    (lo, j_lo), (hi, j_hi) = own[i], own[i + 1]
+    return j_lo, j_hi, (value - lo) / (hi - lo)
+
+
+def _corners(grid: dict, singles: dict, keys: tuple) -> Callable[[int, int], int]:
+    """The shape of two keys at (shape of a alone, shape of b alone): the basis, one
+    alone, or both together from ``grid``."""
+    value_a = {j: s for s, j in singles[keys[0]]}
+    value_b = {j: s for s, j in singles[keys[1]]}
+
+    def shape(ja: int, jb: int) -> int:
+        if ja == 0 or jb == 0:
+            return ja + jb
+        both = grid.get((value_a[ja], value_b[jb]))
+        if both is None:
+            raise ValueError(f"keys {keys[0]} and {keys[1]} were baked together, but not at "
+                             f"{value_a[ja]:g} and {value_b[jb]:g}")
+        return both
+    return shape
+
+
+def _add_joint(c: np.ndarray, seg_a: tuple, seg_b: tuple, shape: Callable[[int, int], int], diagonal: str) -> None:
+    """Replace two keys' parts in ``c`` (each its segment's blend, less the basis) by
+    the blend over the triangle of their grid cell holding (u, v)."""
+    (a0, a1, u), (b0, b1, v) = seg_a, seg_b
+    if diagonal == "falling":
+        corners = ([(a0, b0, 1.0 - u - v), (a1, b0, u), (a0, b1, v)] if u + v <= 1.0 else
+                   [(a1, b1, u + v - 1.0), (a1, b0, 1.0 - v), (a0, b1, 1.0 - u)])
+    else:
+        corners = ([(a0, b0, 1.0 - u), (a1, b0, u - v), (a1, b1, v)] if u >= v else
+                   [(a0, b0, 1.0 - v), (a0, b1, v - u), (a1, b1, u)])
+    for ja, jb, w in corners:
+        c[shape(ja, jb)] += w
+    for j, w in ((a0, 1.0 - u), (a1, u), (b0, 1.0 - v), (b1, v), (0, -1.0)):
+        c[j] -= w
 
 
 def frame_coefficients(baked: npt.ArrayLike, frame: float) -> np.ndarray | None:

@@ -2,6 +2,7 @@
 in-betweens where a key turns the surface far), blended live by the keys' values with
 each baked transfer turned with the surface."""
 
+import json
 import sys
 
 import bpy
@@ -59,6 +60,39 @@ def test_a_key_that_turns_the_surface_far_gets_in_betweens_and_the_report_says_s
     far_key.value = third
     colours, _ = scenes.relit(scene, far)
     assert np.array_equal(colours, scenes.colors(fresh.data))
+
+
+def test_keys_that_shade_each_other_are_baked_together_and_exact_there(scene, capfd):
+    """Two halves folding up toward each other: their sum misses the sky each takes from
+    the other, so they are baked together at every pair of their samples, each key's
+    in-betweens closer (a shape per 22.5 deg: 4 x 4), blended by the sum of their values;
+    a shape of that grid is a fresh bake of it, bit for bit. Two halves folding down,
+    away from each other, are not: the report says which and why."""
+    scenes.world_with_hdri(scene, "forest")
+    v, _ = scenes.fold_grid(90, "V", keys=("Fold", "Left"))
+    apart, _ = scenes.fold_grid(-30, "Apart", keys=("Fold", "Left"))
+    for obj in (v, apart):
+        scenes.select_only(obj)
+        assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
+    out = capfd.readouterr().out
+    joint = [s for s in json.loads(v.data.prt.shapes)["samples"] if isinstance(s[0], list)]
+    assert len(joint) == 16 and "V: 'Fold' and 'Left' shade each other (" in out, out
+    assert "baked together at 16 shapes, blended by the sum of their values" in out
+    assert "V: baked 25 shapes (16 of keys together)" in out
+    assert ("V: 'Left' turns the surface by up to 90 deg: baked at 0.25, 0.50, 0.75 too (a shape per 22.5 deg of "
+            "turn: it is baked together with another key)") in out
+    assert json.loads(v.data.prt.shapes)["diagonals"] == [[1, 2, "falling"]]
+    assert not [s for s in json.loads(apart.data.prt.shapes)["samples"] if isinstance(s[0], list)]
+    assert "Apart: baked 3 shapes, the basis" in out
+    assert _operators().shape_keys.words(v.data.prt) == (
+        "Baked at the basis and 2 shape keys and 6 in-betweens, 16 of keys together: the light follows the keys' "
+        "values")
+    at = {"Fold": 0.25, "Left": 0.75}
+    fresh = scenes.baked_copy_at(v, at, {"order": 3, "rays": 32})
+    for name, value in at.items():
+        v.data.shape_keys.key_blocks[name].value = value
+    colours, problems = scenes.relit(scene, v)
+    assert np.array_equal(colours, scenes.colors(fresh.data)), problems
 
 
 def test_blending_is_continuous_in_the_value(scene):

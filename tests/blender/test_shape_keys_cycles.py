@@ -140,16 +140,14 @@ def test_a_fold_of_90_degrees_against_cycles(forest):
     assert _as_fresh(one) and one["a"][1] > one["b"][1] + 0.05, one
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20, not met yet: each key's part is blended as if the other key were "
-                   "at 0, so what two keys folding toward each other do to each other's light is missed (4.45 % / "
-                   "23.2 % against a floor of 1.26 % / 5.08 %); it needs shapes baked for keys together")
 def test_two_keys_at_once_against_cycles(forest):
-    """Two 90 deg keys folding the two halves toward each other, both at 0.5 (a V of 90
-    deg), then at 0.4 and 0.8 (each between its baked shapes): each held to a fresh bake
-    of that shape, within 0.5 points of its median and 3 points of its p95."""
+    """Two 90 deg keys folding the two halves toward each other (they shade each other, so
+    they are baked together, at 0.25, 0.5, 0.75 and 1 each), both at 0.6 (a V of 72 deg),
+    then at 0.4 and 0.8 (each between its baked shapes): each held to a fresh bake of
+    that shape, within 0.5 points of its median and 3 points of its p95."""
     obj = _each_baked(90, keys=("Fold", "Left"))
     rows = {}
-    for values in ({"Fold": 0.5, "Left": 0.5}, {"Fold": 0.4, "Left": 0.8}):
+    for values in ({"Fold": 0.6, "Left": 0.6}, {"Fold": 0.4, "Left": 0.8}):
         label = "two 90 deg folds at " + " and ".join(f"{v}" for v in values.values())
         rows[label] = _three_ways(forest, obj, values)
         _row(label, obj, rows[label])

@@ -132,6 +132,28 @@ def test_frame_pairs_are_the_frames_pairs_in_float32():
         assert np.abs(c1 - c2).max() < 1e-5 and np.abs(s1 - s2).max() < 1e-5
 
 
+def _zyz(pairs):
+    """(V, 3, 3) Rz(alpha) Ry(beta) Rz(gamma) from (cos, sin) pairs."""
+    (ca, sa), (cb, sb), (cg, sg) = (tuple(np.asarray(x, dtype=np.float64) for x in pair) for pair in pairs)
+    z = lambda c, s: np.stack([np.stack([c, -s, 0 * c], -1), np.stack([s, c, 0 * c], -1),  # noqa: E731
+                               np.stack([0 * c, 0 * c, 1 + 0 * c], -1)], -2)
+    y = np.stack([np.stack([cb, 0 * cb, sb], -1), np.stack([0 * cb, 1 + 0 * cb, 0 * cb], -1),
+                  np.stack([-sb, 0 * cb, cb], -1)], -2)
+    return z(ca, sa) @ y @ z(cg, sg)
+
+
+def test_frame_pairs_near_a_pole_are_finite_and_the_frames_in_float32():
+    """A normal a few float32 ulps off the pole (a blend of folds meeting at a crease):
+    the ZYZ split would divide rounded-away entries by each other; the turn stays the
+    frame's, within float32."""
+    n = np.array([[-1.5e-8, 0.0, 1.0], [1e-6, 2e-7, 1.0], [3e-5, 0.0, -1.0], [2e-4, 1e-4, 1.0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    edges = np.array([[-0.03, 0.0, 0.04], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.05, 0.05, 0.0]])
+    fast = shapes.frame_pairs(edges.astype(np.float32), n.astype(np.float32))
+    assert all(np.all(np.isfinite(x)) for pair in fast for x in pair)
+    assert np.abs(_zyz(fast) - shapes.local_frames(edges, n)).max() < 1e-4
+
+
 def test_neighbours_are_each_vertexs_first_edge():
     got = shapes.neighbours([[0, 1], [1, 2], [3, 1]], 5)
     assert got.tolist() == [1, 0, 1, 1, 4]
@@ -188,3 +210,39 @@ def test_baked_shapes_blend_normals_edges_and_transfers_alike():
     assert exact.pure == 1
     assert np.array_equal(exact.transfer.blocks[0], transfers[1][:, :, 0].astype(np.float32))
     assert np.array_equal(exact.normals, normals[1].astype(np.float32))
+
+
+@pytest.mark.parametrize("diagonal, shear", [("falling", 0.1), ("rising", -0.1)])
+def test_two_keys_baked_together_blend_over_triangles_as_scipy_interpolates(diagonal, shear):
+    """Keys 0 and 1 baked alone at 0.5 and 1 and together on that grid, key 2 alone at 1:
+    a quantity baked per shape, blended by the coefficients, is scipy's linear
+    interpolation over the pair's grid split along ``diagonal`` (Delaunay on the grid
+    sheared so that diagonal is the shorter: barycentric weights do not change under
+    the shear) plus key 2's linear part; exact at grid shapes."""
+    from scipy.interpolate import LinearNDInterpolator
+
+    grid = [0.0, 0.5, 1.0]
+    samples: list = [(0, 0.5), (0, 1.0), (1, 0.5), (1, 1.0), (2, 1.0)]
+    samples += [((0, a), (1, b)) for a in grid[1:] for b in grid[1:]]
+    shape_at = {(0.0, 0.0): 0, (0.5, 0.0): 1, (1.0, 0.0): 2, (0.0, 0.5): 3, (0.0, 1.0): 4}
+    shape_at.update({(s[0][1], s[1][1]): j for j, s in enumerate(samples, start=1) if j > 5})
+    table = np.random.default_rng(7).normal(size=(3, 3))  # the quantity at (key 0, key 1), key 2 at 0
+    lift = 0.37  # key 2 alone at 1 adds this (it does not meet the others)
+    baked = np.zeros(len(samples) + 1)
+    for (a, b), j in shape_at.items():
+        baked[j] = table[grid.index(a), grid.index(b)]
+    baked[5] = table[0, 0] + lift
+    points = [(a + shear * b, b) for a in grid for b in grid]
+    reference = LinearNDInterpolator(points, [table[i, j] for i in range(3) for j in range(3)])
+    way = {(0, 1): diagonal}
+    for a, b, k in [(0.3, 0.8, 0.0), (0.5, 0.5, 0.0), (0.9, 0.2, 0.5), (0.7, 0.6, 0.0), (0.25, 0.0, 1.0),
+                    (0.1, 0.45, 0.0)]:
+        c = shapes.key_coefficients([a, b, k], samples, way)
+        assert c.sum() == pytest.approx(1.0)
+        assert c @ baked == pytest.approx(reference(a + shear * b, b)[()] + k * lift, abs=1e-12)
+    exact = shapes.key_coefficients([0.5, 1.0, 0.0], samples, way)
+    assert exact.tolist() == [1.0 if j == shape_at[(0.5, 1.0)] else 0.0 for j in range(len(baked))]
+    with pytest.raises(ValueError, match="not at 1 and 0.5"):
+        shapes.key_coefficients([0.9, 0.4, 0.0], samples[:-2] + samples[-1:], way)
+    with pytest.raises(ValueError, match="say how their cells are split"):
+        shapes.key_coefficients([0.9, 0.4, 0.0], samples)
