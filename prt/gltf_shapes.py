@@ -29,7 +29,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from . import gltf
+from . import gltf, shapes
 
 __all__ = ["VERTEX_ATTRIBUTE", "DIAGONALS", "FRAMES", "COEFFICIENTS", "BLEND", "COLOR_0", "POSITIONS", "shapes_block",
            "read_accessor", "add_shape_morphs", "strip_custom", "compact", "morph_problem"]
@@ -99,7 +99,7 @@ _ARRAY_BUFFER = 34962
 _OPAQUE = ("EXT_mesh_gpu_instancing", "KHR_draco_mesh_compression", "EXT_meshopt_compression")
 
 
-DIAGONALS = ("falling", "rising")  # how two keys baked together split their grid's cells (prt.shapes.DIAGONALS)
+DIAGONALS = shapes.DIAGONALS  # how two keys baked together split their grid's cells
 
 
 def shapes_block(*, keys: Sequence[str], samples: Sequence, targets: Sequence[int],
