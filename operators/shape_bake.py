@@ -15,7 +15,7 @@ import itertools
 
 import numpy as np
 
-from ..prt import bake, joint, sh, shapes
+from ..prt import bake, inbetweens, joint, sh, shapes
 from . import live, mesh_io, shape_keys
 
 MAX_TURN = 30.0  # degrees of a key's turn of the normals one baked shape spans; more gets in-betweens
@@ -57,16 +57,19 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     poses = [(-1, ())] + [(objects.index(o), ((k, 1.0),)) for o in keyed
                           for k in range(1, len(shape_keys.key_blocks(o.data)))]
     plans, notes = _posed_plans(context, read, objects, keyed, poses)
-    turns = {(p.posed[0], p.sample[0][0]): _turn(plans[0], p) for p in plans[1:]}
+    paths = {(p.posed[0], p.sample[0][0]): _path(plans[0], p) for p in plans[1:]}
+    turns = {k: float(path[1][-1]) for k, path in paths.items()}
     steps = {k: _steps(t, MAX_TURN) for k, t in turns.items()}
-    between = {k: _posed_plans(context, read, objects, keyed, _between_poses(k, n))[0] for k, n in steps.items()}
+
+    def read_between(key, count):
+        return _posed_plans(context, read, objects, keyed, _between_poses(key, count, paths[key]))[0]
+    between = {k: read_between(k, n) for k, n in steps.items()}
     pairs = shading_pairs(plans[0], plans[1:] + [p for more in between.values() for p in more])
     closer = {(i, k): _steps(turns[i, k], MAX_TURN_TOGETHER) for i, a, b, _ in pairs for k in (a, b)}
     closer = {k: n for k, n in closer.items() if n > steps[k]}
     if closer:  # the pairs' grids finer: measured again on them, for the way each blends
         steps.update(closer)
-        between.update({k: _posed_plans(context, read, objects, keyed, _between_poses(k, n))[0]
-                        for k, n in closer.items()})
+        between.update({k: read_between(k, n) for k, n in closer.items()})
         alone = plans[1:] + [p for more in between.values() for p in more]
         pairs = [m for m in shading_pairs(plans[0], alone) if m[:3] in {q[:3] for q in pairs}]
     plans += [p for more in between.values() for p in more]
@@ -75,7 +78,7 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     plans[1:] = sorted(plans[1:], key=lambda p: (p.posed, len(p.sample), p.sample))
     plans[0].posed = tuple(sorted({i for p in plans[1:] for i in p.posed}))
     plans[0].diagonals = diagonals
-    words = [_between_words(plans[0], k, turns[k], n, k in closer) for k, n in steps.items() if n > 1]
+    words = [_between_words(plans[0], k, turns[k], between[k], k in closer) for k, n in steps.items() if n > 1]
     return plans, notes + words + joint_words
 
 
@@ -85,6 +88,8 @@ def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
     index -1: all at their basis), and the first one's notes. A plan's ``sample`` is
     the pose's ((key, value), ...) as Blender holds the values."""
     plans, notes = [], []
+    if not poses:
+        return plans, notes
     with live.paused():
         try:
             for index, keys in poses:
@@ -103,14 +108,20 @@ def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
     return plans, notes
 
 
-def _turn(basis_plan, plan) -> float:
-    """Degrees the key of ``plan`` (alone at 1) turns its object's normals from the
-    basis: the 99th percentile over the vertices."""
+def _path(basis_plan, plan) -> tuple:
+    """(values, the path's turn up to each, degrees) of the key of ``plan`` (alone at 1)
+    from its object's basis (``prt.inbetweens.path_turn`` on the surfaces shown); where
+    the key's triangles differ from the basis's (a modifier that changes the topology),
+    the turn of the normals from the basis to the key (99th percentile), as a straight
+    path."""
     index = plan.posed[0]
     basis, keyed = basis_plan.geoms[index], plan.geoms[index]
+    if len(basis.positions) == len(keyed.positions) and np.array_equal(basis.triangles, keyed.triangles):
+        return inbetweens.path_turn(basis.positions, keyed.positions, basis.triangles)
     usable = basis.valid[basis.rows] & keyed.valid[keyed.rows]
     cosine = np.einsum("vi,vi->v", basis.normals[basis.rows][usable], keyed.normals[keyed.rows][usable])
-    return float(np.degrees(np.percentile(np.arccos(np.clip(cosine, -1.0, 1.0)), 99))) if cosine.size else 0.0
+    turn = float(np.degrees(np.percentile(np.arccos(np.clip(cosine, -1.0, 1.0)), 99))) if cosine.size else 0.0
+    return np.array([0.0, 1.0]), np.array([0.0, turn])
 
 
 def _steps(turn: float, max_turn: float) -> int:
@@ -119,20 +130,21 @@ def _steps(turn: float, max_turn: float) -> int:
     return int(min(MAX_STEPS, max(1, np.ceil((turn - TURN_SLACK) / max_turn))))
 
 
-def _between_poses(key: tuple, steps: int) -> list:
+def _between_poses(key: tuple, steps: int, path: tuple) -> list:
     """The poses of one key's in-betweens ((object index, key index), ``steps`` shapes
-    in all, evenly spaced in its value, the last at 1)."""
+    in all, the last at 1): where its ``path`` has turned by equal parts."""
     index, k = key
-    return [(index, ((k, i / steps),)) for i in range(1, steps)]
+    return [(index, ((k, float(v)),)) for v in inbetweens.spaced(*path, steps)] if steps > 1 else []
 
 
-def _between_words(basis_plan, key: tuple, turn: float, steps: int, closer: bool) -> str:
+def _between_words(basis_plan, key: tuple, turn: float, plans: list, closer: bool) -> str:
     index, k = key
     obj = basis_plan.objects[index]
     why = (f"a shape per {MAX_TURN_TOGETHER:.1f} deg of turn: it is baked together with another key" if closer else
            f"a shape per {MAX_TURN:.0f} deg of turn")
+    values = ", ".join(f"{p.sample[0][1]:.2f}" for p in plans)
     return (f"{obj.name}: '{shape_keys.key_blocks(obj.data)[k].name}' turns the surface by up to {turn:.0f} deg: "
-            f"baked at {', '.join(f'{i / steps:.2f}' for i in range(1, steps))} too ({why})")
+            f"baked at {values} too, where it has turned by equal parts ({why})")
 
 
 def shading_pairs(basis_plan, alone_plans) -> list:

@@ -6,7 +6,9 @@ A mesh with relative shape keys is baked at its basis and at each key at value 1
 the others at 0 (``posed``): Blender evaluates that shape as it evaluates any, with the
 key's vertex group, its relative key and the modifiers on top. The shape shown at any
 values is the basis plus each key's displacement times its value, so its transfer is
-the same blend of the baked ones (``prt.shapes.key_coefficients``).
+the same blend of the baked ones (``prt.shapes.key_coefficients``). Keys that shade
+each other are also baked together (``shape_bake.together``), and the record says at
+which values and how their grid blends.
 """
 
 import contextlib

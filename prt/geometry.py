@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["triangle_normals", "is_convex", "locally_convex", "component_labels"]
+__all__ = ["triangle_normals", "vertex_normals", "is_convex", "locally_convex", "component_labels"]
 
 
 def triangle_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -21,6 +21,18 @@ def triangle_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray
     p = positions[triangles]
     with np.errstate(invalid="ignore", over="ignore"):
         return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+
+def vertex_normals(positions: npt.ArrayLike, triangles: npt.ArrayLike) -> np.ndarray:
+    """(P, 3) unit area-weighted vertex normals of a triangle surface; zero where a
+    vertex has none (no triangle, or only degenerate ones)."""
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    face = np.nan_to_num(triangle_normals(p, t))
+    corners = np.repeat(face, 3, axis=0)
+    n = np.stack([np.bincount(t.ravel(), weights=corners[:, i], minlength=len(p)) for i in range(3)], axis=1)
+    length = np.linalg.norm(n, axis=1)
+    return np.where(length[:, None] > 0.0, n / np.where(length > 0.0, length, 1.0)[:, None], 0.0)
 
 
 def component_labels(count: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -31,23 +31,11 @@ import numpy.typing as npt
 
 from . import geometry, raytrace, sampling
 
-__all__ = ["RAYS", "vertex_normals", "sky_occluded", "joint_shading", "measure_pair", "PairMeasure",
+__all__ = ["RAYS", "sky_occluded", "joint_shading", "measure_pair", "PairMeasure",
            "probe_vertices"]
 
 RAYS = 32  # directions per vertex: J's percentile, not each vertex's O, is what decides
 _SEED = 0x5EED
-
-
-def vertex_normals(positions: npt.ArrayLike, triangles: npt.ArrayLike) -> np.ndarray:
-    """(P, 3) unit area-weighted vertex normals of a triangle surface; zero where none."""
-    p = np.asarray(positions, dtype=np.float64)
-    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    face = np.nan_to_num(geometry.triangle_normals(p, t))
-    n = np.zeros_like(p)
-    for corner in range(3):
-        np.add.at(n, t[:, corner], face)
-    length = np.linalg.norm(n, axis=1)
-    return np.where(length[:, None] > 0.0, n / np.where(length > 0.0, length, 1.0)[:, None], 0.0)
 
 
 def sky_occluded(positions: npt.ArrayLike, triangles: npt.ArrayLike, vertices: npt.ArrayLike,
@@ -58,7 +46,7 @@ def sky_occluded(positions: npt.ArrayLike, triangles: npt.ArrayLike, vertices: n
     only, so two shapes of one mesh compare vertex by vertex."""
     p = np.asarray(positions, dtype=np.float64)
     ids = np.asarray(vertices, dtype=np.int64)
-    normals = vertex_normals(p, triangles)[ids]
+    normals = geometry.vertex_normals(p, triangles)[ids]
     scene = raytrace.RayScene(p, triangles, threads=1)
     frames = sampling.frames(normals, sampling.spin_angles(_SEED, ids))
     dirs = sampling.world_directions(frames, sampling.hemisphere_set(rays))

@@ -11,7 +11,9 @@ in a UI session a change keeps the last shadows, traced once the keys rest, and 
 are measured). Beside them, in the same process: a turn of the
 environment on the same mesh (the relight's floor), the blend alone (``prt.shapes``),
 and raw embreex building the new shape's ray scene and tracing the sun's shadow rays
-(one per vertex facing it, arrays built beforehand, two threads).
+(one per vertex facing it, arrays built beforehand, two threads). And what choosing the
+shapes costs the bake: one pair of keys measured for shading each other, one key's path
+turn, beside raw embreex building one ray scene of the mesh.
 Prints the figures and writes tests/bench/results/shape_keys_bench.json with its provenance.
 """
 
@@ -135,6 +137,32 @@ def raw_shadows(obj, scene):
     return build, trace, int(facing.sum())
 
 
+def planning(obj):
+    """ms the bake spends choosing shapes for the sphere's first two keys, from their
+    positions (``prt.joint.measure_pair``: the occluded sky at the basis, each key and
+    both, and one cell's centre; ``prt.inbetweens.path_turn`` of one key), beside raw
+    embreex building one ray scene of the mesh: the measure builds five."""
+    package = sys.modules["prt_bake"]
+    prt, coordinates = package.prt, package.operators.shape_keys.coordinates
+    blocks = obj.data.shape_keys.key_blocks
+    p0, pa, pb = (coordinates(b).astype(np.float64) for b in blocks[:3])
+    mesh = obj.data
+    mesh.calc_loop_triangles()
+    triangles = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("vertices", triangles)
+    triangles = triangles.reshape(-1, 3)
+    probe = prt.joint.probe_vertices(np.any(pa != p0, axis=1) | np.any(pb != p0, axis=1))
+    t = time.perf_counter()
+    measured = prt.joint.measure_pair(p0, [pa], [pb], triangles, probe)
+    pair = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    prt.inbetweens.path_turn(p0, pa, triangles)
+    path = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    prt.raytrace.RayScene(p0, triangles).close()
+    return pair, path, (time.perf_counter() - t) * 1e3, measured.shading
+
+
 def main():
     figures = {}
     scene, obj, figures["bake_seconds"] = _scene("NONE")
@@ -143,6 +171,8 @@ def main():
     figures["sh_key_change_ms"] = float(np.median(time_key_changes(obj)))
     figures["sh_blend_alone_ms"] = blend_alone(obj)
     figures["sh_turn_ms"] = float(np.median(time_turns(scene)))
+    figures["pair_measure_ms"], figures["path_turn_ms"], figures["raw_scene_ms"], figures["pair_shading"] = \
+        planning(obj)
     scene, obj, _ = _scene("AUTO")
     figures["sun_key_change_ms"] = float(np.median(time_key_changes(obj)))
     figures["sun_first_answer_ms"], figures["sun_at_rest_ms"] = first_answers(obj)
@@ -162,7 +192,10 @@ def main():
           f"{figures['raw_build_ms']:.1f} ms and traces one sun's {figures['sun_rays']:,} rays in "
           f"{figures['raw_trace_ms']:.1f} ms; a turn {figures['sun_turn_ms']:.1f} ms); with keys that each move a "
           f"tenth of the sphere, {figures['local_sun_key_change_ms']:.1f} ms with the suns (the still triangles' "
-          f"scene kept, {figures['local_moving_triangles']:,} moving ones built anew)")
+          f"scene kept, {figures['local_moving_triangles']:,} moving ones built anew). Choosing the shapes: "
+          f"{figures['pair_measure_ms']:.0f} ms to measure whether two keys shade each other (they miss "
+          f"{figures['pair_shading']:.1%} of the sky: not baked together), {figures['path_turn_ms']:.0f} ms for a "
+          f"key's path turn; raw embreex builds one ray scene of the mesh in {figures['raw_scene_ms']:.0f} ms")
     provenance.write("shape_keys_bench", figures)
 
 

@@ -50,12 +50,15 @@ def test_a_key_that_turns_the_surface_far_gets_in_betweens_and_the_report_says_s
         scenes.select_only(obj)
         assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
     out = capfd.readouterr().out
-    assert "Far: baked 4 shapes, the basis (" in out and "'Fold' at 0.33 " in out and "'Fold' at 0.67 " in out
-    assert "'Fold' turns the surface by up to 90 deg: baked at 0.33, 0.67 too (a shape per 30 deg of turn)" in out
+    # Its straight-line fold has turned atan(t / (1 - t)) at value t: 30 and 60 deg at 0.366 and 0.634.
+    assert "Far: baked 4 shapes, the basis (" in out and "'Fold' at 0.37 " in out and "'Fold' at 0.63 " in out
+    assert ("'Fold' turns the surface by up to 90 deg: baked at 0.37, 0.63 too, where it has turned by equal parts "
+            "(a shape per 30 deg of turn)") in out
     assert "Near: baked 2 shapes, the basis (" in out and "'Fold' at 1.00 " in out and "Near: 'Fold' at 0.50" not in out
     words = _operators().shape_keys.words(far.data.prt)
     assert words == "Baked at the basis and 1 shape key and 2 in-betweens: the light follows the keys' values"
-    third = np.float32(1 / 3).item()
+    third = json.loads(far.data.prt.shapes)["samples"][0][1]
+    assert third == pytest.approx(np.tan(np.radians(30)) / (1 + np.tan(np.radians(30))), abs=2e-3)
     fresh = scenes.baked_copy_at(far, {"Fold": third}, {"order": 3, "rays": 32})
     far_key.value = third
     colours, _ = scenes.relit(scene, far)
@@ -79,15 +82,16 @@ def test_keys_that_shade_each_other_are_baked_together_and_exact_there(scene, ca
     assert len(joint) == 16 and "V: 'Fold' and 'Left' shade each other (" in out, out
     assert "baked together at 16 shapes, blended by the sum of their values" in out
     assert "V: baked 25 shapes (16 of keys together)" in out
-    assert ("V: 'Left' turns the surface by up to 90 deg: baked at 0.25, 0.50, 0.75 too (a shape per 22.5 deg of "
-            "turn: it is baked together with another key)") in out
+    assert ("V: 'Left' turns the surface by up to 90 deg: baked at 0.29, 0.50, 0.71 too, where it has turned by "
+            "equal parts (a shape per 22.5 deg of turn: it is baked together with another key)") in out
     assert json.loads(v.data.prt.shapes)["diagonals"] == [[1, 2, "falling"]]
     assert not [s for s in json.loads(apart.data.prt.shapes)["samples"] if isinstance(s[0], list)]
     assert "Apart: baked 3 shapes, the basis" in out
     assert _operators().shape_keys.words(v.data.prt) == (
         "Baked at the basis and 2 shape keys and 6 in-betweens, 16 of keys together: the light follows the keys' "
         "values")
-    at = {"Fold": 0.25, "Left": 0.75}
+    (_, fold), (_, left) = joint[1]  # Fold at its first in-between, Left at its second
+    at = {"Fold": fold, "Left": left}
     fresh = scenes.baked_copy_at(v, at, {"order": 3, "rays": 32})
     for name, value in at.items():
         v.data.shape_keys.key_blocks[name].value = value
@@ -213,7 +217,7 @@ def test_a_driven_key_is_baked_at_its_own_shape_and_followed_live(scene):
     assert not fcurve.mute and key.value == pytest.approx(0.25)
     mesh_io = _operators().mesh_io
     samples = _operators().shape_keys.read_record(obj.data.prt)["samples"]
-    assert samples == [[1, 0.5], [1, 1.0]]  # 45 degrees of turn: an in-between at 0.5
+    assert samples == [[1, pytest.approx(0.5, abs=1e-6)], [1, 1.0]]  # 45 degrees of turn: an in-between halfway
     stored = mesh_io.read_vectors(obj.data, mesh_io.shape_names(2)[3])
     assert np.abs(stored - _edges(obj.data, _key_co(key))).max() < 1e-6  # the key's own shape, not the driver's
     driven = scenes.relit(scene, obj)[0]
