@@ -23,6 +23,7 @@ MAX_STEPS = 6  # shapes baked per key at most
 TURN_SLACK = 1.0  # degrees: a key turning 30.4 deg (a 30 deg fold, rounded) needs no in-between
 JOINT_SHADING = 0.05  # sky fraction two keys' sum may miss (95th percentile) before they are baked together
 MAX_TOGETHER = 36  # shapes of keys baked together a mesh may add
+MAX_PAIRS = 28  # pairs of a mesh's keys measured for shading each other (all of 8 keys'), the nearest first
 MAX_TURN_TOGETHER = 22.5  # ... for keys baked together: the two parts turn against each other by twice this a cell
 
 
@@ -64,14 +65,14 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     def read_between(key, count):
         return _posed_plans(context, read, objects, keyed, _between_poses(key, count, paths[key]))[0]
     between = {k: read_between(k, n) for k, n in steps.items()}
-    pairs = shading_pairs(plans[0], plans[1:] + [p for more in between.values() for p in more])
+    pairs, unmeasured = shading_pairs(plans[0], plans[1:] + [p for more in between.values() for p in more])
     closer = {(i, k): _steps(turns[i, k], MAX_TURN_TOGETHER) for i, a, b, _ in pairs for k in (a, b)}
     closer = {k: n for k, n in closer.items() if n > steps[k]}
     if closer:  # the pairs' grids finer: measured again on them, for the way each blends
         steps.update(closer)
         between.update({k: read_between(k, n) for k, n in closer.items()})
         alone = plans[1:] + [p for more in between.values() for p in more]
-        pairs = [m for m in shading_pairs(plans[0], alone) if m[:3] in {q[:3] for q in pairs}]
+        pairs = [m for m in shading_pairs(plans[0], alone)[0] if m[:3] in {q[:3] for q in pairs}]
     plans += [p for more in between.values() for p in more]
     paired, joint_words, diagonals = together(plans, pairs)
     plans += _posed_plans(context, read, objects, keyed, paired)[0]
@@ -79,7 +80,7 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     plans[0].posed = tuple(sorted({i for p in plans[1:] for i in p.posed}))
     plans[0].diagonals = diagonals
     words = [_between_words(plans[0], k, turns[k], between[k], k in closer) for k, n in steps.items() if n > 1]
-    return plans, notes + words + joint_words
+    return plans, notes + words + joint_words + unmeasured
 
 
 def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
@@ -147,19 +148,52 @@ def _between_words(basis_plan, key: tuple, turn: float, plans: list, closer: boo
             f"baked at {values} too, where it has turned by equal parts ({why})")
 
 
-def shading_pairs(basis_plan, alone_plans) -> list:
-    """[(object index, key a, key b, ``prt.joint.PairMeasure``)] of each object's keys
+def shading_pairs(basis_plan, alone_plans) -> tuple[list, list]:
+    """([(object index, key a, key b, ``prt.joint.PairMeasure``)] of each object's keys
     (baked alone in ``alone_plans``) whose motions shade each other: the sky the sum of
-    their parts misses over their grid at least ``JOINT_SHADING`` (95th percentile);
-    the most shading first."""
-    found = []
+    their parts misses over their grid at least ``JOINT_SHADING`` (95th percentile),
+    the most shading first; and words for pairs left unmeasured). Pairs whose moving
+    parts are farther apart than either's size are not measured, and of the rest at most
+    ``MAX_PAIRS`` per object, the nearest first."""
+    found, words = [], []
     for index in sorted({p.posed[0] for p in alone_plans}):
-        alone = _alone(alone_plans, index)
-        for a, b in itertools.combinations(sorted(alone), 2):
-            measured = _measure(basis_plan.geoms[index], alone[a], alone[b])
-            if measured is not None and measured.shading >= JOINT_SHADING:
+        basis, alone = basis_plan.geoms[index], _alone(alone_plans, index)
+        shapes_of = {k: list(v.items()) for k, v in alone.items()}
+        if any(len(g.positions) != len(basis.positions) or not np.array_equal(g.triangles, basis.triangles)
+               for v in shapes_of.values() for _, g in v):
+            continue  # a modifier that changes the topology: nothing to compare vertex by vertex
+        p0 = basis.positions
+        moved = {k: np.any([np.any(g.positions != p0, axis=1) for _, g in v], axis=0) for k, v in shapes_of.items()}
+        near = _near_pairs(p0, shapes_of, moved)
+        if len(near) > MAX_PAIRS:
+            words.append(f"{basis_plan.objects[index].name}: {len(near) - MAX_PAIRS} pairs of its keys were not "
+                         f"measured for shading each other ({MAX_PAIRS} were, the nearest first); they blend as "
+                         "the sum of each alone")
+        skies = joint.Skies(basis.triangles, joint.probe_vertices(np.any(list(moved.values()), axis=0)))
+        for a, b in near[:MAX_PAIRS]:
+            measured = joint.measure_pair(p0, [((a, v), g.positions) for v, g in shapes_of[a]],
+                                          [((b, v), g.positions) for v, g in shapes_of[b]], basis.triangles,
+                                          skies.vertices, skies)
+            if measured.shading >= JOINT_SHADING:
                 found.append((index, a, b, measured))
-    return sorted(found, key=lambda m: (m[3].shading, -m[0]), reverse=True)
+    return sorted(found, key=lambda m: (m[3].shading, -m[0]), reverse=True), words
+
+
+def _near_pairs(basis: np.ndarray, shapes_of: dict, moved: dict) -> list:
+    """The pairs of keys whose moving parts' boxes (over every sample) are apart by no
+    more than the larger box's diagonal, the nearest first."""
+    boxes = {}
+    for k, samples in shapes_of.items():
+        if np.any(moved[k]):
+            points = np.concatenate([basis[moved[k]]] + [g.positions[moved[k]] for _, g in samples])
+            boxes[k] = (points.min(axis=0), points.max(axis=0))
+    pairs = []
+    for a, b in itertools.combinations(sorted(boxes), 2):
+        (lo_a, hi_a), (lo_b, hi_b) = boxes[a], boxes[b]
+        gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(lo_a - hi_b, lo_b - hi_a))))
+        if gap <= max(np.linalg.norm(hi_a - lo_a), np.linalg.norm(hi_b - lo_b)):
+            pairs.append((gap, a, b))
+    return [(a, b) for _, a, b in sorted(pairs)]
 
 
 def together(plans, pairs) -> tuple[list, list, dict]:
@@ -204,22 +238,6 @@ def _alone(plans, index) -> dict:
             (key, value), = plan.sample
             alone.setdefault(key, {})[value] = plan.geoms[index]
     return {k: dict(sorted(v.items())) for k, v in alone.items()}
-
-
-def _measure(basis, samples_a: dict, samples_b: dict):
-    """``prt.joint.measure_pair`` of two keys (their geometries by value), or None where
-    a shape's triangles differ from the basis's (a modifier that changes the topology:
-    nothing to compare vertex by vertex)."""
-    shapes_a, shapes_b = list(samples_a.values()), list(samples_b.values())
-    if any(len(g.positions) != len(basis.positions) or not np.array_equal(g.triangles, basis.triangles)
-           for g in shapes_a + shapes_b):
-        return None
-    p0 = basis.positions
-    moved = np.zeros(len(p0), dtype=bool)
-    for g in shapes_a + shapes_b:
-        moved |= np.any(g.positions != p0, axis=1)
-    return joint.measure_pair(p0, [g.positions for g in shapes_a], [g.positions for g in shapes_b],
-                              basis.triangles, joint.probe_vertices(moved))
 
 
 def frames_to_bake(scene, start: int, end: int, step: int) -> list:

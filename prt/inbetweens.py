@@ -28,12 +28,20 @@ FINE_STEPS = 32  # steps of the value the path's turn is summed over
 def path_turn(basis: npt.ArrayLike, key: npt.ArrayLike, triangles: npt.ArrayLike,
               fine: int = FINE_STEPS) -> tuple[np.ndarray, np.ndarray]:
     """(values (fine + 1,) from 0 to 1, the path's turn up to each, degrees) of the key
-    moving positions (P, 3) from ``basis`` to ``key`` over ``triangles`` (F, 3); a
-    vertex without a normal at either end of a step does not count in it."""
+    moving positions (P, 3) from ``basis`` to ``key`` over ``triangles`` (F, 3). Only
+    the key's part counts: the vertices of the triangles it moves (a key that moves a
+    lip is not diluted by the rest of the head); a vertex without a normal at either end
+    of a step does not count in it."""
     p0 = np.asarray(basis, dtype=np.float64)
     move = np.asarray(key, dtype=np.float64) - p0
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     values = np.linspace(0.0, 1.0, fine + 1)
-    normals = [geometry.vertex_normals(p0 + v * move, triangles) for v in values]
+    part = np.zeros(len(p0), dtype=bool)
+    part[t[np.any(np.any(move[t] != 0.0, axis=2), axis=1)].ravel()] = True
+    if not part.any():
+        return values, np.zeros_like(values)
+    around = t[np.any(part[t], axis=1)]  # every triangle a vertex of the part is in
+    normals = [geometry.vertex_normals(p0 + v * move, around)[part] for v in values]
     steps = []
     for a, b in zip(normals[:-1], normals[1:], strict=True):
         usable = np.any(a != 0.0, axis=1) & np.any(b != 0.0, axis=1)

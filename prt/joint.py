@@ -25,14 +25,14 @@ bake then bakes is Blender's own.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Hashable, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from . import geometry, raytrace, sampling
 
-__all__ = ["RAYS", "sky_occluded", "joint_shading", "measure_pair", "PairMeasure",
-           "probe_vertices"]
+__all__ = ["RAYS", "sky_occluded", "Skies", "joint_shading", "measure_pair", "PairMeasure", "probe_vertices"]
 
 RAYS = 32  # directions per vertex: J's percentile, not each vertex's O, is what decides
 _SEED = 0x5EED
@@ -47,13 +47,32 @@ def sky_occluded(positions: npt.ArrayLike, triangles: npt.ArrayLike, vertices: n
     p = np.asarray(positions, dtype=np.float64)
     ids = np.asarray(vertices, dtype=np.int64)
     normals = geometry.vertex_normals(p, triangles)[ids]
-    scene = raytrace.RayScene(p, triangles, threads=1)
+    scene = raytrace.RayScene(p, triangles)
     frames = sampling.frames(normals, sampling.spin_angles(_SEED, ids))
-    dirs = sampling.world_directions(frames, sampling.hemisphere_set(rays))
+    dirs = sampling.world_directions(frames, sampling.hemisphere_set(rays)).reshape(-1, 3)
     origins = np.repeat(scene.origins(p[ids], normals), rays, axis=0)
-    hit = scene.occluded(origins, dirs.reshape(-1, 3)).reshape(len(ids), rays)
+    chunks = [slice(lo, lo + raytrace.RAYS_PER_TASK) for lo in range(0, len(dirs), raytrace.RAYS_PER_TASK)]
+    hit = np.concatenate(scene.map(lambda c: scene.occluded(origins[c], dirs[c]), chunks) or [np.zeros(0, bool)])
     scene.close()
-    return np.where(np.any(normals != 0.0, axis=1), hit.mean(axis=1), 0.0)
+    return np.where(np.any(normals != 0.0, axis=1), hit.reshape(len(ids), rays).mean(axis=1), 0.0)
+
+
+class Skies:
+    """``sky_occluded`` of one mesh's shapes at fixed ``vertices``, each named shape
+    measured once (the basis and each key alone serve every pair they are in)."""
+
+    def __init__(self, triangles: npt.ArrayLike, vertices: npt.ArrayLike, rays: int = RAYS) -> None:
+        self.triangles, self.vertices, self.rays = triangles, vertices, rays
+        self._known: dict = {}
+
+    def of(self, positions: np.ndarray, name: Hashable | None = None) -> np.ndarray:
+        """The sky of the shape at ``positions``; kept under ``name`` (None: not kept)."""
+        if name is not None and name in self._known:
+            return self._known[name]
+        found = sky_occluded(positions, self.triangles, self.vertices, self.rays)
+        if name is not None:
+            self._known[name] = found
+        return found
 
 
 def joint_shading(basis: npt.ArrayLike, key_a: npt.ArrayLike, key_b: npt.ArrayLike, both: npt.ArrayLike,
@@ -76,28 +95,36 @@ class PairMeasure:
     errors: dict
 
 
-def measure_pair(basis: npt.ArrayLike, alone_a: list, alone_b: list, triangles: npt.ArrayLike,
-                 vertices: npt.ArrayLike, rays: int = RAYS) -> PairMeasure:
+def measure_pair(basis: npt.ArrayLike, alone_a: Sequence, alone_b: Sequence, triangles: npt.ArrayLike,
+                 vertices: npt.ArrayLike, skies: Skies | None = None) -> PairMeasure:
     """``PairMeasure`` of keys a and b of one mesh: positions (P, 3) at the ``basis`` and
-    of each key alone at each of its samples, ascending (``alone_a``, ``alone_b``); the
-    sky measured at the listed ``vertices``."""
+    of each key alone at each of its samples, ascending (``alone_a``, ``alone_b``: each
+    a list of positions, or of (name, positions) to keep their skies in ``skies`` for
+    other pairs); the sky measured at the listed ``vertices``."""
     p0 = np.asarray(basis, dtype=np.float64)
-    pa, pb = [p0] + [np.asarray(p, dtype=np.float64) for p in alone_a], [p0] + [np.asarray(p) for p in alone_b]
-
-    def sky(shape: np.ndarray) -> np.ndarray:
-        return sky_occluded(shape, triangles, vertices, rays)
-
-    o = {(i, j): sky(pa[i] + pb[j] - p0) for i in range(len(pa)) for j in range(len(pb))}
+    skies = skies or Skies(triangles, vertices)
+    pa, pb = [("basis", p0)] + _named(alone_a), [("basis", p0)] + _named(alone_b)
+    o = {(i, j): skies.of(pa[i][1] + pb[j][1] - p0, pa[i][0] if j == 0 else pb[j][0] if i == 0 else None)
+         for i in range(len(pa)) for j in range(len(pb))}
     shading = max((_joint_p95(o[i, j], o[i, 0], o[0, j], o[0, 0]) for i in range(1, len(pa))
                    for j in range(1, len(pb))), default=0.0)
     misses: dict = {"falling": [], "rising": []}
     for i in range(len(pa) - 1):
         for j in range(len(pb) - 1):
-            centre = sky((pa[i] + pa[i + 1]) / 2.0 + (pb[j] + pb[j + 1]) / 2.0 - p0)
+            centre = skies.of((pa[i][1] + pa[i + 1][1]) / 2.0 + (pb[j][1] + pb[j + 1][1]) / 2.0 - p0)
             misses["falling"].append(np.abs((o[i + 1, j] + o[i, j + 1]) / 2.0 - centre))
             misses["rising"].append(np.abs((o[i, j] + o[i + 1, j + 1]) / 2.0 - centre))
     errors = {d: float(np.percentile(np.concatenate(m), 95)) if m else 0.0 for d, m in misses.items()}
     return PairMeasure(shading, "rising" if errors["rising"] < errors["falling"] else "falling", errors)
+
+
+def _named(shapes: Sequence) -> list:
+    """[(name or None, positions float64)] of ``measure_pair``'s shapes."""
+    out = []
+    for shape in shapes:
+        name, positions = shape if isinstance(shape, tuple) else (None, shape)
+        out.append((name, np.asarray(positions, dtype=np.float64)))
+    return out
 
 
 def _joint_p95(both: np.ndarray, a: np.ndarray, b: np.ndarray, basis: np.ndarray) -> float:

@@ -53,3 +53,18 @@ def test_vertex_normals_are_area_weighted_and_zero_where_there_are_none():
     t = np.array([[0, 1, 2], [0, 3, 4]])  # the second is degenerate (repeated corner)
     n = geometry.vertex_normals(p, t)
     assert n[:3].tolist() == [[0.0, 0.0, 1.0]] * 3 and n[5].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_a_key_that_moves_a_small_part_is_measured_on_that_part():
+    """One corner vertex of a 41 x 41 grid pulled up steeply: its triangles turn by most
+    of 90 deg, though they are a fraction of a percent of the mesh."""
+    xs = np.linspace(0.0, 2.0, 41)
+    x, y = np.meshgrid(xs, xs, indexing="ij")
+    flat = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    i = np.arange(40)[:, None] * 41 + np.arange(40)[None, :]
+    quads = np.stack([i, i + 41, i + 42, i + 1], axis=-1).reshape(-1, 4)
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    pulled = flat.copy()
+    pulled[0, 2] = 1.0
+    _, turn = inbetweens.path_turn(flat, pulled, triangles)
+    assert turn[-1] > 60.0, turn[-1]

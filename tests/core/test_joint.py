@@ -86,6 +86,11 @@ def test_a_v_splits_its_cells_by_the_sum_and_opposite_folds_by_the_difference():
     v = joint.measure_pair(p, [_folded(p, 1.0, 90 * s) for s in steps], [_folded(p, -1.0, 90 * s) for s in steps],
                            t, every)
     assert v.shading > 0.05 and v.diagonal == "falling", v
+    skies = joint.Skies(t, every)
+    named = [joint.measure_pair(p, [(("a", s), _folded(p, 1.0, 90 * s)) for s in steps],
+                                [(("b", s), _folded(p, -1.0, 90 * s)) for s in steps], t, every, skies)
+             for _ in range(2)]
+    assert named[0] == named[1] and named[0].shading == v.shading and len(skies._known) == 7  # basis, 3 + 3 alone
     assert v.errors["falling"] < 0.5 * v.errors["rising"], v
     # A second half-grid above the first, sheltering it; one key lifts the roof, the other the floor.
     roof = p + [0.0, 0.0, 0.5]
