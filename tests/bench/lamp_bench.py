@@ -45,13 +45,14 @@ def time_moves(lamp):
     return np.array(times[2:]) * 1e3
 
 
-def progressive(lamp):
-    """(ms per move with a first answer, as in a UI session; ms of the full-quality
-    relight once the lamp rests)."""
+def progressive(timed):
+    """(median ms of ``timed()``'s changes (an array of ms) with a first answer, as in a
+    UI session; ms of the full-quality relight once they rest). Shared by the benches
+    of what the viewport answers first: lamps moved, shape keys changed."""
     live = sys.modules["prt_bake"].operators.live
     live._progressive, plain = (lambda: True), live._progressive
     try:
-        first = float(np.median(time_moves(lamp)))
+        first = float(np.median(timed()))
         live._rough["since"] -= live.REST_SECONDS
         t = time.perf_counter()
         live.lamps_at_rest()
@@ -120,7 +121,7 @@ def main():
     bpy.data.objects.remove(point)
     area = scenes.lamp(scene, "AREA", (2.0, -1.5, 1.0), energy=100.0, size=0.5)
     figures["area_ms"] = float(np.median(time_moves(area)))
-    figures["area_first_ms"], figures["area_rest_ms"] = progressive(area)
+    figures["area_first_ms"], figures["area_rest_ms"] = progressive(lambda: time_moves(area))
     bpy.data.objects.remove(area)
     nearest, farthest = two_dozen(scene)
     figures["many_exact_moved_ms"] = float(np.median(time_turns(nearest)))

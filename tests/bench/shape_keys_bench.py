@@ -20,6 +20,7 @@ Prints the figures and writes tests/bench/results/shape_keys_bench.json with its
 import sys
 import time
 
+import lamp_bench
 import numpy as np
 import provenance
 
@@ -72,25 +73,6 @@ def time_key_changes(obj):
         bpy.context.view_layer.update()
         times.append(time.perf_counter() - t)
     return np.array(times[4:]) * 1e3
-
-
-def first_answers(obj):
-    """(ms per key change in a UI session, where the shadows wait for the keys to rest;
-    ms of the relight once they rest)."""
-    live = sys.modules["prt_bake"].operators.live
-    live._progressive, plain = (lambda: True), live._progressive
-    try:
-        first = float(np.median(time_key_changes(obj)))
-        live._rough["since"] -= live.REST_SECONDS
-        t = time.perf_counter()
-        live.lamps_at_rest()
-        rest = (time.perf_counter() - t) * 1e3
-    finally:
-        live._progressive = plain
-        import bpy
-        if bpy.app.timers.is_registered(live.lamps_at_rest):
-            bpy.app.timers.unregister(live.lamps_at_rest)
-    return first, rest
 
 
 def time_turns(scene):
@@ -175,7 +157,8 @@ def main():
         planning(obj)
     scene, obj, _ = _scene("AUTO")
     figures["sun_key_change_ms"] = float(np.median(time_key_changes(obj)))
-    figures["sun_first_answer_ms"], figures["sun_at_rest_ms"] = first_answers(obj)
+    figures["sun_first_answer_ms"], figures["sun_at_rest_ms"] = lamp_bench.progressive(
+        lambda: time_key_changes(obj))
     figures["sun_turn_ms"] = float(np.median(time_turns(scene)))
     figures["raw_build_ms"], figures["raw_trace_ms"], figures["sun_rays"] = raw_shadows(obj, scene)
     scene, obj, _ = _scene("AUTO", local=True)
