@@ -97,6 +97,10 @@ def test_keys_that_shade_each_other_are_baked_together_and_exact_there(scene, ca
         v.data.shape_keys.key_blocks[name].value = value
     colours, problems = scenes.relit(scene, v)
     assert np.array_equal(colours, scenes.colors(fresh.data)), problems
+    for nudge in ((1e-4, 0.0), (0.0, -1e-4), (-1e-4, 1e-4), (1e-4, 1e-4)):  # from each cell and triangle around it
+        for (name, value), d in zip(at.items(), nudge, strict=True):
+            v.data.shape_keys.key_blocks[name].value = value + d
+        assert np.abs(scenes.relit(scene, v)[0] - colours).max() < 1e-3, nudge
 
 
 def test_blending_is_continuous_in_the_value(scene):
