@@ -2,7 +2,8 @@
 #   make demo    headless bake of Suzanne under forest.exr -> out/demo.{blend,glb,png}
 #   make test    build the extension, run all tests (Blender 5.0 as a module)
 #   make test-4.2  the Blender-side tests again under Blender 4.2 LTS
-#   make build   dist/prt_bake-<version>.zip with Blender's extension builder
+#   make build   dist/prt_bake-<version>.zip with Blender's extension builder (every platform's wheels)
+#   make release dist/release/prt_bake-<version>-<platform>.zip, one per platform, validated, with SHA256SUMS
 #   make node    the Node.js packages: the tests' glTF readers and browser driver (tests/gltf), the viewer's three.js (viewer)
 #   make view    the browser viewer on 127.0.0.1 (viewer/; FILE=out/demo.glb opens that file)
 #   make viewer-figure  docs/viewer.png: the demo's Suzanne in the browser viewer beside Blender's render
@@ -34,7 +35,7 @@ NODE_STAMP := tests/gltf/node_modules/.installed
 VIEWER_STAMP := viewer/node_modules/.installed
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
-.PHONY: chromium view viewer-figure all demo test test-core test-blender test-4.2 build wheels bench clean venv node figure7 accuracy lint
+.PHONY: chromium view viewer-figure all demo test test-core test-blender test-4.2 build release wheels bench clean venv node figure7 accuracy lint
 all: test
 
 $(VENV)/.installed: tests/requirements-5.0.txt
@@ -85,6 +86,9 @@ $(ZIP): wheels/.downloaded $(SOURCES)
 	$(PY) tests/scripts/build_extension.py --output $(ZIP)
 
 build: $(ZIP)
+
+release: wheels/.downloaded $(SOURCES)
+	$(PY) tests/scripts/release.py
 
 # demo.py needs no PYTHONPATH: it is self-contained, as a pipeline would run it.
 demo: $(VENV)/.installed

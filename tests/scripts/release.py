@@ -1,0 +1,74 @@
+"""`make release`: one extension zip per platform with Blender's own builder
+(``--split-platforms``), each carrying only its platform's embreex wheel, each
+validated, with their SHA-256 sums, in dist/release/ (replaced whole, only once every
+zip is built and checked).
+
+    python tests/scripts/release.py [--output-dir dist/release]
+"""
+
+import argparse
+import hashlib
+import pathlib
+import shutil
+import subprocess
+import sys
+import tomllib
+import zipfile
+
+from blender_tools import extension_cli
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+# Blender's platform names, and the wheel tag each one's embreex carries.
+WHEEL_TAGS = {"linux-x64": "manylinux", "macos-arm64": "macosx_13_0_arm64", "macos-x64": "macosx_13_0_x86_64",
+              "windows-x64": "win_amd64"}
+
+
+def checked(package: pathlib.Path) -> str:
+    """The platform ``package`` is for, after checking that its manifest (the builder's
+    ``[build.generated]`` table, which overrides the source's lists) names that one
+    platform and exactly that platform's wheel, that the wheel is inside and no other
+    is; SystemExit with what is wrong otherwise."""
+    with zipfile.ZipFile(package) as z:
+        manifest = tomllib.loads(z.read("blender_manifest.toml").decode())
+        names = set(z.namelist())
+    manifest = manifest.get("build", {}).get("generated", manifest)
+    platforms = manifest.get("platforms", [])
+    if len(platforms) != 1 or platforms[0] not in WHEEL_TAGS:
+        raise SystemExit(f"{package.name}: its manifest names platforms {platforms}, not one of {list(WHEEL_TAGS)}")
+    wheels = [w.removeprefix("./") for w in manifest.get("wheels", [])]
+    tag = WHEEL_TAGS[platforms[0]]
+    inside = sorted(n for n in names if n.endswith(".whl"))
+    if len(wheels) != 1 or tag not in wheels[0] or inside != wheels:
+        raise SystemExit(f"{package.name}: for {platforms[0]} it should carry one {tag} wheel; its manifest names "
+                         f"{wheels}, it holds {inside}")
+    return platforms[0]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--output-dir", default=str(ROOT / "dist" / "release"), help="where the zips go")
+    args = parser.parse_args()
+    out = pathlib.Path(args.output_dir).resolve()
+    part = out.with_name(out.name + ".part")
+    shutil.rmtree(part, ignore_errors=True)
+    part.mkdir(parents=True)
+    cli = [sys.executable, str(extension_cli())]
+    subprocess.run(cli + ["build", "--split-platforms", "--source-dir", str(ROOT), "--output-dir", str(part)],
+                   check=True)
+    packages = sorted(part.glob("*.zip"))
+    built = {checked(p): p for p in packages}
+    if sorted(built) != sorted(WHEEL_TAGS):
+        raise SystemExit(f"built packages for {sorted(built)}, expected {sorted(WHEEL_TAGS)}")
+    for package in packages:
+        subprocess.run(cli + ["validate", str(package)], check=True)
+    sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}" for p in packages]
+    (part / "SHA256SUMS").write_text("\n".join(sums) + "\n")
+    shutil.rmtree(out, ignore_errors=True)
+    part.replace(out)  # only a release whose every zip is checked takes the final name
+    for p in packages:
+        print(f"released {out / p.name} ({(out / p.name).stat().st_size / 2**20:.1f} MiB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
