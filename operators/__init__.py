@@ -10,16 +10,18 @@ import bpy
 from . import (
     bake_operator,
     export_operator,
+    hdri_operator,
     lightmap_operator,
     live,
     material_operator,
     preview_operator,
     properties,
     relight_operator,
+    viewport,
 )
 
 _CLASSES = (bake_operator.CLASSES + relight_operator.CLASSES + preview_operator.CLASSES + material_operator.CLASSES
-            + export_operator.CLASSES + lightmap_operator.CLASSES)
+            + export_operator.CLASSES + lightmap_operator.CLASSES + hdri_operator.CLASSES)
 
 
 def register():
@@ -28,9 +30,11 @@ def register():
         bpy.utils.register_class(cls)
     live.register()
     export_operator.register()
+    viewport.register()
 
 
 def unregister():
+    viewport.unregister()
     export_operator.unregister()
     live.unregister()
     for cls in reversed(_CLASSES):

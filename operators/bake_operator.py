@@ -18,7 +18,20 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..prt import bake, raytrace, relight, sh, sunlight, targets
-from . import lamp_light, lighting, lightmap, live, materials, mesh_io, shadows, shape_bake, shape_keys, shown, texel_io
+from . import (
+    lamp_light,
+    lighting,
+    lightmap,
+    live,
+    materials,
+    mesh_io,
+    shadows,
+    shape_bake,
+    shape_keys,
+    shown,
+    texel_io,
+    viewport,
+)
 from .baked import object_mode_poll, write_problem
 from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
 
@@ -274,6 +287,9 @@ class PRT_OT_bake(bpy.types.Operator):
                                          "range)")
     frame_end: IntProperty(name="End Frame", default=-1,
                            description="Last frame a frame-step bake bakes (below Start Frame: the scene's range)")
+    show_colours: BoolProperty(name="Show the Colours", default=False, options={"SKIP_SAVE"},
+                               description="Show the baked colours in the 3D views at once, unlit (as Preview in "
+                                           "Viewport does; undoing the bake puts the shading back)")
 
     @classmethod
     def poll(cls, context):
@@ -515,6 +531,9 @@ class PRT_OT_bake(bpy.types.Operator):
             self.report({"INFO"}, f"Lamps: {words}")
         self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
                     _summary(f"{len(plan.objects)} meshes", result, plan.counts(), self.rays))
+        if self.show_colours and viewport.show(list(viewport.views(context)), plan.objects):
+            self.report({"INFO"}, "Showing the PRT colours in the 3D views, unlit (Preview in Viewport again, or "
+                                  "undo the bake, puts the shading back)")
         return {"FINISHED"}
 
     # --------------------------------------------------------------------- run

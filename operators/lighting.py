@@ -321,6 +321,19 @@ def forget_scenes() -> None:
     _last_lights.clear()
 
 
+def flat_world_note(scene) -> str:
+    """What the panel says when the light is the World and the World is one flat colour
+    ('' otherwise, or when the World cannot be read: the relight says why)."""
+    settings = scene.prt
+    if settings.light_source != "WORLD":
+        return ""
+    try:
+        graph = read_world(scene.world)
+    except LightingError:
+        return ""
+    return "" if graph.image is not None else "The World is one flat colour: turning it changes nothing"
+
+
 def cached_lights_text(scene) -> str | None:
     """What bright lights the last light read for ``scene`` had, in words (None before
     any read): for the panel's draw, which must not project."""

@@ -1,22 +1,9 @@
-"""``bpy.ops.prt.preview``: show the baked colours unlit in the 3D views, and back.
-
-Solid mode, Attribute colour, Flat lighting: what the viewport then shows is the
-``PRT`` colour attribute itself. Running it again puts each view's previous shading back.
-"""
+"""``bpy.ops.prt.preview``: show the baked colours unlit in the 3D views, and back
+(``viewport``: the shading kept and put back)."""
 
 import bpy
 
-_saved: dict = {}  # 3D view space pointer -> (type, color_type, light)
-
-
-def _views(context):
-    screens = [context.screen] if context.screen else [w.screen for w in context.window_manager.windows]
-    for screen in screens:
-        for area in screen.areas:
-            if area.type == "VIEW_3D":
-                for space in area.spaces:
-                    if space.type == "VIEW_3D":
-                        yield area, space
+from . import viewport
 
 
 class PRT_OT_preview(bpy.types.Operator):
@@ -28,23 +15,18 @@ class PRT_OT_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not any(True for _ in _views(context)):
+        if not any(True for _ in viewport.views(context)):
             cls.poll_message_set("No 3D view to show the colours in")
             return False
         return True
 
     def execute(self, context):
-        views = list(_views(context))
-        restoring = all(space.as_pointer() in _saved for _, space in views)
-        for area, space in views:
-            shading = space.shading
-            key = space.as_pointer()
-            if restoring:
-                shading.type, shading.color_type, shading.light = _saved.pop(key)
-            else:
-                _saved.setdefault(key, (shading.type, shading.color_type, shading.light))
-                shading.type, shading.color_type, shading.light = "SOLID", "VERTEX", "FLAT"
-            area.tag_redraw()
+        shown = list(viewport.views(context))
+        restoring = viewport.showing(shown)
+        if restoring:
+            viewport.restore(shown)
+        else:
+            viewport.show(shown)
         self.report({"INFO"}, "Previous shading restored" if restoring else "Showing the PRT colours, unlit")
         return {"FINISHED"}
 

@@ -42,6 +42,10 @@ class PRT_PT_lighting(_PRTPanel, bpy.types.Panel):
         col = layout.column()
         col.active = settings.light_source == "IMAGE"
         col.template_ID(settings, "image", open="image.open")
+        layout.operator_menu_enum("prt.bundled_hdri", "hdri", text="Blender's HDRIs", icon="WORLD")
+        flat = lighting.flat_world_note(context.scene)
+        if flat:
+            layout.label(text=f"{flat}: pick an HDRI above", icon="INFO")
         layout.prop(settings, "strength")
         layout.prop(settings, "rotation")
         layout.prop(settings, "window")
@@ -113,6 +117,7 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         op.target, op.resolution, op.uv_map = settings.bake_target, settings.bake_resolution, settings.bake_uv_map
         op.adaptive, op.shape_keys = settings.bake_adaptive, settings.bake_shape_keys
         op.frame_step = settings.bake_frame_step if not texels else 0
+        op.show_colours = True  # the first bake shows what it baked
         self._record(layout, context.active_object)
         self._shared(layout, context.scene, context.active_object)
 

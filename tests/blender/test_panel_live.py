@@ -29,7 +29,7 @@ def test_panels_are_registered_in_the_prt_tab(addon):
 def test_every_setting_and_operator_property_has_a_tooltip(addon):
     groups = [bpy.types.Scene.bl_rna.properties["prt"].fixed_type, bpy.types.Mesh.bl_rna.properties["prt"].fixed_type,
               bpy.ops.prt.bake.get_rna_type(), bpy.ops.prt.relight.get_rna_type(), bpy.ops.prt.preview.get_rna_type(),
-              bpy.ops.prt.export_gltf.get_rna_type()]
+              bpy.ops.prt.export_gltf.get_rna_type(), bpy.ops.prt.bundled_hdri.get_rna_type()]
     for rna in groups:
         for prop in rna.properties:
             if prop.identifier != "rna_type":
@@ -244,6 +244,11 @@ class _Layout:
         assert name in data.bl_rna.properties
         self.log.append(("template_ID", name))
 
+    def operator_menu_enum(self, idname, name, **_):
+        module, op = idname.split(".")
+        assert name in getattr(getattr(bpy.ops, module), op).get_rna_type().properties, (idname, name)
+        self.log.append(("menu", idname))
+
     def label(self, text="", **_):
         self.log.append(("label", text))
 
@@ -375,3 +380,78 @@ def test_the_panel_offers_the_texel_target_and_says_what_a_texel_bake_holds(scen
     scene.prt.bake_target = "MESH"
     _bake_labels(floor)
     assert ("prop", "own_target") in _bake_labels.log and ("prop", "bake_resolution") in _bake_labels.log
+
+
+def _lighting_log():
+    log = []
+    holder = type("Holder", (), {"layout": _Layout(log), "_split": staticmethod(lambda layout: layout)})()
+    bpy.types.PRT_PT_lighting.draw(holder, bpy.context)
+    return log
+
+
+def test_blenders_own_hdris_are_one_click_away_and_a_flat_world_says_why_turning_does_nothing(scene):
+    """The panel offers every HDRI in Blender's studiolights/world folder by name; picking
+    one lights with it (the image loaded from that path); a flat World is named as the
+    reason a turn changes nothing, an HDRI World is not."""
+    import os
+    folder = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
+    files = sorted(f for f in os.listdir(folder) if f.endswith(".exr"))
+    assert "forest.exr" in files
+    offered = sys.modules[MODULE].operators.hdri_operator.bundled()  # the enum's items, by name
+    assert sorted(name + ".exr" for name in offered) == files
+    scenes.uniform_world(scene, (0.3, 0.4, 0.5))
+    log = _lighting_log()
+    assert ("menu", "prt.bundled_hdri") in log
+    labels = [t for kind, t in log if kind == "label"]
+    assert "The World is one flat colour: turning it changes nothing: pick an HDRI above" in labels, labels
+    assert bpy.ops.prt.bundled_hdri(hdri="forest") == {"FINISHED"}
+    settings = scene.prt
+    assert settings.light_source == "IMAGE" and os.path.samefile(bpy.path.abspath(settings.image.filepath),
+                                                                  os.path.join(folder, "forest.exr"))
+    assert not [t for kind, t in _lighting_log() if kind == "label" and "flat colour" in t]
+    settings.light_source = "WORLD"
+    scenes.world_with_hdri(scene, "city")
+    assert not [t for kind, t in _lighting_log() if kind == "label" and "flat colour" in t]
+
+
+class _Shading:
+    type, color_type, light = "MATERIAL", "MATERIAL", "STUDIO"
+
+
+class _Space:
+    def __init__(self):
+        self.shading = _Shading()
+
+    def as_pointer(self):
+        return id(self)
+
+
+class _Area:
+    def tag_redraw(self):
+        pass
+
+
+def test_a_bake_from_the_panel_shows_its_colours_and_undoing_it_puts_the_shading_back(scene, monkeypatch, capfd):
+    """``show_colours`` (the panel's bake sets it): the 3D views switch to the PRT
+    colours unlit at once, as Preview in Viewport does, and the report says so; undoing
+    the bake puts each view's own shading back (headless there is no 3D view: stand-ins)."""
+    viewport = sys.modules[MODULE].operators.viewport
+    views = [(_Area(), _Space()), (_Area(), _Space())]
+    monkeypatch.setattr(viewport, "views", lambda context: iter(views))
+    scenes.world_with_hdri(scene, "forest")
+    scenes.smooth_sphere(segments=16, rings=8)
+    window = bpy.context.window_manager.windows[0]
+    with bpy.context.temp_override(window=window):
+        bpy.ops.ed.undo_push(message="Before the bake")
+    assert bpy.ops.prt.bake("EXEC_DEFAULT", True, order=3, effects="UNSHADOWED", show_colours=True) == {"FINISHED"}
+    assert all((s.shading.type, s.shading.color_type, s.shading.light) == ("SOLID", "VERTEX", "FLAT")
+               for _, s in views)
+    assert "Showing the PRT colours in the 3D views, unlit" in capfd.readouterr().out
+    with bpy.context.temp_override(window=window):
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+    assert not bpy.data.objects[0].data.prt.is_baked
+    assert all((s.shading.type, s.shading.color_type, s.shading.light) == ("MATERIAL", "MATERIAL", "STUDIO")
+               for _, s in views)
+    scenes.select_only(bpy.data.objects[0])
+    assert bpy.ops.prt.bake(order=3, effects="UNSHADOWED") == {"FINISHED"}  # a script's bake leaves the views
+    assert all(s.shading.type == "MATERIAL" for _, s in views)
