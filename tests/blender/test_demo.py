@@ -209,6 +209,8 @@ def test_glb_relights_from_the_file_alone_as_blender_does(demo, reopened, tmp_pa
     pos, color0 = to_blender(glb.attribute("Suzanne", "POSITION")), glb.attribute("Suzanne", "COLOR_0")
     expected = matched(pos, color0[:, :3], blender_positions, np.clip(arrays["stored"], 0.0, 1.0))
     assert np.abs(color0[:, :3] - expected).max() <= 1.0 / 255.0
+    # demo.py's exposure puts the brightest 1 % of the colours at 0.9: the file keeps its highlights.
+    assert np.mean(arrays["stored"] > 1.0) < 0.01 and 0.8 < np.percentile(arrays["stored"].max(axis=1), 99) < 1.0
 
     rotation = glb.extras("Suzanne")["prt"]["light"]["rotation_euler_xyz"]
     assert rotation[:2] == [0.0, 0.0]  # the Node reader turns about Z only
@@ -292,6 +294,7 @@ def test_picture_shows_the_object_shaded(demo, reopened):
     assert inner.sum() > 100
     luminance = picture[inner] @ np.array([0.2126, 0.7152, 0.0722])
     low, high = np.percentile(luminance, [5, 95])
-    assert high - low > 0.1, f"the object's luminance spans only {low:.3f} to {high:.3f}: no shading"
+    assert high - low > 0.25, f"the object's luminance spans only {low:.3f} to {high:.3f}: its shading hardly shows"
+    assert high < 0.97 and np.mean(luminance > 0.99) < 0.01, f"the object is washed out: 95th percentile {high:.3f}"
     colours = np.unique(np.round(picture[inner] * 255).astype(np.uint8), axis=0)
     assert len(colours) > 50, f"the object shows only {len(colours)} colours"

@@ -18,6 +18,7 @@ import sys
 import time
 
 import bpy
+import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -36,6 +37,8 @@ def parse_args(argv=None):
     p.add_argument("--subdivisions", type=int, default=2, help="subdivision levels applied to Suzanne")
     p.add_argument("--samples", type=int, default=16, help="Cycles samples for demo.png")
     p.add_argument("--resolution", type=int, default=640, help="width of demo.png in pixels")
+    p.add_argument("--exposure", type=float, default=None,
+                   help="PRT exposure in stops (default: chosen from the baked colours, see choose_exposure)")
     return p.parse_args(argv)
 
 
@@ -105,6 +108,19 @@ def bake(order, rays, bounces):
         raise SystemExit(f"bake failed: {result}")
 
 
+def choose_exposure(obj, brightest=99.0, at=0.9) -> float:
+    """Stops that put the ``brightest`` percentile of the baked colours' largest channel
+    at ``at``: under forest.exr at exposure 0 Suzanne's head is above 1 nearly
+    everywhere, so the picture (AgX) shows it near white and the export clamps a quarter
+    of its colours; this keeps the shadows' and bounces' spread in both, and clamps at
+    most the brightest 1 %. Rounded to a hundredth of a stop."""
+    data = obj.data.attributes["PRT"].data
+    rgba = np.empty(len(data) * 4, dtype=np.float32)
+    data.foreach_get("color", rgba)
+    top = float(np.percentile(rgba.reshape(-1, 4)[:, :3].max(axis=1), brightest))
+    return round(float(np.log2(at / top)), 2) if top > 0.0 else 0.0
+
+
 def emission_from_colors(obj, attribute="PRT"):
     """Show the baked colours as they are: an unlit emission of the colour attribute."""
     mat = bpy.data.materials.new("PRT colours")
@@ -120,9 +136,11 @@ def emission_from_colors(obj, attribute="PRT"):
     obj.data.materials.append(mat)
 
 
-def render(scene, path, samples, width, view_transform="AgX"):
-    """Cycles, through demo.py's camera; AgX (Blender's default) compresses the sky-lit
-    highlights above 1, Standard shows linear values as they are (as the browser viewer does)."""
+def render(scene, path, samples, width, view_transform="Standard"):
+    """Cycles, through demo.py's camera. Standard shows the linear colours as they are, as
+    the .glb's COLOR_0 and the browser viewer show them (with the exposure ``main``
+    chose, nothing of the head is above 1); AgX, Blender's default, would compress the
+    head's bright half toward white and flatten the shadows PRT bakes."""
     cam_data = bpy.data.cameras.new("Camera")
     cam = bpy.data.objects.new("Camera", cam_data)
     scene.collection.objects.link(cam)
@@ -163,6 +181,10 @@ def main(argv=None):
     steps.run(f"World: {args.hdri}.exr", make_world, scene, args.hdri)
     steps.run(f"bake PRT ({len(obj.data.vertices):,} vertices)", bake, args.order, args.rays, args.bounces)
     print(f"    {obj.data.prt.summary}")
+    exposure = choose_exposure(obj) if args.exposure is None else args.exposure
+    scene.prt.exposure = exposure  # relights the colours; the export takes the scene's exposure
+    print(f"    exposure {exposure:+.2f} stops" + (" (the brightest 1 % of the colours at 0.9)" if args.exposure is None
+                                                 else ""))
     emission_from_colors(obj)
     steps.run("save demo.blend", bpy.ops.wm.save_as_mainfile, filepath=str(out / "demo.blend"), check_existing=False)
     steps.run("export demo.glb", export_glb, out / "demo.glb")
