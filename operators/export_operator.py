@@ -487,6 +487,9 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         self.report({"INFO"}, f"Exported {len(lit)} mesh(es) ({names}) to {path}"
                               + (" with transfer" if self.include_transfer else "") + f"; {looks}"
                               + ("" if clamped else "; no colour needed clamping"))
+        if not self.include_transfer:
+            self.report({"INFO"}, "Without the transfer a viewer shows these colours as baked and cannot relight "
+                                  "them (PRT Bake's browser viewer needs it): export with Include Transfer to relight")
         return {"FINISHED"}
 
     def _export(self, context, exposure):

@@ -124,7 +124,11 @@ def test_color_0_is_blenders_colours_clamped(baked, tmp_path, capfd):
         assert np.abs(color0[:, :3] - expected).max() <= 1.0 / 255.0
         assert 0.05 < np.mean(color0[:, :3] == 1.0) < 0.95, "the test needs both clamped and unclamped colours"
     assert bpy.ops.prt.export_gltf(filepath=str(tmp_path / "again.glb")) == {"FINISHED"}
-    assert f"{clamped:,} of {total:,} colour components clamped" in capfd.readouterr().out
+    out = capfd.readouterr().out
+    assert f"{clamped:,} of {total:,} colour components clamped" in out
+    assert "Without the transfer a viewer shows these colours as baked and cannot relight them" in out
+    assert bpy.ops.prt.export_gltf(filepath=str(tmp_path / "again.glb"), include_transfer=True) == {"FINISHED"}
+    assert "cannot relight" not in capfd.readouterr().out
 
 
 def test_exposure_argument_overrides_the_scenes(scene, tmp_path):
