@@ -288,9 +288,11 @@ def _speed_sentence(shadow_grid, cycles, cycles_curve):
     secs = float(np.median(_num(pick, "seconds")))
     relight = float(np.median(_num(pick, "relight_ms")))
     text = (f"What the plot says: error falls with the order much more than with the rays (past a few hundred "
-            f"rays the truncation of the SH dominates). At order {order} and {rays} rays PRT bakes in {secs:.2f} s "
-            f"to a median error of {100 * med:.1f} %, once, and then relights any rotation or HDRI in "
-            f"{relight:.1f} ms")
+            f"rays the truncation of the SH dominates). With shadows at order {order} and {rays} rays (effects "
+            f"SHADOWED; AUTO at the same settings, which first probes and measures what a bounce would add, takes "
+            f"longer: its star) PRT bakes in {secs:.2f} s to a median error of {100 * med:.1f} %, once, and then "
+            f"relights any rotation or HDRI in {relight:.1f} ms (medians over the models, of at most about 8,000 "
+            "vertices)")
     need = cycles_seconds_for(_median_on(pick, cycles), cycles_curve) if cycles_curve else None
     if need is not None:
         text += (f"; a Cycles bake needs {need:.1f} s for the median error PRT reaches on the same scenes, and a new "
