@@ -10,7 +10,9 @@
 //                       "plain": [[weight per target], ...] (three.js's own morph of COLOR_0, per mesh),
 //                       "wait": ms (before the angles: the file's animations play),
 //                       "settle": ms (before each state: the last one drawn),
-//                       "slider": [k, value] (the k-th morph slider moved, last)}],
+//                       "slider": [k, value] (the k-th morph slider moved, last),
+//                       "backdrop": mode (setBackdrop before the angles),
+//                       "backdrops": [{"mode", "screenshot"}] (after everything: each backdrop set, pictured)}],
 //            "benches": [{"file": path, "updates": N, "morphs": bool (weight changes, not turns)}]}
 // Each load gets a fresh page: the file is served at its own URL and loaded through
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors (a
@@ -121,6 +123,8 @@ async function runLoad(load, i) {
   if (result.summary && load.ui) result.ui = await driveControls(page);
   result.message = await page.evaluate(() => window.prtViewer.message());
   if (result.summary) {
+    result.opened = await page.evaluate(() => window.prtViewer.info()); // as the file opened, before anything is set
+    if (load.backdrop) await page.evaluate((m) => window.prtViewer.setBackdrop(m), load.backdrop);
     if (load.exposure !== null && load.exposure !== undefined) await page.evaluate((s) => window.prtViewer.setExposure(s), load.exposure);
     if (load.camera) await page.evaluate((c) => window.prtViewer.setCamera(c), load.camera);
     if (load.hidePanel) await page.evaluate(() => { document.getElementById("panel").style.display = "none"; });
@@ -164,6 +168,13 @@ async function runLoad(load, i) {
     result.info = await page.evaluate(() => window.prtViewer.info());
   }
   if (load.screenshot) await page.screenshot({ path: load.screenshot });
+  if (result.summary && load.backdrops) {
+    result.backdrops = [];
+    for (const { mode, screenshot } of load.backdrops) {
+      result.backdrops.push(await page.evaluate((m) => window.prtViewer.setBackdrop(m).backdrop, mode));
+      if (screenshot) await page.screenshot({ path: screenshot });
+    }
+  }
   await page.close();
   return result;
 }

@@ -67,9 +67,11 @@ export function readPrt(extras, name) {
     })),
     albedo: prt.version >= 2 && prt.albedo_attribute ? String(prt.albedo_attribute).toLowerCase() : "",
     bounce: bounce.map((a) => String(a).toLowerCase()),
+    normal: prt.normal_attribute ? String(prt.normal_attribute).toLowerCase() : "",
     lampBounce: prt.lamp_bounce_attribute ? String(prt.lamp_bounce_attribute).toLowerCase() : "",
     shapes,
     exposure: Number.isFinite(prt.exposure) ? prt.exposure : 0,
+    exposureGiven: Number.isFinite(prt.exposure), // the page chooses one where the file says none
     source: String(light.source || ""),
   };
 }

@@ -19,7 +19,13 @@ function showState() {
   $("rotation").value = turn;
   $("rotation-value").textContent = `${turn.toFixed(1)}°`;
   $("exposure").value = info.exposure;
-  $("exposure-value").textContent = info.exposure.toFixed(1);
+  $("exposure-value").textContent = info.exposure.toFixed(2);
+  const choice = info.exposureChoice; // which exposure is shown, and why (firstlook.js)
+  $("exposure-note").textContent = !choice ? ""
+    : info.exposure === choice.stops ? choice.why
+      : `Exposure ${info.exposure.toFixed(2)}: set here (the file opened at ${choice.stops.toFixed(2)}: ${choice.why})`;
+  $("backdrop").value = info.backdrop.mode;
+  $("backdrop").disabled = !info.backdrop.window; // no SH sky without PRT data
   const prt = info.meshes.filter((m) => m.prt);
   const vertices = prt.reduce((n, m) => n + m.vertices, 0);
   $("status").textContent = prt.length
@@ -99,6 +105,7 @@ async function start() {
   window.addEventListener("resize", () => viewer.resize());
   $("rotation").addEventListener("input", (e) => { viewer.setRotation((Number(e.target.value) * Math.PI) / 180); showState(); });
   $("exposure").addEventListener("input", (e) => { viewer.setExposure(Number(e.target.value)); showState(); });
+  $("backdrop").addEventListener("change", (e) => { viewer.setBackdrop(e.target.value); showState(); });
   $("play").addEventListener("change", (e) => { viewer.playAnimations(e.target.checked); showState(); });
   setInterval(() => { if (viewer.playing) showWeights(); }, 250);
   $("file").addEventListener("change", (e) => {
@@ -126,6 +133,7 @@ async function start() {
   window.prtViewer.load = (source) => load(source, typeof source === "string" ? source : "the file");
   window.prtViewer.setRotation = (radians) => { viewer.setRotation(radians); showState(); return viewer.info(); };
   window.prtViewer.setExposure = (stops) => { viewer.setExposure(stops); showState(); return viewer.info(); };
+  window.prtViewer.setBackdrop = (mode) => { viewer.setBackdrop(mode); showState(); return viewer.info(); };
   window.prtViewer.setMorph = (mesh, target, weight) => {
     viewer.setMorph(mesh, target, weight);
     showWeights();

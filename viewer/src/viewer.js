@@ -5,7 +5,11 @@
 // three.js directional lights with shadow maps on its albedo: albedo / pi * E * cos,
 // as Blender adds them; the Point and Spot lamps (extras.prt.lamps) likewise as three.js
 // point and spot lights with shadow maps (lamps.js), their bounced light added to the
-// vertices' radiance. The sky is the SH environment itself, reconstructed per pixel.
+// vertices' radiance. Behind it a neutral grey by default, or the SH environment itself,
+// reconstructed per pixel, Hanning-windowed or as the transfer sees it (firstlook.js); the
+// exposure the file opens at is its own unless the relit colours would clip (firstlook.js).
+// The loader reads meshopt (EXT_meshopt_compression, KHR_mesh_quantization) and Draco
+// (KHR_draco_mesh_compression) files, with three.js's own decoders, served by serve.mjs.
 // A mesh baked at every shape key (extras.prt.shapes) relights on every change of its
 // morph weights (setMorph, the sliders, the file's animations) from its baked shapes
 // blended (shapes.js); three.js morphs its positions and normals, never its colours
@@ -13,6 +17,8 @@
 // Display: linear light times 2^exposure, clamped, sRGB-encoded: Blender's Standard view.
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+import { DRACOLoader } from "three/addons/loaders/DRACOLoader.js";
+import { MeshoptDecoder } from "three/addons/libs/meshopt_decoder.module.js";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import * as sh from "./sh.js";
 import { PrtFormatError, packTransfer, readPrt, readVectors } from "./format.js";
@@ -20,6 +26,10 @@ import { Relighter } from "./relight.js";
 import { TexelRelight, texelViews } from "./texels.js";
 import { DRAWN, lampBounce, lampInfo, makeLamp } from "./lamps.js";
 import { ShapeBlend } from "./shapes.js";
+import { BACKDROPS, chooseExposure, neutralBackdrop, skyWindow } from "./firstlook.js";
+
+// Draco's decoder (three.js's copy, from this page's own node_modules: never a CDN).
+const DRACO_PATH = new URL("../node_modules/three/examples/jsm/libs/draco/", import.meta.url).href;
 
 // Blender (x, y, z) -> glTF (x, z, -y), as a matrix acting on Blender column vectors.
 const C = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
@@ -66,6 +76,21 @@ function worldPositions(object) {
     out.set(sh.gltfToBlender([p.x, p.y, p.z]), 3 * v);
   }
   return out;
+}
+
+/** A file whose NORMAL a pipeline pruned (gltf-transform's prune drops it under an unlit
+ *  material): the bake's own normals (extras.prt.normal_attribute, in the node's frame,
+ *  Blender's axes) back in the mesh's frame, else three.js's from the faces, so the lights'
+ *  direct light still has its cosine. */
+function restoreNormals(geometry, record, attrs, mirrored) {
+  const baked = record.normal && attrs[record.normal];
+  if (!baked || baked.itemSize !== 3) { geometry.computeVertexNormals(); return; }
+  const out = new Float32Array(baked.count * 3);
+  for (let v = 0; v < baked.count; v++) {
+    const [a, b, c] = [0, 1, 2].map((k) => baked.getComponent(v, k));
+    out.set(mirrored ? [-a, -c, b] : [a, c, -b], 3 * v); // frame (x, -z, y) of the mesh's (x, y, z); mirrored: minus it
+  }
+  geometry.setAttribute("normal", new THREE.BufferAttribute(out, 3));
 }
 
 function prtMaterial(old) {
@@ -138,6 +163,13 @@ export class PrtViewer {
     this.controls.touches = { ONE: null, TWO: THREE.TOUCH.DOLLY_ROTATE }; // one finger turns the light
     this.controls.addEventListener("change", () => this.render());
     this.scene = new THREE.Scene();
+    this.backdropMode = "neutral";
+    this.neutral = neutralBackdrop();
+    this.scene.add(this.neutral);
+    this.skyWindow = null;
+    this.exposureChoice = null;
+    this.draco = new DRACOLoader().setDecoderPath(DRACO_PATH);
+    this.loader = new GLTFLoader().setMeshoptDecoder(MeshoptDecoder).setDRACOLoader(this.draco);
     this.meshes = []; // every mesh of the file, in the file's order: {object, name, prt?}
     this.lights = [];
     this.lamps = []; // {lamp, three}: the file's Point and Spot lamps
@@ -174,7 +206,7 @@ export class PrtViewer {
     }
     let gltf;
     try {
-      gltf = await new GLTFLoader().parseAsync(data, "");
+      gltf = await this.loader.parseAsync(data, "");
     } catch (err) {
       throw new LoadError(`This is not a glTF file this viewer can read (${err.message || err}); `
         + "export it again with File > Export > PRT Bake glTF (.glb)");
@@ -221,6 +253,9 @@ export class PrtViewer {
     this.frame(root);
     this.startAnimations(gltf.animations || []);
     this.update();
+    this.exposureChoice = this.record ? this.chooseExposure() : null;
+    if (this.exposureChoice) this.setExposure(this.exposureChoice.stops);
+    this.showBackdrop();
     const unshown = this.info().unshown;
     if (unshown.length) {
       problems.push(`Area lamp(s) ${unshown.join(", ")}: their light is in the file's COLOR_0, but this page relights `
@@ -277,6 +312,7 @@ export class PrtViewer {
     geometry.morphTargetsRelative = source.morphTargetsRelative;
     object.geometry = geometry;
     geometry.setAttribute("color", new THREE.BufferAttribute(color, 3));
+    if (!geometry.attributes.normal) restoreNormals(geometry, record, attrs, object.matrixWorld.determinant() < 0);
     const radiance = new THREE.BufferAttribute(relighter.radiance, 3); // the relight writes it in place
     radiance.setUsage(THREE.DynamicDrawUsage);
     geometry.setAttribute("prtRadiance", radiance);
@@ -312,6 +348,55 @@ export class PrtViewer {
     this.sky.position.copy(box.getCenter(new THREE.Vector3()));
     this.sky.renderOrder = -1;
     this.scene.add(this.sky);
+    const order = Math.min(this.record.order, 10);
+    this.skyWindow = skyWindow(this.record.environment.slice(0, order * order), order);
+  }
+
+  /** What the page shows behind the file: "neutral" (a soft grey gradient, the default),
+   *  "sky" (the SH environment, Hanning-windowed against ringing) or "sky-unwindowed" (as
+   *  the transfer sees it). A file without PRT data has no sky: neutral. */
+  setBackdrop(mode) {
+    if (!BACKDROPS.includes(mode)) throw new RangeError(`backdrop must be one of ${BACKDROPS.join(", ")}, not ${mode}`);
+    this.backdropMode = mode;
+    this.showBackdrop();
+    this.update();
+  }
+
+  showBackdrop() {
+    const sky = this.backdropMode !== "neutral" && Boolean(this.sky);
+    if (this.sky) this.sky.visible = sky;
+    this.neutral.visible = !sky;
+  }
+
+  /** Every vertex mesh's relit linear colours as the page draws them, the bright lights'
+   *  direct light included (unshadowed: albedo / pi * E * max(n . l, 0)); the Point and Spot
+   *  lamps' direct light, and texel bakes, are not counted. Per vertex its largest channel. */
+  peaks() {
+    const peaks = [], normalMatrix = new THREE.Matrix3(), n = new THREE.Vector3();
+    const lights = this.lights.map(({ light }, i) => ({ E: light.irradiance, l: new THREE.Vector3(...sh.blenderToGltf(this.lightDirections[i])) }));
+    for (const { object, prt } of this.meshes) {
+      if (!prt || prt.texels) continue;
+      const radiance = prt.radiance.array, attrs = object.geometry.attributes;
+      const normal = attrs.normal, albedo = attrs.color;
+      normalMatrix.getNormalMatrix(object.matrixWorld);
+      for (let v = 0; v < prt.radiance.count; v++) {
+        const rgb = [radiance[3 * v], radiance[3 * v + 1], radiance[3 * v + 2]];
+        if (normal && lights.length) {
+          n.fromBufferAttribute(normal, v).applyMatrix3(normalMatrix).normalize();
+          for (const { E, l } of lights) {
+            const cos = Math.max(n.dot(l), 0);
+            for (let c = 0; c < 3; c++) rgb[c] += (albedo.getComponent(v, c) / Math.PI) * E[c] * cos;
+          }
+        }
+        peaks.push(Math.max(...rgb));
+      }
+    }
+    return peaks;
+  }
+
+  /** The exposure to open at (firstlook.js): the file's, unless the relit colours would clip. */
+  chooseExposure() {
+    return chooseExposure(this.peaks(), this.record.exposureGiven ? this.record.exposure : null);
   }
 
   /** The PRT meshes' bounding sphere (glTF axes). */
@@ -403,6 +488,8 @@ export class PrtViewer {
     if (this.mixer) this.mixer.stopAllAction();
     this.mixer = null;
     this.root = this.sky = null;
+    this.skyWindow = this.exposureChoice = null;
+    this.neutral.visible = true;
     this.meshes = [];
     this.lights = [];
     this.lightDirections = null;
@@ -468,7 +555,13 @@ export class PrtViewer {
         }
         kernelMs += performance.now() - product;
       }
-      if (this.sky) this.sky.material.uniforms.coefficients.value.forEach((v, j) => v.set(...world[j]));
+      if (this.sky) {
+        const bands = this.backdropMode === "sky" ? this.skyWindow.bands : null;
+        this.sky.material.uniforms.coefficients.value.forEach((v, j) => {
+          const w = bands ? bands[Math.floor(Math.sqrt(j))] : 1;
+          v.set(...world[j].map((x) => w * x));
+        });
+      }
       this.lights.forEach(({ three, distance }, i) => {
         const g = sh.blenderToGltf(directions[i]);
         three.position.copy(three.target.position).add(new THREE.Vector3(...g).multiplyScalar(distance));
@@ -644,6 +737,8 @@ export class PrtViewer {
       morphs: this.morphs(), animations: (this.clips || []).length, playing: this.playing,
       kernel: this.meshes.some((m) => m.prt && m.prt.relighter && m.prt.relighter.simd) ? "wasm-simd" : "javascript",
       version: this.record ? this.record.version : null,
+      exposureChoice: this.exposureChoice, // how the file opened: {stops, source, file, top, clipped, why}
+      backdrop: { mode: this.backdropMode, shown: this.sky && this.sky.visible ? this.backdropMode : "neutral", window: this.skyWindow },
       // direction: toward the light, Blender's world axes, for the current rotation
       lights: this.lights.map(({ light }, i) => ({
         node: light.node, source: light.source, turns: light.turns, irradiance: light.irradiance,
