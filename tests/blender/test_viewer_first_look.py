@@ -143,8 +143,8 @@ def test_the_default_backdrop_is_a_neutral_grey(looked):
     around = ~_mesh_mask(rgb)[0]
     back = rgb[around]
     assert (back.max(axis=1) - back.min(axis=1)).max() <= 1.5 / 255
-    assert back.min() > 0.15 and back.max() < 0.5
-    assert rgb[:20, :40].mean() > rgb[-20:, :40].mean() + 0.1
+    assert back.min() > 0.1 and back.max() < 0.4
+    assert rgb[:20, :40].mean() > rgb[-20:, :40].mean() + 0.1  # lighter at the top
 
 
 def _sky_pixels(looked, png):

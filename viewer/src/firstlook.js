@@ -107,7 +107,7 @@ export function neutralBackdrop() {
     depthTest: false, depthWrite: false, toneMapped: false,
     vertexShader: "varying float vHeight; void main() { vHeight = position.y * 0.5 + 0.5; gl_Position = vec4(position.xy, 0.0, 1.0); }",
     fragmentShader: `varying float vHeight;
-      void main() { gl_FragColor = vec4(vec3(mix(0.20, 0.46, smoothstep(0.0, 1.0, vHeight))), 1.0); }`,
+      void main() { gl_FragColor = vec4(vec3(mix(0.13, 0.34, smoothstep(0.0, 1.0, vHeight))), 1.0); }`,
   }));
   mesh.frustumCulled = false;
   mesh.renderOrder = -2;
