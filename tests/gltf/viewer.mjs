@@ -11,6 +11,7 @@
 //                       "wait": ms (before the angles: the file's animations play),
 //                       "settle": ms (before each state: the last one drawn),
 //                       "slider": [k, value] (the k-th morph slider moved, last),
+//                       "world": bool (each mesh's worldPositions too, glTF world axes),
 //                       "backdrop": mode (setBackdrop before the angles),
 //                       "backdrops": [{"mode", "screenshot"}] (after everything: each backdrop set, pictured)}],
 //            "benches": [{"file": path, "updates": N, "morphs": bool (weight changes, not turns)}]}
@@ -130,6 +131,7 @@ async function runLoad(load, i) {
     if (load.hidePanel) await page.evaluate(() => { document.getElementById("panel").style.display = "none"; });
     result.meshes = result.summary.meshes.map((m, index) => ({ ...m, index, colors: [], relightMs: [] }));
     for (const m of result.meshes) m.positions = await page.evaluate((k) => window.prtViewer.vertexPositions(k), m.index);
+    if (load.world) for (const m of result.meshes) m.world = await page.evaluate((k) => window.prtViewer.worldPositions(k), m.index);
     result.lights = [];
     if (load.wait) await new Promise((done) => setTimeout(done, load.wait));
     for (const [k, angle] of (load.angles || []).entries()) {

@@ -144,6 +144,7 @@ async function start() {
   window.prtViewer.playAnimations = (on) => { viewer.playAnimations(on); $("play").checked = viewer.playing; return viewer.info(); };
   window.prtViewer.vertexColors = (index) => viewer.vertexColors(index);
   window.prtViewer.vertexPositions = (index) => viewer.vertexPositions(index);
+  window.prtViewer.worldPositions = (index) => viewer.worldPositions(index);
   window.prtViewer.lightmap = (index) => {
     const map = viewer.lightmap(index);
     return map && { width: map.width, height: map.height, data: Array.from(map.data) };

@@ -731,6 +731,16 @@ export class PrtViewer {
     return Array.from(entry.object.geometry.attributes.position.array);
   }
 
+  /** Every vertex of mesh ``index`` in the world (glTF axes), its POSITION dequantized and
+   *  through its node's transform: comparable across files a pipeline quantized. */
+  worldPositions(index) {
+    const entry = this.meshes[index];
+    if (!entry) throw new RangeError(`no mesh ${index} (the file has ${this.meshes.length})`);
+    const position = entry.object.geometry.attributes.position, p = new THREE.Vector3(), out = [];
+    for (let v = 0; v < position.count; v++) out.push(...p.fromBufferAttribute(position, v).applyMatrix4(entry.object.matrixWorld).toArray());
+    return out;
+  }
+
   info() {
     return {
       rotation: this.rotation, exposure: this.exposure, relightMs: this.lastRelightMs, shapeMs: this.lastShapeMs,
