@@ -36,9 +36,9 @@ def parse_args(argv):
     parser.add_argument("--demo", default="out", help="folder with demo.blend and demo.glb (make demo)")
     parser.add_argument("--output", default="docs/viewer.png")
     parser.add_argument("--samples", type=int, default=32)
-    parser.add_argument("--exposure", type=float, default=-1.0,
-                        help="display exposure in stops for both (Blender's view exposure, the viewer's slider); "
-                             "-1 keeps Suzanne's sky-lit side below 1")
+    parser.add_argument("--exposure", type=float, default=0.0,
+                        help="display exposure in stops for both, over the demo's own (Blender's view exposure, the "
+                             "viewer's slider); make demo already chose one that keeps Suzanne below 1")
     return parser.parse_args(argv)
 
 
@@ -68,7 +68,7 @@ def viewer_screenshot(glb, camera, height, exposure, path, folder):
     nodes = read_glb_json(str(glb))["nodes"]
     prt_exposure = next(n["extras"]["prt"]["exposure"] for n in nodes if "prt" in n.get("extras", {}))
     job = {"loads": [{"file": str(glb), "angles": [], "camera": camera, "viewport": {"width": WIDTH, "height": height},
-                      "exposure": prt_exposure + exposure,
+                      "exposure": prt_exposure + exposure, "backdrop": "sky",  # the file's SH sky, windowed
                       "hidePanel": True, "screenshot": str(path)}]}
     (load,) = viewer_driver.run(job, folder)["loads"]
     if "error" in load or load["errors"]:
