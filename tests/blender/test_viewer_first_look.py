@@ -118,7 +118,8 @@ def test_an_exposure_set_explicitly_is_the_one_shown(looked):
 
 def test_the_mesh_shows_a_spread_of_tones_not_white(looked):
     """At the exposure the page opens at, few of the mesh's pixels are at 255 in any channel
-    and its tones spread; at exposure 0 (what the page showed before) most are clipped."""
+    and its tones spread; at exposure 0 (what the page showed before) many are clipped
+    (47 % under Blender 5.0's demo, 20 % under 4.2's; held above 10 %, five times the limit)."""
     rgb = _rgb(looked["folder"] / "neutral.png")
     _, mesh = _mesh_mask(rgb)
     assert mesh.mean() > 0.05  # the head fills a good part of the view
@@ -131,7 +132,7 @@ def test_the_mesh_shows_a_spread_of_tones_not_white(looked):
     print(f"mesh pixels {mesh.sum()}: at 255 {clipped:.2%} (exposure 0: {white_clipped:.2%}), "
           f"5-95 % luminance spread {spread:.3f}")
     assert clipped < 0.02 and spread > 0.15
-    assert white_clipped > 0.2  # the check can fail: exposure 0 is the near-white head
+    assert white_clipped > 0.1  # the check can fail: exposure 0 is the near-white head
 
 
 # ---------------------------------------------------------------- the backdrop
