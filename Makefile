@@ -81,13 +81,17 @@ wheels/.downloaded: blender_manifest.toml | $(VENV)/.installed
 
 wheels: wheels/.downloaded
 
-$(ZIP): wheels/.downloaded $(SOURCES)
+# The viewer's page and what bundles it into viewer/site/ (the zip carries that copy).
+VIEWER_SOURCES := viewer/index.html $(wildcard viewer/src/*.js) viewer/src/relight.wasm tests/scripts/bundle_viewer.py
+
+$(ZIP): wheels/.downloaded $(SOURCES) $(VIEWER_STAMP) $(VIEWER_SOURCES)
 	mkdir -p dist
 	$(PY) tests/scripts/build_extension.py --output $(ZIP)
 
 build: $(ZIP)
 
-release: wheels/.downloaded $(SOURCES)
+release: wheels/.downloaded $(SOURCES) $(VIEWER_STAMP) $(VIEWER_SOURCES)
+	$(PY) tests/scripts/bundle_viewer.py
 	$(PY) tests/scripts/release.py
 
 # demo.py needs no PYTHONPATH: it is self-contained, as a pipeline would run it.
