@@ -62,17 +62,20 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     turns = {k: float(path[1][-1]) for k, path in paths.items()}
     steps = {k: _steps(t, MAX_TURN) for k, t in turns.items()}
 
-    def read_between(key, count):
-        return _posed_plans(context, read, objects, keyed, _between_poses(key, count, paths[key]))[0]
-    between = {k: read_between(k, n) for k, n in steps.items()}
+    def read_between(counts: dict) -> dict:
+        """{key: its in-betweens' plans} for ``counts`` ({key: shapes}), read in one pass."""
+        poses = [pose for k, n in counts.items() for pose in _between_poses(k, n, paths[k])]
+        read_plans = _posed_plans(context, read, objects, keyed, poses)[0]
+        return {k: [p for p in read_plans if (p.posed[0], p.sample[0][0]) == k] for k in counts}
+    between = read_between(steps)
     pairs, unmeasured = shading_pairs(plans[0], plans[1:] + [p for more in between.values() for p in more])
     closer = {(i, k): _steps(turns[i, k], MAX_TURN_TOGETHER) for i, a, b, _ in pairs for k in (a, b)}
     closer = {k: n for k, n in closer.items() if n > steps[k]}
     if closer:  # the pairs' grids finer: measured again on them, for the way each blends
         steps.update(closer)
-        between.update({k: read_between(k, n) for k, n in closer.items()})
+        between.update(read_between(closer))
         alone = plans[1:] + [p for more in between.values() for p in more]
-        pairs = [m for m in shading_pairs(plans[0], alone)[0] if m[:3] in {q[:3] for q in pairs}]
+        pairs = shading_pairs(plans[0], alone, only={q[:3] for q in pairs})[0]
     plans += [p for more in between.values() for p in more]
     paired, joint_words, diagonals = together(plans, pairs)
     plans += _posed_plans(context, read, objects, keyed, paired)[0]
@@ -148,15 +151,18 @@ def _between_words(basis_plan, key: tuple, turn: float, plans: list, closer: boo
             f"baked at {values} too, where it has turned by equal parts ({why})")
 
 
-def shading_pairs(basis_plan, alone_plans) -> tuple[list, list]:
+def shading_pairs(basis_plan, alone_plans, only=None) -> tuple[list, list]:
     """([(object index, key a, key b, ``prt.joint.PairMeasure``)] of each object's keys
     (baked alone in ``alone_plans``) whose motions shade each other: the sky the sum of
     their parts misses over their grid at least ``JOINT_SHADING`` (95th percentile),
     the most shading first; and words for pairs left unmeasured). Pairs whose moving
     parts are farther apart than either's size are not measured, and of the rest at most
-    ``MAX_PAIRS`` per object, the nearest first."""
+    ``MAX_PAIRS`` per object, the nearest first. With ``only`` ({(object index, key a,
+    key b)}, pairs found before), just those are measured (again, on finer grids)."""
     found, words = [], []
     for index in sorted({p.posed[0] for p in alone_plans}):
+        if only is not None and not any(q[0] == index for q in only):
+            continue
         basis, alone = basis_plan.geoms[index], _alone(alone_plans, index)
         shapes_of = {k: list(v.items()) for k, v in alone.items()}
         if any(len(g.positions) != len(basis.positions) or not np.array_equal(g.triangles, basis.triangles)
@@ -164,7 +170,7 @@ def shading_pairs(basis_plan, alone_plans) -> tuple[list, list]:
             continue  # a modifier that changes the topology: nothing to compare vertex by vertex
         p0 = basis.positions
         moved = {k: np.any([np.any(g.positions != p0, axis=1) for _, g in v], axis=0) for k, v in shapes_of.items()}
-        near = _near_pairs(p0, shapes_of, moved)
+        near = _near_pairs(p0, shapes_of, moved) if only is None else sorted(q[1:] for q in only if q[0] == index)
         if len(near) > MAX_PAIRS:
             words.append(f"{basis_plan.objects[index].name}: {len(near) - MAX_PAIRS} pairs of its keys were not "
                          f"measured for shading each other ({MAX_PAIRS} were, the nearest first); they blend as "

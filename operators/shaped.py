@@ -38,6 +38,7 @@ class Shaped:
         self.key_positions = [] if self.frames is not None else [
             shape_keys.coordinates(b) for b in shape_keys.key_blocks(mesh)]
         self.coefficients: np.ndarray | None = None
+        self._last: tuple | None = None  # (values or (frame,), coefficients) last asked for
         self.now: shapes.Shown | None = None  # the shape shown, as last made
 
     def keys_edited(self, mesh) -> bool:
@@ -54,12 +55,19 @@ class Shaped:
         the keys are no longer those baked: the stale check says so), or for the frame
         shown (the nearest baked frame outside their range: RESHAPED says so)."""
         if self.frames is not None:
-            frame = min(max(shown.frame_of(obj), self.frames[0]), self.frames[-1])
-            return shapes.frame_coefficients(self.frames, frame)
-        values = shape_keys.values(obj)
-        if len(values) != len(self.names) - 1:
-            return np.eye(self.baked.count)[0]
-        return shapes.key_coefficients(values, self.samples, self.diagonals)
+            shown_at: tuple = (min(max(shown.frame_of(obj), self.frames[0]), self.frames[-1]),)
+        else:
+            shown_at = tuple(shape_keys.values(obj))
+        if self._last is not None and self._last[0] == shown_at:  # asked twice per change: the handler, the relight
+            return self._last[1]
+        if self.frames is not None:
+            c = shapes.frame_coefficients(self.frames, shown_at[0])
+        elif len(shown_at) != len(self.names) - 1:
+            c = np.eye(self.baked.count)[0]
+        else:
+            c = shapes.key_coefficients(shown_at, self.samples, self.diagonals)
+        self._last = (shown_at, c)
+        return c
 
     def update(self, obj) -> bool:
         """Make the shape shown current; True when it changed since the last call."""

@@ -124,15 +124,14 @@ def shapes_block(*, keys: Sequence[str], samples: Sequence, targets: Sequence[in
     for j, sample in enumerate(samples, start=1):
         if isinstance(sample[0], (tuple, list)):
             both = sorted((_key_row(j, k, v, keys, target_of) for k, v in sample), key=lambda row: row["key"])
-            if len(both) != 2:
-                raise gltf.GltfError(f"shape {j} holds {len(both)} keys together, not two")
-            if both[0]["key"] == both[1]["key"]:
-                raise gltf.GltfError(f"shape {j} pairs key {both[0]['name']} with itself")
             rows.append({"shape": j, "key": None, "name": None, "value": None, "target": None, "together": both,
                          **names[j]})
         else:
             rows.append({"shape": j, **_key_row(j, sample[0], sample[1], keys, target_of), **names[j]})
-    pairs = _check_together(rows, keys)
+    try:  # two keys baked together: a whole grid of their own values (the blend's rule)
+        pairs = list(shapes.joint_grids(samples, keys))
+    except ValueError as err:
+        raise gltf.GltfError(str(err)) from None
     together = [{"keys": [a, b], "names": [keys[a], keys[b]], "diagonal": _diagonal(diagonals or {}, a, b, keys)}
                 for a, b in pairs]
     return {"kind": "keys", "keys": list(keys), "targets": [int(k) for k in targets], "samples": rows,
@@ -153,31 +152,6 @@ def _diagonal(diagonals: Mapping[tuple[int, int], str], a: int, b: int, keys: Se
         raise gltf.GltfError(f"keys {keys[a]} and {keys[b]} were baked together: their cells' split must be one "
                              f"of {', '.join(DIAGONALS)}, got {found!r}")
     return str(found)
-
-
-def _check_together(rows: Sequence[dict], keys: Sequence[str]) -> list:
-    """The (key a, key b) of every two keys baked together, a < b, in their first row's
-    order, each checked to hold what ``COEFFICIENTS`` reads: each shape of both at values
-    each key was baked at alone, and one at every pair of those values."""
-    alone: dict = {}
-    grids: dict = {}
-    for row in rows[1:]:
-        if "together" in row:
-            (a, b) = row["together"]
-            grids.setdefault((a["key"], b["key"]), {})[(a["value"], b["value"])] = row["shape"]
-        else:
-            alone.setdefault(row["key"], set()).add(row["value"])
-    for (a, b), grid in grids.items():
-        for (va, vb), j in grid.items():
-            for k, v in ((a, va), (b, vb)):
-                if v not in alone.get(k, ()):
-                    raise gltf.GltfError(f"shape {j} holds key {keys[k]} at {v:g}, at which it was not baked alone")
-        for va in sorted(alone[a]):
-            for vb in sorted(alone[b]):
-                if (va, vb) not in grid:
-                    raise gltf.GltfError(f"keys {keys[a]} and {keys[b]} were baked together, but not at {va:g} and "
-                                         f"{vb:g}")
-    return list(grids)
 
 
 # -------------------------------------------------------------------- accessors

@@ -35,7 +35,7 @@ import numpy.typing as npt
 
 from . import relight, sh
 
-__all__ = ["local_frames", "frame_pairs", "neighbours", "edges_to", "zyz_pairs", "key_coefficients",
+__all__ = ["local_frames", "frame_pairs", "neighbours", "edges_to", "zyz_pairs", "key_coefficients", "joint_grids",
            "frame_coefficients", "DIAGONALS", "ShapeTransfers", "BakedShapes", "Shown"]
 
 Pairs = tuple[tuple[np.ndarray, np.ndarray], ...]  # (cos, sin) of alpha, beta, gamma, (V,) each
@@ -168,7 +168,7 @@ def key_coefficients(values: npt.ArrayLike, samples: Sequence, diagonals: Mappin
     v = np.asarray(values, dtype=np.float64).ravel()
     if not np.all(np.isfinite(v)):
         raise ValueError("shape key values must be finite")
-    singles, pairs = _split_samples(samples)
+    singles, pairs = _checked_samples(samples)
     c = np.zeros(len(samples) + 1)
     c[0] = 1.0
     segments = {}
@@ -188,16 +188,44 @@ def key_coefficients(values: npt.ArrayLike, samples: Sequence, diagonals: Mappin
     return c
 
 
-def _split_samples(samples: Sequence) -> tuple[dict, dict]:
+def joint_grids(samples: Sequence, names: Sequence[str] | None = None) -> dict:
+    """{(key a, key b): {(value a, value b): shape}} of the keys baked together in
+    ``key_coefficients``' samples (a < b, in their first shape's order), checked to be
+    what the blend reads: each shape of both at values each key was baked at alone, and
+    one at every pair of those values. ``names``: the keys' names for the messages
+    (default: their indices). Raises ValueError naming the shape or pair at fault."""
+    return _checked_samples(samples, names)[1]
+
+
+def _checked_samples(samples: Sequence, names: Sequence[str] | None = None) -> tuple[dict, dict]:
+    """``_split_samples`` of ``samples``, every grid of keys baked together checked (``joint_grids``)."""
+    singles, pairs = _split_samples(samples, names)
+    name = (lambda k: names[k]) if names is not None else str
+    for (a, b), grid in pairs.items():
+        alone = {k: {v for v, _ in singles.get(k, [])} for k in (a, b)}
+        for (va, vb), j in grid.items():
+            for k, v in ((a, va), (b, vb)):
+                if v not in alone[k]:
+                    raise ValueError(f"shape {j} holds key {name(k)} at {v:g}, at which it was not baked alone")
+        missing = [(va, vb) for va in sorted(alone[a]) for vb in sorted(alone[b]) if (va, vb) not in grid]
+        if missing:
+            raise ValueError(f"keys {name(a)} and {name(b)} were baked together, but not at {missing[0][0]:g} and "
+                             f"{missing[0][1]:g}")
+    return singles, pairs
+
+
+def _split_samples(samples: Sequence, names: Sequence[str] | None = None) -> tuple[dict, dict]:
     """({key: [(value, shape)]}, {(key a, key b): {(value a, value b): shape}}) of
     ``key_coefficients``' samples, a < b."""
     singles: dict = {}
     pairs: dict = {}
     for j, sample in enumerate(samples, start=1):
         if isinstance(sample[0], (tuple, list)):
+            if len(sample) != 2:
+                raise ValueError(f"shape {j} holds {len(sample)} keys together, not two")
             (a, va), (b, vb) = sorted((int(k), float(x)) for k, x in sample)
             if a == b:
-                raise ValueError(f"shape {j} pairs key {a} with itself")
+                raise ValueError(f"shape {j} pairs key {names[a] if names is not None else a} with itself")
             pairs.setdefault((a, b), {})[(va, vb)] = j
         else:
             singles.setdefault(int(sample[0]), []).append((float(sample[1]), j))
@@ -223,13 +251,7 @@ def _corners(grid: dict, singles: dict, keys: tuple) -> Callable[[int, int], int
     value_b = {j: s for s, j in singles[keys[1]]}
 
     def shape(ja: int, jb: int) -> int:
-        if ja == 0 or jb == 0:
-            return ja + jb
-        both = grid.get((value_a[ja], value_b[jb]))
-        if both is None:
-            raise ValueError(f"keys {keys[0]} and {keys[1]} were baked together, but not at "
-                             f"{value_a[ja]:g} and {value_b[jb]:g}")
-        return both
+        return ja + jb if ja == 0 or jb == 0 else grid[(value_a[ja], value_b[jb])]  # whole: _checked_samples
     return shape
 
 

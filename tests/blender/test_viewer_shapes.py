@@ -99,14 +99,21 @@ def add_weights_animation(path, node_index, weights):
     glb.save_binary(str(path))
 
 
-@pytest.fixture(scope="module")
-def viewed(addon, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("viewer-shapes")
+def _viewer_scene():
+    """An empty scene lit by forest.exr turned 0.7 about z, the transfer's light alone
+    (no lights taken out: the page's colours are all of it), at ``EXPOSURE``."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.7))
-    scene.prt.light_extraction = "NONE"  # the transfer's light alone: the page's colours are all of it
+    scene.prt.light_extraction = "NONE"
     scene.prt.exposure = EXPOSURE
+    return scene
+
+
+@pytest.fixture(scope="module")
+def viewed(addon, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("viewer-shapes")
+    scene = _viewer_scene()
     grey = fold_grid("Grey", 21, 90.0, 40.0, (0.8, 0.8, 0.8))
     tint = fold_grid("Tint", 15, 60.0, 100.0, (0.9, 0.5, 0.2), location=(3.0, 0.0, 0.0))
     tint.rotation_euler = (0.2, -0.1, 0.9)  # the shapes turn in the node's own frame
@@ -355,11 +362,7 @@ def joint(addon, tmp_path_factory):
     'Fold' and 'Left'), baked at every key (the default), exported with its transfer and
     opened in the viewer at ``JOINT_STATES``; Blender's relight at each."""
     folder = tmp_path_factory.mktemp("viewer-joint")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.7))
-    scene.prt.light_extraction = "NONE"  # the transfer's light alone: the page's colours are all of it
-    scene.prt.exposure = EXPOSURE
+    scene = _viewer_scene()
     obj, _ = scenes.fold_grid(90, name="Joint", size=21, keys=TARGETS)
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=4, rays=32) == {"FINISHED"}
