@@ -17,11 +17,12 @@ from . import (
     preview_operator,
     properties,
     relight_operator,
+    view_operator,
     viewport,
 )
 
 _CLASSES = (bake_operator.CLASSES + relight_operator.CLASSES + preview_operator.CLASSES + material_operator.CLASSES
-            + export_operator.CLASSES + lightmap_operator.CLASSES + hdri_operator.CLASSES)
+            + export_operator.CLASSES + lightmap_operator.CLASSES + hdri_operator.CLASSES + view_operator.CLASSES)
 
 
 def register():
@@ -31,9 +32,11 @@ def register():
     live.register()
     export_operator.register()
     viewport.register()
+    view_operator.register()
 
 
 def unregister():
+    view_operator.unregister()
     viewport.unregister()
     export_operator.unregister()
     live.unregister()

@@ -189,6 +189,7 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
         layout.operator("prt.material", icon="MATERIAL")
         layout.operator("prt.relight", icon="FILE_REFRESH")
         layout.operator("prt.export_gltf", text="Export glTF (.glb)", icon="EXPORT")
+        layout.operator("prt.view", text="View in Browser", icon="URL")
 
 
 CLASSES = (PRT_PT_main, PRT_PT_lighting, PRT_PT_bake, PRT_PT_display)
