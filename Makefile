@@ -10,6 +10,7 @@
 #   make figure7 docs/figure7.png: the seed's Figure 7 (three PRT bakes of Suzanne and Cycles)
 #   make accuracy  docs/accuracy.{csv,png,md}: error against time (renders missing Cycles references first)
 #   make bench   benchmarks (tests/bench: SH core, bake, live relight, modifiers, the viewer in Chromium), printed and written to tests/bench/results
+#   make docs    the manual as a site: out/docs/index.html (Sphinx; every warning, a broken link among them, fails)
 #   make lint    ruff (pyproject.toml), mypy on the typed core prt/, and the one embreex pin
 
 # bpy wheels exist for CPython 3.11 only
@@ -35,7 +36,7 @@ NODE_STAMP := tests/gltf/node_modules/.installed
 VIEWER_STAMP := viewer/node_modules/.installed
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
-.PHONY: chromium view viewer-figure all demo test test-core test-blender test-4.2 build release wheels bench clean venv node figure7 accuracy lint
+.PHONY: chromium view viewer-figure all demo test test-core test-blender test-4.2 build release wheels bench clean venv node figure7 accuracy lint docs
 all: test
 
 $(VENV)/.installed: tests/requirements-5.0.txt
@@ -114,6 +115,18 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 	$(PY) tests/scripts/check_pins.py
+
+# The manual: docs/ (Sphinx + MyST Markdown, docs/conf.py) -> out/docs/index.html. The panel
+# pictures and docs/reference/ (the RNA, glTF, API and troubleshooting pages) are generated
+# first; -W makes every warning fail the build, a broken link or anchor among them.
+$(VENV)/.docs-installed: docs/requirements.txt | $(VENV)/.installed
+	$(VENV)/bin/pip install -q --disable-pip-version-check -r docs/requirements.txt
+	touch $@
+
+docs: $(VENV)/.installed $(VENV)/.docs-installed
+	if [ -f tests/scripts/draw_panels.py ]; then $(SCRIPT) tests/scripts/draw_panels.py docs/images/panel; fi
+	$(SCRIPT) tests/scripts/gen_docs.py docs/reference
+	$(VENV)/bin/sphinx-build -W --keep-going -n -q -b html docs out/docs
 
 out/demo.glb out/demo.blend:
 	$(MAKE) demo
