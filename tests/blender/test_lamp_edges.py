@@ -10,6 +10,7 @@ import time
 import tracemalloc
 
 import bpy
+import layout_recorder
 import numpy as np
 import pytest
 from mathutils import Vector
@@ -366,29 +367,9 @@ def test_moving_a_lamp_after_a_bake_with_a_bounce_is_a_fresh_bake(scene):
         np.testing.assert_allclose(live, scenes.colors(o.data), rtol=0, atol=1e-5, err_msg=o.name)
 
 
-class _Layout:
-    """A stand-in for UILayout that records the labels a panel draws."""
-
-    def __init__(self, labels):
-        self.labels = labels
-        self.use_property_split = self.use_property_decorate = self.active = self.enabled = True
-
-    def prop(self, data, name, **_):
-        assert name in data.bl_rna.properties, name
-
-    def label(self, text="", **_):
-        self.labels.append(text)
-
-    def __getattr__(self, _name):  # row, column, box, template_ID, operator...
-        return lambda *args, **kwargs: self
-
-
 def _lighting_labels(obj) -> list:
     bpy.context.view_layer.objects.active = obj
-    labels = []
-    holder = type("Holder", (), {"layout": _Layout(labels), "_split": staticmethod(lambda layout: layout)})()
-    bpy.types.PRT_PT_lighting.draw(holder, bpy.context)
-    return labels
+    return layout_recorder.draw(bpy.types.PRT_PT_lighting).labels()
 
 
 def test_max_lamps_at_its_edges_and_the_panel_says_how_many(scene, capfd):

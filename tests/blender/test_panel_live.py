@@ -4,6 +4,7 @@ import math
 import sys
 
 import bpy
+import layout_recorder
 import numpy as np
 import pytest
 
@@ -215,59 +216,13 @@ def test_rgb_transfer_relights_live_per_channel(scene):
     np.testing.assert_allclose(scenes.colors(obj.data), 2.0 * baked, rtol=1e-4, atol=1e-6)
 
 
-class _Layout:
-    """A stand-in for UILayout: records what a panel draws and checks that every
-    property it shows exists (a typo would otherwise only show in the UI)."""
-
-    def __init__(self, log):
-        self.log = log
-        self.use_property_split = self.use_property_decorate = self.active = self.enabled = True
-
-    def prop(self, data, name, **_):
-        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
-        self.log.append(("prop", name))
-
-    def operator(self, idname, **_):
-        self.log.append(("operator", idname))
-        module, op = idname.split(".")
-        rna = getattr(getattr(bpy.ops, module), op).get_rna_type()
-        log = self.log
-
-        class _Props:
-            def __setattr__(self, key, value):
-                assert key in rna.properties, f"{idname} has no property {key!r}"
-                log.append(("set", key))
-
-        return _Props()
-
-    def template_ID(self, data, name, **_):
-        assert name in data.bl_rna.properties
-        self.log.append(("template_ID", name))
-
-    def operator_menu_enum(self, idname, name, **_):
-        module, op = idname.split(".")
-        assert name in getattr(getattr(bpy.ops, module), op).get_rna_type().properties, (idname, name)
-        self.log.append(("menu", idname))
-
-    def label(self, text="", **_):
-        self.log.append(("label", text))
-
-    def __getattr__(self, _name):  # row, column, box, split, separator...
-        return lambda *args, **kwargs: self
-
-
 @pytest.mark.parametrize("baked", [False, True])
 def test_every_panel_draws(scene, baked):
     obj = _baked_sphere(scene) if baked else scenes.smooth_sphere(segments=8, rings=4)
     bpy.context.view_layer.objects.active = obj
     logs = {}
     for name in PANELS:
-        log = logs[name] = []
-        panel = getattr(bpy.types, name)
-        holder = type("Holder", (), {"layout": _Layout(log), "_split": staticmethod(lambda layout: layout),
-                                      "_record": staticmethod(getattr(panel, "_record", lambda *a: None)),
-                                      "_shared": staticmethod(getattr(panel, "_shared", lambda *a: None))})()
-        panel.draw(holder, bpy.context)
+        log = logs[name] = layout_recorder.draw(name).log()
         assert log, name
     bake_labels = " ".join(t for kind, t in logs["PRT_PT_bake"] if kind == "label")
     assert ("needs a bake" in bake_labels) is (not baked)
@@ -281,12 +236,7 @@ def test_every_panel_draws(scene, baked):
 
 def _bake_labels(obj):
     bpy.context.view_layer.objects.active = obj
-    log = []
-    panel = bpy.types.PRT_PT_bake
-    holder = type("Holder", (), {"layout": _Layout(log), "_split": staticmethod(lambda layout: layout),
-                                  "_record": staticmethod(panel._record), "_shared": staticmethod(panel._shared)})()
-    panel.draw(holder, bpy.context)
-    _bake_labels.log = log
+    log = _bake_labels.log = layout_recorder.draw(bpy.types.PRT_PT_bake).log()
     return " ".join(t for kind, t in log if kind == "label")
 
 
@@ -383,10 +333,7 @@ def test_the_panel_offers_the_texel_target_and_says_what_a_texel_bake_holds(scen
 
 
 def _lighting_log():
-    log = []
-    holder = type("Holder", (), {"layout": _Layout(log), "_split": staticmethod(lambda layout: layout)})()
-    bpy.types.PRT_PT_lighting.draw(holder, bpy.context)
-    return log
+    return layout_recorder.draw(bpy.types.PRT_PT_lighting).log()
 
 
 def test_blenders_own_hdris_are_one_click_away_and_a_flat_world_says_why_turning_does_nothing(scene):
