@@ -10,12 +10,12 @@ import time
 import tracemalloc
 
 import bpy
-import layout_recorder
 import numpy as np
 import pytest
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
+import layout_recorder
 import scenes
 
 BESIDE_THE_CHEEK = (0.9, -0.3, 0.0)  # inside Suzanne's bounds (between her head and her ear), outside her mesh

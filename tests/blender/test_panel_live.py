@@ -4,10 +4,10 @@ import math
 import sys
 
 import bpy
-import layout_recorder
 import numpy as np
 import pytest
 
+import layout_recorder
 import scenes
 from installed import MODULE
 

@@ -9,11 +9,11 @@ import subprocess
 import xml.etree.ElementTree as ET
 
 import bpy
-import draw_panels
-import layout_recorder
 import numpy as np
 import pytest
 
+import draw_panels
+import layout_recorder
 from installed import ROOT
 
 COMMITTED = ROOT / "docs" / "images" / "panel"

@@ -29,8 +29,8 @@ if __name__ == "__main__":  # a user folder of its own: no preferences of the us
         os.environ.pop(_var, None)
 
 import bpy
-import layout_recorder
 
+import layout_recorder
 import scenes
 
 PANELS = ("PRT_PT_main", "PRT_PT_lighting", "PRT_PT_bake", "PRT_PT_display")
