@@ -13,10 +13,10 @@ import urllib.request
 import zipfile
 
 import bpy
-import bundle_viewer
 import pygltflib
 import pytest
 
+import bundle_viewer
 import scenes
 from gltf_readers import NODE_DIR, browser_viewer
 from installed import MODULE, ROOT, zip_path

@@ -9,7 +9,6 @@ import subprocess
 import sys
 
 import bundle_viewer
-
 from blender_tools import extension_cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
