@@ -92,7 +92,6 @@ $(ZIP): wheels/.downloaded $(SOURCES) $(VIEWER_STAMP) $(VIEWER_SOURCES)
 build: $(ZIP)
 
 release: wheels/.downloaded $(SOURCES) $(VIEWER_STAMP) $(VIEWER_SOURCES)
-	$(PY) tests/scripts/bundle_viewer.py
 	$(PY) tests/scripts/release.py
 
 # demo.py needs no PYTHONPATH: it is self-contained, as a pipeline would run it.

@@ -5,6 +5,7 @@ user configuration. The zip comes from ``make build`` (``PRT_ZIP`` names it).
 """
 
 import os
+import subprocess
 import sys
 import tempfile
 
@@ -15,7 +16,7 @@ for var in ("BLENDER_USER_RESOURCES", "BLENDER_USER_CONFIG", "BLENDER_USER_SCRIP
 import bpy  # noqa: E402  (must start after HOME is set)
 import pytest  # noqa: E402
 
-from installed import MODULE, zip_path  # noqa: E402
+from installed import MODULE, ROOT, zip_path  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -30,6 +31,18 @@ def addon():
     assert result == {"FINISHED"}
     assert MODULE in bpy.context.preferences.addons, "the extension did not enable"
     return sys.modules[MODULE]
+
+
+@pytest.fixture(scope="session")
+def release(tmp_path_factory):
+    """The folder `make release` writes (tests/scripts/release.py), made once for the
+    tests that install a release zip as an artist does."""
+    out = tmp_path_factory.mktemp("release") / "release"
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "tests" / "scripts"))
+    done = subprocess.run([sys.executable, str(ROOT / "tests" / "scripts" / "release.py"), "--output-dir", str(out)],
+                          capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    return out
 
 
 @pytest.fixture

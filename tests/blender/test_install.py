@@ -9,6 +9,7 @@ import zipfile
 import addon_utils
 import bpy
 
+import bundle_viewer
 from installed import MODULE, ROOT, zip_path
 
 
@@ -17,11 +18,13 @@ def test_zip_holds_exactly_the_addon_and_its_wheels():
     manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
     wheels = {w.removeprefix("./") for w in manifest["wheels"]}
     allowed_files = {"blender_manifest.toml", "__init__.py", "LICENSE", "README.md"} | wheels
-    unexpected = [n for n in names if n not in allowed_files
+    page = {f"viewer/site/{f}" for f in bundle_viewer.page_files()}  # the browser viewer, as it runs
+    unexpected = [n for n in names if n not in allowed_files | page
                   and not (n.startswith(("prt/", "operators/", "panels/")) and n.endswith(".py"))]
     assert not unexpected, f"the zip carries files that are not the add-on: {unexpected}"
     assert wheels <= set(names) and {"blender_manifest.toml", "__init__.py"} <= set(names)
     assert any(n.startswith("prt/") for n in names) and any(n.startswith("operators/") for n in names)
+    assert page <= set(names), f"the viewer's files missing from the zip: {sorted(page - set(names))}"
 
 
 def test_manifest_promises():
@@ -47,7 +50,8 @@ def test_installed_extension_exposes_operators_and_settings(addon):
 
 
 PANELS = ("PRT_PT_main", "PRT_PT_lighting", "PRT_PT_bake", "PRT_PT_display")
-OPERATORS = ("PRT_OT_bake", "PRT_OT_relight", "PRT_OT_preview", "PRT_OT_material", "PRT_OT_export_gltf")
+OPERATORS = ("PRT_OT_bake", "PRT_OT_relight", "PRT_OT_preview", "PRT_OT_material", "PRT_OT_export_gltf",
+             "PRT_OT_view", "PRT_OT_bundled_hdri", "PRT_OT_lightmap_uv")
 
 
 def live_handlers():

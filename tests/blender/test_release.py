@@ -8,21 +8,9 @@ import subprocess
 import sys
 import zipfile
 
-import pytest
-
 from installed import MODULE, ROOT
 
 PLATFORMS = ("linux_x64", "macos_arm64", "macos_x64", "windows_x64")
-
-
-@pytest.fixture(scope="module")
-def release(tmp_path_factory):
-    out = tmp_path_factory.mktemp("release") / "release"
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "tests" / "scripts"))
-    done = subprocess.run([sys.executable, str(ROOT / "tests" / "scripts" / "release.py"), "--output-dir", str(out)],
-                          capture_output=True, text=True, env=env, timeout=600)
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    return out
 
 
 def _version():

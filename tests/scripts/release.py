@@ -15,6 +15,7 @@ import sys
 import tomllib
 import zipfile
 
+import bundle_viewer
 from blender_tools import extension_cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -52,6 +53,10 @@ def main() -> int:
     part = out.with_name(out.name + ".part")
     shutil.rmtree(part, ignore_errors=True)
     part.mkdir(parents=True)
+    try:
+        bundle_viewer.bundle()  # afresh, as `make build` does: never a stale copy of the page in a zip
+    except bundle_viewer.BundleError as err:
+        raise SystemExit(f"release: {err}") from None
     cli = [sys.executable, str(extension_cli())]
     subprocess.run(cli + ["build", "--split-platforms", "--source-dir", str(ROOT), "--output-dir", str(part)],
                    check=True)
