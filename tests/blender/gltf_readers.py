@@ -2,6 +2,7 @@
 the Khronos validator and a @gltf-transform relight in Node (tests/gltf)."""
 
 import json
+import os
 import pathlib
 import shutil
 import subprocess
@@ -35,7 +36,7 @@ def _packages() -> list:
             ("viewer", VIEWER_DIR, ("three",))]
 
 
-def node(script: str, *args, timeout: float = 300) -> str:
+def node(script: str, *args, timeout: float = 300, env: dict | None = None) -> str:
     """stdout of ``node tests/gltf/<script> args``; fails (never skips) without the
     Node packages, which `make test` installs."""
     if shutil.which("node") is None:
@@ -46,18 +47,44 @@ def node(script: str, *args, timeout: float = 300) -> str:
                 pytest.fail(f"{where}/node_modules/{package} is missing: run `make test` "
                             f"(it runs `npm ci --prefix {where}`)")
     run = subprocess.run(["node", str(NODE_DIR / script), *map(str, args)], capture_output=True, text=True,
-                         timeout=timeout)
+                         timeout=timeout, env=env)
     assert run.returncode == 0, run.stderr[-3000:]
     return run.stdout
 
 
-def browser_viewer(job: dict, tmp_path) -> dict:
+def browser_viewer(job: dict, tmp_path, served_at: str = "") -> dict:
     """tests/gltf/viewer.mjs: ``job``'s files opened in the browser viewer (viewer/) in
-    headless Chromium; its report (see the script). Fails when Chromium is missing."""
+    headless Chromium; its report (see the script). Fails when Chromium is missing.
+    ``served_at``: the URL of a viewer already served (the extension's own server),
+    which serves each load's file at /files/<i>.glb: the driver's server module
+    (viewer/serve.mjs) is resolved, through a Node loader hook, to a stand-in handing it
+    that URL, so the page and everything it loads come from that server alone."""
     job_path, out = tmp_path / "viewer-job.json", tmp_path / "viewer-out.json"
     job_path.write_text(json.dumps(job, default=str))
-    node("viewer.mjs", job_path, out, timeout=900)
+    node("viewer.mjs", job_path, out, timeout=900, env=_served_by(served_at, tmp_path) if served_at else None)
+    if served_at:
+        assert _marker(tmp_path).is_file(), "the driver did not take the stand-in server: it served viewer/"
     return json.loads(out.read_text())
+
+
+def _marker(tmp_path) -> pathlib.Path:
+    return tmp_path / "stand-in-used"
+
+
+def _served_by(url: str, tmp_path) -> dict:
+    """The environment under which viewer.mjs's ``startServer`` returns ``url``."""
+    stand_in = tmp_path / "serve-stand-in.mjs"
+    stand_in.write_text(f"import {{ writeFileSync }} from 'node:fs';\n"
+                        f"export async function startServer() {{ writeFileSync({str(_marker(tmp_path))!r}, 'yes');\n"
+                        f"  return {{ server: {{ close() {{}} }}, url: {url!r} }}; }}\n")
+    hooks = tmp_path / "hooks.mjs"
+    hooks.write_text("export async function resolve(specifier, context, next) {\n"
+                     "  if (specifier.endsWith('/viewer/serve.mjs'))\n"
+                     f"    return {{ url: {stand_in.as_uri()!r}, shortCircuit: true }};\n"
+                     "  return next(specifier, context);\n}\n")
+    register = tmp_path / "register.mjs"
+    register.write_text(f"import {{ register }} from 'node:module';\nregister({hooks.as_uri()!r});\n")
+    return dict(os.environ, NODE_OPTIONS=f"--import={register.as_uri()}")
 
 
 def not_blank(png) -> bool:

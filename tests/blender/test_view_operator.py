@@ -189,7 +189,7 @@ def test_nothing_baked_says_to_bake(scene):
         bpy.ops.prt.view(open_browser=False)
 
 
-def test_the_page_relights_from_the_bundle_alone_in_chromium(baked, capfd, tmp_path, monkeypatch):
+def test_the_page_relights_from_the_bundle_alone_in_chromium(baked, capfd, tmp_path):
     """tests/gltf/viewer.mjs as the other viewer tests run it, but its server module
     (viewer/serve.mjs, which serves the checkout's viewer/) resolved to a stand-in that
     hands it this server's URL: the page, three.js and the decoders come from the
@@ -205,21 +205,7 @@ def test_the_page_relights_from_the_bundle_alone_in_chromium(baked, capfd, tmp_p
     server = _server_module().current()
     for i, path in enumerate(files):
         server.files[f"/files/{i}.glb"] = path  # the driver's URL for its i-th load
-    stand_in = tmp_path / "serve-stand-in.mjs"
-    marker = tmp_path / "stand-in-used"
-    stand_in.write_text(f"import {{ writeFileSync }} from 'node:fs';\n"
-                        f"export async function startServer() {{ writeFileSync({str(marker)!r}, 'yes');\n"
-                        f"  return {{ server: {{ close() {{}} }}, url: {url!r} }}; }}\n")
-    hooks = tmp_path / "hooks.mjs"
-    hooks.write_text("export async function resolve(specifier, context, next) {\n"
-                     "  if (specifier.endsWith('/viewer/serve.mjs'))\n"
-                     f"    return {{ url: {stand_in.as_uri()!r}, shortCircuit: true }};\n"
-                     "  return next(specifier, context);\n}\n")
-    register = tmp_path / "register.mjs"
-    register.write_text(f"import {{ register }} from 'node:module';\nregister({hooks.as_uri()!r});\n")
-    monkeypatch.setenv("NODE_OPTIONS", f"--import={register.as_uri()}")
-    report = browser_viewer({"loads": [{"file": p, "angles": [0.0, 1.5]} for p in files]}, tmp_path)
-    assert marker.is_file(), "the driver did not take the stand-in server: it served the checkout's viewer/"
+    report = browser_viewer({"loads": [{"file": p, "angles": [0.0, 1.5]} for p in files]}, tmp_path, served_at=url)
     for path, load in zip(files, report["loads"], strict=True):
         assert not load.get("error") and load["errors"] == [], (path.name, load.get("error"), load["errors"])
         mesh = load["meshes"][0]
