@@ -188,7 +188,8 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
         layout.operator("prt.preview", icon="SHADING_SOLID")
         layout.operator("prt.material", icon="MATERIAL")
         layout.operator("prt.relight", icon="FILE_REFRESH")
-        layout.operator("prt.export_gltf", text="Export glTF (.glb)", icon="EXPORT")
+        export = layout.operator("prt.export_gltf", text="Export glTF (.glb)", icon="EXPORT")
+        export.include_transfer = True  # from the panel, a file the viewer (and a runtime) can relight
         layout.operator("prt.view", text="View in Browser", icon="URL")
 
 
