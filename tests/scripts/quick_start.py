@@ -16,6 +16,7 @@ window (Blender as a module keeps one, undrawn).
 """
 
 import json
+import os
 import pathlib
 import sys
 import urllib.request
@@ -162,4 +163,8 @@ def main(argv: list) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    status = main(sys.argv[1:])
+    if bpy.app.version < (5, 0, 0):  # 4.2 as a module crashes at exit once its glTF exporter ran (conftest.py)
+        sys.stdout.flush()
+        os._exit(status)
+    sys.exit(status)
