@@ -70,6 +70,7 @@ _REQUIRED_OPTIONS = ("export_format", "use_selection", "export_materials", "expo
                      "export_attributes", "export_extras", "export_yup")
 _OPTIONAL_OPTIONS = {"export_apply": False, "export_animations": False}
 _LIGHTS_OPTION = "export_lights"  # KHR_lights_punctual: the bright lights and lamps, when there are any
+DRACO_OPTION = "export_draco_mesh_compression_enable"  # Blender's exporter's defaults: 12 bits for the transfer
 
 
 class ExportError(gltf.GltfError):
@@ -366,6 +367,19 @@ def exporter_options(include_transfer: bool, export_materials: str = "NONE") -> 
     return options
 
 
+def draco_options(refused: list) -> dict:
+    """The exporter's options for Draco compression; ExportError naming the ``refused``
+    objects (texel bakes, meshes baked at every shape key: their layers and morph colours
+    are added to the written buffers afterwards, which Draco's compressed ones do not
+    take) when there are any."""
+    if refused:
+        raise ExportError(f"Draco Compression cannot take {', '.join(refused)} (baked at texels or at every shape "
+                          "key); export without it, then compress with `gltf-transform draco` if you need to")
+    if DRACO_OPTION not in bpy.ops.export_scene.gltf.get_rna_type().properties.keys():
+        raise ExportError("This Blender's glTF exporter has no Draco option; export without Draco Compression")
+    return {DRACO_OPTION: True}
+
+
 def exporter_animation(wanted: dict) -> dict:
     """Of the animation options ``wanted``, those this Blender's exporter has."""
     have = bpy.ops.export_scene.gltf.get_rna_type().properties.keys()
@@ -401,16 +415,21 @@ def write_glb(path: str, options: dict, looks: gltf.Looks, texels=(), shapes=(),
         gltf_texels.rewrite_glb(path, lambda document, binary: export_texels.add_to(document, binary, texels))
 
 
-def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=(), shapes=()) -> None:
+def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=(), shapes=(),
+                  draco: bool = False) -> None:
     """The exporter wrote what this export promises for every object: COLOR_0 (and the
     _PRT attributes and extras), unlit materials with the textures ``plan`` names, every
     lamp object of ``lamps`` as its KHR_lights_punctual light (a bright light as a
     directional light, a Point or Spot lamp as a point or spot light), and a COLOR_0 in
-    every morph target of ``shapes``; ExportError naming what is missing otherwise."""
+    every morph target of ``shapes``, and Draco compression if ``draco``; ExportError
+    naming what is missing otherwise."""
     try:
         written = gltf.read_glb_json(path)
     except gltf.GltfError as err:
         raise ExportError(f"Blender's glTF exporter did not write a readable .glb ({err}); nothing was saved") from err
+    if draco and "KHR_draco_mesh_compression" not in written.get("extensionsUsed", []):
+        raise ExportError("Blender's glTF exporter wrote no Draco compression (its Draco library is missing from "
+                          "this Blender); export without Draco Compression. Nothing was saved")
     for export in texels:
         lacking = export_texels.missing(written, export, include_transfer)
         if lacking:
@@ -456,6 +475,13 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         name="Selected Only", default=True,
         description="Export the selected baked meshes (with nothing selected, every visible baked mesh); "
                     "off: every visible baked mesh",
+    )
+    use_draco: BoolProperty(
+        name="Draco Compression", default=False,
+        description="Compress the meshes with Blender's own Draco option (KHR_draco_mesh_compression): about a "
+                    "third of the size, the transfer quantized to 12 bits (relit within 0.07 % of the mean colour, "
+                    "median 0.02 %: docs/gltf_pipeline.md); off keeps it float32, the reference. Not with shape "
+                    "keys or texel bakes",
     )
 
     @classmethod
@@ -509,6 +535,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                                            exposure, plan.light_only)  # COLOR_0 at the basis, and each key's
         if shaped and not self.include_transfer:
             options["export_attributes"] = True  # for the vertex map; every custom attribute is taken off after
+        if self.use_draco:
+            options.update(draco_options([o.name for o in texel_objects] + list(shaped)))
         notes += export_shapes.clamp_notes(shaped.values())
         lit = [(obj, shaped[obj.name].base if obj.name in shaped else
                 object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name]))
@@ -551,7 +579,7 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
             gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels, exports,
                                                               self.include_transfer),
                                   lambda tmp: check_written(tmp, objects, self.include_transfer, written_lamps, plan,
-                                                            texels, exports))
+                                                            texels, exports, self.use_draco))
         notes += [f"{name}: baked at texels, exported as its light texture (the radiance) through its lightmap UV "
                   "map" for name in (t.name for t in texels)]
         return path, lit, notes + [str(p) for p in shared], export_looks.looks_note(plan)

@@ -8,11 +8,13 @@ the float file is measured (docs/gltf_pipeline.md)."""
 import subprocess
 import sys
 
+import bpy
 import numpy as np
 import pygltflib
 import pytest
 
-from gltf_readers import NODE_DIR, browser_viewer, matched
+import scenes
+from gltf_readers import NODE_DIR, browser_viewer, matched, validate
 from installed import ROOT
 
 ANGLES = (0.0, 1.2)
@@ -49,9 +51,41 @@ def piped(tmp_path_factory):
     files = {"float": folder / "demo.glb"}
     for name, args in COMMANDS.items():
         files[name] = _gltf_transform(args, files["float"], folder / f"{name}.glb")
+    if _blender_draco(folder / "demo.blend", folder / "blender_draco.glb"):
+        files["blender_draco"] = folder / "blender_draco.glb"
     loads = [{"file": path, "angles": list(ANGLES), "world": True} for path in files.values()]
     report = browser_viewer({"loads": loads}, folder)
     return {"files": files, "loads": dict(zip(files, report["loads"], strict=True))}
+
+
+# Blender 4.2 as a module looks for its Draco library outside the wheel (a packaging bug;
+# the Blender program and 5.0's module have it): there the export must say so.
+NO_DRACO = bpy.app.version < (5, 0, 0) and not bpy.app.binary_path
+
+
+def _blender_draco(blend, glb):
+    """The demo's scene exported again by PRT Bake's export with Draco Compression
+    (Blender's own Draco option), in a Blender of its own as the demo ran; None where
+    this Blender has no Draco library, after the export said so and wrote nothing."""
+    script = ("import sys, bpy\n"
+              f"sys.path.insert(0, {str(ROOT / 'tests' / 'scripts')!r})\n"
+              "import demo\n"
+              f"bpy.ops.wm.open_mainfile(filepath={str(blend)!r})\n"
+              "demo.ensure_addon()\n"
+              "try:\n"
+              f"    result = bpy.ops.prt.export_gltf(filepath={str(glb)!r}, include_transfer=True, use_draco=True, "
+              "use_selection=False)\n"
+              "except RuntimeError as err:\n"
+              "    print('REFUSED', err)\n"
+              "    result = None\n"
+              "demo.exit_module_safely(0 if result == {'FINISHED'} else 1)\n")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    said = run.stdout[-2000:] + run.stderr[-2000:]
+    if NO_DRACO:
+        assert "REFUSED" in run.stdout and "its Draco library is missing" in run.stdout and not glb.exists(), said
+        return None
+    assert run.returncode == 0 and glb.is_file(), said
+    return glb
 
 
 def _json(path):
@@ -127,17 +161,20 @@ def _error(piped, name):
     return float(np.median(errors)), float(errors.max())
 
 
-@pytest.mark.parametrize("name", ["meshopt", "quantized", "draco", "draco16"])
+@pytest.mark.parametrize("name", ["meshopt", "quantized", "draco", "draco16", "blender_draco"])
 def test_compressed_files_load_and_their_error_is_measured(piped, name):
     """meshopt (EXT_meshopt_compression + KHR_mesh_quantization), KHR_mesh_quantization alone
     and Draco load in the viewer with their extensions required; the relit colours' error
     against the float file (printed, in docs/gltf_pipeline.md): meshopt keeps the transfer
     float (no error), quantize and Draco at 12 bits quantize it."""
+    if name not in piped["files"]:
+        pytest.skip("this Blender (4.2 as a module) has no Draco library: the export said so, tested in the fixture")
     gltf = _json(piped["files"][name])
     required = set(gltf.extensionsRequired or [])
+    draco = {"KHR_draco_mesh_compression"}
     assert required == {"meshopt": {"EXT_meshopt_compression", "KHR_mesh_quantization"},
-                        "quantized": {"KHR_mesh_quantization"}, "draco": {"KHR_draco_mesh_compression"},
-                        "draco16": {"KHR_draco_mesh_compression"}}[name]
+                        "quantized": {"KHR_mesh_quantization"}, "draco": draco, "draco16": draco,
+                        "blender_draco": draco}[name]
     median, worst = _error(piped, name)
     size = piped["files"][name].stat().st_size / piped["files"]["float"].stat().st_size
     print(f"{name}: {size:.0%} of the float file's size; relit colours' error / mean: "
@@ -148,3 +185,32 @@ def test_compressed_files_load_and_their_error_is_measured(piped, name):
         assert worst < 2e-3
     else:
         assert 1e-5 < median < 0.05 and worst < 0.2  # quantized: a real, bounded error
+
+
+def test_blenders_own_draco_keeps_the_transfer_and_the_extras_and_validates(piped):
+    """PRT Bake's export with Draco Compression (Blender's exporter's own Draco): every
+    _PRT_* attribute inside the Draco primitive, the node's extras as the float file's,
+    and no validator error."""
+    if "blender_draco" not in piped["files"]:
+        pytest.skip("this Blender (4.2 as a module) has no Draco library: the export said so, tested in the fixture")
+    original, gltf = _json(piped["files"]["float"]), _json(piped["files"]["blender_draco"])
+    assert _prt_node(gltf).extras == _prt_node(original).extras
+    (prim,) = gltf.meshes[_prt_node(gltf).mesh].primitives
+    compressed = prim.extensions["KHR_draco_mesh_compression"]["attributes"]
+    custom = {k for k in _attributes(original, _prt_node(original)) if k.startswith("_PRT_")}
+    assert custom <= set(compressed) and len(custom) > 25
+    (report,) = validate(piped["files"]["blender_draco"])
+    assert report["errors"] == 0, report
+
+
+def test_draco_refuses_meshes_baked_at_every_shape_key_and_writes_nothing(scene, tmp_path):
+    """Their morph colours are added to the written buffers afterwards, which Draco's
+    compressed ones cannot take: the export says so, and names the way that works."""
+    scenes.world_with_hdri(scene, "forest")
+    obj, _ = scenes.fold_grid(60, name="Keyed", size=9)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=3, rays=16) == {"FINISHED"}
+    path = tmp_path / "keyed.glb"
+    with pytest.raises(RuntimeError, match=r"Draco Compression cannot take Keyed .*gltf-transform draco"):
+        bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True, use_draco=True)
+    assert not path.exists() and list(tmp_path.iterdir()) == []
