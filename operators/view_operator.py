@@ -74,12 +74,12 @@ class PRT_OT_view(bpy.types.Operator):
     bl_options = {"REGISTER"}
 
     filepath: StringProperty(
-        name="File", subtype="FILE_PATH", default="",
+        name="File", subtype="FILE_PATH", default="", options={"SKIP_SAVE"},  # the panel's button: always an export
         description="A .glb to view as it is; empty: export the selected baked meshes (or, with none selected, "
                     "every visible baked mesh) with their transfer to a temporary .glb and view that",
     )
     open_browser: BoolProperty(
-        name="Open Browser", default=True,
+        name="Open Browser", default=True, options={"SKIP_SAVE"},
         description="Open the page in the system's web browser; off, or in the background, only report its URL",
     )
 

@@ -56,6 +56,7 @@ def local_path(site: pathlib.Path, url_path: str) -> pathlib.Path | None:
 
 class _Handler(http.server.BaseHTTPRequestHandler):
     server: "_HTTPServer"
+    timeout = 30  # seconds a connection may wait for its request: a browser's idle preconnect ends
 
     def do_GET(self):  # http.server's naming
         self._answer(body=True)
@@ -65,10 +66,10 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
     def _answer(self, body: bool) -> None:
         owner = self.server.owner
-        owner.touch()
         host = (self.headers.get("Host") or "").rsplit(":", 1)[0]
         if host not in (HOST, "localhost"):
             return self._fail(403, f"{host or 'no host'}: this server answers 127.0.0.1 only")
+        owner.touch()  # a refused request keeps nothing alive
         url_path = urllib.parse.urlsplit(self.path).path
         path = owner.files.get(url_path) or local_path(owner.site, url_path)
         try:
@@ -93,6 +94,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         self.send_header("Content-Type", "text/plain; charset=utf-8")
         self.send_header("Content-Length", str(len(data)))
         self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
         self.end_headers()
         if self.command != "HEAD":
             self.wfile.write(data)
@@ -120,6 +122,7 @@ class ViewerServer:
         self.idle_seconds = IDLE_SECONDS if idle_seconds is None else idle_seconds
         self._last = time.monotonic()
         self._stopped = threading.Event()
+        self._lock = threading.Lock()  # the idle stop against a new view: never report a URL being stopped
         try:
             self._http = _HTTPServer((HOST, port), _Handler)
         except OSError as err:
@@ -139,16 +142,25 @@ class ViewerServer:
     def running(self) -> bool:
         return not self._stopped.is_set()
 
-    def serve(self, glb: pathlib.Path) -> None:
-        """Serve ``glb`` at /model.glb from now on (counts as activity)."""
-        self.files[MODEL_URL] = pathlib.Path(glb).resolve()
-        self.touch()
+    def serve(self, glb: pathlib.Path) -> bool:
+        """Serve ``glb`` at /model.glb from now on (counts as activity); False when the
+        server has stopped (an idle stop may come first: then start another)."""
+        with self._lock:
+            if self._stopped.is_set():
+                return False
+            self.files[MODEL_URL] = pathlib.Path(glb).resolve()
+            self.touch()
+            return True
 
     def touch(self) -> None:
         self._last = time.monotonic()
 
     def stop(self) -> None:
         """Stop serving and free the port; harmless when already stopped."""
+        with self._lock:
+            self._stop_locked()
+
+    def _stop_locked(self) -> None:
         if self._stopped.is_set():
             return
         self._stopped.set()
@@ -158,8 +170,9 @@ class ViewerServer:
     def _watch(self) -> None:
         step = min(max(self.idle_seconds / 4, 0.05), 10.0)  # seconds between looks
         while not self._stopped.wait(step):
-            if time.monotonic() - self._last > self.idle_seconds:
-                self.stop()
+            with self._lock:  # idle still, now that no view can slip in between
+                if time.monotonic() - self._last > self.idle_seconds:
+                    self._stop_locked()
 
 
 _current: list[ViewerServer] = []  # the session's one server, while it runs
@@ -167,9 +180,9 @@ _current: list[ViewerServer] = []  # the session's one server, while it runs
 
 def view(glb: pathlib.Path) -> ViewerServer:
     """Serve ``glb`` from the session's server (started now if none runs) and return it."""
-    if not (_current and _current[0].running):
+    if not (_current and _current[0].serve(glb)):
         _current[:] = [ViewerServer()]
-    _current[0].serve(glb)
+        _current[0].serve(glb)
     return _current[0]
 
 

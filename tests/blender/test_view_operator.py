@@ -12,6 +12,7 @@ import time
 import urllib.request
 import zipfile
 
+import addon_utils
 import bpy
 import pygltflib
 import pytest
@@ -59,11 +60,14 @@ def _get(url: str, path: str, host: str | None = None) -> tuple[int, dict, bytes
     return response.status, dict(response.getheaders()), body
 
 
-def test_the_zip_carries_the_bundle_and_not_the_checkouts_viewer():
-    names = [n for n in zipfile.ZipFile(zip_path()).namelist() if n.startswith("viewer/") and not n.endswith("/")]
+def test_the_zip_carries_the_bundle_and_not_the_checkouts_viewer(tmp_path):
+    package = zipfile.ZipFile(zip_path())
+    names = [n for n in package.namelist() if n.startswith("viewer/") and not n.endswith("/")]
     assert names and all(n.startswith("viewer/site/") for n in names), names
     site = sorted(n.removeprefix("viewer/site/") for n in names)
-    assert site == bundle_viewer.page_files(), "the zip's bundle is not exactly the files the page loads"
+    package.extractall(tmp_path, members=names)  # the page as the zip holds it, not the checkout's viewer/
+    loaded = bundle_viewer.page_files(tmp_path / "viewer" / "site")
+    assert site == loaded, "the zip's bundle is not exactly the files its own page loads"
     for needed in ("index.html", "src/main.js", "src/viewer.js", "src/relight.wasm", "node_modules/three/LICENSE",
                    "node_modules/three/build/three.module.js", "node_modules/three/build/three.core.js",
                    "node_modules/three/examples/jsm/loaders/GLTFLoader.js",
@@ -213,3 +217,37 @@ def test_the_page_relights_from_the_bundle_alone_in_chromium(baked, capfd, tmp_p
         first, turned = mesh["colors"]
         assert len(first) == len(turned) > 0
         assert max(abs(a - b) for a, b in zip(first, turned, strict=True)) > 1e-3, f"{path.name}: not relit"
+
+
+def test_disabling_the_addon_stops_the_server_and_removes_its_export(baked, capfd):
+    """Unregister (as Blender quitting runs, through atexit) closes the port and removes
+    the temporary .glb the view exported."""
+    url = _view(capfd)
+    port = int(url.split(":")[2].split("/")[0])
+    exported = _server_module().current().files["/model.glb"]
+    assert exported.is_file()
+    addon_utils.disable(MODULE, default_set=True)
+    try:
+        with pytest.raises(ConnectionRefusedError):
+            socket.create_connection(("127.0.0.1", port), timeout=2).close()
+        assert not exported.exists()
+    finally:
+        addon_utils.enable(MODULE, default_set=True)
+    assert hasattr(bpy.types, "PRT_OT_view")
+
+
+def test_a_view_after_the_idle_stop_gets_a_server_that_runs(addon, tmp_path):
+    """A stopped server takes no file (``serve`` is False under the lock its idle stop
+    holds), so ``view`` starts another rather than report a URL no one serves."""
+    module = _server_module()
+    glb = tmp_path / "any.glb"
+    glb.write_bytes(b"glTF")
+    first = module.view(glb)
+    first.stop()
+    assert first.serve(glb) is False
+    second = module.view(glb)
+    try:
+        assert second is not first and second.running and module.current() is second
+        assert second.files["/model.glb"] == glb.resolve()
+    finally:
+        module.stop()
