@@ -183,6 +183,8 @@ def test_compressed_files_load_and_their_error_is_measured(piped, name):
         assert worst < 1e-6
     elif name == "draco16":
         assert worst < 2e-3
+    elif name == "blender_draco":  # 1.6e-4 / 6.4e-4 at 32 % measured (docs/gltf_pipeline.md)
+        assert 1e-5 < median and worst < 2e-3 and size < 0.5
     else:
         assert 1e-5 < median < 0.05 and worst < 0.2  # quantized: a real, bounded error
 
@@ -203,14 +205,22 @@ def test_blenders_own_draco_keeps_the_transfer_and_the_extras_and_validates(pipe
     assert report["errors"] == 0, report
 
 
-def test_draco_refuses_meshes_baked_at_every_shape_key_and_writes_nothing(scene, tmp_path):
-    """Their morph colours are added to the written buffers afterwards, which Draco's
-    compressed ones cannot take: the export says so, and names the way that works."""
+@pytest.mark.parametrize("kind", ["keys", "texels"])
+def test_draco_refuses_shape_keys_and_texel_bakes_and_writes_nothing(scene, tmp_path, kind):
+    """Their morph colours or lightmap layers are added to the written buffers afterwards,
+    which Draco's compressed ones cannot take: the export says so, and names the way
+    that works."""
     scenes.world_with_hdri(scene, "forest")
-    obj, _ = scenes.fold_grid(60, name="Keyed", size=9)
-    scenes.select_only(obj)
-    assert bpy.ops.prt.bake(order=3, rays=16) == {"FINISHED"}
-    path = tmp_path / "keyed.glb"
-    with pytest.raises(RuntimeError, match=r"Draco Compression cannot take Keyed .*gltf-transform draco"):
+    if kind == "keys":
+        obj, _ = scenes.fold_grid(60, name="Refused", size=9)
+        scenes.select_only(obj)
+        assert bpy.ops.prt.bake(order=3, rays=16) == {"FINISHED"}
+    else:
+        bpy.ops.mesh.primitive_plane_add()
+        bpy.context.active_object.name = "Refused"
+        assert bpy.ops.prt.lightmap_uv(resolution=32) == {"FINISHED"}
+        assert bpy.ops.prt.bake(order=3, rays=16, target="TEXELS", resolution=32) == {"FINISHED"}
+    path = tmp_path / "refused.glb"
+    with pytest.raises(RuntimeError, match=r"Draco Compression cannot take Refused .*gltf-transform draco"):
         bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True, use_draco=True)
     assert not path.exists() and list(tmp_path.iterdir()) == []

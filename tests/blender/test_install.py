@@ -13,12 +13,14 @@ import bundle_viewer
 from installed import MODULE, ROOT, zip_path
 
 
-def test_zip_holds_exactly_the_addon_and_its_wheels():
-    names = [n for n in zipfile.ZipFile(zip_path()).namelist() if not n.endswith("/")]
+def test_zip_holds_exactly_the_addon_and_its_wheels(tmp_path):
+    package = zipfile.ZipFile(zip_path())
+    names = [n for n in package.namelist() if not n.endswith("/")]
     manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
     wheels = {w.removeprefix("./") for w in manifest["wheels"]}
     allowed_files = {"blender_manifest.toml", "__init__.py", "LICENSE", "README.md"} | wheels
-    page = {f"viewer/site/{f}" for f in bundle_viewer.page_files()}  # the browser viewer, as it runs
+    package.extractall(tmp_path, members=[n for n in names if n.startswith("viewer/site/")])
+    page = {f"viewer/site/{f}" for f in bundle_viewer.page_files(tmp_path / "viewer" / "site")}  # as its page loads
     unexpected = [n for n in names if n not in allowed_files | page
                   and not (n.startswith(("prt/", "operators/", "panels/")) and n.endswith(".py"))]
     assert not unexpected, f"the zip carries files that are not the add-on: {unexpected}"

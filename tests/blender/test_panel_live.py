@@ -232,6 +232,9 @@ def test_every_panel_draws(scene, baked):
     # sunset.exr's sun, taken out of the SH, as the last relight found it
     assert any(t.startswith("Bright lights: 'sunset.exr': 1 light") for t in lighting_labels) is baked, lighting_labels
     assert ("operator", "prt.export_gltf") in logs["PRT_PT_display"]
+    (export,) = [n for n in layout_recorder.draw("PRT_PT_display").items("operator") if n.idname == "prt.export_gltf"]
+    assert export.properties == {"include_transfer": True}  # from the panel, a file the viewer can relight
+    assert ("operator", "prt.view") in logs["PRT_PT_display"]
 
 
 def _bake_labels(obj):

@@ -55,8 +55,8 @@ def test_the_quick_start_from_the_release_zip_does_what_each_step_says(release, 
         try:
             assert said and said[-1].startswith("SERVING "), "".join(said)[-3000:]
             url = said[-1].split()[1]
-            glb = tmp_path / "suzanne.glb"
-            report = browser_viewer({"loads": [{"file": glb, "angles": [0.0, 1.5]}]}, tmp_path, served_at=url)
+            served = {"file": "the view's own export", "angles": [0.0, 1.5]}  # at /files/0.glb (--hold)
+            report = browser_viewer({"loads": [served]}, tmp_path, served_at=url)
         finally:
             run.stdin.close()
             said += run.stdout.readlines()

@@ -106,7 +106,7 @@ def turn(found: dict) -> None:
     assert np.allclose(_colours(obj), found["colours"], atol=1e-6), "turning back did not give the first light"
 
 
-@step("Export: *Display > Export glTF (.glb)*, *Include Transfer* on, save `suzanne.glb`.")
+@step("Export: *Display > Export glTF (.glb)* (*Include Transfer* comes ticked), save `suzanne.glb`.")
 def export(found: dict) -> None:
     path = pathlib.Path(found["output"]) / "suzanne.glb"
     assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
@@ -118,17 +118,19 @@ def export(found: dict) -> None:
     found["glb"] = str(path)
 
 
-@step("View: *Display > View in Browser* opens the file in your browser, relit as you turn it (served on "
-      "127.0.0.1 only, stopped when Blender quits or after 30 idle minutes).")
+@step("View: *Display > View in Browser* exports the selection with its transfer and opens it in your browser, "
+      "relit as you turn it (served on 127.0.0.1 only, stopped when Blender quits or after 30 idle minutes).")
 def view(found: dict) -> None:
-    assert bpy.ops.prt.view(filepath=found["glb"], open_browser=False) == {"FINISHED"}
-    url = sys.modules[MODULE].operators.viewer_server.current().url
-    assert url.startswith("http://127.0.0.1:"), url
-    with urllib.request.urlopen(url, timeout=10) as page:
+    assert bpy.ops.prt.view(open_browser=False) == {"FINISHED"}  # as the panel's button calls it
+    server = sys.modules[MODULE].operators.viewer_server.current()
+    assert server.url.startswith("http://127.0.0.1:"), server.url
+    with urllib.request.urlopen(server.url, timeout=10) as page:
         assert b"PRT Bake viewer" in page.read()
-    with urllib.request.urlopen(url.split("?")[0] + "model.glb", timeout=10) as model:
-        assert model.read() == pathlib.Path(found["glb"]).read_bytes()
-    found["url"] = url
+    with urllib.request.urlopen(server.url.split("?")[0] + "model.glb", timeout=10) as model:
+        document = _glb_json(model.read())
+    (node,) = [n for n in document["nodes"] if n.get("name") == found["object"]]
+    assert "prt" in node.get("extras", {}), "the served file cannot be relit"
+    found["url"], found["served"] = server.url, str(server.files["/model.glb"])
 
 
 def _colours(obj) -> np.ndarray:
@@ -156,7 +158,7 @@ def main(argv: list) -> int:
     (pathlib.Path(output) / "quick_start.json").write_text(json.dumps(found, indent=1))
     if hold:
         server = sys.modules[MODULE].operators.viewer_server.current()
-        server.files["/files/0.glb"] = pathlib.Path(found["glb"])
+        server.files["/files/0.glb"] = pathlib.Path(found["served"])
         print(f"SERVING {found['url']}", flush=True)
         sys.stdin.read()  # until the test is done with the page
     return 0
