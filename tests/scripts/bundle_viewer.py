@@ -48,15 +48,21 @@ class BundleError(Exception):
 
 def resolve(specifier: str, importer: str, imports: dict) -> str:
     """The page-relative path ``specifier`` names from the module at ``importer`` (a
-    page-relative path), by the import map ``imports`` for bare names."""
+    page-relative path), by the import map ``imports`` for bare names; never outside
+    the page's folder (the bundle copies only from inside it)."""
     if specifier.startswith(("./", "../", "/")):
-        return posixpath.normpath(posixpath.join(posixpath.dirname(importer), specifier)).lstrip("/")
-    if specifier in imports:
-        return posixpath.normpath(imports[specifier].removeprefix("./"))
-    for prefix, target in imports.items():
-        if prefix.endswith("/") and specifier.startswith(prefix):
-            return posixpath.normpath(target.removeprefix("./") + specifier[len(prefix):])
-    raise BundleError(f"{importer}: imports '{specifier}', which the import map of index.html does not name")
+        found = posixpath.normpath(posixpath.join(posixpath.dirname(importer), specifier)).lstrip("/")
+    elif specifier in imports:
+        found = posixpath.normpath(imports[specifier].removeprefix("./"))
+    else:
+        prefixes = [(p, t) for p, t in imports.items() if p.endswith("/") and specifier.startswith(p)]
+        if not prefixes:
+            raise BundleError(f"{importer}: imports '{specifier}', which the import map of index.html does not name")
+        prefix, target = prefixes[0]
+        found = posixpath.normpath(target.removeprefix("./") + specifier[len(prefix):])
+    if found == ".." or found.startswith("../"):
+        raise BundleError(f"{importer}: '{specifier}' is outside the viewer's folder, which the bundle cannot carry")
+    return found
 
 
 def page_files(viewer: pathlib.Path = VIEWER) -> list[str]:
