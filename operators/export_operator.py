@@ -41,6 +41,10 @@ export, what Cycles means: ``_as_cycles_means``), all used but not required, sin
 COLOR_0 holds their light already; Area lamps have no glTF type. With the transfer,
 ``extras.prt`` lists every one of them (docs/lamps_gltf.md).
 
+``include_backdrop`` (with the transfer): the light's HDRI, at most 1024 x 512, as a
+Radiance .hdr in a buffer view that each node's ``extras.prt.backdrop`` names, for a
+viewer to show behind the mesh (``export_backdrop``); the report gives its size.
+
 Atomic (``prt.gltf.write_atomically``): the exporter writes a temporary file beside the
 target, which is checked and then renamed over it; on any failure the temporary file is
 removed and an existing file at the target is left as it was. Only .glb is written: a
@@ -58,7 +62,7 @@ from bpy.props import BoolProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..prt import gltf, gltf_texels
-from . import export_looks, export_shapes, export_texels, lighting, live, mesh_io
+from . import export_backdrop, export_looks, export_shapes, export_texels, lighting, live, mesh_io
 from .baked import Kind, Problem, object_mode_poll, one_user_per_mesh, stale_problem
 
 COLOR_NAME = "PRT_export"  # no leading "_": the exporter would also write it as a custom attribute
@@ -396,11 +400,12 @@ def run_exporter(path: str, options: dict) -> None:
         raise ExportError(f"Blender's glTF exporter returned {result}; nothing was written")
 
 
-def write_glb(path: str, options: dict, looks: gltf.Looks, texels=(), shapes=(), include_transfer=True) -> None:
+def write_glb(path: str, options: dict, looks: gltf.Looks, texels=(), shapes=(), include_transfer=True,
+              backdrop=None) -> None:
     """Blender's exporter into ``path``, then every material made unlit as ``looks`` says
     and the lights made optional (COLOR_0 holds their light already); the shape-keyed
     meshes' morph colours (``export_shapes``) and the texel bakes' light textures and
-    layers (``export_texels``) added."""
+    layers (``export_texels``) and the HDRI backdrop (``export_backdrop``) added."""
     run_exporter(path, options)
 
     def edit(document):
@@ -413,10 +418,12 @@ def write_glb(path: str, options: dict, looks: gltf.Looks, texels=(), shapes=(),
                                                                                      include_transfer))
     if texels:
         gltf_texels.rewrite_glb(path, lambda document, binary: export_texels.add_to(document, binary, texels))
+    if backdrop is not None:  # last: the buffer views before it stay as they are
+        gltf_texels.rewrite_glb(path, lambda document, binary: export_backdrop.add_to(document, binary, backdrop))
 
 
 def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=None, texels=(), shapes=(),
-                  draco: bool = False) -> None:
+                  draco: bool = False, backdrop=None) -> None:
     """The exporter wrote what this export promises for every object: COLOR_0 (and the
     _PRT attributes and extras), unlit materials with the textures ``plan`` names, every
     lamp object of ``lamps`` as its KHR_lights_punctual light (a bright light as a
@@ -440,7 +447,7 @@ def check_written(path: str, objects, include_transfer: bool, lamps=(), plan=Non
         if lacking:
             raise ExportError(f"Blender's glTF exporter did not write {lacking}; nothing was saved")
     lacking = export_looks.base_colors_problem(written, plan, objects) if plan is not None else ""
-    lacking = lacking or export_shapes.missing(written, shapes)
+    lacking = lacking or export_shapes.missing(written, shapes) or export_backdrop.missing(written, backdrop)
     if lacking:
         raise ExportError(f"Blender's glTF exporter did not write {lacking}; nothing was saved")
     lacking = gltf.missing_lights(written, {lamp.name: PUNCTUAL.get(lamp.data.type, "directional") for lamp in lamps})
@@ -483,6 +490,12 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                     "median 0.02 %: docs/gltf_pipeline.md); off keeps it float32, the reference. Not with shape "
                     "keys or texel bakes",
     )
+    include_backdrop: BoolProperty(
+        name="Include HDRI Backdrop", default=False,
+        description="Also carry the light's HDRI (the World's Environment Texture or the Image source), at most "
+                    "1024 x 512 and area-averaged, as a Radiance .hdr in the file, for PRT Bake's viewer to show "
+                    "behind the mesh, turning with the light: about 2 MiB at that size. Needs Include Transfer",
+    )
 
     @classmethod
     def poll(cls, context):
@@ -497,7 +510,7 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         scene = context.scene
         exposure = self.exposure if self.properties.is_property_set("exposure") else scene.prt.exposure
         try:
-            path, lit, notes, looks = self._export(context, exposure)
+            path, lit, notes, looks, backdrop = self._export(context, exposure)
         except (gltf.GltfError, lighting.LightingError) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -512,7 +525,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         names = ", ".join(obj.name for obj, _ in lit)
         self.report({"INFO"}, f"Exported {len(lit)} mesh(es) ({names}) to {path}"
                               + (" with transfer" if self.include_transfer else "") + f"; {looks}"
-                              + ("" if clamped else "; no colour needed clamping"))
+                              + ("" if clamped else "; no colour needed clamping")
+                              + (f"; {backdrop.describe()}" if backdrop is not None else ""))
         if not self.include_transfer:
             self.report({"INFO"}, "Without the transfer a viewer shows these colours as baked and cannot relight "
                                   "them (PRT Bake's browser viewer needs it): export with Include Transfer to relight")
@@ -520,7 +534,7 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
 
     def _export(self, context, exposure):
         """Check, compute, then write: (path written, (object, Color0) per mesh, notes,
-        what viewers show)."""
+        what viewers show, the Backdrop written or None)."""
         path = target_path(self.filepath)
         objects, notes = choose_objects(context, self.use_selection)
         check_objects(objects, self.include_transfer)
@@ -530,6 +544,7 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         options = exporter_options(self.include_transfer, plan.export_materials)
         scene_light = lighting.scene_light(scene, max(o.data.prt.order for o in objects))
         notes += [str(p) for p in (scene_light.problem(),) if p] + plan.notes
+        backdrop = export_backdrop.prepare(scene, self.include_backdrop, self.include_transfer, notes)
         users, shared = one_user_per_mesh(objects)  # a mesh holds one set of colours
         shaped = export_shapes.prepare_all([o for o in users if o not in texel_objects], objects, scene_light,
                                            exposure, plan.light_only)  # COLOR_0 at the basis, and each key's
@@ -577,12 +592,12 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                 options.update(exporter_animation(export_shapes.ANIMATION_OPTIONS))  # the keys' weights, alone
                 export_shapes.temporary_without_actions(list(objects) + written_lamps, undo)
             gltf.write_atomically(path, lambda tmp: write_glb(tmp, options, plan.looks, texels, exports,
-                                                              self.include_transfer),
+                                                              self.include_transfer, backdrop),
                                   lambda tmp: check_written(tmp, objects, self.include_transfer, written_lamps, plan,
-                                                            texels, exports, self.use_draco))
+                                                            texels, exports, self.use_draco, backdrop))
         notes += [f"{name}: baked at texels, exported as its light texture (the radiance) through its lightmap UV "
                   "map" for name in (t.name for t in texels)]
-        return path, lit, notes + [str(p) for p in shared], export_looks.looks_note(plan)
+        return path, lit, notes + [str(p) for p in shared], export_looks.looks_note(plan), backdrop
 
 
 def menu_export(self, context):

@@ -16,6 +16,8 @@
 * ``ExportedLamp``, ``punctual_intensity(lamp)``, ``gltf_spot_blend(size, blend)``: the
   Point, Spot and Area lamps the colours hold, as ``extras.prt.lamps`` lists them, and
   what their KHR_lights_punctual lights need to mean what Cycles does (docs/lamps_gltf.md).
+* ``backdrop_block(...)``, ``BACKDROP_NOTE``: ``extras.prt.backdrop``, the HDRI the light was
+  read from as a Radiance RGBE file in a buffer view (``prt.rgbe``), for a viewer's backdrop.
 * ``target_path(path)``, ``write_atomically(path, write, check)``: a .glb is written to a
   temporary file beside the target, checked, then renamed over it, so a failure never
   leaves a half-written file or touches an existing one.
@@ -40,7 +42,8 @@ from .lamps import Lamp
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "EXTRAS_KEY", "GltfError", "Color0", "ExportedLight", "ExportedLamp",
            "punctual_intensity", "gltf_spot_blend", "color_0",
-           "clamp_report", "extras", "read_glb_json", "missing_from_export", "missing_lights", "Looks", "UNLIT",
+           "clamp_report", "extras", "backdrop_block", "BACKDROP_NOTE",
+           "read_glb_json", "missing_from_export", "missing_lights", "Looks", "UNLIT",
            "show_unlit", "lights_optional", "rewrite_glb_json", "write_glb", "glb_chunks", "unlit_problem",
            "target_path", "write_atomically"]
 
@@ -56,7 +59,8 @@ CHANGES = ("version 3: target says where the transfer is: 'vertices' (the attrib
            "KHR_lights_punctual point and spot lights (node), Area lamps have no glTF type; shapes (null for a mesh "
            "baked at one shape) holds a mesh baked at every shape key: its baked shapes' attributes and how to "
            "blend them by the morph targets' weights (a reader that ignores it relights the basis, which the base "
-           "COLOR_0 and the plain attributes are). "
+           "COLOR_0 and the plain attributes are); backdrop (null unless exported with Include HDRI Backdrop) "
+           "names the buffer view holding the HDRI as a Radiance RGBE file, for a viewer to show behind the mesh. "
            "version 2: light.local, light.world and light.environment hold the environment without its bright "
            "lights (suns taken out of the HDRI) and Sun lamps; each of those is an entry of lights and a "
            "KHR_lights_punctual directional light. A version 1 reader, which knows only light.*, shows the "
@@ -104,6 +108,29 @@ LIGHT_ABOUT = (
     "Rotation: [0, 0, t] turns the lookup by t about Blender's Z, so the environment's features move by -t); "
     "local = M(object_rotation^T) world, in this node's frame (object_rotation: the node's world rotation in "
     "Blender's axes, rows; a mirrored node's is minus its orthogonal part); strength: the PRT strength")
+
+
+BACKDROP_NOTE = (
+    "bufferView holds a Radiance RGBE file (mimeType image/vnd.radiance: the bytes of a .hdr, flat scanlines, "
+    "the top row first), width x height pixels of the HDRI the light was read from, equirectangular in Blender's "
+    "mapping (a direction (x, y, z) of Blender's axes at u = 0.5 - atan2(y, x) / (2 pi), v = 0.5 + asin(z) / pi; "
+    "in glTF axes three.js's own equirect mapping), area-averaged from the original; its values linear radiance "
+    "in the units of light.* (the World's and PRT strengths included; no ringing window, no exposure: times gain "
+    "to match the relit radiance), a pixel (R, G, B, E) m 2^(E - 136), E = 0 black. A world direction w "
+    "(Blender's axes) shows the pixel at d = mapping_rotation R w, R = Rz(c) Ry(b) Rx(a) for rotation [a, b, c] "
+    "(light.rotation_euler_xyz: a turn of the light turns it alike); mapping_rotation (rows) is the World "
+    "Mapping's, already in light.environment")
+
+
+def backdrop_block(buffer_view: int, width: int, height: int, rotation: Iterable[float],
+                   mapping_rotation: npt.ArrayLike) -> dict:
+    """The node's ``extras.prt.backdrop`` (JSON-ready): the HDRI as Radiance RGBE in
+    buffer view ``buffer_view`` (``prt.rgbe.encode``), ``width`` x ``height``, shown
+    turned by the light's Euler ``rotation`` and the World Mapping's ``mapping_rotation``
+    (3x3); the fields' meaning is ``BACKDROP_NOTE``."""
+    return {"bufferView": int(buffer_view), "mimeType": "image/vnd.radiance", "width": int(width),
+            "height": int(height), "rotation": [float(a) for a in rotation],
+            "mapping_rotation": _rows(mapping_rotation), "note": BACKDROP_NOTE}
 
 
 def _packing(names: Sequence[str], channels: int, texels: bool) -> str:
@@ -306,6 +333,7 @@ def extras(*, order: int, channels: int, attributes: Sequence[str], light_world:
         "bounce_attributes": list(bounce_attributes),
         "lamp_bounce_attribute": lamp_bounce_attribute,
         "shapes": shapes,
+        "backdrop": None,  # the export's Include HDRI Backdrop sets it after Blender's exporter: backdrop_block
         "exposure": float(exposure),
         "gain": float(2.0 ** exposure),
         "radiance": "radiance[c] = gain * sum_j T_j[c] * light.local[j][c] (grey transfer: T_j[c] = T_j), "

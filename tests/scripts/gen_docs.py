@@ -384,6 +384,11 @@ FIELDS = {
     "shapes.blend": ("string", "The text below.", 3),
     "shapes.color_0": ("string", "The text below.", 3),
     "shapes.positions": ("string", "The text below.", 3),
+    "backdrop": ("object or null", "The HDRI the light was read from, for a viewer's backdrop (*Include HDRI "
+                 "Backdrop*; null without): `bufferView` (a Radiance RGBE .hdr file, flat scanlines), `mimeType` "
+                 "`image/vnd.radiance`, `width`, `height`, `rotation` (the light's Euler, radians: it turns with "
+                 "the light), `mapping_rotation` (the World Mapping's, rows) and `note` (`prt.gltf.BACKDROP_NOTE`: "
+                 "how to read and turn it).", 3),
     "exposure": ("number", "Stops; in none of the light rows.", 1),
     "gain": ("number", "2^exposure: multiplies the radiance.", 1),
     "radiance": ("string", "The relight formula (the text below).", 1),
