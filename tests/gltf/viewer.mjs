@@ -19,7 +19,7 @@
 // window.prtViewer.load; then, per angle, setRotation, every PRT mesh's vertexColors (a
 // texel bake's lightmap too),
 // the lights (info().lights) and a screenshot if asked; "screenshot" is taken last.
-// out.json per load: the summary or the error, the page's message, info(), each mesh's
+// out.json per load: the summary or the error, the page's message and status line, info(), each mesh's
 // positions and colours per angle, and any page errors. Each bench turns the
 // environment N times and reports the relight's milliseconds (performance.now() in the
 // page) with the WebAssembly kernel and with the JavaScript loop, in the same page; a
@@ -123,6 +123,7 @@ async function runLoad(load, i) {
   }
   if (result.summary && load.ui) result.ui = await driveControls(page);
   result.message = await page.evaluate(() => window.prtViewer.message());
+  result.status = await page.$eval("#status", (el) => el.textContent);
   if (result.summary) {
     result.opened = await page.evaluate(() => window.prtViewer.info()); // as the file opened, before anything is set
     if (load.backdrop) await page.evaluate((m) => window.prtViewer.setBackdrop(m), load.backdrop);

@@ -13,13 +13,17 @@
 // (prt/sh.py window(order, "hanning"): (1 + cos(pi l / order)) / 2), with, where the
 // windowed sky still dips below zero (a low-order lobe that no window of the high bands
 // removes), every band above 0 scaled by one more factor just enough to lift its minimum
-// to zero.
+// to zero. Or, where the export carried it (Include HDRI Backdrop: extras.prt.backdrop, a
+// Radiance .hdr in a buffer view), the HDRI itself: decoded by three.js's HDRLoader and
+// shown as the scene's equirect background, turned as the light turns and, being linear
+// light, tone-mapped with the mesh (the renderer's 2^exposure), so it matches the mesh.
 import * as THREE from "three";
+import { HDRLoader } from "three/addons/loaders/HDRLoader.js";
 import * as sh from "./sh.js";
 
 export const EXPOSURE_RULE = { percentile: 99, at: 0.9 };
 export const EXPOSURE_RULE_TEXT = "the brightest 1 % of the relit vertices at 0.9";
-export const BACKDROPS = ["neutral", "sky", "sky-unwindowed"];
+export const BACKDROPS = ["neutral", "sky", "sky-unwindowed", "hdri"];
 
 /** numpy's percentile (linear interpolation) of ``values`` at ``p`` (0 to 100). */
 export function percentile(values, p) {
@@ -113,4 +117,39 @@ export function neutralBackdrop() {
   mesh.renderOrder = -2;
   mesh.name = "PRT backdrop";
   return mesh;
+}
+
+/** The first node's extras.prt.backdrop of a glTF (its parser) and its buffer view's
+ *  bytes: {block, buffer}, or null when the file carries none. */
+export async function backdropView(parser) {
+  for (const node of parser.json.nodes || []) {
+    const block = node.extras && node.extras.prt && node.extras.prt.format === "prt-bake" && node.extras.prt.backdrop;
+    if (block && Number.isInteger(block.bufferView)) return { block, buffer: await parser.getDependency("bufferView", block.bufferView) };
+  }
+  return null;
+}
+
+/** The HDRI backdrop: the .hdr bytes decoded by three.js's own HDRLoader, an equirect
+ *  texture (linear, half float, the file's top row up). */
+export function hdriTexture(buffer) {
+  const data = new HDRLoader().parse(buffer);
+  const texture = new THREE.DataTexture(data.data, data.width, data.height, THREE.RGBAFormat, data.type);
+  Object.assign(texture, { mapping: THREE.EquirectangularReflectionMapping, colorSpace: THREE.LinearSRGBColorSpace,
+    minFilter: THREE.LinearFilter, magFilter: THREE.LinearFilter, generateMipmaps: false, flipY: true, needsUpdate: true });
+  texture.name = "PRT backdrop";
+  return texture;
+}
+
+// Blender (x, y, z) -> glTF (x, z, -y), as a matrix acting on Blender column vectors.
+const C = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
+
+/** scene.backgroundRotation for the light turned by ``R`` (Blender's axes, the relight's
+ *  own Euler) through the World Mapping's ``mapping`` (rows): a world direction w shows
+ *  the backdrop at mapping R w (Blender's axes; prt.gltf.BACKDROP_NOTE), which in glTF
+ *  axes is three.js's equirect lookup. three.js samples at transpose(Euler's matrix) w. */
+export function backdropRotation(R, mapping) {
+  const M = sh.multiply(C, sh.multiply(sh.multiply(mapping, R), sh.transpose(C))); // the lookup, glTF axes
+  const T = sh.transpose(M);
+  const m = new THREE.Matrix4().set(...T[0], 0, ...T[1], 0, ...T[2], 0, 0, 0, 0, 1);
+  return new THREE.Euler().setFromRotationMatrix(m, "XYZ");
 }

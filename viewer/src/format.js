@@ -48,6 +48,7 @@ export function readPrt(extras, name) {
   const bounce = prt.version >= 2 && Array.isArray(prt.bounce_attributes) ? prt.bounce_attributes : [];
   if (bounce.length && bounce.length !== n2) fail(`bounce_attributes must name ${n2} attributes or none`);
   const shapes = prt.version >= 3 && prt.shapes && !texels ? readShapes(prt.shapes, n2, fail) : null;
+  const backdrop = prt.backdrop ? readBackdrop(prt.backdrop, fail) : null;
   return {
     version: prt.version, order, n2, channels: prt.channels, target: texels ? "texels" : "vertices",
     texels: texels ? prt.texels : null,
@@ -70,6 +71,7 @@ export function readPrt(extras, name) {
     normal: prt.normal_attribute ? String(prt.normal_attribute).toLowerCase() : "",
     lampBounce: prt.lamp_bounce_attribute ? String(prt.lamp_bounce_attribute).toLowerCase() : "",
     shapes,
+    backdrop,
     exposure: Number.isFinite(prt.exposure) ? prt.exposure : 0,
     exposureGiven: Number.isFinite(prt.exposure), // the page chooses one where the file says none
     source: String(light.source || ""),
@@ -119,6 +121,21 @@ function readShapes(block, n2, fail) {
       };
     }),
   };
+}
+
+const isMatrix = (rows) => isRows(rows, 3) && rows.length === 3;
+
+/** The HDRI backdrop (extras.prt.backdrop): its buffer view, size, the light's Euler and
+ *  the World Mapping's rotation (identity where the file gives none). */
+function readBackdrop(block, fail) {
+  if (typeof block !== "object" || !Number.isInteger(block.bufferView)) fail("extras.prt.backdrop names no buffer view");
+  if (block.mimeType !== "image/vnd.radiance") fail(`extras.prt.backdrop is ${block.mimeType}, not a Radiance .hdr`);
+  if (!Number.isInteger(block.width) || !Number.isInteger(block.height)) fail("extras.prt.backdrop has no size");
+  const rotation = block.rotation;
+  if (!Array.isArray(rotation) || rotation.length !== 3 || !rotation.every(Number.isFinite)) fail("backdrop.rotation is not 3 angles");
+  if (block.mapping_rotation && !isMatrix(block.mapping_rotation)) fail("backdrop.mapping_rotation is not 3 rows of 3");
+  return { bufferView: block.bufferView, width: block.width, height: block.height, rotation: rotation.map(Number),
+    mapping: block.mapping_rotation || [[1, 0, 0], [0, 1, 0], [0, 0, 1]] };
 }
 
 /** (V * 3) Float32Array of a VEC3 attribute (a baked normal or edge). */

@@ -24,6 +24,8 @@ function showState() {
   $("exposure-note").textContent = !choice ? ""
     : info.exposure === choice.stops ? choice.why
       : `Exposure ${info.exposure.toFixed(2)}: set here (the file opened at ${choice.stops.toFixed(2)}: ${choice.why})`;
+  const hdri = info.backdrop.hdri; // the file's own HDRI, where the export carried it
+  $("backdrop").querySelector('option[value="hdri"]').hidden = !hdri;
   $("backdrop").value = info.backdrop.mode;
   $("backdrop").disabled = !info.backdrop.window; // no SH sky without PRT data
   const prt = info.meshes.filter((m) => m.prt);
@@ -33,6 +35,7 @@ function showState() {
       + `${info.lights.length} light(s); relight ${info.relightMs.toFixed(1)} ms (${info.kernel})`
       + (info.morphs.some((m) => m.shapes) ? `, of which shapes ${info.shapeMs.toFixed(1)} ms` : "")
     : `${info.meshes.length} mesh(es), none with PRT data`;
+  if (info.backdrop.shown === "hdri") $("status").textContent += `. Backdrop: the file's HDRI, ${hdri.width} x ${hdri.height}`;
 }
 
 /** A slider per morph target of every node with any (its weight; a mesh baked at every

@@ -6,7 +6,8 @@
 // as Blender adds them; the Point and Spot lamps (extras.prt.lamps) likewise as three.js
 // point and spot lights with shadow maps (lamps.js), their bounced light added to the
 // vertices' radiance. Behind it a neutral grey by default, or the SH environment itself,
-// reconstructed per pixel, Hanning-windowed or as the transfer sees it (firstlook.js); the
+// reconstructed per pixel, Hanning-windowed or as the transfer sees it, or the HDRI the
+// file carries (extras.prt.backdrop: the page opens on it) turned with the light (firstlook.js); the
 // exposure the file opens at is its own unless the relit colours would clip (firstlook.js).
 // The loader reads meshopt (EXT_meshopt_compression, KHR_mesh_quantization) and Draco
 // (KHR_draco_mesh_compression) files, with three.js's own decoders, served by serve.mjs.
@@ -26,7 +27,7 @@ import { Relighter } from "./relight.js";
 import { TexelRelight, texelViews } from "./texels.js";
 import { DRAWN, lampBounce, lampInfo, makeLamp } from "./lamps.js";
 import { ShapeBlend } from "./shapes.js";
-import { BACKDROPS, chooseExposure, neutralBackdrop, skyWindow } from "./firstlook.js";
+import { BACKDROPS, backdropRotation, backdropView, chooseExposure, hdriTexture, neutralBackdrop, skyWindow } from "./firstlook.js";
 
 // Draco's decoder (three.js's copy, from this page's own node_modules: never a CDN).
 const DRACO_PATH = new URL("../node_modules/three/examples/jsm/libs/draco/", import.meta.url).href;
@@ -214,6 +215,9 @@ export class PrtViewer {
     const views = await texelViews(gltf.parser).catch((err) => {
       throw new LoadError(`A texel bake's layers could not be read (${err.message || err}); export it again`);
     });
+    const backdrop = await backdropView(gltf.parser).catch((err) => {
+      throw new LoadError(`The file's HDRI backdrop could not be read (${err.message || err}); export it again`);
+    });
     if (ticket !== this.loads) throw new SupersededError("another file was opened while this one loaded");
     this.clear();
     this.texelViews = views;
@@ -247,15 +251,19 @@ export class PrtViewer {
       const ours = this.record.lights.length || this.record.lamps.length;
       root.traverse((o) => { if (o.isLight && ours) o.visible = false; }); // ours replace them
       this.addSky();
+      this.addHdri(backdrop, problems);
       this.addLights();
       this.addLamps();
     }
+    if (this.hdri) this.backdropMode = "hdri"; // the file's HDRI, where it carries one
+    else if (this.backdropMode === "hdri") this.backdropMode = "neutral";
     this.frame(root);
     this.startAnimations(gltf.animations || []);
     this.update();
     this.exposureChoice = this.record ? this.chooseExposure() : null;
     if (this.exposureChoice) this.setExposure(this.exposureChoice.stops);
     this.showBackdrop();
+    this.render();
     const unshown = this.info().unshown;
     if (unshown.length) {
       problems.push(`Area lamp(s) ${unshown.join(", ")}: their light is in the file's COLOR_0, but this page relights `
@@ -352,20 +360,36 @@ export class PrtViewer {
     this.skyWindow = skyWindow(this.record.environment.slice(0, order * order), order);
   }
 
+  /** The file's HDRI backdrop (extras.prt.backdrop), decoded: this.hdri {texture, width,
+   *  height, mapping}; a backdrop that cannot be decoded is a problem, not a failed load. */
+  addHdri(view, problems) {
+    if (!view || !this.record.backdrop) return;
+    try {
+      const texture = hdriTexture(view.buffer);
+      this.hdri = { texture, width: texture.image.width, height: texture.image.height, mapping: this.record.backdrop.mapping };
+    } catch (err) {
+      problems.push(`The file's HDRI backdrop could not be decoded (${err.message || err}): shown without it`);
+    }
+  }
+
   /** What the page shows behind the file: "neutral" (a soft grey gradient, the default),
-   *  "sky" (the SH environment, Hanning-windowed against ringing) or "sky-unwindowed" (as
-   *  the transfer sees it). A file without PRT data has no sky: neutral. */
+   *  "sky" (the SH environment, Hanning-windowed against ringing), "sky-unwindowed" (as
+   *  the transfer sees it) or "hdri" (the HDRI the file carries, where it does: the page
+   *  opens on it). A file without PRT data has no sky: neutral. */
   setBackdrop(mode) {
     if (!BACKDROPS.includes(mode)) throw new RangeError(`backdrop must be one of ${BACKDROPS.join(", ")}, not ${mode}`);
+    if (mode === "hdri" && !this.hdri) throw new RangeError("this file carries no HDRI backdrop (export it with Include HDRI Backdrop)");
     this.backdropMode = mode;
     this.showBackdrop();
     this.update();
   }
 
   showBackdrop() {
-    const sky = this.backdropMode !== "neutral" && Boolean(this.sky);
+    const hdri = this.backdropMode === "hdri" && Boolean(this.hdri);
+    const sky = !hdri && this.backdropMode !== "neutral" && Boolean(this.sky);
     if (this.sky) this.sky.visible = sky;
-    this.neutral.visible = !sky;
+    this.neutral.visible = !sky && !hdri;
+    this.scene.background = hdri ? this.hdri.texture : null;
   }
 
   /** Every vertex mesh's relit linear colours as the page draws them, the bright lights'
@@ -487,7 +511,9 @@ export class PrtViewer {
     this.playing = false;
     if (this.mixer) this.mixer.stopAllAction();
     this.mixer = null;
-    this.root = this.sky = null;
+    if (this.hdri) this.hdri.texture.dispose();
+    this.scene.background = null;
+    this.root = this.sky = this.hdri = null;
     this.skyWindow = this.exposureChoice = null;
     this.neutral.visible = true;
     this.meshes = [];
@@ -562,6 +588,7 @@ export class PrtViewer {
           v.set(...world[j].map((x) => w * x));
         });
       }
+      if (this.hdri) this.scene.backgroundRotation.copy(backdropRotation(R, this.hdri.mapping)); // turns as the light
       this.lights.forEach(({ three, distance }, i) => {
         const g = sh.blenderToGltf(directions[i]);
         three.position.copy(three.target.position).add(new THREE.Vector3(...g).multiplyScalar(distance));
@@ -748,7 +775,12 @@ export class PrtViewer {
       kernel: this.meshes.some((m) => m.prt && m.prt.relighter && m.prt.relighter.simd) ? "wasm-simd" : "javascript",
       version: this.record ? this.record.version : null,
       exposureChoice: this.exposureChoice, // how the file opened: {stops, source, file, top, clipped, why}
-      backdrop: { mode: this.backdropMode, shown: this.sky && this.sky.visible ? this.backdropMode : "neutral", window: this.skyWindow },
+      backdrop: {
+        mode: this.backdropMode, window: this.skyWindow,
+        shown: this.scene.background ? "hdri" : this.sky && this.sky.visible ? this.backdropMode : "neutral",
+        hdri: this.hdri ? { width: this.hdri.width, height: this.hdri.height } : null, // what the file carries
+        rotation: this.scene.background ? this.scene.backgroundRotation.toArray().slice(0, 3) : null,
+      },
       // direction: toward the light, Blender's world axes, for the current rotation
       lights: this.lights.map(({ light }, i) => ({
         node: light.node, source: light.source, turns: light.turns, irradiance: light.irradiance,
