@@ -540,8 +540,11 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
         check_objects(objects, self.include_transfer)
         scene = context.scene
         texel_objects = [o for o in objects if o.data.prt.target == "TEXELS"]
+        no_draco = [o.name for o in objects if o in texel_objects or export_shapes.exports_shapes(o)]
+        draco = draco_options(no_draco) if self.use_draco else {}  # refused before any work
         plan = export_looks.plan([o for o in objects if o not in texel_objects], scene.prt.color_output)
         options = exporter_options(self.include_transfer, plan.export_materials)
+        options.update(draco)
         scene_light = lighting.scene_light(scene, max(o.data.prt.order for o in objects))
         notes += [str(p) for p in (scene_light.problem(),) if p] + plan.notes
         backdrop = export_backdrop.prepare(scene, self.include_backdrop, self.include_transfer, notes)
@@ -550,8 +553,6 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                                            exposure, plan.light_only)  # COLOR_0 at the basis, and each key's
         if shaped and not self.include_transfer:
             options["export_attributes"] = True  # for the vertex map; every custom attribute is taken off after
-        if self.use_draco:
-            options.update(draco_options([o.name for o in texel_objects] + list(shaped)))
         notes += export_shapes.clamp_notes(shaped.values())
         lit = [(obj, shaped[obj.name].base if obj.name in shaped else
                 object_color_0(obj, scene_light, exposure, plan.light_only[obj.data.name]))

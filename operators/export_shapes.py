@@ -108,14 +108,21 @@ def _sample(recorded: list) -> tuple:
     return int(recorded[0]), float(recorded[1])
 
 
+def exports_shapes(obj) -> bool:
+    """Whether ``obj``'s mesh, baked at every shape key, exports its shapes (morph
+    colours, and their transfer): not a texel bake, nor one baked at a single shape."""
+    mesh = obj.data
+    return shape_keys.read_record(mesh.prt) is not None and mesh.prt.target != "TEXELS" and mesh.shape_keys is not None
+
+
 def prepare(obj, light, exposure: float, light_only: bool) -> ShapeExport | None:
     """``obj``'s ShapeExport under ``light`` (a SceneLight) and ``exposure``, or None when
     its bake holds one shape. Call inside ``live.paused()``: posing the keys updates the
     view layer."""
+    if not exports_shapes(obj):
+        return None
     mesh = obj.data
     baked = shape_keys.read_record(mesh.prt)
-    if baked is None or mesh.prt.target == "TEXELS" or mesh.shape_keys is None:
-        return None
     if len(mesh.vertices) >= _MAX_VERTICES:
         raise gltf.GltfError(f"{obj.name}: {len(mesh.vertices):,} vertices; a mesh baked at every shape key "
                              f"exports up to {_MAX_VERTICES - 1:,}")

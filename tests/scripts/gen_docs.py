@@ -72,6 +72,8 @@ def _limits(p: Any) -> str:
 def _default(p: Any) -> str:
     if p.type == "POINTER" or p.type == "COLLECTION":
         return ""
+    if p.type == "ENUM" and not p.enum_items_static:
+        return ""  # items made at run time (Blender's HDRIs): its default is whichever comes first
     if p.type == "ENUM":
         return ", ".join(sorted(p.default_flag)) if p.is_enum_flag else p.default
     if getattr(p, "is_array", False) or getattr(p, "array_length", 0) > 0:
