@@ -65,12 +65,10 @@ def prepare(scene, include_backdrop: bool, include_transfer: bool, notes: list):
 def add_to(document: dict, binary: bytearray, backdrop: Backdrop) -> None:
     """The backdrop's .hdr appended to ``binary`` (buffer 0) as a buffer view, named by
     every PRT node's ``extras.prt.backdrop``. In place."""
-    view = gltf_texels._append_view(document, binary, backdrop.hdr)
+    view = gltf_texels.append_view(document, binary, backdrop.hdr)
     block = gltf.backdrop_block(view, backdrop.width, backdrop.height, backdrop.rotation, backdrop.mapping)
-    for node in document.get("nodes", []):
-        prt = node.get("extras", {}).get(gltf.EXTRAS_KEY)
-        if isinstance(prt, dict) and prt.get("format") == gltf.FORMAT:
-            prt["backdrop"] = block
+    for _, prt in _prt_extras(document):
+        prt["backdrop"] = block
 
 
 def missing(document: dict, backdrop: Backdrop | None) -> str:
@@ -78,12 +76,15 @@ def missing(document: dict, backdrop: Backdrop | None) -> str:
     if backdrop is None:
         return ""
     views = document.get("bufferViews", [])
-    for node in document.get("nodes", []):
-        prt = node.get("extras", {}).get(gltf.EXTRAS_KEY)
-        if isinstance(prt, dict) and prt.get("format") == gltf.FORMAT:
-            block = prt.get("backdrop") or {}
-            index = block.get("bufferView", -1)
-            if not 0 <= index < len(views) or views[index].get("byteLength") != len(backdrop.hdr):
-                return f"the backdrop of {node.get('name')}"
+    for node, prt in _prt_extras(document):
+        index = (prt.get("backdrop") or {}).get("bufferView", -1)
+        if not 0 <= index < len(views) or views[index].get("byteLength") != len(backdrop.hdr):
+            return f"the backdrop of {node.get('name')}"
     return ""
+
+
+def _prt_extras(document: dict) -> list:
+    """(node, its ``extras.prt``) of every node carrying PRT Bake's block."""
+    found = [(n, n.get("extras", {}).get(gltf.EXTRAS_KEY)) for n in document.get("nodes", [])]
+    return [(n, prt) for n, prt in found if isinstance(prt, dict) and prt.get("format") == gltf.FORMAT]
 

@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from . import gltf
 
-__all__ = ["srgb8", "png", "layers", "add_texel_bake", "rewrite_glb", "LAYOUT"]
+__all__ = ["srgb8", "png", "layers", "add_texel_bake", "append_view", "rewrite_glb", "LAYOUT"]
 
 LAYOUT = ("layer k of a bufferView holds, for every pixel of the resolution x resolution lightmap (rows bottom "
           "first: address it with (u, 1 - v) of the glTF TEXCOORD), the 4 values 4k .. 4k+3 as float16 RGBA, "
@@ -76,7 +76,7 @@ def layers(values: npt.ArrayLike, pixel_rows: npt.ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(per_pixel.reshape(-1, count, 4).transpose(1, 0, 2))
 
 
-def _append_view(document: dict, binary: bytearray, data: bytes) -> int:
+def append_view(document: dict, binary: bytearray, data: bytes) -> int:
     """A bufferView of buffer 0 over ``data``, appended 4-byte aligned; its index."""
     binary.extend(b"\x00" * (-len(binary) % 4))
     views = document.setdefault("bufferViews", [])
@@ -102,7 +102,7 @@ def add_texel_bake(document: dict, binary: bytearray, node_name: str, light_png:
     primitives = document["meshes"][node["mesh"]].get("primitives", [])
     if any(f"TEXCOORD_{texcoord}" not in p.get("attributes", {}) for p in primitives):
         raise gltf.GltfError(f"{node_name}: the exporter wrote no TEXCOORD_{texcoord} for its lightmap")
-    image_view = _append_view(document, binary, light_png)
+    image_view = append_view(document, binary, light_png)
     document.setdefault("images", []).append({"bufferView": image_view, "mimeType": "image/png",
                                               "name": f"{node_name} PRT light"})
     document.setdefault("samplers", []).append({"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR,
@@ -124,7 +124,7 @@ def add_texel_bake(document: dict, binary: bytearray, node_name: str, light_png:
                    "layout": LAYOUT}
     for name, stack in arrays.items():
         stack = np.ascontiguousarray(stack, dtype="<f2")
-        block[name] = {"bufferView": _append_view(document, binary, stack.tobytes()), "layers": int(stack.shape[0])}
+        block[name] = {"bufferView": append_view(document, binary, stack.tobytes()), "layers": int(stack.shape[0])}
     return block
 
 

@@ -52,11 +52,11 @@ def downsized(pixels: npt.ArrayLike, max_width: int = MAX_WIDTH, max_height: int
     and columns by their u range, so each output pixel is again the solid-angle mean of
     what it covers. NaN/Inf and negative values count as 0."""
     small = envmap.reduce_equirect(pixels, max_height)
+    clean = np.nan_to_num(np.clip(small, 0.0, None), nan=0.0, posinf=0.0).astype(np.float32)
     height, width = small.shape[:2]
     if height <= max_height and width <= max_width:
-        return np.nan_to_num(np.clip(small, 0.0, None), nan=0.0, posinf=0.0).astype(np.float32)
+        return clean
     out_h, out_w = min(height, max_height), min(width, max_width)
-    clean = np.nan_to_num(np.clip(small, 0.0, None), nan=0.0, posinf=0.0).astype(np.float32)
     z = lambda n: -np.cos(np.pi * np.arange(n + 1) / n)  # noqa: E731 (row edges, bottom first)
     rows, cols = _overlaps(z(out_h), z(height)), _overlaps(np.linspace(0, 1, out_w + 1), np.linspace(0, 1, width + 1))
     return np.einsum("wj,rjc->rwc", cols, np.tensordot(rows, clean, axes=(1, 0))).astype(np.float32)
