@@ -1,7 +1,10 @@
 # PRT Bake: set-up, build, demo, tests. Every target installs what it needs.
 #   make demo    headless bake of Suzanne under forest.exr -> out/demo.{blend,glb,png}
-#   make test    build the extension, run all tests (Blender 5.0 as a module)
-#   make test-4.2  the Blender-side tests again under Blender 4.2 LTS
+#   make test    build the extension, run all tests (the newest Blender, 5.3, as a module)
+#   make test-4.5  the Blender-side tests again under Blender 4.5 LTS (the manifest's minimum)
+#   make test-5.0 / test-5.1 / test-5.2  the smoke tier (install the release, bake, relight, export, view)
+#   make test-4.2  Blender 4.2 (older than the minimum) refuses the release with its own message
+#   make test-slow  the Cycles comparisons' slow tier, on the newest Blender
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder (every platform's wheels)
 #   make release dist/release/prt_bake-<version>-<platform>.zip, one per platform, validated, with SHA256SUMS
 #   make node    the Node.js packages: the tests' glTF readers and browser driver (tests/gltf), the viewer's three.js (viewer)
@@ -9,23 +12,28 @@
 #   make viewer-figure  docs/viewer.png: the demo's Suzanne in the browser viewer beside Blender's render
 #   make figure7 docs/figure7.png: the seed's Figure 7 (three PRT bakes of Suzanne and Cycles)
 #   make accuracy  docs/accuracy.{csv,png,md}: error against time (renders missing Cycles references first)
-#   make bench   benchmarks (tests/bench: SH core, bake, live relight, modifiers, the viewer in Chromium), printed and written to tests/bench/results
+#   make bench   benchmarks on the newest Blender (tests/bench: SH core, bake, live relight, modifiers, the viewer in Chromium), printed and written to tests/bench/results
 #   make docs    the manual as a site: out/docs/index.html (Sphinx; every warning, a broken link among them, fails)
-#   make lint    ruff (pyproject.toml), mypy on the typed core prt/, and the one embreex pin
+#   make lint    ruff (pyproject.toml), mypy on the typed core prt/, and the pins (embreex, bpy, numpy)
 
-# bpy wheels exist for CPython 3.11 only
-PYTHON ?= $(shell command -v python3.11 || command -v python3)
+# The Blenders tested, each as a module (bpy) in a venv of its own, set up from
+# tests/requirements-<minor>.txt by tests/scripts/venv.sh (which finds the CPython its first
+# line names: 3.11 for 4.2-5.0, 3.13 for 5.1-5.3). Adding the next Blender:
+# docs/development.md, "Blender versions".
+NEWEST := 5.3
+MINIMUM := 4.5
+SMOKE := 5.0 5.1 5.2
 VENV ?= .venv
-VENV42 ?= .venv42
 PY := $(VENV)/bin/python
-PY42 := $(VENV42)/bin/python
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 ZIP := dist/prt_bake-$(VERSION).zip
 # One pin: the manifest's wheels name the embreex version; the requirements files are
 # checked against it (tests/scripts/check_pins.py, in make lint).
 EMBREEX := embreex==$(shell sed -n 's|.*wheels/embreex-\([^-]*\)-.*|\1|p' blender_manifest.toml | head -n 1)
-# pip platform tags of the manifest's wheels (linux-x64, macos-arm64, macos-x64, windows-x64)
+# pip platform tags of the manifest's wheels (linux-x64, macos-arm64, macos-x64, windows-x64),
+# each for the two CPythons Blender bundles (3.11: 4.5-5.0; 3.13: 5.1-5.3)
 WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_13_0_arm64 macosx_13_0_x86_64 win_amd64
+WHEEL_PYTHONS := 3.11 3.13
 # pytest is rooted in tests/ (tests/pytest.ini): the repository root is the add-on package.
 # Its `pythonpath` is the tests' one import path; scripts run with the same as PYTHONPATH.
 PYTEST := -m pytest -c tests/pytest.ini --rootdir tests -q
@@ -36,20 +44,18 @@ NODE_STAMP := tests/gltf/node_modules/.installed
 VIEWER_STAMP := viewer/node_modules/.installed
 SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt operators panels -name '*.py' -o -name '*.toml' -o -name LICENSE -o -name README.md)
 
-.PHONY: chromium view viewer-figure all demo test test-core test-blender test-4.2 build release wheels bench clean venv node figure7 accuracy lint docs
+.PHONY: chromium view viewer-figure all demo test test-core test-blender test-slow test-4.2 test-$(MINIMUM) $(addprefix test-,$(SMOKE)) build release wheels bench clean venv node figure7 accuracy lint docs
 all: test
 
-$(VENV)/.installed: tests/requirements-5.0.txt
-	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "Blender 4.2-5.0 as a module (bpy) needs Python 3.11; set PYTHON=/path/to/python3.11")'
-	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -q --disable-pip-version-check -r tests/requirements-5.0.txt
-	touch $@
+# venv_dir and the test-<minor> rules name prerequisites from the target.
+.SECONDEXPANSION:
 
-$(VENV42)/.installed: tests/requirements-4.2.txt
-	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "bpy 4.2 needs Python 3.11; set PYTHON=/path/to/python3.11")'
-	test -x $(VENV42)/bin/python || $(PYTHON) -m venv $(VENV42)
-	$(VENV42)/bin/pip install -q --disable-pip-version-check -r tests/requirements-4.2.txt
-	touch $@
+# .venv is the newest Blender's; .venv<minor without the dot> each other's (.venv45, .venv51, ...).
+venv_dir = $(if $(filter $(NEWEST),$1),$(VENV),.venv$(subst .,,$1))
+$(VENV)/.installed: tests/requirements-$(NEWEST).txt tests/scripts/venv.sh
+	bash tests/scripts/venv.sh $(NEWEST) $(VENV)
+.venv%/.installed: tests/scripts/venv.sh $$(wildcard tests/requirements-*.txt)
+	bash tests/scripts/venv.sh $(shell echo $* | sed 's/^\(.\)/\1./') .venv$*
 
 venv: $(VENV)/.installed
 
@@ -73,10 +79,10 @@ view: $(VIEWER_STAMP)
 
 wheels/.downloaded: blender_manifest.toml | $(VENV)/.installed
 	mkdir -p wheels
-	for p in $(WHEEL_PLATFORMS); do \
+	for py in $(WHEEL_PYTHONS); do for p in $(WHEEL_PLATFORMS); do \
 	  $(VENV)/bin/pip download -q --disable-pip-version-check --only-binary=:all: --no-deps \
-	    --python-version 3.11 --implementation cp --platform $$p -d wheels $(EMBREEX) || exit 1; \
-	done
+	    --python-version $$py --implementation cp --platform $$p -d wheels $(EMBREEX) || exit 1; \
+	done; done
 	$(PY) tests/scripts/check_wheels.py
 	touch $@
 
@@ -101,14 +107,29 @@ demo: $(VENV)/.installed
 test-core: $(VENV)/.installed
 	$(PY) $(PYTEST) tests/core
 
-test-blender: $(VENV)/.installed $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/blender
+# The newest Blender runs everything but the slow tier (`make test-slow`; docs/development.md
+# says what each tier costs).
+TEST_DEPS := $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
+test-blender: $(VENV)/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m "not slow" tests/blender
 
-test: $(VENV)/.installed $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/core tests/blender
+test: $(VENV)/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m "not slow" tests/core tests/blender
 
-test-4.2: $(VENV42)/.installed $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
-	PRT_ZIP=$(abspath $(ZIP)) $(PY42) $(PYTEST) tests/blender
+test-slow: $(VENV)/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m slow tests/blender
+
+# The minimum: the Blender-side tests but the slow tier.
+test-$(MINIMUM): .venv$(subst .,,$(MINIMUM))/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) .venv$(subst .,,$(MINIMUM))/bin/python $(PYTEST) -m "not slow" tests/blender
+
+# Every minor between the minimum and the newest: the smoke tier.
+$(addprefix test-,$(SMOKE)): test-%: .venv$$(subst .,,%)/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) .venv$(subst .,,$*)/bin/python $(PYTEST) -m smoke tests/blender
+
+# Older than the minimum: Blender refuses the zip (tests/blender/test_minimum.py).
+test-4.2: .venv42/.installed $(ZIP)
+	PRT_ZIP=$(abspath $(ZIP)) .venv42/bin/python $(PYTEST) -p no:cacheprovider tests/blender/test_minimum.py
 
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .

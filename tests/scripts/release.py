@@ -1,6 +1,6 @@
 """`make release`: one extension zip per platform with Blender's own builder
-(``--split-platforms``), each carrying only its platform's embreex wheel, each
-validated, with their SHA-256 sums, in dist/release/ (replaced whole, only once every
+(``--split-platforms``), each carrying only its platform's embreex wheels (one per
+CPython Blender bundles: 3.11 for 4.5-5.0, 3.13 for 5.1-5.3), each validated, with their SHA-256 sums, in dist/release/ (replaced whole, only once every
 zip is built and checked).
 
     python tests/scripts/release.py [--output-dir dist/release]
@@ -22,13 +22,20 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 # Blender's platform names, and the wheel tag each one's embreex carries.
 WHEEL_TAGS = {"linux-x64": "manylinux", "macos-arm64": "macosx_13_0_arm64", "macos-x64": "macosx_13_0_x86_64",
               "windows-x64": "win_amd64"}
+# The CPython ABI of each wheel a zip carries, one of each: Blender installs its own.
+PYTHON_TAGS = ("cp311", "cp313")
+
+
+def wheel_pythons(wheels: list[str]) -> list[str]:
+    """The CPython tag (cp311, ...) of each wheel name, in order."""
+    return [pathlib.PurePosixPath(w).name.split("-")[2] for w in wheels]
 
 
 def checked(package: pathlib.Path) -> str:
     """The platform ``package`` is for, after checking that its manifest (the builder's
     ``[build.generated]`` table, which overrides the source's lists) names that one
-    platform and exactly that platform's wheel, that the wheel is inside and no other
-    is; SystemExit with what is wrong otherwise."""
+    platform and exactly that platform's wheels (one per CPython of PYTHON_TAGS), that
+    they are inside and no other is; SystemExit with what is wrong otherwise."""
     with zipfile.ZipFile(package) as z:
         manifest = tomllib.loads(z.read("blender_manifest.toml").decode())
         names = set(z.namelist())
@@ -36,12 +43,13 @@ def checked(package: pathlib.Path) -> str:
     platforms = manifest.get("platforms", [])
     if len(platforms) != 1 or platforms[0] not in WHEEL_TAGS:
         raise SystemExit(f"{package.name}: its manifest names platforms {platforms}, not one of {list(WHEEL_TAGS)}")
-    wheels = [w.removeprefix("./") for w in manifest.get("wheels", [])]
+    wheels = sorted(w.removeprefix("./") for w in manifest.get("wheels", []))
     tag = WHEEL_TAGS[platforms[0]]
     inside = sorted(n for n in names if n.endswith(".whl"))
-    if len(wheels) != 1 or tag not in wheels[0] or inside != wheels:
-        raise SystemExit(f"{package.name}: for {platforms[0]} it should carry one {tag} wheel; its manifest names "
-                         f"{wheels}, it holds {inside}")
+    if (not all(tag in w for w in wheels) or sorted(wheel_pythons(wheels)) != list(PYTHON_TAGS)
+            or inside != wheels):
+        raise SystemExit(f"{package.name}: for {platforms[0]} it should carry one {tag} wheel for each of "
+                         f"{PYTHON_TAGS}; its manifest names {wheels}, it holds {inside}")
     return platforms[0]
 
 
