@@ -358,7 +358,7 @@ class Bake:
 
         for rows, first, last, counts_only in self._schedule(counts, traced):
             if first > 0 or traced.any():
-                later = np.count_nonzero(~(traced > 0)) - (rows.size if first == 0 else 0)
+                later = int(np.count_nonzero(~(traced > 0))) - (rows.size if first == 0 else 0)
                 self._planned = self.rays_traced + rows.size * (last - first) + later * s.rays
             traced[rows] += last - first
             traced_rows = rows[g.valid[a[rows]]]

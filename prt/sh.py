@@ -274,7 +274,7 @@ def _recursion_plan(l: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, _Picks,
     """Coefficients u, v, w and the row picks of Ivanic & Ruedenberg's recursion
     (1996, with the 1998 errata) for band l, as arrays over (m, n) in -l..l."""
     size = 2 * l + 1
-    ms = np.arange(-l, l + 1)
+    ms = range(-l, l + 1)  # Python ints: the factors below are scalar arithmetic
     u = np.zeros((size, size))
     v = np.zeros((size, size))
     w = np.zeros((size, size))

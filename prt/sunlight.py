@@ -159,7 +159,7 @@ class GroupShadows:
         n[start:start + len(moved)] = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
         changed = np.zeros(self.count, dtype=bool)
         changed[start:start + len(moved)] = np.any(self.positions[start:start + len(moved)] != moved, axis=1)
-        moving = changed[self.triangles].any(axis=1)
+        moving = np.asarray(changed[self.triangles].any(axis=1))
         if not split or moving.mean() > 0.5 or self.scene.empty:
             return GroupShadows(p, n, self.triangles, *self._occluders, threads=self.scene.threads)
         frame = (self.scene.center, self.scene.scale)
@@ -167,7 +167,7 @@ class GroupShadows:
         still = self._stills.get(key)
         if still is None:
             everything, triangles = self._everything(self.positions)
-            keep = np.concatenate([~moving, np.ones(len(triangles) - len(moving), dtype=bool)])
+            keep = np.concatenate([~moving, np.ones(len(triangles) - len(moving), dtype=np.bool_)])
             still = raytrace.RayScene(everything, triangles[keep], threads=self.scene.threads, frame=frame)
             for old in list(self._stills)[:-1]:  # keep two: a slider's drag and the last other
                 self._stills.pop(old).close()

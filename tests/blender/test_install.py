@@ -32,12 +32,12 @@ def test_zip_holds_exactly_the_addon_and_its_wheels(tmp_path):
 def test_manifest_promises():
     manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
     assert manifest["id"] == "prt_bake" and manifest["name"] == "PRT Bake"
-    assert manifest["schema_version"] == "1.0.0" and manifest["blender_version_min"] == "4.2.0"
+    assert manifest["schema_version"] == "1.0.0" and manifest["blender_version_min"] == "4.5.0"
     assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
     assert "files" in manifest["permissions"]
-    tags = " ".join(manifest["wheels"])
     for platform in ("manylinux", "macosx_13_0_arm64", "macosx_13_0_x86_64", "win_amd64"):
-        assert platform in tags and "cp311" in tags
+        for python in ("cp311", "cp313"):  # Blender 4.5-5.0 run 3.11, 5.1-5.3 run 3.13
+            assert [w for w in manifest["wheels"] if platform in w and f"-{python}-" in w], (platform, python)
 
 
 def test_installed_extension_exposes_operators_and_settings(addon):

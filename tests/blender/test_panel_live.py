@@ -217,6 +217,7 @@ def test_rgb_transfer_relights_live_per_channel(scene):
 
 
 @pytest.mark.parametrize("baked", [False, True])
+@pytest.mark.smoke
 def test_every_panel_draws(scene, baked):
     obj = _baked_sphere(scene) if baked else scenes.smooth_sphere(segments=8, rings=4)
     bpy.context.view_layer.objects.active = obj

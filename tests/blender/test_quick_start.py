@@ -8,6 +8,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 import quick_start
 from gltf_readers import browser_viewer
 from installed import ROOT
@@ -34,6 +36,7 @@ def test_the_pages_give_the_quick_starts_steps_in_order_in_its_words():
         assert quick_start_steps(page) == words, page.name
 
 
+@pytest.mark.smoke
 def test_the_quick_start_from_the_release_zip_does_what_each_step_says(release, tmp_path):
     """Install, a new scene with Suzanne, a bundled HDRI, the bake shown in the viewport
     and undone, the light turned, the export, the viewer served: each step's claim holds

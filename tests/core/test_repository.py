@@ -146,9 +146,22 @@ def test_embreex_is_pinned_once(tree):
         f"{check_pins.REQUIREMENTS[1]} pins embreex ['4.3.0']; blender_manifest.toml's wheels are {version}"]
 
 
+def test_each_blender_pins_its_own_bpy_and_a_numpy_it_accepts(tree):
+    """bpy 5.3 wants numpy 2 (1.26 has no CPython 3.13 wheel), 4.5 wants 1.26: one pin per Blender."""
+    assert check_pins.mismatches(ROOT) == []
+    newest = tree / "tests/requirements-5.3.txt"
+    newest.write_text(newest.read_text().replace("numpy==2.3.5", "numpy==1.26.4"))
+    lts = tree / "tests/requirements-4.5.txt"
+    lts.write_text(lts.read_text().replace("bpy==4.5.18", "bpy==5.0.1"))
+    assert check_pins.mismatches(tree) == [
+        "tests/requirements-4.5.txt pins bpy ['5.0.1']; it must pin one bpy 4.5.x",
+        "tests/requirements-5.3.txt pins numpy ['1.26.4']; bpy 5.3 requires numpy>=2.2,<3.0"]
+
+
 # Spelled in pieces, so that this file is not a hit itself (nor a grep's).
 OUTSIDE = ("/" + "work/", ".." + "/shared", "shared" + "/models", "PRT_SHARED" + "_MODELS")
-_SKIP = {".venv", ".venv42", "node_modules", ".git", "dist", "out", "wheels", "__pycache__"}
+_SKIP = {".venv", ".venv42", ".venv45", ".venv50", ".venv51", ".venv52", "node_modules", ".git", "dist", "out",
+         "wheels", "__pycache__"}
 
 
 def outside_hits(root: pathlib.Path) -> list:

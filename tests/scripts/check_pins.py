@@ -1,6 +1,12 @@
-"""One pin for embreex: the wheels blender_manifest.toml lists are the source; the
-requirements files the tests install from must pin the same version (the Makefile
-reads it from the manifest). Prints each mismatch and exits 1 if there is any.
+"""The pins, one source each, read by `make lint`:
+
+- embreex: the wheels blender_manifest.toml lists are the source; every requirements file
+  that installs embreex must pin that version (the Makefile reads it from the manifest).
+- bpy and numpy, one pin per Blender: tests/requirements-<minor>.txt pins exactly one bpy of
+  that minor and one numpy inside the range that bpy wheel declares (its Requires-Dist,
+  NUMPY_RANGES below), since a numpy outside it is not the numpy that Blender runs.
+
+Prints each mismatch and exits 1 if there is any.
 
     .venv/bin/python tests/scripts/check_pins.py      (make lint runs it)
 """
@@ -11,9 +17,15 @@ import sys
 import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-REQUIREMENTS = ("tests/requirements-5.0.txt", "tests/requirements-4.2.txt")
+# Every Blender the tests know; 4.2 only checks that it refuses the release (no embreex).
+BLENDERS = ("4.2", "4.5", "5.0", "5.1", "5.2", "5.3")
+REQUIREMENTS = tuple(f"tests/requirements-{b}.txt" for b in BLENDERS)
+NO_EMBREEX = ("tests/requirements-4.2.txt",)
+# numpy's range in each bpy wheel's METADATA (Requires-Dist), [low, high): 4.2-5.0 on
+# CPython 3.11 want numpy 1.26, 5.1-5.3 on 3.13 want numpy 2.2 or later.
+NUMPY_RANGES = {"4.2": ((1, 26), (2, 0)), "4.5": ((1, 26), (2, 0)), "5.0": ((1, 26), (2, 0)),
+                "5.1": ((2, 2), (3, 0)), "5.2": ((2, 2), (3, 0)), "5.3": ((2, 2), (3, 0))}
 _WHEEL = re.compile(r"^embreex-(?P<version>[^-]+)-")
-_PIN = re.compile(r"^embreex==(?P<version>\S+)\s*(#.*)?$")
 
 
 def manifest_version(root: pathlib.Path = ROOT) -> str:
@@ -26,17 +38,43 @@ def manifest_version(root: pathlib.Path = ROOT) -> str:
     return versions.pop()
 
 
+def pins(text: str, package: str) -> list[str]:
+    """Every version ``package==`` is pinned to in a requirements file's text."""
+    line = re.compile(rf"^{re.escape(package)}==(?P<version>\S+)\s*(#.*)?$")
+    return [m["version"] for raw in text.splitlines() if (m := line.match(raw.strip()))]
+
+
+def _release(version: str) -> tuple[int, ...]:
+    return tuple(int(p) for p in re.findall(r"\d+", version)[:2])
+
+
+def blender_mismatches(name: str, blender: str, text: str) -> list[str]:
+    """What is wrong with one Blender's bpy and numpy pins, in words."""
+    found = []
+    bpy = pins(text, "bpy")
+    if len(bpy) != 1 or not bpy[0].startswith(blender + "."):
+        found.append(f"{name} pins bpy {bpy or 'nowhere'}; it must pin one bpy {blender}.x")
+    numpy = pins(text, "numpy")
+    low, high = NUMPY_RANGES[blender]
+    if len(numpy) != 1 or not low <= _release(numpy[0]) < high:
+        want = f">={'.'.join(map(str, low))},<{'.'.join(map(str, high))}"
+        found.append(f"{name} pins numpy {numpy or 'nowhere'}; bpy {blender} requires numpy{want}")
+    return found
+
+
 def mismatches(root: pathlib.Path = ROOT) -> list[str]:
-    """Every requirements file whose embreex pin is not the manifest's, in words."""
+    """Every requirements file whose embreex, bpy or numpy pin is wrong, in words."""
     try:
         want = manifest_version(root)
     except ValueError as err:
         return [str(err)]
     found = []
-    for name in REQUIREMENTS:
-        pins = [m["version"] for line in (root / name).read_text().splitlines() if (m := _PIN.match(line.strip()))]
-        if pins != [want]:
-            found.append(f"{name} pins embreex {pins or 'nowhere'}; blender_manifest.toml's wheels are {want}")
+    for blender, name in zip(BLENDERS, REQUIREMENTS, strict=True):
+        text = (root / name).read_text()
+        embreex = pins(text, "embreex")
+        if name not in NO_EMBREEX and embreex != [want]:
+            found.append(f"{name} pins embreex {embreex or 'nowhere'}; blender_manifest.toml's wheels are {want}")
+        found += blender_mismatches(name, blender, text)
     return found
 
 

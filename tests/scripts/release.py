@@ -1,7 +1,8 @@
 """`make release`: one extension zip per platform with Blender's own builder
 (``--split-platforms``), each carrying only its platform's embreex wheels (one per
-CPython Blender bundles: 3.11 for 4.5-5.0, 3.13 for 5.1-5.3), each validated, with their SHA-256 sums, in dist/release/ (replaced whole, only once every
-zip is built and checked).
+CPython Blender bundles: 3.11 for 4.5-5.0, 3.13 for 5.1-5.3), each validated, with
+their SHA-256 sums, in dist/release/ (replaced whole, only once every zip is built and
+checked).
 
     python tests/scripts/release.py [--output-dir dist/release]
 """
