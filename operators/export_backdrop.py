@@ -1,4 +1,4 @@
-"""The export's *Include HDRI Backdrop* (issue 21): the image the scene's PRT light is read
+"""The export's *Include HDRI Backdrop*: the image the scene's PRT light is read
 from, carried in the .glb for a viewer to show behind the mesh.
 
 ``prepare(scene, ...)``: the PRT light's image (the World's Environment Texture, or the

@@ -1,4 +1,4 @@
-"""The glTF export of a mesh baked at every shape key (issue 20): Blender's exporter
+"""The glTF export of a mesh baked at every shape key: Blender's exporter
 writes the keys as morph targets; this adds the baked light to them.
 
 * The base COLOR_0 is the colours of the basis (every key at 0), each target's COLOR_0

@@ -1,4 +1,4 @@
-"""A texel bake's part of the glTF export (issue 18): its relit light as an 8-bit sRGB
+"""A texel bake's part of the glTF export: its relit light as an 8-bit sRGB
 PNG that an unlit material shows through the lightmap's TEXCOORD (so any glTF viewer
 shows the bake), and, with the transfer, the transfer, its bounced part, the albedo and
 the normals as float16 layers in buffer views (``prt.gltf_texels``), named in the node's

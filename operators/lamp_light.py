@@ -1,4 +1,4 @@
-"""Point, Spot and Area lamps (issue 19): read from Blender once per relight into plain
+"""Point, Spot and Area lamps: read from Blender once per relight into plain
 ``prt.lamps.Lamp`` (world space), and each baked object's light from them, traced on its
 group's geometry as baked (``prt.sunlight.GroupShadows``, in the bake's world frame: a
 lamp is carried there by the object's motion since the bake, so its shadows stay exact),

@@ -1,4 +1,4 @@
-"""The lightmap UV map of a mesh (issue 18): which UV map a texel bake reads, its
+"""The lightmap UV map of a mesh: which UV map a texel bake reads, its
 per-corner coordinates, and whether it can hold a texel bake (``prt.texels.check_uv``).
 
 The choice for ``uv_map=""``: a UV map named for lightmaps (``LIGHTMAP_NAMES``, case

@@ -1,4 +1,4 @@
-"""Texel bakes in Blender (issue 18): the surface a mesh's lightmap samples, the
+"""Texel bakes in Blender: the surface a mesh's lightmap samples, the
 per-texel transfer kept on the mesh, and the image the relit light is written to.
 
 Storage: float32 (and int32) ID property arrays on the mesh, ``_prt_texel_*``, one flat

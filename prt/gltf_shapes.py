@@ -1,4 +1,4 @@
-"""A mesh baked at every shape key in a .glb (issue 20; no bpy): its baked light as
+"""A mesh baked at every shape key in a .glb (no bpy): its baked light as
 COLOR_0 morph-target deltas, Blender's own shape as the POSITION deltas where Blender's
 exporter writes another, and the ``shapes`` block of ``extras.prt`` that says how a
 runtime blends the baked transfers.

@@ -1,4 +1,4 @@
-"""A texel bake in a .glb (issue 18; no bpy): the relit light as an 8-bit sRGB PNG an
+"""A texel bake in a .glb (no bpy): the relit light as an 8-bit sRGB PNG an
 unlit material shows through the lightmap's TEXCOORD, and the transfer as half-float
 RGBA layers for a runtime relight, both added to what Blender's exporter wrote.
 

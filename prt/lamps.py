@@ -1,4 +1,4 @@
-"""Lamps near the object (issue 19): Point, Spot and Area lamps' direct light at each
+"""Lamps near the object: Point, Spot and Area lamps' direct light at each
 receiver's own position, with Cycles' meaning of every setting (pure numpy).
 
 Units as Cycles (``intern/cycles``, Blender 4.2 to 5.0): a lamp's ``power`` is its

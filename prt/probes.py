@@ -1,4 +1,4 @@
-"""Lamps past the exact ones (issue 19): SH light probes around the receivers (pure numpy).
+"""Lamps past the exact ones: SH light probes around the receivers (pure numpy).
 
 The PRT survey's answer to light near the object: "find the lighting at several points
 around the object and interpolate by the vertex's position". The lamps past a limit

@@ -1,4 +1,4 @@
-"""Texels traced sparsely where their light is smooth (issue 18's bake speed; pure numpy).
+"""Texels traced sparsely where their light is smooth (for speed; pure numpy).
 
 A lightmap samples the surface far more densely than its light varies, away from
 contacts and edges. So a texel bake traces a coarse lattice first (texels whose x and y

@@ -1,5 +1,5 @@
 """Where a bake stores its light, per mesh of a group: at the mesh's vertices or at the
-texels of its lightmap UV map (issue 18). Several meshes bake as one group whatever
+texels of its lightmap UV map. Several meshes bake as one group whatever
 their targets (a character per vertex, its floor per texel), so they shadow and light
 each other; pure numpy, no Blender.
 

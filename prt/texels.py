@@ -1,6 +1,6 @@
 """Texels of a lightmap UV map: where each covered texel samples the surface, whether a
 UV map can hold a texel bake at all, and gutters that keep filtered reads off empty
-texels (issue 18's groundwork; pure numpy, no Blender).
+texels (pure numpy, no Blender).
 
 Texel (i, j) of a ``resolution`` x ``resolution`` image covers UV [i, i + 1] x [j, j + 1]
 divided by ``resolution``: column i along u, row j along v from the bottom (Blender's
