@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from ..prt import lamps, probes
+from . import versions
 
 SAMPLES = 16  # points over a lamp with extent, per receiver
 MAX_LAMPS = 8  # exact lamps per object by default; the rest go through SH probes
@@ -177,9 +178,8 @@ def emitting_objects(scene) -> list[str]:
 
 
 def _emits(material) -> bool:
-    import bpy
     tree = material.node_tree
-    if tree is None or (bpy.app.version < (5, 0, 0) and not material.use_nodes):  # 5.0: every material uses nodes
+    if tree is None or not versions.uses_nodes(material):
         return False
     for node in tree.nodes:
         if node.bl_idname == "ShaderNodeEmission":

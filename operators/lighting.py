@@ -12,13 +12,12 @@ import dataclasses
 import functools
 import math
 import os
-import warnings
 
 import bpy
 import numpy as np
 
 from ..prt import envmap, frames, lights, relight, sh
-from . import lamp_light
+from . import lamp_light, versions
 from .baked import Kind, Problem
 
 
@@ -200,12 +199,7 @@ def read_world(world) -> _WorldGraph:
     """Interpret a World: Background fed by an Environment Texture, or a plain colour."""
     if world is None:
         raise LightingError("The scene has no World; add one, or set the PRT light source to Image")
-    uses_nodes = True  # from Blender 5.0 every World uses nodes
-    if bpy.app.version < (5, 0, 0):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)  # World.use_nodes: gone in Blender 6
-            uses_nodes = getattr(world, "use_nodes", True)
-    tree = world.node_tree if uses_nodes else None
+    tree = world.node_tree if versions.uses_nodes(world) else None
     if tree is None:
         return _WorldGraph(color=tuple(world.color))
     out = _output_node(tree)

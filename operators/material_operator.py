@@ -16,7 +16,7 @@ import json
 
 import bpy
 
-from . import materials
+from . import materials, versions
 from .baked import baked_objects, object_mode_poll
 
 KEPT = materials.KEPT  # on the object: its slots' own links and materials, as JSON
@@ -25,7 +25,7 @@ COLOR = "PRT"
 
 def _emission_tree(mat):
     """A material's tree emptied but for an Emission into the output: (tree, emission)."""
-    materials.use_nodes(mat)
+    versions.use_nodes(mat)
     tree = mat.node_tree
     out = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output), None)
     if out is None:

@@ -14,36 +14,19 @@ slot holds a PRT material: the albedo is the slot's own material's (``own_materi
 
 import dataclasses
 import json
-import warnings
 
 import bpy
 import numpy as np
 
-from . import textures
+from . import textures, versions
 from .mesh_io import corner_vertices
 
 DEFAULT_ALBEDO = 0.8  # Blender's default surface
 KEPT = "prt_materials"  # on an object showing the PRT material: its slots' own links and materials, as JSON
 
 
-def use_nodes(material) -> None:
-    """``Material.use_nodes = True`` without Blender 5's deprecation warning."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        material.use_nodes = True
-
-
-def _uses_nodes(material) -> bool:
-    """``Material.use_nodes``, read without Blender 5's deprecation warning (from Blender
-    6 every material uses nodes; until then a material without them shows its
-    ``diffuse_color``)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        return material.use_nodes
-
-
 def surface_shader(material):
-    tree = material.node_tree if _uses_nodes(material) else None
+    tree = material.node_tree if versions.uses_nodes(material) else None
     if tree is None:
         return None
     outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
@@ -84,7 +67,7 @@ def _slot_albedo(material) -> _Source:
         return _grey()
     shader = surface_shader(material)
     if shader is None:
-        if not _uses_nodes(material):
+        if not versions.uses_nodes(material):
             return _Source(color=np.array(material.diffuse_color[:3], dtype=np.float64))
         return _grey(f"material '{material.name}' has no surface shader; baked as grey 0.8")
     socket = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}.get(shader.bl_idname)

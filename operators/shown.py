@@ -16,6 +16,8 @@ import json
 
 import numpy as np
 
+from . import versions
+
 KEY = "_prt_key"  # on the base mesh only while a bake reads the shown surface
 
 
@@ -140,7 +142,7 @@ def _modifier(obj, mod) -> dict:
     settings = {p.identifier: _plain(getattr(mod, p.identifier)) for p in mod.bl_rna.properties
                 if not p.is_readonly and p.type != "COLLECTION" and _shapes_surface(p.identifier)}
     if mod.type == "NODES":  # a node group's inputs live in the modifier's custom properties
-        settings.update({f"input {k}": _plain(mod[k]) for k in mod.keys()})
+        settings.update({f"input {k}": _plain(v) for k, v in versions.node_group_inputs(mod).items()})
     if mod.type == "ARMATURE":
         settings["pose"] = _pose(obj, mod.object)
     return {"type": mod.type, "settings": settings}

@@ -18,6 +18,15 @@ def _use_nodes(datablock):
         datablock.use_nodes = True
 
 
+def set_node_input(modifier, identifier: str, value) -> None:
+    """A geometry-nodes modifier's input, set as the running Blender keeps it: an RNA
+    input where the modifier has ``properties`` (5.2 on), else its ID property."""
+    if "properties" in modifier.bl_rna.properties:
+        getattr(modifier.properties.inputs, identifier).value = value
+    else:
+        modifier[identifier] = value
+
+
 def hdri_path(name: str) -> str:
     return os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world", name + ".exr")
 
