@@ -77,11 +77,17 @@ def test_the_prt_material_shows_the_light_image_through_the_lightmap_uv(texel_ba
         light = scenes.image_rgb(obj.data.prt.image)
         covered = np.zeros(TEXELS * TEXELS, bool)
         covered[np.frombuffer(obj.data["_prt_texel_texel"], np.int32)] = True
-        # Cycles bakes the texels whose centre a triangle holds, and leaves a chart's rim empty.
+        # Up to 5.2 Cycles bakes the texels whose centre a triangle holds and leaves a chart's
+        # rim empty; 5.3 bakes rim texels too (the cube's 10,251 here against 9,600), its
+        # sample off the triangle: the light is compared away from a chart's rim, at texels
+        # whose four neighbours the bake covers as well.
         baked = emitted.max(axis=2) > 0
         covered = covered.reshape(TEXELS, TEXELS)
         assert np.count_nonzero(baked & covered) >= 0.75 * np.count_nonzero(covered)
-        covered &= baked
+        inner = covered.copy()
+        inner[1:-1, 1:-1] &= covered[:-2, 1:-1] & covered[2:, 1:-1] & covered[1:-1, :-2] & covered[1:-1, 2:]
+        inner[[0, -1], :] = inner[:, [0, -1]] = False
+        covered &= baked & inner
         # Cycles jitters its bake sample within the texel, so the bilinear read moves a little.
         error = np.abs(emitted[covered] - light[covered]).max(axis=1) / np.maximum(light[covered].max(axis=1), 0.05)
         assert np.median(error) < 1e-3 and np.percentile(error, 99) < 1e-2, (np.median(error), error.max())
@@ -126,7 +132,10 @@ def test_a_textures_albedo_at_each_texel_is_cycles_color_bake(scene):
     rec = plane.data.prt
     ours = np.frombuffer(plane.data["_prt_texel_albedo"], np.float32).reshape(-1, 3)
     texel = np.frombuffer(plane.data["_prt_texel_texel"], np.int32)
-    cycles = scenes.cycles_image_bake(scene, plane, 64, samples=16, color_only=True).reshape(-1, 3)
+    # One sample: the COLOR pass is deterministic at a point, and from Blender 5.2 Cycles' image
+    # bake spreads its later samples past the texel (at 16 samples 188 of these 4,096 texels
+    # mix in a neighbour's pixel, at 64 samples 718; at 1 sample none, on every version).
+    cycles = scenes.cycles_image_bake(scene, plane, 64, samples=1, color_only=True).reshape(-1, 3)
     assert rec.texel_count == 64 * 64
     np.testing.assert_allclose(ours, cycles[texel], rtol=0, atol=2e-3)
     assert np.ptp(ours, axis=0).min() > 0.5  # not four corner colours blended
