@@ -18,7 +18,7 @@ import numpy as np
 
 from ..prt import envmap, frames, lights, relight, sh
 from . import lamp_light, versions
-from .baked import Kind, Problem
+from .problems import Kind, Problem
 
 
 class LightingError(ValueError):

@@ -23,7 +23,8 @@ from bpy.app.handlers import persistent
 
 from ..prt import frames, lamps, relight
 from . import lamp_light, lighting, mesh_io, shadows, shape_keys, shaped, texel_io
-from .baked import Kind, Problem, baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
+from .baked import baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
+from .problems import Kind, Problem
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
 

@@ -7,7 +7,7 @@ negative-light readout comes from the lighting module's cache).
 import bpy
 
 from ..operators import lighting, live, shape_keys
-from ..operators.baked import Kind
+from ..operators.problems import Kind
 
 
 class _PRTPanel:

@@ -133,7 +133,7 @@ def test_shared_mesh_is_baked_once_and_relight_warns(scene):
     assert a.data.prt.is_baked
     operators = sys.modules[MODULE].operators
     done, problems = operators.live.relight_objects(scene, verify=True)
-    assert len(done) == 1 and [p.kind for p in problems] == [operators.baked.Kind.SHARED_MESH]
+    assert len(done) == 1 and [p.kind for p in problems] == [operators.problems.Kind.SHARED_MESH]
     assert "turned differently" in problems[0].text and problems[0].name == a.name
 
 
@@ -297,7 +297,7 @@ def test_relight_skips_an_object_in_edit_mode_and_relights_the_others(scene):
         done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, verify=True)
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
-    kind = sys.modules[MODULE].operators.baked.Kind
+    kind = sys.modules[MODULE].operators.problems.Kind
     assert done == [a.name] and [(p.kind, p.name) for p in problems] == [(kind.EDIT_MODE, b.name)]
     assert "Edit Mode" in problems[0].text
     np.testing.assert_allclose(scenes.colors(a.data), 0.5, rtol=1e-5)

@@ -277,7 +277,7 @@ def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(s
     _operators().shadows.forget()
     done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
     assert done == [floor.name]
-    assert [p.kind for p in problems] == [_operators().baked.Kind.NO_SHADOWS]
+    assert [p.kind for p in problems] == [_operators().problems.Kind.NO_SHADOWS]
     assert scenes.colors(floor.data).max() > before.max() - 1e-6  # the box's shadow is gone
     assert (scenes.colors(floor.data) > before + 1e-3).any()
 

@@ -141,7 +141,7 @@ def test_the_lighting_note_counts_the_mended_pixels(addon, scene, hdris):
     # NaN and Inf apart from the negatives (the bundled ones and the injected -7).
     assert (light.mended.nonfinite, light.mended.negative) == (2, _bad_pixel_count(img) + 1), light.mended
     problem = light.problem()  # NaN/Inf always matter
-    assert problem.kind is addon.operators.baked.Kind.BAD_PIXELS
+    assert problem.kind is addon.operators.problems.Kind.BAD_PIXELS
     assert "2 NaN/Inf pixels taken as 0" in problem.text, problem.text
 
 
@@ -178,7 +178,7 @@ def test_negative_light_that_matters_is_reported_with_its_share(addon, scene):
     assert light.mended.negative == height * width // 4 and light.mended.nonfinite == 0
     np.testing.assert_allclose(light.mended.negative_share, (0.5 * 0.25) / 0.75, rtol=1e-6)
     problem = light.problem()
-    assert problem.kind is addon.operators.baked.Kind.BAD_PIXELS
+    assert problem.kind is addon.operators.problems.Kind.BAD_PIXELS
     assert "clamped to 0 (adding 17 % of the light)" in problem.text, problem.text
 
 

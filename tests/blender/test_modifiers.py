@@ -134,7 +134,7 @@ def _reshaped(scene, obj):
     bpy.context.view_layer.update()  # the object's matrix, as Blender evaluates it before a relight
     done, problems = operators.live.relight_objects(scene, [obj])
     assert done == [obj.name], problems
-    found = [p for p in problems if p.kind is operators.baked.Kind.RESHAPED]
+    found = [p for p in problems if p.kind is operators.problems.Kind.RESHAPED]
     return found[0].text if found else None
 
 

@@ -259,7 +259,7 @@ def test_the_panel_calls_stale_only_the_stale_mesh_whatever_the_names(scene):
     bpy.context.view_layer.update()
     scene.prt.strength = 2.0  # a live relight: it finds the edit
     operators = sys.modules[MODULE].operators
-    assert operators.live.known_problem(edited).kind is operators.baked.Kind.STALE
+    assert operators.live.known_problem(edited).kind is operators.problems.Kind.STALE
     assert operators.live.known_problem(fresh) is None
     assert "stale" in _bake_labels(edited)
     assert "stale" not in _bake_labels(fresh)

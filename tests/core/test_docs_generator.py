@@ -43,13 +43,13 @@ def test_a_kind_without_a_troubleshooting_entry_fails():
 
 
 def test_every_kind_of_the_add_on_has_an_entry(tmp_path):
-    kinds = gen_docs.kinds(gen_docs.ROOT / "operators" / "baked.py")
+    kinds = gen_docs.kinds(gen_docs.ROOT / "operators" / "problems.py")
     assert kinds and all(comment for _, _, comment in kinds), "each Kind's comment is its cause"
     assert gen_docs.trouble_problems(name for name, _, _ in kinds) == []
-    # and a Kind added to a copy of baked.py is caught
-    source = (gen_docs.ROOT / "operators" / "baked.py").read_text()
+    # and a Kind added to a copy of problems.py is caught
+    source = (gen_docs.ROOT / "operators" / "problems.py").read_text()
     added = source.replace('    FAILED = "failed"', '    HAUNTED = "haunted"  # a new reason\n    FAILED = "failed"')
-    copy = pathlib.Path(tmp_path) / "baked.py"
+    copy = pathlib.Path(tmp_path) / "problems.py"
     copy.write_text(added)
     names = [name for name, _, _ in gen_docs.kinds(copy)]
     assert gen_docs.trouble_problems(names) == [

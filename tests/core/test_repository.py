@@ -100,7 +100,7 @@ def test_the_graph_sees_the_layers_imports():
     assert "operators.baked" in graph["operators.live"]
     assert {"prt.relight", "prt.frames", "operators.lighting"} <= graph["operators.live"]
     assert "operators.live" in graph["operators.relight_operator"]
-    assert "operators.baked" in graph["panels.sidebar"]
+    assert "operators.problems" in graph["panels.sidebar"]
 
 
 def test_no_import_cycle():
@@ -116,11 +116,14 @@ def test_a_cycle_is_found(tree):
 
 def test_the_baked_module_is_a_leaf():
     """operators/baked.py imports no other operator module but the mesh glue (mesh_io,
-    the shown surface and the shape keys under it, which import no operator module)."""
+    the shown surface and the shape keys under it, which import no operator module) and
+    the words (operators/problems.py, which imports nothing of ours)."""
     graph = import_graph(ROOT)
     core = {"prt"} | {m for m in graph if m.startswith("prt.")}
+    assert graph["operators.problems"] == set()
     assert graph["operators.shown"] <= core and graph["operators.shape_keys"] <= core
-    assert graph["operators.baked"] <= {"operators.mesh_io", "operators.shown", "operators.shape_keys"} | core
+    assert graph["operators.baked"] <= {"operators.mesh_io", "operators.shown", "operators.shape_keys",
+                                        "operators.problems"} | core
 
 
 def _bpy_importers(root):
