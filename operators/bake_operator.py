@@ -19,20 +19,22 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..prt import bake, raytrace, relight, sh, sunlight, targets
 from . import (
+    live,
+    shadows,
+    shape_bake,
+    viewport,
+)
+from .data import (
     lamp_light,
     lighting,
     lightmap,
-    live,
     materials,
     mesh_io,
-    shadows,
-    shape_bake,
     shape_keys,
     shown,
     texel_io,
-    viewport,
 )
-from .baked import object_mode_poll, write_problem
+from .data.baked import object_mode_poll, write_problem
 from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
 
 MIN_RESOLUTION, MAX_RESOLUTION = 8, 8192  # texels a side of a texel bake's lightmap

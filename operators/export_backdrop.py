@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 from ..prt import gltf, gltf_texels, rgbe
-from . import lighting
+from .data import lighting
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,7 @@ import json
 import bpy
 
 from ..prt import gltf
-from . import materials
+from .data import materials
 
 
 @dataclasses.dataclass

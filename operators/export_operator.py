@@ -62,8 +62,9 @@ from bpy.props import BoolProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..prt import gltf, gltf_texels
-from . import export_backdrop, export_looks, export_shapes, export_texels, lighting, live, mesh_io
-from .baked import object_mode_poll, one_user_per_mesh, stale_problem
+from . import export_backdrop, export_looks, export_shapes, export_texels, live
+from .data import lighting, mesh_io
+from .data.baked import object_mode_poll, one_user_per_mesh, stale_problem
 from .problems import Kind, Problem
 
 COLOR_NAME = "PRT_export"  # no leading "_": the exporter would also write it as a custom attribute

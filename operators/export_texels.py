@@ -11,7 +11,8 @@ import dataclasses
 import numpy as np
 
 from ..prt import gltf, gltf_texels
-from . import live, texel_io
+from . import live
+from .data import texel_io
 
 
 class TexelExportError(gltf.GltfError):

@@ -7,7 +7,8 @@ check would not look.
 
 import bpy
 
-from . import lighting, live
+from . import live
+from .data import lighting
 
 
 class PRT_OT_relight(bpy.types.Operator):

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from ..prt import relight, shapes
-from . import mesh_io, shape_keys, shown
+from .data import mesh_io, shape_keys, shown
 
 
 class Shaped:

@@ -20,7 +20,7 @@ from bpy.props import BoolProperty, StringProperty
 
 from ..prt import gltf
 from . import viewer_server
-from .baked import object_mode_poll
+from .data.baked import object_mode_poll
 
 _temporary: list[pathlib.Path] = []  # this session's folder for the exports viewed
 

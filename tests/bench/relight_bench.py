@@ -128,7 +128,7 @@ def ray_throughput(scene, obj, turns=20):
     import concurrent.futures
     prt_bake = sys.modules["prt_bake"]
     group, rows, _ = prt_bake.operators.shadows.for_object(obj)
-    sun = prt_bake.operators.lighting.scene_light(scene, 5).lights[0].direction
+    sun = prt_bake.operators.data.lighting.scene_light(scene, 5).lights[0].direction
     ours = raw = rays = 0.0
     embree = group.scene._scene
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
@@ -169,7 +169,7 @@ def main():
         figures[f"sphere_{label}"]["floor_ms"] = floor
     no_lights = figures["sphere_grey"]["median_ms"]
     scene, obj = scene_with_mesh((0.8, 0.8, 0.8), extraction="AUTO")
-    lights = len(sys.modules["prt_bake"].operators.lighting.scene_light(scene, 5).lights)
+    lights = len(sys.modules["prt_bake"].operators.data.lighting.scene_light(scene, 5).lights)
     row("sphere_forest_auto", f"sphere, forest AUTO: {lights} lights, unshadowed", time_updates(scene),
         f"aim <= {no_lights + 1.5:.2f} ms (no lights + 1.5)")
     for extraction, aim in (("AUTO", "aim <= 40 ms (goal 20)"), ("NONE", "aim <= 2.5 ms")):

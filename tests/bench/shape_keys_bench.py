@@ -106,7 +106,7 @@ def raw_shadows(obj, scene):
     t = time.perf_counter()
     rays = prt.raytrace.RayScene(positions, group.triangles)
     build = (time.perf_counter() - t) * 1e3
-    light = package.operators.lighting.scene_light(scene, 5).lights[0].direction
+    light = package.operators.data.lighting.scene_light(scene, 5).lights[0].direction
     facing = normals @ light > 0.0
     origins = rays.origins(positions[facing], normals[facing])
     dirs = np.repeat(light[None].astype(np.float32), len(origins), axis=0)
@@ -125,7 +125,7 @@ def planning(obj):
     both, and one cell's centre; ``prt.inbetweens.path_turn`` of one key), beside raw
     embreex building one ray scene of the mesh: the measure builds five."""
     package = sys.modules["prt_bake"]
-    prt, coordinates = package.prt, package.operators.shape_keys.coordinates
+    prt, coordinates = package.prt, package.operators.data.shape_keys.coordinates
     blocks = obj.data.shape_keys.key_blocks
     p0, pa, pb = (coordinates(b).astype(np.float64) for b in blocks[:3])
     mesh = obj.data

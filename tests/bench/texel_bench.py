@@ -159,7 +159,7 @@ def _raw_rays(floor, cube, depsgraph, sample=1 << 15, rays=512):
     prt = sys.modules["prt_bake"].prt
     points, normals, tris, verts, offset = [], [], [], [], 0
     for obj in (floor, cube):
-        positions, triangles, p, n = operators.texel_io.receivers_at(obj, depsgraph, obj.matrix_world)
+        positions, triangles, p, n = operators.data.texel_io.receivers_at(obj, depsgraph, obj.matrix_world)
         verts.append(positions)
         tris.append(triangles + offset)
         offset += len(positions)

@@ -100,7 +100,7 @@ def test_frame_step_bakes_every_nth_frame_and_the_relight_follows_the_animation(
     assert bpy.ops.prt.bake(order=3, rays=32, frame_step=5) == {"FINISHED"}
     assert scene.frame_current == 4  # put back
     assert "Column: baked 5 frames (1, 6, 11, 16, 21)" in capfd.readouterr().out
-    assert _operators().shape_keys.words(column.data.prt) == ("Baked at 5 frames, 1 to 21: the light follows the "
+    assert _operators().data.shape_keys.words(column.data.prt) == ("Baked at 5 frames, 1 to 21: the light follows the "
                                                                "animation")
     fresh = _fresh_at(column, 11, {"order": 3, "rays": 32})
     scene.frame_set(11)

@@ -81,35 +81,35 @@ def test_sky_and_disk_sun_on_a_sphere_is_the_closed_form(scene, albedo):
     got = scenes.colors(obj.data)
     away = np.abs(n @ sun) > math.sin(math.radians(2.5))  # the disk straddles the horizon elsewhere
     np.testing.assert_allclose(got[away], want[away], rtol=0, atol=2e-3 * albedo * irradiance.max() / math.pi)
-    light = _operators().lighting.scene_light(scene, 3)
+    light = _operators().data.lighting.scene_light(scene, 3)
     assert len(light.lights) == 1 and "1 light" in light.describe()
 
 
 def test_no_lights_when_asked_for_none(scene):
     _image_light(scene, _sky_with_sun([0, 0, 1], math.radians(2), [3000.0] * 3))
-    assert len(_operators().lighting.scene_light(scene, 3).lights) == 1
+    assert len(_operators().data.lighting.scene_light(scene, 3).lights) == 1
     scene.prt.light_extraction = "NONE"
-    assert _operators().lighting.scene_light(scene, 3).lights == ()
+    assert _operators().data.lighting.scene_light(scene, 3).lights == ()
     scene.prt.light_extraction = "AUTO"
     scene.prt.max_lights = 0
-    assert _operators().lighting.scene_light(scene, 3).lights == ()
+    assert _operators().data.lighting.scene_light(scene, 3).lights == ()
 
 
 def test_sun_lamps_count_when_visible_rendered_and_asked_for(scene):
     scenes.uniform_world(scene, strength=0.0)
     lamp = scenes.sun_lamp(scene, (0.0, 0.0, 1.0), 3.0, color=(1.0, 0.5, 0.25))
-    (found,) = _operators().lighting.scene_light(scene, 2).lights
+    (found,) = _operators().data.lighting.scene_light(scene, 2).lights
     np.testing.assert_allclose(found.irradiance, [3.0, 1.5, 0.75])
     np.testing.assert_allclose(found.direction, [0.0, 0.0, 1.0], atol=1e-6)
     assert found.lamp == "Sun" and "Sun lamp 'Sun'" in found.source
     lamp.hide_render = True
-    assert _operators().lighting.scene_light(scene, 2).lights == ()
+    assert _operators().data.lighting.scene_light(scene, 2).lights == ()
     lamp.hide_render = False
     lamp.hide_set(True)
-    assert _operators().lighting.scene_light(scene, 2).lights == ()
+    assert _operators().data.lighting.scene_light(scene, 2).lights == ()
     lamp.hide_set(False)
     scene.prt.use_sun_lamps = False
-    assert _operators().lighting.scene_light(scene, 2).lights == ()
+    assert _operators().data.lighting.scene_light(scene, 2).lights == ()
     scene.prt.use_sun_lamps = True
     lamp.data.energy = 0.0
     obj = scenes.smooth_sphere(segments=16, rings=8)

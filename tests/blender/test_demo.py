@@ -74,7 +74,7 @@ mesh.vertices.foreach_get("co", positions)
 import scenes  # tests/blender, on PYTHONPATH: an independent BVH for the bright lights' shadows
 
 def clear():
-    lights = package.operators.lighting.scene_light(scene, rec.order).lights
+    lights = package.operators.data.lighting.scene_light(scene, rec.order).lights
     return scenes.unshadowed(obj, [light.direction for light in lights])
 
 stored = colours()
@@ -90,8 +90,8 @@ np.savez(out / "reopened.npz", positions=positions.reshape(-1, 3), stored=stored
 (out / "reopened.json").write_text(json.dumps({
     "is_baked": rec.is_baked, "order": rec.order, "channels": rec.channels, "bounces": rec.bounces,
     "vertex_count": rec.vertex_count, "vertices": count,
-    "geometry_hash": rec.geometry_hash, "hash_now": package.operators.mesh_io.geometry_hash(mesh),
-    "stale": str(package.operators.baked.stale_problem(obj) or ""),
+    "geometry_hash": rec.geometry_hash, "hash_now": package.operators.data.mesh_io.geometry_hash(mesh),
+    "stale": str(package.operators.data.baked.stale_problem(obj) or ""),
     "attributes": {a.name: [a.domain, a.data_type] for a in mesh.attributes if a.name.startswith("_prt_")},
     "relight": relight_result, "turned": turned_result}))
 

@@ -236,7 +236,7 @@ def test_bright_lights_leave_as_directional_lights_and_relight_from_the_file(sce
     obj = scenes.suzanne(levels=1, rotation=(0.0, 0.0, 0.4))
     _bake(obj, order=4, effects="INTERREFLECTED" if bounces else "SHADOWED", rays=64, bounces=bounces)
     _light_after_bake(scene)
-    light = sys.modules[MODULE].operators.lighting.scene_light(scene, 4)
+    light = sys.modules[MODULE].operators.data.lighting.scene_light(scene, 4)
     (sun,) = light.lights  # sunrise: one sun, most of the light
     assert sun.share > 0.5 and not sun.lamp
     path = tmp_path / "sun.glb"
@@ -266,7 +266,7 @@ def test_bright_lights_leave_as_directional_lights_and_relight_from_the_file(sce
     # The relight from the file alone, where nothing hides the sun, at the export's turn and another.
     for angle in (TURN, TURN + 1.0):
         scene.prt.rotation = (0.0, 0.0, angle)
-        lit = sys.modules[MODULE].operators.lighting.scene_light(scene, 4).lights[0]
+        lit = sys.modules[MODULE].operators.data.lighting.scene_light(scene, 4).lights[0]
         clear = scenes.unshadowed(obj, [lit.direction])
         assert 0.3 < clear.mean() < 0.95  # both kinds of vertex are there
         pos, _, relit = node_relight(path, angle, tmp_path)[obj.name]

@@ -180,7 +180,7 @@ def _two_lamps(scene, radius, normalize=True):
 def _intensities_are_ours(scene, khr, lamps):
     """Each KHR light's colour x intensity is 683 x our punctual intensity of its lamp."""
     addon = sys.modules[MODULE]
-    ours = {lamp.name: lamp for lamp in addon.operators.lamp_light.scene_lamps(scene)}
+    ours = {lamp.name: lamp for lamp in addon.operators.data.lamp_light.scene_lamps(scene)}
     for obj in lamps:
         _, light = khr[obj.name]
         intensity = addon.prt.gltf.punctual_intensity(ours[obj.name])

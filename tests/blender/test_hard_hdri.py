@@ -135,7 +135,7 @@ def test_the_lighting_note_counts_the_mended_pixels(addon, scene, hdris):
     image.pixels.foreach_set(rgba.ravel())
     scene.prt.light_source = "IMAGE"
     scene.prt.image = image
-    light = addon.operators.lighting.scene_light(scene, 5)
+    light = addon.operators.data.lighting.scene_light(scene, 5)
     assert np.all(np.isfinite(light.coefficients))
     assert (light.source, light.image) == ("IMAGE", "Injected")
     # NaN and Inf apart from the negatives (the bundled ones and the injected -7).
@@ -153,7 +153,7 @@ def test_bundled_hdris_light_quietly(addon, scene, hdris, name):
     image = bpy.data.images.load(scenes.hdri_path(name))
     scene.prt.light_source = "IMAGE"
     scene.prt.image = image
-    light = addon.operators.lighting.scene_light(scene, 5)
+    light = addon.operators.data.lighting.scene_light(scene, 5)
     img = hdris[name]
     omega = addon.prt.envmap.row_solid_angles(*img.shape[:2])
     negative = np.where(np.isfinite(img) & (img < 0), -img, 0.0)
@@ -174,7 +174,7 @@ def test_negative_light_that_matters_is_reported_with_its_share(addon, scene):
     image.pixels.foreach_set(rgba.ravel())
     scene.prt.light_source = "IMAGE"
     scene.prt.image = image
-    light = addon.operators.lighting.scene_light(scene, 4)
+    light = addon.operators.data.lighting.scene_light(scene, 4)
     assert light.mended.negative == height * width // 4 and light.mended.nonfinite == 0
     np.testing.assert_allclose(light.mended.negative_share, (0.5 * 0.25) / 0.75, rtol=1e-6)
     problem = light.problem()

@@ -61,7 +61,7 @@ def test_only_lamps_cycles_renders_on_diffuse_surfaces_count(scene):
     import sys
 
     from installed import MODULE
-    lighting = sys.modules[MODULE].operators.lighting
+    lighting = sys.modules[MODULE].operators.data.lighting
     scenes.uniform_world(scene, strength=0.0)
     lamp = scenes.lamp(scene, "POINT", (0.0, 0.0, 2.0), energy=10.0)
     (found,) = lighting.scene_light(scene, 2).lamps
@@ -185,9 +185,9 @@ def _anchors(scene, obj):
     addon = sys.modules[MODULE]
     probes, relight = addon.prt.probes, addon.prt.relight
     rec = obj.data.prt
-    packed = relight.PackedTransfer(addon.operators.mesh_io.read_transfer(obj.data, rec.order, rec.channels))
+    packed = relight.PackedTransfer(addon.operators.data.mesh_io.read_transfer(obj.data, rec.order, rec.channels))
     group, rows, rotation = addon.operators.shadows.for_object(obj, lamps=True)
-    found = addon.operators.lighting.scene_light(scene, rec.order).lamps
+    found = addon.operators.data.lighting.scene_light(scene, rec.order).lamps
     points = group.positions[rows]
     grid = relight.probes_radiance(packed, probes.probe_light(found, points, rotation, rec.order))
     shown = scenes.colors(obj.data)

@@ -13,7 +13,7 @@ from installed import MODULE
 
 
 def _lightmap():
-    return sys.modules[MODULE].operators.lightmap
+    return sys.modules[MODULE].operators.data.lightmap
 
 
 def _undo():

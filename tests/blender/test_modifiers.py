@@ -211,7 +211,7 @@ def test_what_the_viewport_does_not_show_is_not_a_change_and_node_inputs_are(sce
     assert _reshaped(scene, obj) is None
     scenes.set_node_input(nodes, socket.identifier, (0.0, 0.0, 0.5))
     assert "modifiers or shape keys" in (_reshaped(scene, obj) or "")
-    shown = sys.modules[MODULE].operators.shown
+    shown = sys.modules[MODULE].operators.data.shown
     baked = obj.data.prt.shown_signature
     record = json.loads(baked)
     record["modifiers"][0]["settings"]["a setting only another version has"] = 1

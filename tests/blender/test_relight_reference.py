@@ -36,16 +36,16 @@ def _world_light(scene, order):
     settings define them, with the full rotation matrices."""
     ops, sh = _ops(), _prt().sh
     settings = scene.prt
-    graph = ops.lighting.read_world(scene.world)
+    graph = ops.data.lighting.read_world(scene.world)
     strength = graph.strength * settings.strength
     max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
-    coeffs, _, found = ops.lighting.project_image(graph.image, order, max_lights)
-    coeffs = coeffs * sh.per_coefficient(ops.lighting.window_factors(settings, order), order)[:, None]
+    coeffs, _, found = ops.data.lighting.project_image(graph.image, order, max_lights)
+    coeffs = coeffs * sh.per_coefficient(ops.data.lighting.window_factors(settings, order), order)[:, None]
     lookup = graph.lookup_rotation @ _prt().frames.euler_xyz(tuple(settings.rotation))
     world = sh.rotation(lookup.T, order) @ coeffs * strength
     lights = [(lookup.T @ f.direction, f.irradiance * strength) for f in found]
     if settings.use_sun_lamps:
-        lights += [(lamp.direction, lamp.irradiance) for lamp in ops.lighting.sun_lamps(scene)]
+        lights += [(lamp.direction, lamp.irradiance) for lamp in ops.data.lighting.sun_lamps(scene)]
     return world, lights
 
 
@@ -72,14 +72,14 @@ def reference_colors(scene, obj):
     rotation = prt.frames.rotation_part(np.array(obj.matrix_world))
     gain = 2.0 ** scene.prt.exposure
     local = (prt.sh.rotation(rotation.T, rec.order) @ world[:n2] * gain).astype(np.float32).astype(np.float64)
-    transfer = ops.mesh_io.read_transfer(mesh, rec.order, rec.channels).astype(np.float64)
+    transfer = ops.data.mesh_io.read_transfer(mesh, rec.order, rec.channels).astype(np.float64)
     out = transfer @ local if transfer.ndim == 2 else np.einsum("vjc,jc->vc", transfer, local)
     if not lights:
         return out
-    normals = ops.mesh_io.read_vectors(mesh, ops.mesh_io.NORMAL_ATTRIBUTE).astype(np.float64)
+    normals = ops.data.mesh_io.read_vectors(mesh, ops.data.mesh_io.NORMAL_ATTRIBUTE).astype(np.float64)
     length = np.linalg.norm(normals, axis=1)
     normals = np.where(length[:, None] > 0.5, normals / np.maximum(length, 1e-300)[:, None], 0.0)
-    albedo = ops.mesh_io.read_vectors(mesh, ops.mesh_io.ALBEDO_ATTRIBUTE).astype(np.float64)
+    albedo = ops.data.mesh_io.read_vectors(mesh, ops.data.mesh_io.ALBEDO_ATTRIBUTE).astype(np.float64)
     bounced_light = np.zeros((n2, 3))
     for direction, irradiance in lights:
         d = rotation.T @ direction
@@ -87,7 +87,7 @@ def reference_colors(scene, obj):
         out += prt.relight.directional_radiance(normals, albedo, d, irradiance, visible) * gain
         bounced_light += prt.sh.basis(d, rec.order)[0][:, None] * irradiance[None, :] * gain
     if rec.bounces:
-        bounced = ops.mesh_io.read_transfer(mesh, rec.order, rec.channels, ops.mesh_io.BOUNCE_PREFIX)
+        bounced = ops.data.mesh_io.read_transfer(mesh, rec.order, rec.channels, ops.data.mesh_io.BOUNCE_PREFIX)
         b = bounced.astype(np.float64)
         part = b @ bounced_light if b.ndim == 2 else np.einsum("vjc,jc->vc", b, bounced_light)
         out += np.maximum(part, 0.0)

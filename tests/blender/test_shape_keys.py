@@ -55,7 +55,7 @@ def test_a_key_that_turns_the_surface_far_gets_in_betweens_and_the_report_says_s
     assert ("'Fold' turns the surface by up to 90 deg: baked at 0.37, 0.63 too, where it has turned by equal parts "
             "(a shape per 30 deg of turn)") in out
     assert "Near: baked 2 shapes, the basis (" in out and "'Fold' at 1.00 " in out and "Near: 'Fold' at 0.50" not in out
-    words = _operators().shape_keys.words(far.data.prt)
+    words = _operators().data.shape_keys.words(far.data.prt)
     assert words == "Baked at the basis and 1 shape key and 2 in-betweens: the light follows the keys' values"
     third = json.loads(far.data.prt.shapes)["samples"][0][1]
     assert third == pytest.approx(np.tan(np.radians(30)) / (1 + np.tan(np.radians(30))), abs=2e-3)
@@ -87,7 +87,7 @@ def test_keys_that_shade_each_other_are_baked_together_and_exact_there(scene, ca
     assert json.loads(v.data.prt.shapes)["diagonals"] == [[1, 2, "falling"]]
     assert not [s for s in json.loads(apart.data.prt.shapes)["samples"] if isinstance(s[0], list)]
     assert "Apart: baked 3 shapes, the basis" in out
-    assert _operators().shape_keys.words(v.data.prt) == (
+    assert _operators().data.shape_keys.words(v.data.prt) == (
         "Baked at the basis and 2 shape keys and 6 in-betweens, 16 of keys together: the light follows the keys' "
         "values")
     (_, fold), (_, left) = joint[1]  # Fold at its first in-between, Left at its second
@@ -148,8 +148,8 @@ def test_muted_keys_relative_keys_and_vertex_groups_are_baked_as_blender_evaluat
     left.relative_key = fold
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
-    baked = _operators().shape_keys.read_record(obj.data.prt)
-    mesh_io = _operators().mesh_io
+    baked = _operators().data.shape_keys.read_record(obj.data.prt)
+    mesh_io = _operators().data.mesh_io
     for j, (k, value) in enumerate(baked["samples"], start=1):
         if value != 1.0:
             continue
@@ -219,8 +219,8 @@ def test_a_driven_key_is_baked_at_its_own_shape_and_followed_live(scene):
     scenes.select_only(obj)
     assert bpy.ops.prt.bake(order=3, rays=32) == {"FINISHED"}
     assert not fcurve.mute and key.value == pytest.approx(0.25)
-    mesh_io = _operators().mesh_io
-    samples = _operators().shape_keys.read_record(obj.data.prt)["samples"]
+    mesh_io = _operators().data.mesh_io
+    samples = _operators().data.shape_keys.read_record(obj.data.prt)["samples"]
     assert samples == [[1, pytest.approx(0.5, abs=1e-6)], [1, 1.0]]  # 45 degrees of turn: an in-between halfway
     stored = mesh_io.read_vectors(obj.data, mesh_io.shape_names(2)[3])
     assert np.abs(stored - _edges(obj.data, _key_co(key))).max() < 1e-6  # the key's own shape, not the driver's

@@ -71,7 +71,7 @@ def _three_ways(scene, obj, values, samples=SAMPLES):
 
 
 def _row(label, obj, figures):
-    shapes = len(sys.modules[MODULE].operators.shape_keys.read_record(obj.data.prt)["samples"]) + 1
+    shapes = len(sys.modules[MODULE].operators.data.shape_keys.read_record(obj.data.prt)["samples"]) + 1
     cells = " | ".join(f"{figures[k][0]:.2%} / {figures[k][1]:.2%}" for k in "abc")
     print(f"\n| {label} | {shapes} | {cells} |")
 

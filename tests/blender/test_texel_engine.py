@@ -65,7 +65,7 @@ def _texel_floor(scene, floor, cube, order=6, rays=512, bounces=4):
     normals = np.asarray(group.normals, dtype=np.float64)
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     shadows = prt.sunlight.GroupShadows(group.positions, normals, np.zeros((0, 3), np.int64), positions, triangles)
-    light = ops.lighting.scene_light(scene, order)
+    light = ops.data.lighting.scene_light(scene, order)
     assert light.lights, "the HDRI's sun was extracted"
     directional = [prt.relight.DirectionalLight(b.direction, b.irradiance, shadows.visible(b.direction))
                    for b in light.lights]

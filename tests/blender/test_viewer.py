@@ -109,7 +109,7 @@ def _sunrise_sphere(scene, folder):
     obj = scenes.smooth_sphere(segments=48, rings=24, albedo=0.8)
     _bake([obj], order=3, effects="UNSHADOWED")
     scene.prt.exposure = EXPOSURE
-    lighting = sys.modules[MODULE].operators.lighting
+    lighting = sys.modules[MODULE].operators.data.lighting
     turns = np.linspace(-math.pi, math.pi, 73)
     x = []
     for a in turns:

@@ -486,7 +486,7 @@ def test_a_sun_lamps_bounced_light_follows_the_shape(addon, tmp_path):
     expected = [blender_colors(scene, [obj], values)[obj.name] for values in states]
     record = json.loads(obj.data.prt.shapes)
     samples = [tuple(s) for s in record["samples"]]
-    mesh_io = sys.modules[MODULE].operators.mesh_io
+    mesh_io = sys.modules[MODULE].operators.data.mesh_io
     normals = []
     for j in range(len(samples) + 1):
         values = np.empty(len(obj.data.vertices) * 3, np.float32)

@@ -71,3 +71,5 @@ def test_the_operators_messages_are_found_with_their_files():
     errors = [m for m in messages if m[2] == "ERROR"]
     assert errors and all(name.endswith(".py") and line > 0 for name, line, _, _ in errors)
     assert any("HDRI" in text for _, _, _, text in errors)
+    # the packages' modules are read too, named by their path under operators/
+    assert any(name == "data/baked.py" and level == "POLL" for name, _, level, _ in messages)

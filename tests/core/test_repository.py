@@ -97,8 +97,8 @@ def tree(tmp_path):
 
 def test_the_graph_sees_the_layers_imports():
     graph = import_graph(ROOT)
-    assert "operators.baked" in graph["operators.live"]
-    assert {"prt.relight", "prt.frames", "operators.lighting"} <= graph["operators.live"]
+    assert "operators.data.baked" in graph["operators.live"]
+    assert {"prt.relight", "prt.frames", "operators.data.lighting"} <= graph["operators.live"]
     assert "operators.live" in graph["operators.relight_operator"]
     assert "operators.problems" in graph["panels.sidebar"]
 
@@ -108,22 +108,22 @@ def test_no_import_cycle():
 
 
 def test_a_cycle_is_found(tree):
-    baked = tree / "operators" / "baked.py"
-    baked.write_text(baked.read_text().replace("from . import mesh_io", "from . import live, mesh_io"))
+    baked = tree / "operators" / "data" / "baked.py"
+    baked.write_text(baked.read_text().replace("from . import mesh_io", "from .. import live\nfrom . import mesh_io"))
     cycle = find_cycle(import_graph(tree))
-    assert cycle[0] == cycle[-1] and "operators.baked" in cycle and "operators.live" in cycle, cycle
+    assert cycle[0] == cycle[-1] and "operators.data.baked" in cycle and "operators.live" in cycle, cycle
 
 
 def test_the_baked_module_is_a_leaf():
-    """operators/baked.py imports no other operator module but the mesh glue (mesh_io,
+    """operators/data/baked.py imports no other operator module but the mesh glue (mesh_io,
     the shown surface and the shape keys under it, which import no operator module) and
     the words (operators/problems.py, which imports nothing of ours)."""
     graph = import_graph(ROOT)
     core = {"prt"} | {m for m in graph if m.startswith("prt.")}
     assert graph["operators.problems"] == set()
-    assert graph["operators.shown"] <= core and graph["operators.shape_keys"] <= core
-    assert graph["operators.baked"] <= {"operators.mesh_io", "operators.shown", "operators.shape_keys",
-                                        "operators.problems"} | core
+    assert graph["operators.data.shown"] <= core and graph["operators.data.shape_keys"] <= core
+    glue = {"operators.data.mesh_io", "operators.data.shown", "operators.data.shape_keys", "operators.problems"}
+    assert graph["operators.data.baked"] <= glue | core
 
 
 def _bpy_importers(root):

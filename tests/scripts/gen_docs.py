@@ -256,15 +256,15 @@ def reports(folder: pathlib.Path) -> list[tuple[str, int, str, str]]:
     """(file, line, level, message) of every ``self.report({...}, message)`` and
     ``poll_message_set(message)`` in the operators' source."""
     found = []
-    for path in sorted(folder.glob("*.py")):
+    for path in sorted(folder.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if not isinstance(node, ast.Call) or not isinstance(node.func, ast.Attribute):
                 continue
             if node.func.attr == "report" and len(node.args) == 2 and isinstance(node.args[0], ast.Set):
                 level = "/".join(str(ast.literal_eval(e)) for e in node.args[0].elts)
-                found.append((path.name, node.lineno, level, _message(node.args[1])))
+                found.append((path.relative_to(folder).as_posix(), node.lineno, level, _message(node.args[1])))
             elif node.func.attr == "poll_message_set" and node.args:
-                found.append((path.name, node.lineno, "POLL", _message(node.args[0])))
+                found.append((path.relative_to(folder).as_posix(), node.lineno, "POLL", _message(node.args[0])))
     return found
 
 

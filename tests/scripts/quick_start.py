@@ -60,7 +60,7 @@ def monkey(found: dict) -> None:
       "turn, a bundled HDRI has.")
 def light(found: dict) -> None:
     addon = sys.modules[MODULE]
-    assert addon.operators.lighting.flat_world_note(bpy.context.scene), "the panel does not say the World is flat"
+    assert addon.operators.data.lighting.flat_world_note(bpy.context.scene), "the panel does not say the World is flat"
     assert bpy.ops.prt.bundled_hdri(hdri="forest") == {"FINISHED"}
     settings = bpy.context.scene.prt
     assert settings.light_source == "IMAGE" and pathlib.Path(settings.image.filepath).name == "forest.exr"

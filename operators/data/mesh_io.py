@@ -11,7 +11,7 @@ import hashlib
 
 import numpy as np
 
-from ..prt import frames
+from ...prt import frames
 from . import shown
 
 PREFIX = "_prt_"

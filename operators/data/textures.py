@@ -22,7 +22,7 @@ import math
 import bpy
 import numpy as np
 
-from ..prt import frames
+from ...prt import frames
 
 _SAMPLES = 4  # per triangle edge: 16 points per triangle
 

@@ -3,15 +3,15 @@
 The leaf of the Blender layer: every operator and the live relight ask here, and it
 imports no other operator module (only ``mesh_io``, ``shape_keys`` and ``shown``, and
 ``problems`` for the words), so nothing in the layer imports in a circle. A problem is
-data: a ``Problem`` with a ``Kind`` (``problems.py``), the object's name and a sentence
-for the user. Code decides on the kind; only people read the text.
+data: a ``Problem`` with a ``Kind`` (``operators/problems.py``), the object's name and a
+sentence for the user. Code decides on the kind; only people read the text.
 """
 
 import numpy as np
 
-from ..prt import frames
+from ...prt import frames
+from ..problems import Kind, Problem
 from . import mesh_io, shape_keys, shown
-from .problems import Kind, Problem
 
 
 def object_mode_poll(cls, context, action: str) -> bool:

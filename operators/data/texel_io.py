@@ -20,7 +20,7 @@ bake and again before each save, so a file renders without the extension.
 import bpy
 import numpy as np
 
-from ..prt import frames, targets, texels
+from ...prt import frames, targets, texels
 from . import lightmap, mesh_io
 
 _PREFIX = "_prt_texel_"

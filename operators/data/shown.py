@@ -16,7 +16,7 @@ import json
 
 import numpy as np
 
-from . import versions
+from .. import versions
 
 KEY = "_prt_key"  # on the base mesh only while a bake reads the shown surface
 

@@ -8,7 +8,7 @@ map (the usual place for one: glTF's TEXCOORD_1, three.js's uv1), else the activ
 
 import numpy as np
 
-from ..prt import texels
+from ...prt import texels
 
 LIGHTMAP_NAMES = ("lightmap", "uvmap_lightmap", "lightmapuv", "lightmap_uv", "uv2")
 LIGHTMAP_UV = "Lightmap"  # the name bpy.ops.prt.lightmap_uv gives the UV map it makes

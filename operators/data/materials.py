@@ -18,7 +18,8 @@ import json
 import bpy
 import numpy as np
 
-from . import textures, versions
+from .. import versions
+from . import textures
 from .mesh_io import corner_vertices
 
 DEFAULT_ALBEDO = 0.8  # Blender's default surface

@@ -16,9 +16,10 @@ import os
 import bpy
 import numpy as np
 
-from ..prt import envmap, frames, lights, relight, sh
-from . import lamp_light, versions
-from .problems import Kind, Problem
+from ...prt import envmap, frames, lights, relight, sh
+from .. import versions
+from ..problems import Kind, Problem
+from . import lamp_light
 
 
 class LightingError(ValueError):

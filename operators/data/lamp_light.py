@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ..prt import lamps, probes
-from . import versions
+from ...prt import lamps, probes
+from .. import versions
 
 SAMPLES = 16  # points over a lamp with extent, per receiver
 MAX_LAMPS = 8  # exact lamps per object by default; the rest go through SH probes
