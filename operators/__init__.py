@@ -12,14 +12,13 @@ from . import (
     export_operator,
     hdri_operator,
     lightmap_operator,
-    live,
     material_operator,
     preview_operator,
     properties,
     relight_operator,
     view_operator,
-    viewport,
 )
+from .live import relight, viewport
 
 _CLASSES = (bake_operator.CLASSES + relight_operator.CLASSES + preview_operator.CLASSES + material_operator.CLASSES
             + export_operator.CLASSES + lightmap_operator.CLASSES + hdri_operator.CLASSES + view_operator.CLASSES)
@@ -29,7 +28,7 @@ def register():
     properties.register()
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
-    live.register()
+    relight.register()
     export_operator.register()
     viewport.register()
     view_operator.register()
@@ -39,7 +38,7 @@ def unregister():
     view_operator.unregister()
     viewport.unregister()
     export_operator.unregister()
-    live.unregister()
+    relight.unregister()
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)
     properties.unregister()

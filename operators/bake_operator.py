@@ -18,12 +18,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..prt import bake, raytrace, relight, sh, sunlight, targets
-from . import (
-    live,
-    shadows,
-    shape_bake,
-    viewport,
-)
+from . import shape_bake
 from .data import (
     lamp_light,
     lighting,
@@ -35,6 +30,11 @@ from .data import (
     texel_io,
 )
 from .data.baked import object_mode_poll, write_problem
+from .live import relight as live
+from .live import (
+    shadows,
+    viewport,
+)
 from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
 
 MIN_RESOLUTION, MAX_RESOLUTION = 8, 8192  # texels a side of a texel bake's lightmap

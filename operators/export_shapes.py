@@ -31,8 +31,8 @@ import bpy
 import numpy as np
 
 from ..prt import gltf, gltf_shapes
-from . import live
 from .data import mesh_io, shape_keys
+from .live import relight as live
 
 VERTEX_ATTRIBUTE = gltf_shapes.VERTEX_ATTRIBUTE.lower()  # the exporter upper-cases custom attributes
 _MIX_NAME = "PRT export mix"

@@ -11,8 +11,8 @@ import dataclasses
 import numpy as np
 
 from ..prt import gltf, gltf_texels
-from . import live
 from .data import texel_io
+from .live import relight as live
 
 
 class TexelExportError(gltf.GltfError):

@@ -16,7 +16,7 @@ from bpy.props import (
 )
 
 from ..prt import bake, sh
-from . import live
+from .live import relight as live
 
 LIGHT_SOURCE_ITEMS = [
     ("WORLD", "World", "Light with the scene World's Environment Texture, its Mapping rotation "

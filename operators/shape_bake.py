@@ -16,8 +16,8 @@ import itertools
 import numpy as np
 
 from ..prt import bake, inbetweens, joint, sh, shapes
-from . import live
 from .data import mesh_io, shape_keys
+from .live import relight as live
 
 MAX_TURN = 30.0  # degrees of a key's turn of the normals one baked shape spans; more gets in-betweens
 MAX_STEPS = 6  # shapes baked per key at most

@@ -6,8 +6,8 @@ negative-light readout comes from the lighting module's cache).
 
 import bpy
 
-from ..operators import live
 from ..operators.data import lighting, shape_keys
+from ..operators.live import relight as live
 from ..operators.problems import Kind
 
 

@@ -49,7 +49,7 @@ def progressive(timed):
     """(median ms of ``timed()``'s changes (an array of ms) with a first answer, as in a
     UI session; ms of the full-quality relight once they rest). Shared by the benches
     of what the viewport answers first: lamps moved, shape keys changed."""
-    live = sys.modules["prt_bake"].operators.live
+    live = sys.modules["prt_bake"].operators.live.relight
     live._progressive, plain = (lambda: True), live._progressive
     try:
         first = float(np.median(timed()))
@@ -92,7 +92,7 @@ def time_turns(lamp):
 def raw_rays(obj, lamp):
     """Raw embreex's occlusion rays per second on the Point lamp's own shadow rays."""
     prt = sys.modules["prt_bake"].prt
-    group, rows, _ = sys.modules["prt_bake"].operators.shadows.for_object(obj, lamps=True)
+    group, rows, _ = sys.modules["prt_bake"].operators.live.shadows.for_object(obj, lamps=True)
     p, n = group.positions[rows], group.normals[rows]
     to_lamp = np.array(lamp.matrix_world.translation) - p
     facing = np.einsum("ij,ij->i", to_lamp, n) > 0

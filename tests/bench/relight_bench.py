@@ -127,7 +127,7 @@ def ray_throughput(scene, obj, turns=20):
     BLAS call just before either, whose threads would spin beside the rays)."""
     import concurrent.futures
     prt_bake = sys.modules["prt_bake"]
-    group, rows, _ = prt_bake.operators.shadows.for_object(obj)
+    group, rows, _ = prt_bake.operators.live.shadows.for_object(obj)
     sun = prt_bake.operators.data.lighting.scene_light(scene, 5).lights[0].direction
     ours = raw = rays = 0.0
     embree = group.scene._scene

@@ -83,7 +83,7 @@ def time_turns(scene):
 def blend_alone(obj):
     """ms of ``prt.shapes`` alone for a change: the coefficients, the blended normals
     and edges, their frames and the blended transfer."""
-    entry = sys.modules["prt_bake"].operators.live._cache[obj.data.as_pointer()]
+    entry = sys.modules["prt_bake"].operators.live.relight._cache[obj.data.as_pointer()]
     shaped = entry.shaped
     keys = obj.data.shape_keys.key_blocks[1:]
     times = []
@@ -101,8 +101,8 @@ def raw_shadows(obj, scene):
     per vertex facing the first bright light)."""
     package = sys.modules["prt_bake"]
     prt = package.prt
-    positions, normals = package.operators.shaped.shown_surface(obj)
-    group = package.operators.shadows.for_object(obj)[0]
+    positions, normals = package.operators.live.shaped.shown_surface(obj)
+    group = package.operators.live.shadows.for_object(obj)[0]
     t = time.perf_counter()
     rays = prt.raytrace.RayScene(positions, group.triangles)
     build = (time.perf_counter() - t) * 1e3
@@ -163,7 +163,7 @@ def main():
     figures["raw_build_ms"], figures["raw_trace_ms"], figures["sun_rays"] = raw_shadows(obj, scene)
     scene, obj, _ = _scene("AUTO", local=True)
     figures["local_sun_key_change_ms"] = float(np.median(time_key_changes(obj)))
-    moving = sys.modules["prt_bake"].operators.live._cache[obj.data.as_pointer()]._shaped_group.scene.moving
+    moving = sys.modules["prt_bake"].operators.live.relight._cache[obj.data.as_pointer()]._shaped_group.scene.moving
     figures["local_moving_triangles"] = len(moving.triangles)
     print(f"shape keys, {figures['vertices']:,} vertices, order 5, {KEYS} keys active ({figures['shapes']} shapes "
           f"baked in {figures['bake_seconds']:.1f} s): a key change relights in {figures['sh_key_change_ms']:.1f} ms "

@@ -419,6 +419,6 @@ def relit(scene, obj):
     """``obj`` relit by the installed extension's live path after the view layer's
     update: (its colours, copied; the problems)."""
     bpy.context.view_layer.update()
-    done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, [obj])
+    done, problems = sys.modules[MODULE].operators.live.relight.relight_objects(scene, [obj])
     assert done == [obj.name], problems
     return colors(obj.data).copy(), problems

@@ -132,7 +132,7 @@ def test_shared_mesh_is_baked_once_and_relight_warns(scene):
     assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
     assert a.data.prt.is_baked
     operators = sys.modules[MODULE].operators
-    done, problems = operators.live.relight_objects(scene, verify=True)
+    done, problems = operators.live.relight.relight_objects(scene, verify=True)
     assert len(done) == 1 and [p.kind for p in problems] == [operators.problems.Kind.SHARED_MESH]
     assert "turned differently" in problems[0].text and problems[0].name == a.name
 
@@ -294,7 +294,7 @@ def test_relight_skips_an_object_in_edit_mode_and_relights_the_others(scene):
     bpy.ops.object.mode_set(mode="EDIT")
     try:
         scene.prt.strength = 0.5  # relights live: a follows, b (in Edit Mode) is left alone
-        done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, verify=True)
+        done, problems = sys.modules[MODULE].operators.live.relight.relight_objects(scene, verify=True)
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
     kind = sys.modules[MODULE].operators.problems.Kind
@@ -375,5 +375,5 @@ def test_instances_cast_shadows_and_single_user_bakes_each_its_own(scene, capfd)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=64, single_user=True) == {"FINISHED"}
     assert a.data != b.data and a.data.prt.is_baked and b.data.prt.is_baked
     assert np.abs(scenes.colors(a.data) - scenes.colors(b.data)).max() > 0.05  # each lit in its own frame
-    done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, [a, b], verify=True)
+    done, problems = sys.modules[MODULE].operators.live.relight.relight_objects(scene, [a, b], verify=True)
     assert sorted(done) == sorted([a.name, b.name]) and problems == []

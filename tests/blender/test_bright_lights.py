@@ -266,16 +266,16 @@ def test_shadows_survive_a_reopened_file_and_are_missed_when_the_group_is_gone(s
     assert bpy.ops.prt.relight() == {"FINISHED"}
     np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
     bpy.data.objects[names[1]].name = "Renamed"
-    _operators().shadows.forget()  # as opening the file again does
-    done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
+    _operators().live.shadows.forget()  # as opening the file again does
+    done, problems = _operators().live.relight.relight_objects(scene, [floor], verify=True)
     assert done == [floor.name] and problems == []
     np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
     bpy.data.objects.remove(bpy.data.objects["Renamed"])
     stand_in = floor.copy()  # a copy of the floor holds the group's bake too: it cannot stand in for the box
     stand_in.data = floor.data.copy()
     scene.collection.objects.link(stand_in)
-    _operators().shadows.forget()
-    done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
+    _operators().live.shadows.forget()
+    done, problems = _operators().live.relight.relight_objects(scene, [floor], verify=True)
     assert done == [floor.name]
     assert [p.kind for p in problems] == [_operators().problems.Kind.NO_SHADOWS]
     assert scenes.colors(floor.data).max() > before.max() - 1e-6  # the box's shadow is gone
@@ -303,8 +303,8 @@ def test_a_scene_occluders_modifiers_shadow_after_the_group_is_rebuilt(scene):
     for x in (-1.2, 0.0, 1.2):  # the floor under each copy is in shadow
         below = (np.abs(positions[:, 0] - x) < 0.2) & (np.abs(positions[:, 1]) < 0.2)
         assert before[below].max() < 0.5 * before.max(), x
-    _operators().shadows.forget()  # as opening the file again does
-    done, problems = _operators().live.relight_objects(scene, [floor], verify=True)
+    _operators().live.shadows.forget()  # as opening the file again does
+    done, problems = _operators().live.relight.relight_objects(scene, [floor], verify=True)
     assert done == [floor.name] and problems == []
     np.testing.assert_allclose(scenes.colors(floor.data), before, rtol=1e-6, atol=1e-7)
 

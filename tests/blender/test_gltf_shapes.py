@@ -86,7 +86,7 @@ def pose(obj, values: dict) -> None:
 def blender_colors(scene, obj, values: dict, clamp: bool = True) -> np.ndarray:
     """Blender's relight with the keys at ``values`` (the rest 0), clamped as glTF's COLOR_0."""
     pose(obj, values)
-    done, problems = _operators().live.relight_objects(scene, [obj])
+    done, problems = _operators().live.relight.relight_objects(scene, [obj])
     assert done == [obj.name], problems
     return np.clip(scenes.colors(obj.data), 0.0, 1.0) if clamp else scenes.colors(obj.data)
 

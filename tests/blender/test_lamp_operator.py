@@ -186,7 +186,7 @@ def _anchors(scene, obj):
     probes, relight = addon.prt.probes, addon.prt.relight
     rec = obj.data.prt
     packed = relight.PackedTransfer(addon.operators.data.mesh_io.read_transfer(obj.data, rec.order, rec.channels))
-    group, rows, rotation = addon.operators.shadows.for_object(obj, lamps=True)
+    group, rows, rotation = addon.operators.live.shadows.for_object(obj, lamps=True)
     found = addon.operators.data.lighting.scene_light(scene, rec.order).lamps
     points = group.positions[rows]
     grid = relight.probes_radiance(packed, probes.probe_light(found, points, rotation, rec.order))
@@ -254,7 +254,7 @@ def test_a_moving_area_lamp_gives_a_first_answer_then_full_quality_at_rest(scene
     import sys
 
     from installed import MODULE
-    live = sys.modules[MODULE].operators.live
+    live = sys.modules[MODULE].operators.live.relight
     monkeypatch.setattr(live, "_progressive", lambda: True)
     scenes.uniform_world(scene, strength=0.0)
     obj = scenes.suzanne(levels=1, albedo=0.8)

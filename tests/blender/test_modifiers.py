@@ -132,7 +132,7 @@ def _reshaped(scene, obj):
     relit either way."""
     operators = sys.modules[MODULE].operators
     bpy.context.view_layer.update()  # the object's matrix, as Blender evaluates it before a relight
-    done, problems = operators.live.relight_objects(scene, [obj])
+    done, problems = operators.live.relight.relight_objects(scene, [obj])
     assert done == [obj.name], problems
     found = [p for p in problems if p.kind is operators.problems.Kind.RESHAPED]
     return found[0].text if found else None
@@ -174,7 +174,7 @@ def test_the_warning_is_read_once_while_only_the_light_turns(scene, monkeypatch)
     """The relight's own colour writes are geometry updates too: they keep the object's
     RESHAPED answer, so turning the light does not read the stack again; a change of a
     modifier does."""
-    live = sys.modules[MODULE].operators.live
+    live = sys.modules[MODULE].operators.live.relight
     calls = []
     real = live.reshaped_problem
     monkeypatch.setattr(live, "reshaped_problem", lambda obj: calls.append(obj.name) or real(obj))

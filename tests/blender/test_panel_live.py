@@ -259,8 +259,8 @@ def test_the_panel_calls_stale_only_the_stale_mesh_whatever_the_names(scene):
     bpy.context.view_layer.update()
     scene.prt.strength = 2.0  # a live relight: it finds the edit
     operators = sys.modules[MODULE].operators
-    assert operators.live.known_problem(edited).kind is operators.problems.Kind.STALE
-    assert operators.live.known_problem(fresh) is None
+    assert operators.live.relight.known_problem(edited).kind is operators.problems.Kind.STALE
+    assert operators.live.relight.known_problem(fresh) is None
     assert "stale" in _bake_labels(edited)
     assert "stale" not in _bake_labels(fresh)
 
@@ -386,7 +386,7 @@ def test_a_bake_from_the_panel_shows_its_colours_and_undoing_it_puts_the_shading
     """``show_colours`` (the panel's bake sets it): the 3D views switch to the PRT
     colours unlit at once, as Preview in Viewport does, and the report says so; undoing
     the bake puts each view's own shading back (headless there is no 3D view: stand-ins)."""
-    viewport = sys.modules[MODULE].operators.viewport
+    viewport = sys.modules[MODULE].operators.live.viewport
     views = [(_Area(), _Space()), (_Area(), _Space())]
     monkeypatch.setattr(viewport, "views", lambda context: iter(views))
     scenes.world_with_hdri(scene, "forest")

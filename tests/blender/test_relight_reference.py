@@ -51,7 +51,7 @@ def _world_light(scene, order):
 
 def _visible(obj, local_direction):
     """(V,) bool toward a light (object frame), one batch of rays; None: no shadows baked."""
-    found = _ops().shadows.for_object(obj)
+    found = _ops().live.shadows.for_object(obj)
     if found is None:
         return None
     group, rows, bake_rotation = found

@@ -248,7 +248,7 @@ def test_editing_a_key_after_the_bake_makes_the_mesh_stale_with_a_message(scene)
     co[:, 2] += 0.1
     key.data.foreach_set("co", co.ravel())
     bpy.context.view_layer.update()
-    done, problems = _operators().live.relight_objects(scene, [obj])
+    done, problems = _operators().live.relight.relight_objects(scene, [obj])
     assert done == [] and [p.kind.name for p in problems] == ["STALE"], problems
     assert "its shape key Fold changed since the bake, which baked each key; re-bake" in problems[0].text
     scenes.select_only(obj)
@@ -299,7 +299,7 @@ def test_in_a_ui_session_a_key_change_keeps_its_shadows_until_the_keys_rest(scen
     """While a slider moves, the sun's shadows stay those of the last shape at rest (a
     new shape's ray scene costs the most); once the keys rest the relight traces them
     on the shape shown, and then equals a relight from a fresh read."""
-    live = _operators().live
+    live = _operators().live.relight
     monkeypatch.setattr(live, "_progressive", lambda: True)
     scenes.world_with_hdri(scene, "forest")
     scenes.sun_lamp(scene, (1.0, 0.0, 0.4), 5.0)

@@ -64,7 +64,7 @@ def _pose(objects, values):
 def blender_colors(scene, objects, values):
     """Blender's relight of ``objects`` with their keys at ``values``: radiance before exposure."""
     _pose(objects, values)
-    done, problems = sys.modules[MODULE].operators.live.relight_objects(scene, objects)
+    done, problems = sys.modules[MODULE].operators.live.relight.relight_objects(scene, objects)
     assert sorted(done) == sorted(o.name for o in objects), problems
     return {o.name: scenes.colors(o.data) / 2.0 ** EXPOSURE for o in objects}
 

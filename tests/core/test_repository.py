@@ -97,9 +97,9 @@ def tree(tmp_path):
 
 def test_the_graph_sees_the_layers_imports():
     graph = import_graph(ROOT)
-    assert "operators.data.baked" in graph["operators.live"]
-    assert {"prt.relight", "prt.frames", "operators.data.lighting"} <= graph["operators.live"]
-    assert "operators.live" in graph["operators.relight_operator"]
+    assert "operators.data.baked" in graph["operators.live.relight"]
+    assert {"prt.relight", "prt.frames", "operators.data.lighting"} <= graph["operators.live.relight"]
+    assert "operators.live.relight" in graph["operators.relight_operator"]
     assert "operators.problems" in graph["panels.sidebar"]
 
 
@@ -109,9 +109,10 @@ def test_no_import_cycle():
 
 def test_a_cycle_is_found(tree):
     baked = tree / "operators" / "data" / "baked.py"
-    baked.write_text(baked.read_text().replace("from . import mesh_io", "from .. import live\nfrom . import mesh_io"))
+    upward = "from ..live import relight\nfrom . import mesh_io"
+    baked.write_text(baked.read_text().replace("from . import mesh_io", upward))
     cycle = find_cycle(import_graph(tree))
-    assert cycle[0] == cycle[-1] and "operators.data.baked" in cycle and "operators.live" in cycle, cycle
+    assert cycle[0] == cycle[-1] and "operators.data.baked" in cycle and "operators.live.relight" in cycle, cycle
 
 
 def test_the_baked_module_is_a_leaf():

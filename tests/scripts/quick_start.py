@@ -70,7 +70,7 @@ def light(found: dict) -> None:
       "colours at once (Solid shading, Attribute colour); *Ctrl+Z* undoes the bake and the shading.")
 def bake(found: dict) -> None:
     addon = sys.modules[MODULE]
-    spaces = list(addon.operators.viewport.views(bpy.context))  # the 3D views of the window's screen
+    spaces = list(addon.operators.live.viewport.views(bpy.context))  # the 3D views of the window's screen
     before = [(s.shading.type, s.shading.color_type) for _, s in spaces]
     assert spaces and all(shading != ("SOLID", "VERTEX") for shading in before)
     obj = bpy.data.objects[found["object"]]

@@ -16,8 +16,8 @@ import uuid
 import bpy
 import numpy as np
 
-from ..prt import frames, sunlight
-from .data import mesh_io, texel_io
+from ...prt import frames, sunlight
+from ..data import mesh_io, texel_io
 
 _groups: dict = {}  # group key -> (GroupShadows, {object name: (first row, vertex count)})
 _outsiders: set = set()  # (group key, object name): holds the group's bake but is not in it (a copy)

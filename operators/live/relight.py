@@ -21,11 +21,11 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..prt import frames, lamps, relight
+from ...prt import frames, lamps, relight
+from ..data import lamp_light, lighting, mesh_io, shape_keys, texel_io
+from ..data.baked import baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
+from ..problems import Kind, Problem
 from . import shadows, shaped
-from .data import lamp_light, lighting, mesh_io, shape_keys, texel_io
-from .data.baked import baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
-from .problems import Kind, Problem
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
 

@@ -13,8 +13,8 @@ baked value) the transfer and normals are that shape's own, bit for bit.
 import bpy
 import numpy as np
 
-from ..prt import relight, shapes
-from .data import mesh_io, shape_keys, shown
+from ...prt import relight, shapes
+from ..data import mesh_io, shape_keys, shown
 
 
 class Shaped:
