@@ -30,9 +30,9 @@ import dataclasses
 import bpy
 import numpy as np
 
-from ..prt import gltf, gltf_shapes
-from .data import mesh_io, shape_keys
-from .live import relight as live
+from ...prt import gltf, gltf_shapes
+from ..data import mesh_io, shape_keys
+from ..live import relight as live
 
 VERTEX_ATTRIBUTE = gltf_shapes.VERTEX_ATTRIBUTE.lower()  # the exporter upper-cases custom attributes
 _MIX_NAME = "PRT export mix"

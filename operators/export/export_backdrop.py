@@ -15,8 +15,8 @@ import dataclasses
 
 import numpy as np
 
-from ..prt import gltf, gltf_texels, rgbe
-from .data import lighting
+from ...prt import gltf, gltf_texels, rgbe
+from ..data import lighting
 
 
 @dataclasses.dataclass(frozen=True)

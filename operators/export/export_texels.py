@@ -10,9 +10,9 @@ import dataclasses
 
 import numpy as np
 
-from ..prt import gltf, gltf_texels
-from .data import texel_io
-from .live import relight as live
+from ...prt import gltf, gltf_texels
+from ..data import texel_io
+from ..live import relight as live
 
 
 class TexelExportError(gltf.GltfError):

@@ -16,8 +16,8 @@ import json
 
 import bpy
 
-from ..prt import gltf
-from .data import materials
+from ...prt import gltf
+from ..data import materials
 
 
 @dataclasses.dataclass
