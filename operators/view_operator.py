@@ -19,8 +19,8 @@ import bpy
 from bpy.props import BoolProperty, StringProperty
 
 from ..prt import gltf
-from . import viewer_server
 from .data.baked import object_mode_poll
+from .viewer import viewer_server
 
 _temporary: list[pathlib.Path] = []  # this session's folder for the exports viewed
 

@@ -26,7 +26,7 @@ REPORT = re.compile(r"PRT viewer: (http://127\.0\.0\.1:(\d+)/\?file=model\.glb) 
 
 
 def _server_module():
-    return sys.modules[MODULE].operators.viewer_server
+    return sys.modules[MODULE].operators.viewer.viewer_server
 
 
 @pytest.fixture

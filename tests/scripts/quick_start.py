@@ -122,7 +122,7 @@ def export(found: dict) -> None:
       "relit as you turn it (served on 127.0.0.1 only, stopped when Blender quits or after 30 idle minutes).")
 def view(found: dict) -> None:
     assert bpy.ops.prt.view(open_browser=False) == {"FINISHED"}  # as the panel's button calls it
-    server = sys.modules[MODULE].operators.viewer_server.current()
+    server = sys.modules[MODULE].operators.viewer.viewer_server.current()
     assert server.url.startswith("http://127.0.0.1:"), server.url
     with urllib.request.urlopen(server.url, timeout=10) as page:
         assert b"PRT Bake viewer" in page.read()
@@ -157,7 +157,7 @@ def main(argv: list) -> int:
     found.pop("colours")
     (pathlib.Path(output) / "quick_start.json").write_text(json.dumps(found, indent=1))
     if hold:
-        server = sys.modules[MODULE].operators.viewer_server.current()
+        server = sys.modules[MODULE].operators.viewer.viewer_server.current()
         server.files["/files/0.glb"] = pathlib.Path(found["served"])
         print(f"SERVING {found['url']}", flush=True)
         sys.stdin.read()  # until the test is done with the page

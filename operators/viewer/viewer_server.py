@@ -29,7 +29,7 @@ import urllib.parse
 HOST = "127.0.0.1"
 IDLE_SECONDS = 30 * 60.0  # stop after this long without a request (seconds)
 MODEL_URL = "/model.glb"
-SITE = pathlib.Path(__file__).resolve().parents[1] / "viewer" / "site"  # the bundle (tests/scripts/bundle_viewer.py)
+SITE = pathlib.Path(__file__).resolve().parents[2] / "viewer" / "site"  # the bundle (tests/scripts/bundle_viewer.py)
 TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8", ".wasm": "application/wasm",
          ".glb": "model/gltf-binary", ".json": "application/json", ".css": "text/css; charset=utf-8",
          ".png": "image/png"}
