@@ -1,24 +1,26 @@
 """The Blender layer of PRT Bake: settings, operators, and the bpy <-> numpy glue.
 
-Thin by design: read Blender data into arrays, call ``prt``, write arrays back. Modules
-named ``*_operator`` each hold one operator; the others are the glue they share
+Thin by design: read Blender data into arrays, call ``prt``, write arrays back. Grouped
+by job, each floor importing only the floors below it: ``ops/`` (one operator a module,
+``*_operator``), ``properties`` and ``shape_bake`` over ``export/`` over ``live/`` over
+``data/`` over ``problems``; ``viewer/`` is imported by ``ops/`` alone
 (docs/architecture.md draws who imports whom).
 """
 
 import bpy
 
-from . import (
+from . import properties
+from .live import relight, viewport
+from .ops import (
     bake_operator,
     export_operator,
     hdri_operator,
     lightmap_operator,
     material_operator,
     preview_operator,
-    properties,
     relight_operator,
     view_operator,
 )
-from .live import relight, viewport
 
 _CLASSES = (bake_operator.CLASSES + relight_operator.CLASSES + preview_operator.CLASSES + material_operator.CLASSES
             + export_operator.CLASSES + lightmap_operator.CLASSES + hdri_operator.CLASSES + view_operator.CLASSES)

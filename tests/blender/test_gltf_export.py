@@ -446,7 +446,7 @@ def test_failure_while_writing_leaves_the_old_file_and_no_temporary(scene, tmp_p
     _light_after_bake(scene)
     target = tmp_path / "keep.glb"
     target.write_bytes(b"an earlier export")
-    exporter = sys.modules[f"{MODULE}.operators.export_operator"]
+    exporter = sys.modules[f"{MODULE}.operators.ops.export_operator"]
 
     def half_written(path, options):
         with open(path, "wb") as f:
@@ -476,7 +476,7 @@ def test_success_replaces_an_existing_file(scene, tmp_path):
 # ---------------------------------------------------------------- UI
 
 def test_in_file_export_menu_and_on_the_panel(addon):
-    exporter = sys.modules[f"{MODULE}.operators.export_operator"]
+    exporter = sys.modules[f"{MODULE}.operators.ops.export_operator"]
     assert exporter.menu_export in bpy.types.TOPBAR_MT_file_export._dyn_ui_initialize()
     props = bpy.ops.prt.export_gltf.get_rna_type().properties
     assert props["include_transfer"].default is False and props["use_selection"].default is True

@@ -348,7 +348,7 @@ def test_blenders_own_hdris_are_one_click_away_and_a_flat_world_says_why_turning
     folder = os.path.join(bpy.utils.system_resource("DATAFILES"), "studiolights", "world")
     files = sorted(f for f in os.listdir(folder) if f.endswith(".exr"))
     assert "forest.exr" in files
-    offered = sys.modules[MODULE].operators.hdri_operator.bundled()  # the enum's items, by name
+    offered = sys.modules[MODULE].operators.ops.hdri_operator.bundled()  # the enum's items, by name
     assert sorted(name + ".exr" for name in offered) == files
     scenes.uniform_world(scene, (0.3, 0.4, 0.5))
     log = _lighting_log()

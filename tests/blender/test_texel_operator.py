@@ -302,7 +302,7 @@ def test_a_texel_bake_stopped_midway_leaves_nothing_made(scene):
     floor, cube = scenes.cube_on_floor(scene, "forest", TEXELS)
     before = [(sorted(o.data.keys()), sorted(a.name for a in o.data.attributes)) for o in (floor, cube)]
     images = len(bpy.data.images)
-    operator_class = operators.bake_operator.PRT_OT_bake
+    operator_class = operators.ops.bake_operator.PRT_OT_bake
 
     class Modal:  # the operator's methods and settings, without Blender's operator machinery
         order, rays, bounces, effects, seed, memory_gib = 4, 256, 1, "AUTO", 0, 2.0

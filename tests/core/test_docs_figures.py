@@ -19,8 +19,9 @@ CODE = re.compile(r"```.*?```|`[^`]*`", re.S)
 NO_MEASUREMENTS = {
     ("docs/api.md", "The Python core (`prt/`, numpy only, no bpy)"): "a threshold (0.1 % of the light)",
     ("docs/baking.md", "Make Lightmap UV"): "Lightmap Pack's margin, a setting",
-    ("docs/conventions.md", "6. Storage layout (`operators/data/mesh_io.py`, `operators/properties.py`, `prt/gltf.py`, "
-                            "`operators/export_operator.py`)"): "constants of the format (683 lm/W, a 12-byte hash)",
+    ("docs/conventions.md", "6. Storage layout (`operators/data/mesh_io.py`, `operators/properties.py`, "
+                            "`prt/gltf.py`, `operators/ops/export_operator.py`)"):
+        "constants of the format (683 lm/W, a 12-byte hash)",
     ("docs/glossary.md", "Glossary"): "definitions (what p95 and 1 % mean)",
     ("docs/shape_keys.md", "What a bake holds"): "the bake's thresholds (5 % of the sky)",
 }

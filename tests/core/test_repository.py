@@ -99,7 +99,7 @@ def test_the_graph_sees_the_layers_imports():
     graph = import_graph(ROOT)
     assert "operators.data.baked" in graph["operators.live.relight"]
     assert {"prt.relight", "prt.frames", "operators.data.lighting"} <= graph["operators.live.relight"]
-    assert "operators.live.relight" in graph["operators.relight_operator"]
+    assert "operators.live.relight" in graph["operators.ops.relight_operator"]
     assert "operators.problems" in graph["panels.sidebar"]
 
 

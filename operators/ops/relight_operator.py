@@ -7,8 +7,8 @@ check would not look.
 
 import bpy
 
-from .data import lighting
-from .live import relight as live
+from ..data import lighting
+from ..live import relight as live
 
 
 class PRT_OT_relight(bpy.types.Operator):

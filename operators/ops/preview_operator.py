@@ -3,7 +3,7 @@
 
 import bpy
 
-from .live import viewport
+from ..live import viewport
 
 
 class PRT_OT_preview(bpy.types.Operator):

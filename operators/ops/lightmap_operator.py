@@ -8,7 +8,7 @@ what it was. One undo step.
 
 import bpy
 
-from .data import lightmap
+from ..data import lightmap
 
 
 class PRT_OT_lightmap_uv(bpy.types.Operator):

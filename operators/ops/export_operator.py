@@ -61,12 +61,12 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..prt import gltf, gltf_texels
-from .data import lighting, mesh_io
-from .data.baked import object_mode_poll, one_user_per_mesh, stale_problem
-from .export import export_backdrop, export_looks, export_shapes, export_texels
-from .live import relight as live
-from .problems import Kind, Problem
+from ...prt import gltf, gltf_texels
+from ..data import lighting, mesh_io
+from ..data.baked import object_mode_poll, one_user_per_mesh, stale_problem
+from ..export import export_backdrop, export_looks, export_shapes, export_texels
+from ..live import relight as live
+from ..problems import Kind, Problem
 
 COLOR_NAME = "PRT_export"  # no leading "_": the exporter would also write it as a custom attribute
 

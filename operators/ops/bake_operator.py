@@ -17,9 +17,9 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..prt import bake, raytrace, relight, sh, sunlight, targets
-from . import shape_bake
-from .data import (
+from ...prt import bake, raytrace, relight, sh, sunlight, targets
+from .. import shape_bake
+from ..data import (
     lamp_light,
     lighting,
     lightmap,
@@ -29,13 +29,10 @@ from .data import (
     shown,
     texel_io,
 )
-from .data.baked import object_mode_poll, write_problem
-from .live import relight as live
-from .live import (
-    shadows,
-    viewport,
-)
-from .properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
+from ..data.baked import object_mode_poll, write_problem
+from ..live import relight as live
+from ..live import shadows, viewport
+from ..properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
 
 MIN_RESOLUTION, MAX_RESOLUTION = 8, 8192  # texels a side of a texel bake's lightmap
 

@@ -16,9 +16,9 @@ import json
 
 import bpy
 
-from . import versions
-from .data import materials
-from .data.baked import baked_objects, object_mode_poll
+from .. import versions
+from ..data import materials
+from ..data.baked import baked_objects, object_mode_poll
 
 KEPT = materials.KEPT  # on the object: its slots' own links and materials, as JSON
 COLOR = "PRT"

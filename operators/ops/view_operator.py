@@ -18,9 +18,9 @@ import webbrowser
 import bpy
 from bpy.props import BoolProperty, StringProperty
 
-from ..prt import gltf
-from .data.baked import object_mode_poll
-from .viewer import viewer_server
+from ...prt import gltf
+from ..data.baked import object_mode_poll
+from ..viewer import viewer_server
 
 _temporary: list[pathlib.Path] = []  # this session's folder for the exports viewed
 
