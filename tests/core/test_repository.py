@@ -1,7 +1,8 @@
 """The repository's own rules, read from its files (no Blender, no imports of the code):
-the add-on's modules import each other without a cycle, ``prt/`` never imports bpy,
-embreex is pinned once, and nothing points outside the repository. Each check is shown
-to fail on a copy of the tree that breaks its rule."""
+the add-on's modules import each other without a cycle, the Blender layer's packages
+import only down their floors, ``prt/`` never imports bpy, embreex is pinned once, and
+nothing points outside the repository. Each check is shown to fail on a copy of the tree
+that breaks its rule."""
 
 import ast
 import pathlib
@@ -125,6 +126,76 @@ def test_the_baked_module_is_a_leaf():
     assert graph["operators.data.shown"] <= core and graph["operators.data.shape_keys"] <= core
     glue = {"operators.data.mesh_io", "operators.data.shown", "operators.data.shape_keys", "operators.problems"}
     assert graph["operators.data.baked"] <= glue | core
+
+
+# The floors of operators/, top to bottom: a module imports from its own floor or the
+# floors below it, never from one above. Each name is a package (ops/, ...) or a module
+# at the top of operators/ ("__init__" is operators/__init__.py). viewer/ stands aside:
+# only ops/ imports it, and it imports nothing of the layer.
+FLOORS = (("ops", "__init__", "properties", "shape_bake"), ("export",), ("live",), ("data",), ("problems", "versions"))
+ASIDE = {"viewer": ("ops",)}  # room -> the rooms that may import it
+
+
+def _room(module: str) -> str | None:
+    """The package or top module of operators/ that ``module`` is in (None outside operators/)."""
+    parts = module.split(".")
+    if parts[0] != "operators":
+        return None
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def floor_breaks(graph: dict) -> list:
+    """Each import inside operators/ against the floors (up a floor, into viewer/ from
+    outside ops/, out of viewer/ into the layer), and each module on no floor."""
+    height = {room: len(FLOORS) - i for i, floor in enumerate(FLOORS) for room in floor}
+    breaks = []
+    for module in sorted(m for m in graph if _room(m)):
+        room = _room(module)
+        if room not in height and room not in ASIDE:
+            breaks.append(f"{module}: on no floor (FLOORS in tests/core/test_repository.py)")
+            continue
+        for target in sorted(t for t in graph[module] if _room(t)):
+            there = _room(target)
+            if room in ASIDE:
+                breaks.append(f"{module} imports {target}: {room}/ imports nothing of the layer")
+            elif there in ASIDE:
+                if room not in ASIDE[there]:
+                    breaks.append(f"{module} imports {target}: only {', '.join(ASIDE[there])}/ imports {there}/")
+            elif there in height and height[there] > height[room]:
+                breaks.append(f"{module} imports {target}: up a floor, {there} is over {room}")
+    return breaks
+
+
+def test_every_import_in_the_blender_layer_goes_down_the_floors():
+    graph = import_graph(ROOT)
+    assert {_room(m) for m in graph if _room(m)} <= {room for floor in FLOORS for room in floor} | set(ASIDE)
+    assert "operators.live.relight" in graph["operators.export.export_shapes"]  # a floor down: allowed
+    assert "operators.data.mesh_io" in graph["operators.data.materials"]  # the same floor: allowed
+    assert floor_breaks(graph) == []
+
+
+def test_an_import_up_a_floor_is_found(tree):
+    """data/ importing from ops/ (at the top, and inside a function), live/ from export/,
+    a module that reaches viewer/ from outside ops/, viewer/ importing the layer, and a
+    module placed on no floor: each named with what it imports."""
+    def add(path, text):
+        path.write_text(path.read_text() + text)
+
+    operators = tree / "operators"
+    add(operators / "data" / "lightmap.py", "\nfrom ..ops import view_operator\n")
+    add(operators / "data" / "shown.py", "\n\ndef _late():\n    from ..ops import preview_operator\n")
+    add(operators / "live" / "viewport.py", "\nfrom ..export import export_looks\n")
+    add(operators / "live" / "shadows.py", "\nfrom ..viewer import viewer_server\n")
+    add(operators / "viewer" / "viewer_server.py", "\nfrom ..problems import Kind\n")
+    (operators / "stray.py").write_text("from .data import mesh_io\n")
+    assert floor_breaks(import_graph(tree)) == [
+        "operators.data.lightmap imports operators.ops.view_operator: up a floor, ops is over data",
+        "operators.data.shown imports operators.ops.preview_operator: up a floor, ops is over data",
+        "operators.live.shadows imports operators.viewer.viewer_server: only ops/ imports viewer/",
+        "operators.live.viewport imports operators.export.export_looks: up a floor, export is over live",
+        "operators.stray: on no floor (FLOORS in tests/core/test_repository.py)",
+        "operators.viewer.viewer_server imports operators.problems: viewer/ imports nothing of the layer",
+    ]
 
 
 def _bpy_importers(root):
