@@ -2,7 +2,7 @@
 from, carried in the .glb for a viewer to show behind the mesh.
 
 ``prepare(scene, ...)``: the PRT light's image (the World's Environment Texture, or the
-Image source) as ``operators.lighting`` reads it, in its units (the World's Background
+Image source) as ``operators.data.lighting`` reads it, in its units (the World's Background
 Strength and the PRT strength times its pixels: the radiance the light's rows hold, before
 the ringing window), made at most ``prt.rgbe.MAX_WIDTH`` x ``MAX_HEIGHT`` by area averages
 and encoded as Radiance RGBE (``prt.rgbe``); a Backdrop, or None with a note for a World of
