@@ -119,10 +119,12 @@ def test_a_cycle_is_found(tree):
 def test_the_baked_module_is_a_leaf():
     """operators/data/baked.py imports no other operator module but the mesh glue (mesh_io,
     the shown surface and the shape keys under it, which import no operator module) and
-    the words (operators/problems.py, which imports nothing of ours)."""
+    the words (operators/problems.py) and where Blender versions differ
+    (operators/versions.py), which import nothing of ours."""
     graph = import_graph(ROOT)
     core = {"prt"} | {m for m in graph if m.startswith("prt.")}
-    assert graph["operators.problems"] == set()
+    assert graph["operators.problems"] == set() and graph["operators.versions"] == set()
+    core |= {"operators.versions"}
     assert graph["operators.data.shown"] <= core and graph["operators.data.shape_keys"] <= core
     glue = {"operators.data.mesh_io", "operators.data.shown", "operators.data.shape_keys", "operators.problems"}
     assert graph["operators.data.baked"] <= glue | core
