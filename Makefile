@@ -1,10 +1,10 @@
 # PRT Bake: set-up, build, demo, tests. Every target installs what it needs.
 #   make demo    headless bake of Suzanne under forest.exr -> out/demo.{blend,glb,png}
-#   make test    build the extension, run all tests (the newest Blender, 5.3, as a module)
-#   make test-4.5  the Blender-side tests again under Blender 4.5 LTS (the manifest's minimum)
+#   make test    build the extension, run all tests (the newest Blender, 5.3, as a module), the slow tier included
+#   make test-4.5  the Blender-side tests again under Blender 4.5 LTS (the manifest's minimum), all but the slow tier
 #   make test-5.0 / test-5.1 / test-5.2  the smoke tier (install the release, bake, relight, export, view)
 #   make test-4.2  Blender 4.2 (older than the minimum) refuses the release with its own message
-#   make test-slow  the Cycles comparisons' slow tier, on the newest Blender
+#   make test-slow  the slow tier alone (Cycles comparisons of 10 s and more), on the newest Blender
 #   make build   dist/prt_bake-<version>.zip with Blender's extension builder (every platform's wheels)
 #   make release dist/release/prt_bake-<version>-<platform>.zip, one per platform, validated, with SHA256SUMS
 #   make node    the Node.js packages: the tests' glTF readers and browser driver (tests/gltf), the viewer's three.js (viewer)
@@ -107,14 +107,14 @@ demo: $(VENV)/.installed
 test-core: $(VENV)/.installed
 	$(PY) $(PYTEST) tests/core
 
-# The newest Blender runs everything but the slow tier (`make test-slow`; docs/development.md
-# says what each tier costs).
+# The newest Blender runs every test, the slow tier (Cycles comparisons of 10 s and more)
+# among them; docs/development.md says what each tier costs.
 TEST_DEPS := $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
 test-blender: $(VENV)/.installed $(TEST_DEPS)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m "not slow" tests/blender
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/blender
 
 test: $(VENV)/.installed $(TEST_DEPS)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m "not slow" tests/core tests/blender
+	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/core tests/blender
 
 test-slow: $(VENV)/.installed $(TEST_DEPS)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m slow tests/blender

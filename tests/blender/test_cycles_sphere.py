@@ -29,6 +29,7 @@ def _bake_and_compare(scene):
     return median, p95
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("hdri", scenes.HDRIS)
 def test_sphere_matches_cycles_under_each_hdri(scene, hdri):
     scenes.world_with_hdri(scene, hdri)

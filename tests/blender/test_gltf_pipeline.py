@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import bpy
+import io_scene_gltf2
 import numpy as np
 import pygltflib
 import pytest
@@ -58,9 +59,10 @@ def piped(tmp_path_factory):
     return {"files": files, "loads": dict(zip(files, report["loads"], strict=True))}
 
 
-# Blender 4.2 as a module looks for its Draco library outside the wheel (a packaging bug;
-# the Blender program and 5.0's module have it): there the export must say so.
-NO_DRACO = bpy.app.version < (5, 0, 0) and not bpy.app.binary_path
+# Blender's glTF exporter says itself whether its Draco library is there: 4.5's and 5.0's
+# modules have it, 4.2's and 5.1-5.3's look for it outside the wheel (a packaging bug; the
+# Blender program has it). Where it is missing the export must say so.
+NO_DRACO = not io_scene_gltf2.is_draco_available()
 
 
 def _blender_draco(blend, glb):
@@ -168,7 +170,7 @@ def test_compressed_files_load_and_their_error_is_measured(piped, name):
     against the float file (printed, in docs/gltf_pipeline.md): meshopt keeps the transfer
     float (no error), quantize and Draco at 12 bits quantize it."""
     if name not in piped["files"]:
-        pytest.skip("this Blender (4.2 as a module) has no Draco library: the export said so, tested in the fixture")
+        pytest.skip("this Blender as a module has no Draco library: the export said so, tested in the fixture")
     gltf = _json(piped["files"][name])
     required = set(gltf.extensionsRequired or [])
     draco = {"KHR_draco_mesh_compression"}
@@ -194,7 +196,7 @@ def test_blenders_own_draco_keeps_the_transfer_and_the_extras_and_validates(pipe
     _PRT_* attribute inside the Draco primitive, the node's extras as the float file's,
     and no validator error."""
     if "blender_draco" not in piped["files"]:
-        pytest.skip("this Blender (4.2 as a module) has no Draco library: the export said so, tested in the fixture")
+        pytest.skip("this Blender as a module has no Draco library: the export said so, tested in the fixture")
     original, gltf = _json(piped["files"]["float"]), _json(piped["files"]["blender_draco"])
     assert _prt_node(gltf).extras == _prt_node(original).extras
     (prim,) = gltf.meshes[_prt_node(gltf).mesh].primitives

@@ -26,6 +26,7 @@ LAMPS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(LAMPS))
 def test_each_lamp_is_cycles_direct_light(scene, name):
     kind, settings = LAMPS[name]
@@ -131,6 +132,7 @@ def _compare(name, ours, cycles):
     return median, p95
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["POINT", "SPOT", "AREA"])
 def test_a_lamp_with_one_bounce_is_cycles_with_one_diffuse_bounce(scene, kind):
     """Suzanne over a floor (a plane baked with it, in one group), lit by a lamp; Cycles
@@ -196,6 +198,7 @@ def _anchors(scene, obj):
             for name, gradient in (("SH gradients (Annen 2004)", True), ("one probe", False))}
 
 
+@pytest.mark.slow
 def test_two_dozen_lamps_through_probes_are_cycles_direct_light(scene, capfd):
     """Past ``max_lamps`` exact lamps the rest go through SH probes around the object,
     lit through the transfer (its soft shadows): against Cycles' direct light, at the

@@ -21,7 +21,8 @@ import pytest
 import scenes
 from installed import MODULE
 
-pytestmark = pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="the aims were measured with Blender 5.0")
+pytestmark = [pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="the aims were measured with Blender 5.0"),
+              pytest.mark.slow]
 
 BAKE = {"order": 6, "rays": 512, "bounces": 1}
 SAMPLES = 1024
