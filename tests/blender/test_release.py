@@ -37,9 +37,11 @@ def test_a_zip_per_platform_each_with_its_own_wheel_and_their_sums(release):
 
 def _install(package: pathlib.Path, home: pathlib.Path, then: str = "") -> subprocess.CompletedProcess:
     """Install ``package`` in a fresh Blender (a new process, HOME its own), then run ``then``.
-    Unbuffered: what it printed reaches the pipe even if the process dies at exit, as a
-    module's Blender can once its threads have run, which lost the printed lines on a busy
-    machine before (stdout to a pipe is block-buffered)."""
+    Unbuffered, so what it printed reaches the pipe even if the process dies at exit (stdout
+    to a pipe is block-buffered: a module's Blender dying at exit loses every line), and
+    with 900 s, not 300, for a loaded machine: the two ways this test could fail once in a
+    loaded run and pass alone that could be found (not reproduced here). A failure now
+    says the exit status and both streams."""
     script = (
         "import bpy\n"
         f"result = bpy.ops.extensions.package_install_files(filepath={str(package)!r}, repo='user_default', "
