@@ -110,11 +110,13 @@ test-core: $(VENV)/.installed
 # The newest Blender runs every test, the slow tier (Cycles comparisons of 10 s and more)
 # among them; docs/development.md says what each tier costs.
 TEST_DEPS := $(ZIP) $(NODE_STAMP) $(VIEWER_STAMP) chromium
-test-blender: $(VENV)/.installed $(TEST_DEPS)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/blender
+test-blender: $(VENV)/.installed .venv$(subst .,,$(MINIMUM))/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) PRT_MINIMUM_PYTHON=$(MINIMUM_PY) $(PY) $(PYTEST) tests/blender
 
-test: $(VENV)/.installed $(TEST_DEPS)
-	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) tests/core tests/blender
+# test_across_versions carries a .blend between the minimum and the newest: both venvs.
+MINIMUM_PY := $(abspath .venv$(subst .,,$(MINIMUM))/bin/python)
+test: $(VENV)/.installed .venv$(subst .,,$(MINIMUM))/.installed $(TEST_DEPS)
+	PRT_ZIP=$(abspath $(ZIP)) PRT_MINIMUM_PYTHON=$(MINIMUM_PY) $(PY) $(PYTEST) tests/core tests/blender
 
 test-slow: $(VENV)/.installed $(TEST_DEPS)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m slow tests/blender
