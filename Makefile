@@ -163,7 +163,9 @@ accuracy: $(VENV)/.installed
 	$(SCRIPT) tests/bench/accuracy.py references
 	$(SCRIPT) tests/bench/accuracy.py report
 
+# On the newest Blender (.venv); another one's venv with VENV=, e.g. `make bench VENV=.venv45`.
 bench: $(VENV)/.installed
+	@$(PY) -c "import importlib.metadata as m; print('== make bench on Blender', m.version('bpy'), 'as a module ($(VENV))')"
 	$(SCRIPT) tests/bench/sh_bench.py
 	$(SCRIPT) tests/bench/bake_bench.py
 	$(SCRIPT) tests/bench/relight_bench.py
