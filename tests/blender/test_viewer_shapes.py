@@ -422,6 +422,7 @@ def test_the_pages_colours_with_keys_baked_together_are_blenders_relight(joint):
         np.testing.assert_allclose(page, want, rtol=1e-3, atol=1e-3 * np.abs(blender).mean())
 
 
+@pytest.mark.slow
 def test_the_time_of_one_weight_change_at_30k_vertices_order_5(addon, tmp_path):
     """Printed, not held to a figure: a 174 x 174 grid (30,276 vertices) whose fold turns
     90 degrees (in-betweens), RGB transfer at order 5; the page's time for one weight
