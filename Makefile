@@ -1,7 +1,7 @@
 # PRT Bake: set-up, build, demo, tests. Every target installs what it needs.
 #   make demo    headless bake of Suzanne under forest.exr -> out/demo.{blend,glb,png}
 #   make test    build the extension, run all tests (the newest Blender, 5.3, as a module), the slow tier included
-#   make test-4.5  the Blender-side tests again under Blender 4.5 LTS (the manifest's minimum), all but the slow tier
+#   make test-4.5  every test again under Blender 4.5 LTS (the manifest's minimum), all but the slow tier
 #   make test-5.0 / test-5.1 / test-5.2  the smoke tier (install the release, bake, relight, export, view)
 #   make test-4.2  Blender 4.2 (older than the minimum) refuses the release with its own message
 #   make test-slow  the slow tier alone (Cycles comparisons of 10 s and more), on the newest Blender
@@ -121,9 +121,9 @@ test: $(VENV)/.installed .venv$(subst .,,$(MINIMUM))/.installed $(TEST_DEPS)
 test-slow: $(VENV)/.installed $(TEST_DEPS)
 	PRT_ZIP=$(abspath $(ZIP)) $(PY) $(PYTEST) -m slow tests/blender
 
-# The minimum: the Blender-side tests but the slow tier.
+# The minimum: every test but the slow tier (the core too: it runs on that Blender's numpy, 1.26).
 test-$(MINIMUM): .venv$(subst .,,$(MINIMUM))/.installed $(TEST_DEPS)
-	PRT_ZIP=$(abspath $(ZIP)) .venv$(subst .,,$(MINIMUM))/bin/python $(PYTEST) -m "not slow" tests/blender
+	PRT_ZIP=$(abspath $(ZIP)) .venv$(subst .,,$(MINIMUM))/bin/python $(PYTEST) -m "not slow" tests/core tests/blender
 
 # Every minor between the minimum and the newest: the smoke tier.
 $(addprefix test-,$(SMOKE)): test-%: .venv$$(subst .,,%)/.installed $(TEST_DEPS)
