@@ -47,15 +47,21 @@ SOURCES := $(shell find __init__.py blender_manifest.toml LICENSE README.md prt 
 .PHONY: chromium view viewer-figure all demo test test-core test-blender test-slow test-4.2 test-$(MINIMUM) $(addprefix test-,$(SMOKE)) build release wheels bench clean venv node figure7 accuracy lint docs
 all: test
 
-# venv_dir and the test-<minor> rules name prerequisites from the target.
+# The venv and test-<minor> rules name prerequisites from the target.
 .SECONDEXPANSION:
 
-# .venv is the newest Blender's; .venv<minor without the dot> each other's (.venv45, .venv51, ...).
-venv_dir = $(if $(filter $(NEWEST),$1),$(VENV),.venv$(subst .,,$1))
-$(VENV)/.installed: tests/requirements-$(NEWEST).txt tests/scripts/venv.sh
-	bash tests/scripts/venv.sh $(NEWEST) $(VENV)
-.venv%/.installed: tests/scripts/venv.sh $$(wildcard tests/requirements-*.txt)
-	bash tests/scripts/venv.sh $(shell echo $* | sed 's/^\(.\)/\1./') .venv$*
+# .venv is the newest Blender's; .venv<minor without the dot> each other's (.venv45, .venv51,
+# ...), each set up from its own requirements file. VENV= names another venv for the
+# targets that run scripts (`make bench VENV=.venv45`: Blender 4.5).
+minor_of = $(shell echo $1 | sed 's/^\(.\)/\1./')
+.venv/.installed: tests/requirements-$(NEWEST).txt tests/scripts/venv.sh
+	bash tests/scripts/venv.sh $(NEWEST) .venv
+.venv%/.installed: tests/requirements-$$(call minor_of,$$*).txt tests/scripts/venv.sh
+	bash tests/scripts/venv.sh $(call minor_of,$*) .venv$*
+
+# For .ci/run: `make -s print-SMOKE`.
+print-%:
+	@echo $($*)
 
 venv: $(VENV)/.installed
 

@@ -11,8 +11,7 @@ Supported: Blender 4.5 LTS (the manifest's minimum) to 5.3. What differs:
 - A geometry-nodes modifier's inputs: before 5.2 the modifier's ID properties
   (``mod["Socket_2"]``, ``Socket_2_use_attribute``, ``Socket_2_attribute_name``); from 5.2
   RNA structs (``mod.properties.inputs.Socket_2`` with ``value``, ``type``,
-  ``attribute_name``) and the modifier has no ID properties. ``node_group_inputs``,
-  ``set_node_group_input``.
+  ``attribute_name``) and the modifier has no ID properties. ``node_group_inputs``.
 - Python: 3.11 up to 5.0, 3.13 from 5.1, so embreex's wheel differs; not code: the
   manifest lists both wheels per platform and Blender installs its own.
 """
@@ -68,11 +67,3 @@ def node_group_inputs(modifier) -> dict:
             found[f"{prop.identifier}_attribute_name"] = socket.attribute_name
     return found
 
-
-def set_node_group_input(modifier, identifier: str, value) -> None:
-    """Set a geometry-nodes modifier's input ``identifier`` (``Socket_2``) to ``value``:
-    its ID property before 5.2, its RNA input's ``value`` from 5.2."""
-    if bpy.app.version < MODIFIER_INPUTS_RNA:
-        modifier[identifier] = value
-    else:
-        getattr(modifier.properties.inputs, identifier).value = value

@@ -1,4 +1,4 @@
-"""An HDRI as a viewer's backdrop(no bpy): made small by area averages and
+"""An HDRI as a viewer's backdrop (no bpy): made small by area averages and
 written as a Radiance RGBE (.hdr) file, numpy only.
 
 * ``downsized(pixels, max_width, max_height)``: an equirect image (H, W, C), row 0 at

@@ -54,9 +54,10 @@ def scene(addon):
 
 
 # Blender 4.2 as a Python module crashes at process exit once its glTF exporter has run
-# (a destructor calls into the finalised interpreter; fixed in 5.0, and the Blender
-# program is unaffected). The export tests run it in this process, so under 4.2 the
-# session ends with os._exit after pytest has reported everything, keeping its status.
+# (a destructor calls into the finalised interpreter), and 4.5's can hang there once an
+# add-on property has an update callback (a background bake's script did, for 10 minutes);
+# 5.0 and later and the Blender program are unaffected. Below 5.0 the session ends with
+# os._exit after pytest has reported everything, keeping its status.
 _MODULE_4_2 = not bpy.app.binary_path and bpy.app.version < (5, 0, 0)
 _exit_status = [0]
 

@@ -10,6 +10,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import tomllib
 
 import bpy
 import numpy as np
@@ -18,8 +19,10 @@ import pytest
 from installed import ROOT, zip_path
 
 SCRIPT = ROOT / "tests" / "scripts" / "across_versions.py"
+MINIMUM = tuple(int(p) for p in tomllib.loads((ROOT / "blender_manifest.toml").read_text())["blender_version_min"]
+                .split("."))
 # Under the minimum itself (`make test-4.5`) there is no other side to carry a file to.
-pytestmark = pytest.mark.skipif(bpy.app.version[:2] == (4, 5), reason="this Blender is the minimum: no other side")
+pytestmark = pytest.mark.skipif(bpy.app.version[:2] == MINIMUM[:2], reason="this Blender is the minimum: no other side")
 
 
 def _minimum_python() -> str:
@@ -49,11 +52,16 @@ def _check(baked: dict, opened: dict):
     assert baked["hashes"] and opened["hashes"] == baked["hashes"]  # every _prt_ attribute, bit for bit
     assert opened["record"] == baked["record"] and opened["record"]["is_baked"]
     assert opened["stale"] == "" and baked["stale"] == ""
+    # the modifiers' settings, the geometry-nodes input among them, read as the other recorded them
+    assert opened["modifiers"] == baked["modifiers"] == ["SUBSURF", "NODES"]
+    assert opened["reshaped"] == "" and baked["reshaped"] == ""
     assert opened["colours"] == baked["colours"]  # the saved colours, as saved
     assert opened["relight"] == ["FINISHED"]
-    relit, saved = np.array(opened["relit"]), np.array(baked["relit"])
-    assert relit.shape == saved.shape and np.isfinite(relit).all()
-    np.testing.assert_allclose(relit, saved, rtol=1e-5, atol=1e-6)
+    relit = np.array(opened["relit"])
+    assert relit.shape == np.array(baked["colours"]).shape and np.isfinite(relit).all()
+    # under the light it was saved with: the colours it was saved with, and the baker's own relight
+    np.testing.assert_allclose(relit, np.array(baked["colours"]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(relit, np.array(baked["relit"]), rtol=1e-5, atol=1e-6)
 
 
 def test_a_file_baked_under_the_minimum_opens_and_relights_under_this_blender(tmp_path):

@@ -121,8 +121,8 @@ def test_background_bake_prints_progress(tmp_path):
         "bpy.ops.object.modifier_apply(modifier='s')\n"
         "bpy.context.scene.world = bpy.data.worlds.new('W')\n"
         "print(bpy.ops.prt.bake(order=4, rays=1024, bounces=1, effects='INTERREFLECTED'), flush=True)\n"
-        # bpy 4.2 as a module crashes at exit once a property update callback exists (a
-        # Blender bug, not in 5.0 or the Blender binary): leave as the README advises.
+        # bpy 4.2 and 4.5 as modules crash or hang at exit once a property update callback
+        # exists (a Blender bug, not in 5.0 or the Blender binary): leave as the docs advise.
         "import os\n"
         "if bpy.app.version < (5, 0, 0) and not bpy.app.binary_path:\n"
         "    sys.stdout.flush(); os._exit(0)\n"

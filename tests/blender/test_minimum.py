@@ -1,7 +1,7 @@
 """The manifest's minimum, as Blender enforces it: a Blender older than
 ``blender_version_min`` refuses the extension with its own message and loads nothing of
 it; one at the minimum or later installs it. `make test-4.2` runs this file under Blender
-4.2 LTS (the last Blender below the minimum, 4.5); the other tiers run it too, where it
+4.2 LTS (the last LTS below the minimum, 4.5); the other tiers run it too, where it
 checks the other side."""
 
 import os

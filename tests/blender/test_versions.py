@@ -11,6 +11,8 @@ import pytest
 import scenes
 from installed import MODULE
 
+pytestmark = pytest.mark.smoke  # each difference, under every Blender tested
+
 
 @pytest.fixture
 def versions(addon):
@@ -50,21 +52,18 @@ def test_a_node_groups_inputs_read_by_their_old_names_on_every_version(scene, ve
     modifier, size, target = _geometry_nodes_modifier()
     scenes.set_node_input(modifier, size, 0.25)
     got = versions.node_group_inputs(modifier)
-    assert got[size] == pytest.approx(0.25)
-    assert got[f"{size}_use_attribute"] is False and got[f"{size}_attribute_name"] == ""
-    assert target in got and got[target] is None and f"{target}_use_attribute" not in got
-    assert [k for k in got if k not in {size, f"{size}_use_attribute", f"{size}_attribute_name", target}] == []
+    assert got == {size: pytest.approx(0.25), f"{size}_use_attribute": False, f"{size}_attribute_name": "",
+                   target: None}
     rna = "properties" in modifier.bl_rna.properties
     assert rna == (bpy.app.version >= (5, 2, 0))  # the version the add-on switches at
-    if not rna:  # before 5.2 the names are the modifier's own ID properties
-        assert got == {k: modifier[k] for k in modifier.keys()}
 
 
-def test_a_node_groups_input_set_is_the_one_blender_evaluates(scene, versions):
+def test_an_input_read_from_an_attribute_says_so_and_which(scene, versions):
     modifier, size, _ = _geometry_nodes_modifier()
-    versions.set_node_group_input(modifier, size, 0.75)
-    if "properties" in modifier.bl_rna.properties:
-        assert getattr(modifier.properties.inputs, size).value == pytest.approx(0.75)
-    else:
-        assert modifier[size] == pytest.approx(0.75)
-    assert versions.node_group_inputs(modifier)[size] == pytest.approx(0.75)
+    if "properties" in modifier.bl_rna.properties:  # 5.2 on: the input's own fields
+        socket = getattr(modifier.properties.inputs, size)
+        socket.type, socket.attribute_name = "ATTRIBUTE", "height"
+    else:  # before: the modifier's ID properties
+        modifier[f"{size}_use_attribute"], modifier[f"{size}_attribute_name"] = True, "height"
+    got = versions.node_group_inputs(modifier)
+    assert bool(got[f"{size}_use_attribute"]) is True and got[f"{size}_attribute_name"] == "height"

@@ -7,7 +7,7 @@ import pathlib
 import re
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-ISSUE = re.compile(r"\bissues? (?:#)?\d+|\(#\d+\)", re.I)
+ISSUE = re.compile(r"\bissues?\s+#?\d+|(?<![\w&])#\d+\b", re.I)
 
 
 def issue_numbers(text: str) -> list:
@@ -22,7 +22,8 @@ def _docstrings(path: pathlib.Path) -> str:
 
 def test_the_rule_finds_an_issue_number():
     assert issue_numbers("# Texel bakes (issue 18)") == ["issue 18"]
-    assert issue_numbers("what issues 19 and 20 added; see (#21)") == ["issues 19", "(#21)"]
+    assert issue_numbers("what issues 19 and 20 added; see (#21)") == ["issues 19", "#21"]
+    assert issue_numbers("a page wrapped before the (issue\n18) number") == ["issue\n18"]
     assert issue_numbers("the bake's issues are its own") == []
 
 

@@ -230,22 +230,29 @@ def test_each_blender_pins_its_own_bpy_and_a_numpy_it_accepts(tree):
     newest.write_text(newest.read_text().replace("numpy==2.3.5", "numpy==1.26.4"))
     lts = tree / "tests/requirements-4.5.txt"
     lts.write_text(lts.read_text().replace("bpy==4.5.18", "bpy==5.0.1"))
+    (tree / "tests/requirements-5.4.txt").write_text("# python: 3.13\nbpy==5.4.0\n")
+    text = (tree / "tests/requirements-5.2.txt").read_text()
+    (tree / "tests/requirements-5.2.txt").write_text(text.replace("# python: 3.13", "# python: 3.11"))
     assert check_pins.mismatches(tree) == [
+        "tests/requirements-5.4.txt: Blender 5.4 is not one check_pins.py knows (add it to BLENDERS, NUMPY_RANGES "
+        "and PYTHONS)",
         "tests/requirements-4.5.txt pins bpy ['5.0.1']; it must pin one bpy 4.5.x",
+        "tests/requirements-5.2.txt's first line is '# python: 3.11'; bpy 5.2 requires CPython 3.13: "
+        "'# python: 3.13'",
         "tests/requirements-5.3.txt pins numpy ['1.26.4']; bpy 5.3 requires numpy>=2.2,<3.0"]
 
 
 # Spelled in pieces, so that this file is not a hit itself (nor a grep's).
 OUTSIDE = ("/" + "work/", ".." + "/shared", "shared" + "/models", "PRT_SHARED" + "_MODELS")
-_SKIP = {".venv", ".venv42", ".venv45", ".venv50", ".venv51", ".venv52", "node_modules", ".git", "dist", "out",
-         "wheels", "__pycache__"}
+_SKIP = {"node_modules", ".git", "dist", "out", "wheels", "__pycache__"}  # and every venv, .venv*
 
 
 def outside_hits(root: pathlib.Path) -> list:
     """Each text file of the tree naming a place outside it, with what it names."""
     files = [p for p in root.rglob("*") if p.is_file() and p.suffix in {".py", ".md", ".toml", ".ini", ".txt", ".mjs",
                                                                         ".json", ".cfg"}
-             and not _SKIP & set(p.relative_to(root).parts)]
+             and not _SKIP & set(p.relative_to(root).parts)
+             and not any(part.startswith(".venv") for part in p.relative_to(root).parts)]
     files += [f for f in (root / "Makefile", root / ".ci" / "run") if f.is_file()]
     return sorted(f"{p.relative_to(root)}: {word}" for p in files for word in OUTSIDE
                   if word in p.read_text(errors="replace"))

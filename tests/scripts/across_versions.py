@@ -1,12 +1,16 @@
 """One side of a .blend carried between two Blenders (tests/blender/test_across_versions.py):
 
-    python across_versions.py ZIP bake OUT.blend OUT.json   install ZIP, bake Suzanne, save
+    python across_versions.py ZIP bake OUT.blend OUT.json   install ZIP, bake Suzanne (a
+                                                            Subdivision and a geometry-nodes
+                                                            modifier with an input set), save
     python across_versions.py ZIP open IN.blend OUT.json    install ZIP, open, relight
 
 Either way OUT.json holds what the file carries as this Blender reads it: the sha256 of
 every ``_prt_`` attribute's float32 bytes, the bake record, the colours as stored and
 after a relight (under the same light: the same colours), whether the bake is called
-stale, and the Blender version. Runs in a Blender of its own (HOME its own), as a user's
+stale or its surface reshaped (the modifiers' settings as this Blender reads them against
+those recorded by the other: from 5.2 a geometry-nodes modifier's inputs are RNA, not ID
+properties), and the Blender version. Runs in a Blender of its own (HOME its own), as a user's
 would.
 """
 
@@ -37,8 +41,31 @@ def bake(path: str) -> None:
     scene.prt.image = bpy.data.images.load(_hdri("forest"))
     bpy.ops.mesh.primitive_monkey_add()
     bpy.ops.object.shade_smooth()
+    _modifiers(bpy.context.active_object)
     assert bpy.ops.prt.bake(order=4, rays=64, bounces=1, effects="INTERREFLECTED") == {"FINISHED"}
     bpy.ops.wm.save_as_mainfile(filepath=path)
+
+
+def _modifiers(obj) -> None:
+    """A Subdivision, then a geometry-nodes Transform whose Translation is a group input
+    set to (0, 0, 0.25), as the running Blender keeps it (an RNA input from 5.2, an ID
+    property before)."""
+    obj.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    tree = bpy.data.node_groups.new("Lift", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    lift = tree.interface.new_socket("Lift", in_out="INPUT", socket_type="NodeSocketVector")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    move = tree.nodes.new("GeometryNodeTransform")
+    tree.links.new(group_in.outputs["Geometry"], move.inputs["Geometry"])
+    tree.links.new(group_in.outputs["Lift"], move.inputs["Translation"])
+    tree.links.new(move.outputs["Geometry"], group_out.inputs["Geometry"])
+    nodes = obj.modifiers.new("Lift", "NODES")
+    nodes.node_group = tree
+    if "properties" in nodes.bl_rna.properties:
+        getattr(nodes.properties.inputs, lift.identifier).value = (0.0, 0.0, 0.25)
+    else:
+        nodes[lift.identifier] = (0.0, 0.0, 0.25)
 
 
 def _attribute(attr) -> np.ndarray:
@@ -59,6 +86,8 @@ def carried(obj) -> dict:
         "record": {"is_baked": rec.is_baked, "order": rec.order, "channels": rec.channels, "bounces": rec.bounces,
                    "vertex_count": rec.vertex_count, "geometry_hash": rec.geometry_hash},
         "stale": str(package.operators.data.baked.stale_problem(obj) or ""),
+        "reshaped": str(package.operators.data.baked.reshaped_problem(obj) or ""),
+        "modifiers": [m.type for m in obj.modifiers],
         "colours": _attribute(mesh.attributes["PRT"]).tolist(),
     }
 

@@ -4,7 +4,9 @@
   that installs embreex must pin that version (the Makefile reads it from the manifest).
 - bpy and numpy, one pin per Blender: tests/requirements-<minor>.txt pins exactly one bpy of
   that minor and one numpy inside the range that bpy wheel declares (its Requires-Dist,
-  NUMPY_RANGES below), since a numpy outside it is not the numpy that Blender runs.
+  NUMPY_RANGES below), since a numpy outside it is not the numpy that Blender runs; its
+  first line names the CPython that wheel requires (Requires-Python, PYTHONS below), which
+  tests/scripts/venv.sh finds; and no requirements file is of a Blender not listed here.
 
 Prints each mismatch and exits 1 if there is any.
 
@@ -21,10 +23,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 BLENDERS = ("4.2", "4.5", "5.0", "5.1", "5.2", "5.3")
 REQUIREMENTS = tuple(f"tests/requirements-{b}.txt" for b in BLENDERS)
 NO_EMBREEX = ("tests/requirements-4.2.txt",)
-# numpy's range in each bpy wheel's METADATA (Requires-Dist), [low, high): 4.2-5.0 on
-# CPython 3.11 want numpy 1.26, 5.1-5.3 on 3.13 want numpy 2.2 or later.
+# numpy's range in each bpy wheel's METADATA (Requires-Dist), [low, high): 4.5 and 5.0 on
+# CPython 3.11 want numpy 1.26, 5.1-5.3 on 3.13 want numpy 2.2 or later (4.2's wheel names
+# no range; it bundles 1.26).
 NUMPY_RANGES = {"4.2": ((1, 26), (2, 0)), "4.5": ((1, 26), (2, 0)), "5.0": ((1, 26), (2, 0)),
                 "5.1": ((2, 2), (3, 0)), "5.2": ((2, 2), (3, 0)), "5.3": ((2, 2), (3, 0))}
+# Each bpy wheel's Requires-Python.
+PYTHONS = {"4.2": "3.11", "4.5": "3.11", "5.0": "3.11", "5.1": "3.13", "5.2": "3.13", "5.3": "3.13"}
 _WHEEL = re.compile(r"^embreex-(?P<version>[^-]+)-")
 
 
@@ -59,6 +64,10 @@ def blender_mismatches(name: str, blender: str, text: str) -> list[str]:
     if len(numpy) != 1 or not low <= _release(numpy[0]) < high:
         want = f">={'.'.join(map(str, low))},<{'.'.join(map(str, high))}"
         found.append(f"{name} pins numpy {numpy or 'nowhere'}; bpy {blender} requires numpy{want}")
+    first = text.splitlines()[0] if text else ""
+    if first != f"# python: {PYTHONS[blender]}":
+        found.append(f"{name}'s first line is {first!r}; bpy {blender} requires CPython {PYTHONS[blender]}: "
+                     f"'# python: {PYTHONS[blender]}'")
     return found
 
 
@@ -68,7 +77,10 @@ def mismatches(root: pathlib.Path = ROOT) -> list[str]:
         want = manifest_version(root)
     except ValueError as err:
         return [str(err)]
-    found = []
+    found = [f"{p.relative_to(root)}: Blender {p.stem.removeprefix('requirements-')} is not one check_pins.py knows "
+             "(add it to BLENDERS, NUMPY_RANGES and PYTHONS)"
+             for p in sorted((root / "tests").glob("requirements-*.txt"))
+             if str(p.relative_to(root)) not in REQUIREMENTS]
     for blender, name in zip(BLENDERS, REQUIREMENTS, strict=True):
         text = (root / name).read_text()
         embreex = pins(text, "embreex")

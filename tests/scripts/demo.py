@@ -197,9 +197,9 @@ def main(argv=None):
 def exit_module_safely(code: int) -> None:
     """Blender 4.2 as a Python module crashes at process exit once the glTF exporter has
     run or any add-on property has an update callback (a SpaceType destructor calls into
-    the finalised interpreter; fixed in 5.0). The work is done and flushed by then, so
-    leave without running C++ static destructors. Blender itself (``blender -b -P``,
-    where ``binary_path`` is set) exits normally."""
+    the finalised interpreter), and 4.5's can hang there; 5.0 and later exit cleanly. The
+    work is done and flushed by then, so leave without running C++ static destructors.
+    Blender itself (``blender -b -P``, where ``binary_path`` is set) exits normally."""
     if not bpy.app.binary_path and bpy.app.version < (5, 0, 0):
         sys.stdout.flush()
         sys.stderr.flush()

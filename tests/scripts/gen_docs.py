@@ -511,7 +511,7 @@ def api_page() -> str:
     out = ["# The core's Python API (`prt/`)", "",
            "Generated from the docstrings by Sphinx autodoc (`tests/scripts/gen_docs.py` lists the modules): the "
            "public names of each module (its `__all__`). The core is numpy only, no bpy: "
-           "`import prt` works in any CPython 3.11 with numpy (embreex only when a bake traces rays). "
+           "`import prt` works in any CPython 3.11 or 3.13 with numpy (embreex only when a bake traces rays). "
            f"`prt` itself exports {', '.join(f'`{m}`' for m in prt.__all__)}; how the modules fit: "
            "[Architecture](../architecture.md).", ""]
     for name in modules:

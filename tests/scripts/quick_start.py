@@ -166,7 +166,7 @@ def main(argv: list) -> int:
 
 if __name__ == "__main__":
     status = main(sys.argv[1:])
-    if bpy.app.version < (5, 0, 0):  # 4.2 as a module crashes at exit once its glTF exporter ran (conftest.py)
+    if bpy.app.version < (5, 0, 0):  # 4.2 and 4.5 as modules may crash or hang at exit (conftest.py)
         sys.stdout.flush()
         os._exit(status)
     sys.exit(status)
