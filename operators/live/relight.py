@@ -421,9 +421,11 @@ def safe_relight(scene, objects=None, why="update", light_changed=False):
 
 def known_problem(obj, kinds=None):
     """The last live relight's ``Problem`` with ``obj`` (of one of ``kinds``, if given;
-    None if none): lets the panel say "stale" without hashing the mesh while it draws."""
-    for problems in _last_problems.values():
-        for p in problems:
+    None if none) in the scenes ``obj`` is in: lets the panel say "stale" without hashing
+    the mesh while it draws. Another scene's findings (one since closed among them: its
+    address may be reused) are not ``obj``'s, whatever the names."""
+    for scene in obj.users_scene:
+        for p in _last_problems.get(scene.as_pointer(), ()):
             if p.name == obj.name and (kinds is None or p.kind in kinds):
                 return p
     return None
@@ -586,6 +588,7 @@ def on_load(*_):
     meshes the addresses the caches know them by, so nothing cached is kept."""
     forget()
     _frame_state.clear()
+    _last_problems.clear()  # the scenes they were found in are gone
     lighting.forget_scenes()
 
 

@@ -265,6 +265,38 @@ def test_the_panel_calls_stale_only_the_stale_mesh_whatever_the_names(scene):
     assert "stale" not in _bake_labels(fresh)
 
 
+def test_a_closed_scenes_findings_are_not_a_new_objects_of_the_same_name(scene):
+    """What the live relight found in a scene since closed (a file opened, File > New) says
+    nothing about an object of the same name in the scene now, even where the new scene
+    takes the old one's address: the panel once said a fresh Suzanne "shows another
+    surface than baked" after a test before it had reshaped its own."""
+    scenes.uniform_world(scene)
+    old = scenes.smooth_sphere(segments=8, rings=4)
+    old.name = "Suzanne"
+    scenes.select_only(old)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    old.data.vertices[0].co.z += 0.3
+    old.data.update()
+    bpy.context.view_layer.update()
+    scene.prt.strength = 2.0  # a live relight: it finds the edit
+    relight = sys.modules[MODULE].operators.live.relight
+    assert relight.known_problem(old) is not None
+    bpy.ops.wm.read_homefile(use_empty=True)  # the scene closes
+    assert relight._last_problems == {}
+    new_scene = bpy.context.scene
+    scenes.uniform_world(new_scene)
+    fresh = scenes.smooth_sphere(segments=8, rings=4)
+    fresh.name = "Suzanne"
+    scenes.select_only(fresh)
+    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
+    stale = relight.Problem(relight.Kind.RESHAPED, "Suzanne", "Suzanne: reshaped")
+    relight._last_problems[new_scene.as_pointer() + 1] = [stale]  # another scene's, by the same name
+    assert relight.known_problem(fresh) is None
+    assert "another surface" not in _bake_labels(fresh) and "stale" not in _bake_labels(fresh)
+    relight._last_problems[new_scene.as_pointer()] = [stale]  # its own scene's: said
+    assert relight.known_problem(fresh) is stale
+
+
 def test_the_bake_record_says_how_many_shown_vertices_it_stands_for(scene):
     scenes.uniform_world(scene)
     obj = scenes.suzanne(levels=0)

@@ -3,6 +3,7 @@ panel's own draw(), so they name what the panel shows, follow its settings, say 
 they are drawn, and the committed ones in docs/images/panel/ are what the panels draw
 today."""
 
+import difflib
 import os
 import shutil
 import subprocess
@@ -106,6 +107,11 @@ def test_the_pictures_are_svg_and_the_same_each_time(drawn):
     assert draw_panels.drawings() == drawn
 
 
+def _texts(svg: str) -> list:
+    """The words a picture shows, a line each, to say what differs."""
+    return [t.text or "" for t in ET.fromstring(svg).iter(f"{SVG}text")]
+
+
 def test_the_committed_pictures_are_what_the_panels_draw(drawn):
     """docs/images/panel/ holds a fresh drawing: the manual cannot drift from the panel
     (after a panel change: run tests/scripts/draw_panels.py docs/images/panel). Blender
@@ -113,8 +119,10 @@ def test_the_committed_pictures_are_what_the_panels_draw(drawn):
     for name, svg in drawn.items():
         path = COMMITTED / f"{name}.svg"
         assert path.is_file(), f"{path} is missing: run tests/scripts/draw_panels.py docs/images/panel"
-        assert path.read_bytes() == svg.encode("utf-8"), (
-            f"{path} is not what {name} draws now: run tests/scripts/draw_panels.py docs/images/panel")
+        committed = path.read_bytes().decode("utf-8")
+        assert committed == svg, (
+            f"{path} is not what {name} draws now: run tests/scripts/draw_panels.py docs/images/panel\n"
+            + "\n".join(difflib.unified_diff(_texts(committed), _texts(svg), "committed", "drawn now", lineterm="")))
 
 
 def test_a_picture_renders_in_chromium(drawn, tmp_path):
