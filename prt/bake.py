@@ -45,7 +45,7 @@ from collections.abc import Callable, Generator, Iterator, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from . import bounce, geometry, raytrace, refine, sampling, sh, visibility
+from . import bounce, faceplanes, geometry, raytrace, refine, sampling, sh, visibility
 
 __all__ = ["EFFECTS", "BOUNCE_CUTOFF", "Group", "Settings", "Result", "Bake", "BakeError"]
 
@@ -126,6 +126,7 @@ class Settings:
     effects: str = "AUTO"
     seed: int = 0
     threads: int | None = None
+    face_planes: bool = True  # each corner shaded from its own face, as Cycles (``faceplanes``); not UNSHADOWED
     memory_budget: int = 2 << 30  # bytes
 
 
@@ -143,6 +144,7 @@ class Result:
     bounced: np.ndarray | None = None  # the part of ``transfer`` bounces added (None: none)
     interpolated: int = 0       # receivers interpolated from their neighbours, not traced
     light_bounce: bounce.LightBounce | None = None  # the bounces, for any other light (lamps)
+    creased: int = 0            # receivers whose corners were each lit from their own face (``faceplanes``)
 
 
 class Bake:
@@ -155,6 +157,7 @@ class Bake:
         self.fills: list[refine.Fill] = []  # receivers interpolated, not traced, level by level
         self._planned = 1  # rays the bake expects to trace, for progress
         self._progress = 0.0
+        self.planes = self._face_planes()
 
     # ------------------------------------------------------------------ plan
 
@@ -172,6 +175,17 @@ class Bake:
                 f"The transfer alone needs {_size(need)} ({self.active.size:,} vertices x {n2} coefficients "
                 f"x {channels} channel(s), float64 while baking) but the memory budget is "
                 f"{_size(self.settings.memory_budget)}: lower the order, bake fewer vertices, or raise the budget")
+
+    def _face_planes(self) -> faceplanes.FacePlanes | None:
+        """The receivers' face planes, or None: texels (a point inside one face), cosine
+        only as asked, or turned off."""
+        s, g = self.settings, self.group
+        if not s.face_planes or s.effects == "UNSHADOWED" or g.surface is not None or not len(g.triangles):
+            return None
+        planes = faceplanes.FacePlanes(g.positions, g.normals, g.triangles, self.active)
+        planes.faces[~g.valid[self.active]] = 0  # no rays, no transfer
+        planes.creased = int(np.count_nonzero(planes.faces))
+        return planes if planes.faces.any() else None
 
     # ------------------------------------------------------------------- run
 
@@ -194,7 +208,6 @@ class Bake:
                             "with bounces=0 (shadows merge exactly across ranges)")
         channels, channel_note = self._channels()
         self._check_memory(channels)
-        n2 = s.order ** 2
         plan = self._static_plan()
         scene: raytrace.RayScene | None = None
         bounced: np.ndarray | None = None
@@ -211,7 +224,8 @@ class Bake:
                     self.fills = []  # the exact cosine costs nothing
             map_fn = scene.map if scene is not None else None
             if plan is not None:
-                direct = self._direct(np.zeros((self.active.size, n2)), channels, map_fn)
+                below = blocked if scene is not None else self._below_planes(map_fn) / self._faces()[:, None]
+                direct = self._direct(below / s.rays, channels, map_fn)
                 effects, reason, bounces = plan[0], plan[1], 0
             else:
                 interp = (refine.Interpolation(self.active.size, self.fills)
@@ -244,9 +258,12 @@ class Bake:
         finally:  # also when the caller stops the bake early
             if scene is not None:
                 scene.close()
-        self.result = Result(direct, channels, effects, f"{reason}; {channel_note}", self.rays_traced, bounces,
+        creased = 0 if self.planes is None else self.planes.creased
+        self.result = Result(direct, channels, effects, f"{reason}{_creased_words(creased)}; {channel_note}",
+                             self.rays_traced, bounces,
                              time.perf_counter() - start, self.ray_seconds, shadowed=plan is None, bounced=bounced,
-                             interpolated=sum(len(f.rows) for f in self.fills), light_bounce=light_bounce)
+                             interpolated=sum(len(f.rows) for f in self.fills), light_bounce=light_bounce,
+                             creased=creased)
         yield 1.0
 
     def _static_plan(self) -> tuple[str, str] | None:
@@ -259,7 +276,9 @@ class Bake:
         if len(g.surface_triangles) == 0 and g.occluder_triangles is None:
             return "cosine only", "there are no triangles to cast shadows"
         if s.effects == "AUTO" and g.occluder_triangles is None:
-            convex, _ = geometry.is_convex(g.surface_positions, g.surface_triangles)
+            # Welded by position: a vertex split by its normals (a hard edge) is one point.
+            welded, corner = np.unique(g.surface_positions, axis=0, return_inverse=True)
+            convex, _ = geometry.is_convex(welded, corner.ravel()[g.surface_triangles])
             if convex:
                 return "cosine only", "the mesh is convex, so nothing can occlude it"
         return None
@@ -342,10 +361,12 @@ class Bake:
         traced = np.zeros(a.size, dtype=np.int64)  # rays traced per row so far
         self._planned = a.size * s.rays  # an upper bound until the probe and the levels say more
 
+        planes = self.planes
+
         def trace(rows: np.ndarray, first: int, last: int, counts_only: bool) -> _Traced:
             t = time.perf_counter()
             found = visibility.trace_slice(scene, origins_a[rows], frames_a[rows], shared, first, last,
-                                           receivers, counts_only)
+                                           receivers, counts_only, None if planes is None else planes.take(rows))
             return rows, found, time.perf_counter() - t
 
         def consume(chunk: np.ndarray, found: visibility.SliceResult) -> None:
@@ -364,6 +385,9 @@ class Bake:
             traced_rows = rows[g.valid[a[rows]]]
             yield from self._trace_pass(scene, functools.partial(trace, counts_only=counts_only), consume,
                                         traced_rows, first, last)
+        if planes is not None:
+            blocked += self._below_planes(scene.map, traced, frames_a)
+            blocked /= self._faces()[:, None]  # one division per row, after every exact sum
         entries = _merge_entries(parts) if want_hits else None
         if entries is not None and self.fills:
             # Interpolated rows' probe hits: their bounces are their sources' too.
@@ -373,6 +397,38 @@ class Bake:
             kept = keep[entries[0]]
             entries = (entries[0][kept], entries[1][kept], entries[2][kept])
         return blocked, counts, entries
+
+    def _below_planes(self, map_fn: bounce.MapFn | None, traced: np.ndarray | None = None,
+                      frames_a: np.ndarray | None = None) -> np.ndarray:
+        """(A, n2) the weighted sums (``visibility.open_sums``) of every ray not traced
+        (all of them without ``traced``, the rays each row traced), not yet divided by
+        the rows' face counts; zero without face planes."""
+        s, g, a, planes = self.settings, self.group, self.active, self.planes
+        out = np.zeros((a.size, s.order ** 2))
+        if planes is None:
+            return out
+        traced = np.zeros(a.size, dtype=np.int64) if traced is None else traced
+        if frames_a is None:
+            frames_a = sampling.frames(g.normals[a], sampling.spin_angles(s.seed, g.vertex_ids[a])).astype(np.float32)
+        shared = visibility.SharedSet(s.rays, s.order)
+        tasks = []
+        for first in np.unique(traced[planes.faces > 0]):
+            rows = np.flatnonzero((planes.faces > 0) & (traced == first))
+            step = max(1, raytrace.RAYS_PER_TASK // max(s.rays - int(first), 1))
+            tasks += [(rows[lo:lo + step], int(first)) for lo in range(0, rows.size, step) if first < s.rays]
+
+        def one(task: tuple[np.ndarray, int]) -> None:
+            rows, first = task
+            taken = planes.take(rows)
+            assert taken is not None  # every row here keeps planes
+            out[rows] = visibility.open_sums(frames_a[rows], shared, first, s.rays, taken)
+
+        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, tasks)
+        return out
+
+    def _faces(self) -> np.ndarray:
+        """(A,) each row's face planes, at least 1: what its weighted sums divide by."""
+        return np.ones(self.active.size) if self.planes is None else np.maximum(self.planes.faces, 1).astype(float)
 
     def _trace_pass(self, scene: raytrace.RayScene, trace: Callable[[np.ndarray, int, int], _Traced],
                     consume: Callable[[np.ndarray, visibility.SliceResult], None], rows: np.ndarray, first: int,
@@ -527,6 +583,14 @@ def _merge_entries(parts: Sequence[bounce.Entries]) -> bounce.Entries:
         order = np.argsort(rows, kind="stable")
         rows, cols, weights = rows[order], cols[order], weights[order]
     return rows, cols, weights
+
+
+def _creased_words(creased: int) -> str:
+    """What the reason says of the receivers lit per face (``faceplanes``)."""
+    if not creased:
+        return ""
+    return (f"; {creased:,} vertices where faces meet at an angle lit per face, as Cycles shades each corner "
+            "from its own face")
 
 
 def _size(nbytes: int) -> str:

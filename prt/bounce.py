@@ -63,13 +63,15 @@ class Receivers:
 
 
 def entries_from_hits(rows: np.ndarray, triangles: np.ndarray, u: np.ndarray, v: np.ndarray, dirs: np.ndarray,
-                      receivers: Receivers) -> Entries:
+                      receivers: Receivers, share: np.ndarray | None = None) -> Entries:
     """Transport entries of one slice's blocked rays.
 
     ``rows`` (H,) the receiver row of each ray's vertex, in increasing order; ``triangles``
     (H,) the hit triangle in the ray scene (receivers' triangles first); ``u``, ``v``
-    barycentrics; ``dirs`` (H, 3). Returns (row, col, float32 weight) sorted by (row,
-    col), repeats summed: each row's entries in one fixed order."""
+    barycentrics; ``dirs`` (H, 3); ``share`` (H,) float32 the part of each ray's light
+    its receiver keeps (its face planes', ``faceplanes``; None: all). Returns (row, col,
+    float32 weight) sorted by (row, col), repeats summed: each row's entries in one fixed
+    order."""
     front = triangles < len(receivers.triangles)
     idx = np.nonzero(front)[0]
     faces = triangles[idx]
@@ -79,6 +81,8 @@ def entries_from_hits(rows: np.ndarray, triangles: np.ndarray, u: np.ndarray, v:
     cols, weights = receivers.columns(faces, np.stack([1.0 - bu - bv, bu, bv], axis=1).clip(0.0, 1.0))
     weights = weights * (np.float32(1.0 / receivers.rays)
                          / np.maximum(weights.sum(axis=1, keepdims=True), np.float32(1e-30)))
+    if share is not None:
+        weights = weights * share[idx, None]
     row = np.repeat(rows[idx].astype(np.int64), cols.shape[1])
     col = cols.ravel().astype(np.int64)
     key = row << 32 | col

@@ -5,9 +5,12 @@ vertex's shadowed transfer in its local frame is (1/R) sum_k V_k y(d_k). We comp
 the analytic cosine transfer minus the blocked part, u - (1/R) sum_k O_k y(d_k) (O = 1 -
 V): a control variate that is exact where nothing blocks the sky, so noise comes only
 from the blocked rays. The blocked sum is one matrix product of the blocked mask with
-the shared table y(d_k). The table is rounded to multiples of 2^-32 (far below float32
-storage), so every partial sum is exact in float64: the product's bits do not depend on
-BLAS blocking, threads or which vertices share a batch.
+the shared table y(d_k). Where a receiver's faces meet at an angle (``faceplanes``), ray k
+of it also loses the share 1 - c_k / F of its light that lands below its faces' planes
+(c_k of its F planes cleared): the blocked part becomes (1/R) sum_k w_k y(d_k) / F with
+the whole-number weight w_k = O_k c_k + (1 - O_k)(F - c_k). The table is rounded to
+multiples of 2^-32 (far below float32 storage), so every partial sum is exact in
+float64: the product's bits do not depend on BLAS blocking, threads or which vertices share a batch.
 """
 
 from __future__ import annotations
@@ -16,9 +19,9 @@ import math
 
 import numpy as np
 
-from . import bounce, raytrace, sampling, sh
+from . import bounce, faceplanes, raytrace, sampling, sh
 
-__all__ = ["SharedSet", "SliceResult", "trace_slice"]
+__all__ = ["SharedSet", "SliceResult", "trace_slice", "open_sums"]
 
 _GRID = 2.0 ** -32
 
@@ -42,7 +45,8 @@ class SharedSet:
 class SliceResult:
     """What tracing rays [start, stop) of a slice of vertices found.
 
-    ``blocked`` (V, n2): sum over blocked rays of y(d_k) (not yet divided by R);
+    ``blocked`` (V, n2): sum over blocked rays of y(d_k) (not yet divided by R; with
+    face planes, the weighted sum of the module docstring, not yet divided by F either);
     ``blocked_count`` (V,): how many rays were blocked; ``entries``: for bounces, the
     transport entries (row in the slice, col, weight) of the blocked rays, else None."""
 
@@ -53,7 +57,8 @@ class SliceResult:
 
 
 def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndarray, shared: SharedSet, start: int,
-                stop: int, receivers: bounce.Receivers | None = None, counts_only: bool = False) -> SliceResult:
+                stop: int, receivers: bounce.Receivers | None = None, counts_only: bool = False,
+                planes: faceplanes.PlaneSlice | None = None) -> SliceResult:
     """Trace rays ``start:stop`` of the shared set from each vertex of a slice, on the
     calling thread (callers run slices on ``scene``'s threads).
 
@@ -61,12 +66,14 @@ def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndar
     vertex frames (float32 is enough: directions are built in float32);
     ``receivers`` (a ``bounce.Receivers``) asks for closest hits and transport entries
     (rows relative to the slice); ``counts_only`` for the blocked counts alone (any hit,
-    no sums: ``blocked`` is None), a probe's cheapest answer."""
+    no sums: ``blocked`` is None), a probe's cheapest answer; ``planes`` the slice's
+    face planes (None: every ray keeps its full weight)."""
     local = shared.local32[start:stop]
     rays_each = local.shape[0]
     dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
     ray_origins = np.repeat(origins, rays_each, axis=0)
     entries: bounce.Entries | None = None
+    cleared = None if planes is None else faceplanes.clear_counts(dirs.reshape(-1, rays_each, 3), planes)
     if counts_only:
         occluded = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
         return SliceResult(None, np.count_nonzero(occluded, axis=1), None)
@@ -76,10 +83,26 @@ def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndar
         flat = np.nonzero(hit)[0]
         blocked = hit.reshape(-1, rays_each)
         rows = flat // rays_each
-        entries = bounce.entries_from_hits(rows, tri[flat], u[flat], v[flat], dirs[flat], receivers)
+        share = None
+        if cleared is not None and planes is not None:  # a hit's light reaches the corners whose plane it clears
+            share = (cleared.ravel()[flat] / np.repeat(planes.faces, rays_each)[flat]).astype(np.float32)
+        entries = bounce.entries_from_hits(rows, tri[flat], u[flat], v[flat], dirs[flat], receivers, share)
     else:
         blocked = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
+    weights = blocked.astype(np.float64)
+    if cleared is not None and planes is not None:
+        weights = np.where(blocked, cleared, planes.faces[:, None] - cleared).astype(np.float64)
     # einsum, not BLAS: slices run on every core already, and a threaded BLAS called from
     # them would busy-wait on the cores the rays need. Exact either way (see SharedSet).
-    sums = np.einsum("vr,rc->vc", blocked.astype(np.float64), shared.table[start:stop])
+    sums = np.einsum("vr,rc->vc", weights, shared.table[start:stop])
     return SliceResult(sums, np.count_nonzero(blocked, axis=1), entries)
+
+
+def open_sums(frames_v: np.ndarray, shared: SharedSet, start: int, stop: int,
+              planes: faceplanes.PlaneSlice) -> np.ndarray:
+    """(V, n2) the blocked part's weighted sum (as ``trace_slice`` makes it) of rays
+    ``start:stop`` not traced (AUTO stopped at the probe; nothing blocks them): the share
+    of each ray below the receiver's face planes, sum_k (F - c_k) y(d_k)."""
+    dirs = sampling.world_directions(frames_v, shared.local32[start:stop])
+    cleared = faceplanes.clear_counts(dirs, planes)
+    return np.einsum("vr,rc->vc", (planes.faces[:, None] - cleared).astype(np.float64), shared.table[start:stop])

@@ -54,9 +54,12 @@ def test_convex_mesh_needs_no_rays(mesh):
     assert res.effects == "cosine only"
     assert res.bounces == 0
     assert "convex" in res.reason
-    # and it really is the unshadowed transfer
+    # and it really is the unshadowed transfer on the smooth surface, and a shadowed
+    # bake's (nothing blocks) with each corner lit from its own face
     unshadowed = run(mesh, effects="UNSHADOWED")
-    np.testing.assert_allclose(res.transfer, unshadowed.transfer, rtol=0, atol=1e-12)
+    smooth = run(mesh, effects="AUTO", bounces=3, face_planes=False)
+    np.testing.assert_allclose(smooth.transfer, unshadowed.transfer, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.transfer, run(mesh, effects="SHADOWED").transfer, rtol=0, atol=1e-12)
 
 
 def test_convex_mesh_with_occluders_is_traced():

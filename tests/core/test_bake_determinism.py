@@ -107,7 +107,8 @@ def test_seed_same_bytes_and_other_seed_consistent():
     light[0] = math.sqrt(4.0 * math.pi)
     results = {}
     for seed in (5, 5, 6):
-        res = bake_it(mesh, rays=512, albedo=1.0, seed=seed, active=inner)
+        # The form factor is the smooth surface's: no face planes (tests/core/test_face_planes.py)
+        res = bake_it(mesh, rays=512, albedo=1.0, seed=seed, active=inner, face_planes=False)
         if seed in results:
             assert np.array_equal(res.transfer, results[seed].transfer)
         results[seed] = res

@@ -49,8 +49,10 @@ def sky_fraction(bowl):
 def furnace(bowl, albedo, bounces, rays=512):
     p, n, t = bowl
     effects = "INTERREFLECTED" if bounces else "SHADOWED"
+    # The closed forms are the smooth bowl's: no face planes (a faceted bowl's corners lose
+    # the light below their faces' planes, tests/core/test_face_planes.py).
     res = bake.Bake(bake.Group(p, n, t, albedo), bake.Settings(order=3, rays=rays, bounces=bounces,
-                                                                 effects=effects)).run()
+                                                                 effects=effects, face_planes=False)).run()
     assert res.bounces == bounces
     return relight.radiance(res.transfer, uniform(3))[:, 0]
 

@@ -146,7 +146,8 @@ def test_bowl_every_vertex_sees_the_rim_polygon():
     rim = p[-segments:]
     want = np.array([meshes.polygon_form_factor(p[i], n[i], rim) for i in inner])
     assert np.all(np.abs(want - 0.5) < 0.01)  # nearly the sphere's 1/2
-    res = run(p, n, t, 1.0, order=4, rays=512, effects="SHADOWED", active=inner)
+    # The form factor is the smooth bowl's: no face planes (tests/core/test_face_planes.py)
+    res = run(p, n, t, 1.0, order=4, rays=512, effects="SHADOWED", active=inner, face_planes=False)
     got = relight.radiance(res.transfer, uniform(4))[:, 0]
     err = got - want
     assert np.max(np.abs(err)) <= 0.03, np.max(np.abs(err))

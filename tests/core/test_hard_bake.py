@@ -117,13 +117,17 @@ def test_zero_bounces_interreflected_is_the_shadowed_bake(pit, ladders):
 
 @pytest.mark.parametrize("bounces", [1000])
 def test_hundreds_of_white_bounces_converge_below_one(pit, bounces):
-    # The white pit converges to the furnace's fixed point 1 and never runs away.
+    # The white pit converges to the furnace's fixed point 1 and never runs away; with
+    # each corner lit from its own face, the light below the faces' planes is lost, so
+    # it converges lower, never above.
     p, n, t = pit
-    res = bake.Bake(bake.Group(p, n, t, 1.0), bake.Settings(order=4, rays=64, bounces=bounces,
-                                                             effects="INTERREFLECTED")).run()
-    light = _uniform_radiance(res.transfer)
-    assert np.all(np.isfinite(res.transfer))
+    smooth, faceted = (bake.Bake(bake.Group(p, n, t, 1.0), bake.Settings(
+        order=4, rays=64, bounces=bounces, effects="INTERREFLECTED", face_planes=planes)).run()
+        for planes in (False, True))
+    light = _uniform_radiance(smooth.transfer)
+    assert np.all(np.isfinite(smooth.transfer)) and np.all(np.isfinite(faceted.transfer))
     assert light.max() <= 1.0 + 1e-6 and light.min() >= 0.99
+    assert np.all(_uniform_radiance(faceted.transfer) <= light + 1e-6)
 
 
 def test_auto_with_many_bounces_keeps_the_furnace_bound(pit):
