@@ -73,7 +73,8 @@ def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndar
     dirs = sampling.world_directions(frames_v, local).reshape(-1, 3)
     ray_origins = np.repeat(origins, rays_each, axis=0)
     entries: bounce.Entries | None = None
-    cleared = None if planes is None else faceplanes.clear_counts(dirs.reshape(-1, rays_each, 3), planes)
+    cleared = None if planes is None else faceplanes.clear_counts(dirs.reshape(-1, rays_each, 3), planes,
+                                                                   shared.local[start:stop, 2])
     if counts_only:
         occluded = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
         return SliceResult(None, np.count_nonzero(occluded, axis=1), None)
@@ -104,5 +105,5 @@ def open_sums(frames_v: np.ndarray, shared: SharedSet, start: int, stop: int,
     ``start:stop`` not traced (AUTO stopped at the probe; nothing blocks them): the share
     of each ray below the receiver's face planes, sum_k (F - c_k) y(d_k)."""
     dirs = sampling.world_directions(frames_v, shared.local32[start:stop])
-    cleared = faceplanes.clear_counts(dirs, planes)
+    cleared = faceplanes.clear_counts(dirs, planes, shared.local[start:stop, 2])
     return np.einsum("vr,rc->vc", (planes.faces[:, None] - cleared).astype(np.float64), shared.table[start:stop])
