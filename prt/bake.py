@@ -224,7 +224,7 @@ class Bake:
                     self.fills = []  # the exact cosine costs nothing
             map_fn = scene.map if scene is not None else None
             if plan is not None:
-                below = blocked if scene is not None else self._below_planes(map_fn) / self._faces()[:, None]
+                below = blocked if scene is not None else self._below_planes(map_fn)[0]
                 direct = self._direct(below / s.rays, channels, map_fn)
                 effects, reason, bounces = plan[0], plan[1], 0
             else:
@@ -369,9 +369,13 @@ class Bake:
                                            receivers, counts_only, None if planes is None else planes.take(rows))
             return rows, found, time.perf_counter() - t
 
+        cleared = np.zeros(a.size, dtype=np.int64)  # with face planes: the planes the rays cleared, summed
+
         def consume(chunk: np.ndarray, found: visibility.SliceResult) -> None:
             if found.blocked is not None:
                 blocked[chunk] += found.blocked
+            if found.cleared is not None:
+                cleared[chunk] += found.cleared
             counts[chunk] += found.blocked_count
             if found.entries is not None:
                 r, c, w = found.entries
@@ -385,10 +389,9 @@ class Bake:
             traced_rows = rows[g.valid[a[rows]]]
             yield from self._trace_pass(scene, functools.partial(trace, counts_only=counts_only), consume,
                                         traced_rows, first, last)
-        if planes is not None:
-            blocked += self._below_planes(scene.map, traced, frames_a)
-            blocked /= self._faces()[:, None]  # one division per row, after every exact sum
         entries = _merge_entries(parts) if want_hits else None
+        if planes is not None:
+            blocked, entries = self._with_planes(blocked, cleared, entries, scene.map, frames_a)
         if entries is not None and self.fills:
             # Interpolated rows' probe hits: their bounces are their sources' too.
             keep = np.ones(a.size, dtype=bool)
@@ -398,33 +401,55 @@ class Bake:
             entries = (entries[0][kept], entries[1][kept], entries[2][kept])
         return blocked, counts, entries
 
-    def _below_planes(self, map_fn: bounce.MapFn | None, traced: np.ndarray | None = None,
-                      frames_a: np.ndarray | None = None) -> np.ndarray:
-        """(A, n2) the weighted sums (``visibility.open_sums``) of every ray not traced
-        (all of them without ``traced``, the rays each row traced), not yet divided by
-        the rows' face counts; zero without face planes."""
+    def _with_planes(self, blocked: np.ndarray, cleared: np.ndarray, entries: bounce.Entries | None,
+                     map_fn: bounce.MapFn, frames_a: np.ndarray) -> tuple[np.ndarray, bounce.Entries | None]:
+        """The traced rows' blocked sums and bounce entries with their face planes': the
+        blocked light above the planes (``_above_scale``), once divided by each row's
+        faces, and what the planes hide."""
+        below, hidden = self._below_planes(map_fn, frames_a)
+        scale = self._above_scale(cleared, hidden)
+        blocked = blocked * (scale / self._faces())[:, None] + below
+        if entries is not None:
+            entries = (entries[0], entries[1], (entries[2] * scale[entries[0]]).astype(np.float32))
+        return blocked, entries
+
+    def _above_scale(self, cleared: np.ndarray, hidden: np.ndarray) -> np.ndarray:
+        """(A,) the ratio that makes the traced rays' share above the face planes, sum c_k
+        / (F R), the dense set's, 1 - hidden: the blocked light above the planes is then
+        the blocked share of the rays there times that share, so with what the planes
+        hide it never passes the whole (no negative light, whatever the rays found). 1
+        where a row traced nothing above its planes."""
+        s = self.settings
+        above = cleared / (self._faces() * s.rays)
+        return np.where(cleared > 0, (1.0 - hidden) / np.where(cleared > 0, above, 1.0), 1.0)
+
+    def _below_planes(self, map_fn: bounce.MapFn | None,
+                      frames_a: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """((A, n2) what the rows' face planes hide of an open sky (``faceplanes.below_sums``),
+        scaled as the blocked sums of R rays are: divided by the rows' face counts, times
+        R; (A,) the share of the cosine-weighted sky they hide); zeros without face
+        planes."""
         s, g, a, planes = self.settings, self.group, self.active, self.planes
         out = np.zeros((a.size, s.order ** 2))
+        hidden = np.zeros(a.size)
         if planes is None:
-            return out
-        traced = np.zeros(a.size, dtype=np.int64) if traced is None else traced
+            return out, hidden
         if frames_a is None:
             frames_a = sampling.frames(g.normals[a], sampling.spin_angles(s.seed, g.vertex_ids[a])).astype(np.float32)
-        shared = visibility.SharedSet(s.rays, s.order)
-        tasks = []
-        for first in np.unique(traced[planes.faces > 0]):
-            rows = np.flatnonzero((planes.faces > 0) & (traced == first))
-            step = max(1, raytrace.RAYS_PER_TASK // max(s.rays - int(first), 1))
-            tasks += [(rows[lo:lo + step], int(first)) for lo in range(0, rows.size, step) if first < s.rays]
+        rows = np.flatnonzero(planes.faces > 0)
+        step = 4096  # rows per task
 
-        def one(task: tuple[np.ndarray, int]) -> None:
-            rows, first = task
-            taken = planes.take(rows)
+        def one(part: np.ndarray) -> None:
+            taken = planes.take(part)
             assert taken is not None  # every row here keeps planes
-            out[rows] = visibility.open_sums(frames_a[rows], shared, first, s.rays, taken)
+            sums, share = faceplanes.below_sums(frames_a[part], taken, s.order)
+            out[part] = sums / taken.faces[:, None]
+            hidden[part] = share / taken.faces
 
-        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, tasks)
-        return out
+        faceplanes.wedge_table(s.order)  # made once, before the threads need it
+        parts = [rows[lo:lo + step] for lo in range(0, rows.size, step)]
+        (map_fn or (lambda fn, items: [fn(i) for i in items]))(one, parts)
+        return out * s.rays, hidden
 
     def _faces(self) -> np.ndarray:
         """(A,) each row's face planes, at least 1: what its weighted sums divide by."""

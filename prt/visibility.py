@@ -5,12 +5,13 @@ vertex's shadowed transfer in its local frame is (1/R) sum_k V_k y(d_k). We comp
 the analytic cosine transfer minus the blocked part, u - (1/R) sum_k O_k y(d_k) (O = 1 -
 V): a control variate that is exact where nothing blocks the sky, so noise comes only
 from the blocked rays. The blocked sum is one matrix product of the blocked mask with
-the shared table y(d_k). Where a receiver's faces meet at an angle (``faceplanes``), ray k
-of it also loses the share 1 - c_k / F of its light that lands below its faces' planes
-(c_k of its F planes cleared): the blocked part becomes (1/R) sum_k w_k y(d_k) / F with
-the whole-number weight w_k = O_k c_k + (1 - O_k)(F - c_k). The table is rounded to
-multiples of 2^-32 (far below float32 storage), so every partial sum is exact in
-float64: the product's bits do not depend on BLAS blocking, threads or which vertices share a batch.
+the shared table y(d_k). Where a receiver's faces meet at an angle (``faceplanes``), a
+blocked ray k only blocks the share c_k / F of it that its faces' planes let through (c_k
+of its F planes cleared): the blocked sum becomes sum_k O_k c_k y(d_k), divided by F
+once per receiver; what the planes themselves hide is ``faceplanes.below_sums``'. The
+table is rounded to multiples of 2^-32 (far below float32 storage), so every partial sum
+is exact in float64: the product's bits do not depend on BLAS blocking, threads or which
+vertices share a batch.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 
 from . import bounce, faceplanes, raytrace, sampling, sh
 
-__all__ = ["SharedSet", "SliceResult", "trace_slice", "open_sums"]
+__all__ = ["SharedSet", "SliceResult", "trace_slice"]
 
 _GRID = 2.0 ** -32
 
@@ -48,12 +49,15 @@ class SliceResult:
     ``blocked`` (V, n2): sum over blocked rays of y(d_k) (not yet divided by R; with
     face planes, the weighted sum of the module docstring, not yet divided by F either);
     ``blocked_count`` (V,): how many rays were blocked; ``entries``: for bounces, the
-    transport entries (row in the slice, col, weight) of the blocked rays, else None."""
+    transport entries (row in the slice, col, weight) of the blocked rays, else None;
+    ``cleared`` (V,) with face planes, the planes the rays cleared, summed (else None)."""
 
-    def __init__(self, blocked: np.ndarray | None, blocked_count: np.ndarray, entries: bounce.Entries | None) -> None:
+    def __init__(self, blocked: np.ndarray | None, blocked_count: np.ndarray, entries: bounce.Entries | None,
+                 cleared: np.ndarray | None = None) -> None:
         self.blocked = blocked
         self.blocked_count = blocked_count
         self.entries = entries
+        self.cleared = cleared
 
 
 def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndarray, shared: SharedSet, start: int,
@@ -91,19 +95,11 @@ def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndar
     else:
         blocked = scene.occluded(ray_origins, dirs).reshape(-1, rays_each)
     weights = blocked.astype(np.float64)
-    if cleared is not None and planes is not None:
-        weights = np.where(blocked, cleared, planes.faces[:, None] - cleared).astype(np.float64)
+    if cleared is not None:
+        weights *= cleared
     # einsum, not BLAS: slices run on every core already, and a threaded BLAS called from
     # them would busy-wait on the cores the rays need. Exact either way (see SharedSet).
     sums = np.einsum("vr,rc->vc", weights, shared.table[start:stop])
-    return SliceResult(sums, np.count_nonzero(blocked, axis=1), entries)
+    return SliceResult(sums, np.count_nonzero(blocked, axis=1), entries,
+                       None if cleared is None else cleared.sum(axis=1))
 
-
-def open_sums(frames_v: np.ndarray, shared: SharedSet, start: int, stop: int,
-              planes: faceplanes.PlaneSlice) -> np.ndarray:
-    """(V, n2) the blocked part's weighted sum (as ``trace_slice`` makes it) of rays
-    ``start:stop`` not traced (AUTO stopped at the probe; nothing blocks them): the share
-    of each ray below the receiver's face planes, sum_k (F - c_k) y(d_k)."""
-    dirs = sampling.world_directions(frames_v, shared.local32[start:stop])
-    cleared = faceplanes.clear_counts(dirs, planes, shared.local[start:stop, 2])
-    return np.einsum("vr,rc->vc", (planes.faces[:, None] - cleared).astype(np.float64), shared.table[start:stop])

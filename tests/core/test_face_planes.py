@@ -65,10 +65,10 @@ def test_a_ridge_vertex_loses_the_light_below_its_faces_planes(effects):
     result = bake.Bake(bake.Group(positions, normals, triangles, 1.0),
                        bake.Settings(order=ORDER, rays=4096, effects=effects, bounces=1)).run()
     for vertex in (3, 4, 5):
-        np.testing.assert_allclose(result.transfer[vertex], _reference(vertex, triangles), atol=6e-3)
+        np.testing.assert_allclose(result.transfer[vertex], _reference(vertex, triangles), atol=1e-6)
     # Under a uniform sky of 1 the ridge gives (1 + cos 30) / 2 (Cycles, 4,096 samples: 0.9324).
     uniform = result.transfer[4, 0] * math.sqrt(4.0 * math.pi)
-    assert uniform == pytest.approx((1.0 + math.cos(SLOPE)) / 2.0, abs=5e-3)
+    assert uniform == pytest.approx((1.0 + math.cos(SLOPE)) / 2.0, abs=1e-6)
     assert result.creased == 3 and "as Cycles shades each corner from its own face" in result.reason
 
 

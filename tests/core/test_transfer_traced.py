@@ -26,7 +26,9 @@ def test_interreflected_white_bowl_under_a_white_sky_tends_to_one():
     p, n, t = meshes.bowl(math.radians(60), rings=6, segments=24)
     light = [float(np.mean(transfer.interreflected(p, n, t, order=3, bounces=b, rays=256) @ UNIFORM))
              for b in (0, 2, 16)]
-    assert light[0] < light[1] < light[2] <= 1.0 + 1e-6 and light[2] > 0.999
+    # Not quite 1: each corner loses the sky below its own faces' planes (about 0.5 % on
+    # this 24-segment bowl, as Cycles would); the smooth bowl's limit 1 is test_bake_furnace's.
+    assert light[0] < light[1] < light[2] <= 1.0 + 1e-6 and light[2] > 0.99
 
 
 def test_coloured_albedo_gives_one_transfer_per_channel():
