@@ -614,8 +614,7 @@ def _creased_words(creased: int) -> str:
     """What the reason says of the receivers lit per face (``faceplanes``)."""
     if not creased:
         return ""
-    return (f"; {creased:,} vertices where faces meet at an angle lit per face, as Cycles shades each corner "
-            "from its own face")
+    return "; each corner lit from its own face, as in Cycles"
 
 
 def _size(nbytes: int) -> str:

@@ -5,6 +5,9 @@ Transfer storage (docs/conventions.md, section 6: float32, POINT domain, names s
 transfer, FLOAT_VECTOR (R, G, B) for per-channel transfer. The transfer is expressed in
 the object's rotation frame (world rotation with scale taken out), so it never changes
 when the object moves. Relit colours: FLOAT_COLOR POINT attribute (default ``PRT``).
+Where the shading splits at a vertex (``corners``), the arrays hold one row per vertex
+and normal: the vertices' rows in the POINT attributes, the rest beside them, and the
+colours go on the CORNER domain.
 """
 
 import hashlib
@@ -12,7 +15,7 @@ import hashlib
 import numpy as np
 
 from ...prt import frames
-from . import shown
+from . import corners, shown
 
 PREFIX = "_prt_"
 BOUNCE_PREFIX = "_prt_b"  # the part of the transfer bounces added (bakes with bounces)
@@ -33,12 +36,16 @@ class Geometry:
     unit world normals (zero where a vertex has none); ``valid`` (S,) where normal and
     position are usable; ``triangles`` (F, 3) indices into them; ``albedo`` (S, 3);
     ``rows`` (V,) the shown vertex of each vertex the bake writes (the base mesh's, or
-    every shown one when the modifiers are applied); ``rotation`` the object's frame
+    every shown one when the modifiers are applied); ``split`` where the shading splits
+    (``corners.Split``: then every array is over its rows, all written), else None;
+    ``rotation`` the object's frame
     (world rotation, scale removed); ``geometry_hash`` identifies the base mesh as baked;
     ``notes`` what the user should know."""
 
-    def __init__(self, positions, normals, valid, triangles, albedo, rotation, geometry_hash, notes, rows=None):
+    def __init__(self, positions, normals, valid, triangles, albedo, rotation, geometry_hash, notes, rows=None,
+                 split=None):
         self.positions = positions
+        self.split = split
         self.normals = normals
         self.valid = valid
         self.triangles = triangles
@@ -53,6 +60,11 @@ class Geometry:
     @property
     def shown(self) -> int:
         return len(self.positions)
+
+    @property
+    def shown_vertices(self) -> int:
+        """The vertices of the surface shown (its rows, but for a split's extra ones)."""
+        return self.shown if self.split is None else self.split.vertices
 
 
 def _vertex_array(mesh, prop: str) -> np.ndarray:
@@ -122,13 +134,17 @@ def world_surface(obj, mesh, matrix=None):
     return positions, n, valid
 
 
-def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=None) -> Geometry:
+def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=None,
+                  as_baked: bool = False) -> Geometry:
     """The surface ``obj`` shows and, per base vertex, its point on it (``shown``); with
     ``every_shown`` (the modifiers are to be applied) every shown vertex is written.
     Where no modifier keeps the base vertices (a geometry-nodes modifier that makes new
-    geometry), the base mesh itself, with a note. ``albedo_of(obj, mesh, depsgraph)`` -> ((S, 3),
-    notes); ``matrix`` (4x4) instead of the object's world matrix. ValueError if the
-    object's matrix is singular."""
+    geometry), the base mesh itself, with a note. Where the shading splits and the shown
+    surface has the base mesh's corners (``_split_of``), a row per vertex and normal.
+    ``albedo_of(obj, mesh, depsgraph, split=None)`` -> ((S, 3) or (R, 3) for a split,
+    notes); ``matrix`` (4x4) instead of the object's world matrix; ``as_baked``: the rows
+    of the split its bake stored (``corners.stored``), not those of its shading now.
+    ValueError if the object's matrix is singular."""
     base = obj.data
     notes = []
     keyed = False
@@ -157,15 +173,44 @@ def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=N
                              f"{len(mesh.vertices) / len(base.vertices):.0f} shown for each, which Blender "
                              "interpolates); apply_modifiers=True bakes every shown vertex")
             rotation = frames.rotation_part(np.array(obj.matrix_world if matrix is None else matrix))
+            split = corners.stored(base) if as_baked else _split_of(base, mesh, base.shape_keys is not None,
+                                                                    every_shown)
             positions, normals, valid = world_surface(obj, mesh, matrix)
-            faces = triangles(mesh)
-            albedo, albedo_notes = albedo_of(obj, mesh, depsgraph)
+            if split is None:
+                faces = triangles(mesh)
+                albedo, albedo_notes = albedo_of(obj, mesh, depsgraph)
+            else:
+                positions, normals, valid, faces = _split_surface(obj, mesh, split, positions, valid, matrix)
+                albedo, albedo_notes = albedo_of(obj, mesh, depsgraph, split=split)
+                rows = np.arange(split.rows)
         finally:
             evaluated.to_mesh_clear()
     if keyed:
         depsgraph.update()  # and without them: nothing of the bake's stays in what Blender shows
     return Geometry(positions, normals, valid, faces, albedo, rotation, geometry_hash(base), notes + albedo_notes,
-                    rows)
+                    rows, split)
+
+
+def _split_of(base, mesh, keyed: bool, every_shown: bool):
+    """``corners.find`` of the shown ``mesh`` where its corners are the base mesh's (its
+    modifiers keep the topology, or are to be applied) and no shape key is baked (keys
+    bake per vertex), else None."""
+    if keyed or not (every_shown or (len(mesh.loops) == len(base.loops) and len(mesh.vertices) == len(base.vertices))):
+        return None
+    return corners.find(mesh, corner_vertices(mesh))
+
+
+def _split_surface(obj, mesh, split, positions, valid, matrix):
+    """(positions, unit world normals, valid, triangles) over ``split``'s rows."""
+    world = np.array(obj.matrix_world if matrix is None else matrix, dtype=np.float64)
+    n = _transformed(corners.row_normals(mesh, split, vertex_normals(mesh)), frames.normal_matrix(world))
+    length = np.linalg.norm(n, axis=1)
+    row_valid = valid[split.row_vertex] & np.isfinite(length) & (length > 1e-8)
+    n = np.where(row_valid[:, None], n / np.where(row_valid, length, 1.0)[:, None], 0.0)
+    mesh.calc_loop_triangles()
+    loops = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("loops", loops)
+    return positions[split.row_vertex], n, row_valid, split.corner_row[loops.reshape(-1, 3)].astype(np.int64)
 
 
 def read_occluder(obj, depsgraph, matrix=None):
@@ -184,12 +229,14 @@ def read_occluder(obj, depsgraph, matrix=None):
 # -------------------------------------------------------------------------- transfer
 
 def write_transfer(mesh, transfer: np.ndarray, albedo: np.ndarray, bounced: np.ndarray | None = None,
-                   normals: np.ndarray | None = None) -> None:
+                   normals: np.ndarray | None = None, split=None) -> None:
     """Store transfer (V, n2) or (V, n2, 3) as ``_prt_NNN`` attributes, the part bounces
     added (same shape) as ``_prt_bNNN``, the albedo (V, 3) as ``_prt_albedo`` and the
     unit normals baked (V, 3, object frame) as ``_prt_normal``, replacing any earlier
-    bake's (including extra coefficients of a higher order)."""
+    bake's (including extra coefficients of a higher order). With ``split`` every array
+    has its R rows, the V vertices' in the attributes and the rest beside them."""
     clear_transfer(mesh)
+    corners.write(mesh, split)
     _write_coefficients(mesh, PREFIX, transfer)
     _write_coefficients(mesh, BOUNCE_PREFIX, bounced)
     _write_vectors(mesh, ALBEDO_ATTRIBUTE, albedo)
@@ -204,15 +251,21 @@ def _write_coefficients(mesh, prefix: str, part: np.ndarray | None) -> None:
     kind = "FLOAT" if part.ndim == 2 else "FLOAT_VECTOR"
     field = "value" if kind == "FLOAT" else "vector"
     data = np.ascontiguousarray(part, dtype=np.float32)
+    count = len(mesh.vertices)
     for j in range(data.shape[1]):
         attr = mesh.attributes.new(coefficient_name(j, prefix), kind, "POINT")
-        attr.data.foreach_set(field, data[:, j].ravel())
+        attr.data.foreach_set(field, data[:count, j].ravel())
+        if len(data) > count:
+            corners.write_extra(mesh, attr.name, data[count:, j])
 
 
 def _write_vectors(mesh, name: str, values: np.ndarray | None) -> None:
     if values is not None:
+        count = len(mesh.vertices)
         attr = mesh.attributes.new(name, "FLOAT_VECTOR", "POINT")
-        attr.data.foreach_set("vector", np.ascontiguousarray(values, dtype=np.float32).ravel())
+        attr.data.foreach_set("vector", np.ascontiguousarray(values[:count], dtype=np.float32).ravel())
+        if len(values) > count:
+            corners.write_extra(mesh, name, values[count:])
 
 
 # Bakes with a shape per shape key: shape j >= 1 beside the basis (the plain ``_prt_``
@@ -254,37 +307,43 @@ def edge_vertices(mesh) -> np.ndarray:
 
 
 def clear_transfer(mesh) -> None:
+    corners.clear(mesh)
     for name in [a.name for a in mesh.attributes if a.name.startswith(PREFIX)]:
         mesh.attributes.remove(mesh.attributes[name])
 
 
 def read_transfer(mesh, order: int, channels: int, prefix: str = PREFIX) -> np.ndarray:
-    """float32 (V, n2) or (V, n2, 3) from the ``_prt_NNN`` attributes (``prefix``
-    BOUNCE_PREFIX: the part bounces added); KeyError if one is missing."""
+    """float32 (R, n2) or (R, n2, 3) from the ``_prt_NNN`` attributes (``prefix``
+    BOUNCE_PREFIX: the part bounces added), one row per vertex and, where the shading
+    splits, the extra rows after them (``corners``); KeyError if one is missing."""
     count = len(mesh.vertices)
+    extra = corners.extra_rows(mesh)
     n2 = order * order
-    shape = (count, n2) if channels == 1 else (count, n2, 3)
-    out = np.empty(shape, dtype=np.float32)
+    width = 1 if channels == 1 else 3
+    out = np.empty((count + extra, n2, width), dtype=np.float32)
     field = "value" if channels == 1 else "vector"
     for j in range(n2):
-        attr = mesh.attributes.get(coefficient_name(j, prefix))
+        name = coefficient_name(j, prefix)
+        attr = mesh.attributes.get(name)
         if attr is None or attr.domain != "POINT":
-            raise KeyError(coefficient_name(j, prefix))
-        column = np.empty(count * (1 if channels == 1 else 3), dtype=np.float32)
+            raise KeyError(name)
+        column = np.empty(count * width, dtype=np.float32)
         attr.data.foreach_get(field, column)
-        out[:, j] = column.reshape(out[:, j].shape)
-    return out
+        out[:count, j] = column.reshape(count, width)
+        out[count:, j] = corners.read_extra(mesh, name, width)
+    return out[:, :, 0] if channels == 1 else out
 
 
 def read_vectors(mesh, name: str) -> np.ndarray:
-    """(V, 3) float32 of a FLOAT_VECTOR POINT attribute the bake stored (``_prt_albedo``,
-    ``_prt_normal``); KeyError if it is missing (a bake from before directional lights)."""
+    """(R, 3) float32 of a FLOAT_VECTOR POINT attribute the bake stored (``_prt_albedo``,
+    ``_prt_normal``) and its extra rows; KeyError if it is missing (a bake from before
+    directional lights)."""
     attr = mesh.attributes.get(name)
     if attr is None or attr.domain != "POINT" or attr.data_type != "FLOAT_VECTOR":
         raise KeyError(name)
     out = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
     attr.data.foreach_get("vector", out)
-    return out.reshape(-1, 3)
+    return np.concatenate([out.reshape(-1, 3), corners.read_extra(mesh, name, 3)])
 
 
 def vertex_normals(mesh) -> np.ndarray:
@@ -298,21 +357,26 @@ def color_target_problem(mesh, name: str = COLOR_ATTRIBUTE) -> str:
     """Why relit colours cannot go into attribute ``name`` of ``mesh`` ('' if they can):
     a user's attribute of that name but another type or domain is never replaced."""
     existing = mesh.attributes.get(name)
-    if existing is None or (existing.data_type == "FLOAT_COLOR" and existing.domain == "POINT"):
+    if existing is None or (existing.data_type == "FLOAT_COLOR" and existing.domain in ("POINT", "CORNER")):
         return ""
     return (f"{mesh.name}: it already has an attribute '{name}' ({existing.data_type}, {existing.domain}); "
             "rename that attribute so PRT Bake can write its colours")
 
 
-def write_colors(mesh, rgb: np.ndarray, name: str = COLOR_ATTRIBUTE) -> None:
+def write_colors(mesh, rgb: np.ndarray, name: str = COLOR_ATTRIBUTE, split=None) -> None:
     """Write linear RGB (V, 3) into a FLOAT_COLOR POINT attribute (alpha 1), made the
-    active and the render colour attribute. Check ``color_target_problem`` first."""
+    active and the render colour attribute; with ``split``, RGB (R, 3) of its rows into
+    a CORNER one. Check ``color_target_problem`` first."""
+    domain = "POINT" if split is None else "CORNER"
     attr = mesh.color_attributes.get(name)
+    if attr is not None and attr.domain != domain:  # ours, of a bake the other way
+        mesh.color_attributes.remove(attr)
+        attr = None
     if attr is None:
-        attr = mesh.color_attributes.new(name, "FLOAT_COLOR", "POINT")
+        attr = mesh.color_attributes.new(name, "FLOAT_COLOR", domain)
     rgba = np.ones((rgb.shape[0], 4), dtype=np.float32)
     rgba[:, :3] = rgb
-    attr.data.foreach_set("color", rgba.ravel())
+    attr.data.foreach_set("color", (rgba if split is None else split.expand(rgba)).ravel())
     mesh.color_attributes.active_color = attr
     mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
     mesh.update()
@@ -323,14 +387,18 @@ def vertex_positions(mesh) -> np.ndarray:
     return _vertex_array(mesh, "co")
 
 
-def write_rgba(mesh, rgba: np.ndarray, name: str = COLOR_ATTRIBUTE) -> None:
-    """The live path: write (V, 4) float32 RGBA into the colour attribute, then tag the
-    mesh for redraw without re-evaluating it. Which attribute is active is left alone:
-    the bake made ``PRT`` active, and whatever the user (or a Cycles bake) chose since
-    stays chosen."""
+def write_rgba(mesh, rgba: np.ndarray, name: str = COLOR_ATTRIBUTE, split=None) -> None:
+    """The live path: write (V, 4) float32 RGBA into the colour attribute (with ``split``,
+    (R, 4) of its rows, to the corners), then tag the mesh for redraw without
+    re-evaluating it. Which attribute is active is left alone: the bake made ``PRT``
+    active, and whatever the user (or a Cycles bake) chose since stays chosen."""
     attrs = mesh.color_attributes
+    domain = "POINT" if split is None else "CORNER"
     attr = attrs.get(name)
+    if attr is not None and attr.domain != domain:
+        attrs.remove(attr)
+        attr = None
     if attr is None:
-        attr = attrs.new(name, "FLOAT_COLOR", "POINT")
-    attr.data.foreach_set("color", rgba.ravel())
+        attr = attrs.new(name, "FLOAT_COLOR", domain)
+    attr.data.foreach_set("color", (rgba if split is None else split.expand(rgba)).ravel())
     mesh.update_tag()

@@ -22,7 +22,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ...prt import frames, lamps, relight
-from ..data import lamp_light, lighting, mesh_io, shape_keys, texel_io
+from ..data import corners, lamp_light, lighting, mesh_io, shape_keys, texel_io
 from ..data.baked import baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 from ..problems import Kind, Problem
 from . import shadows, shaped
@@ -51,8 +51,9 @@ class _Entry:
             transfer = self._spread(texel_io.read(mesh, "transfer", rec.texel_count, rec.order, rec.channels))
             count = len(self.pixel_rows)
         else:
-            count = len(mesh.vertices)
             transfer = mesh_io.read_transfer(mesh, rec.order, rec.channels)
+            count = len(transfer)
+        self.split = None if self.texels else corners.stored(mesh)  # light per corner where the shading splits
         self.transfer = relight.PackedTransfer(transfer)
         self.shaped = None if self.texels else shaped.load(mesh)  # a bake of every shape key
         self._shaped_group = None  # the lights' ray scene with the shape shown
@@ -135,7 +136,7 @@ class _Entry:
         if self.texels:
             texel_io.write_image(texel_io.light_image(mesh, mesh.prt.resolution), self.rgba)
         else:
-            mesh_io.write_rgba(mesh, self.rgba)
+            mesh_io.write_rgba(mesh, self.rgba, split=self.split)
 
     def _spread(self, per_texel: np.ndarray) -> np.ndarray:
         """Per-texel rows as per-pixel rows of the light image."""

@@ -20,6 +20,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from ...prt import bake, raytrace, relight, sh, sunlight, targets
 from .. import shape_bake
 from ..data import (
+    corners,
     lamp_light,
     lighting,
     lightmap,
@@ -96,10 +97,18 @@ def _occluders(context, targets, depsgraph, twins=(), scene_occluders=False):
     return objects, np.concatenate(positions), np.concatenate(triangles)
 
 
-def _albedo_of(obj, mesh, depsgraph):
-    """The bake's albedo: Cycles may bake what only it evaluates, with the live relight
-    kept out of its temporary changes."""
-    return materials.vertex_albedo(obj, mesh, depsgraph, live.paused)
+def _albedo_of(obj, mesh, depsgraph, split=None):
+    """The bake's albedo per vertex, or per row of a ``split`` (its corners' mean): Cycles
+    may bake what only it evaluates, with the live relight kept out of its temporary
+    changes."""
+    if split is None:
+        return materials.vertex_albedo(obj, mesh, depsgraph, live.paused)
+    # A row is one side of an edge: two materials meeting there stay apart.
+    corner_rgb, notes = materials.corner_albedo(obj, mesh, depsgraph, live.paused)
+    grey = np.full((len(mesh.vertices), 3), materials.DEFAULT_ALBEDO)
+    rows = corners.row_mean(np.nan_to_num(corner_rgb, nan=materials.DEFAULT_ALBEDO), split, grey)
+    albedo, notes = materials.clamped(rows, notes)
+    return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
 
 
 def _texel_albedo_of(obj, mesh, loops, lightmap_uv, resolution, samples):
@@ -485,8 +494,8 @@ class PRT_OT_bake(bpy.types.Operator):
                 _write_texels(mesh, geom, transfer, albedo, bounced, normals, rgb)
             else:
                 texel_io.clear(mesh)
-                mesh_io.write_transfer(mesh, transfer, albedo, bounced, normals)
-                mesh_io.write_colors(mesh, rgb)
+                mesh_io.write_transfer(mesh, transfer, albedo, bounced, normals, geom.split)
+                mesh_io.write_colors(mesh, rgb, split=geom.split)
                 _record_target(mesh.prt, "VERTICES", 0, "", 0)
             live.forget(mesh)
             rec = mesh.prt
@@ -499,9 +508,9 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.geometry_hash = geom.geometry_hash
             rec.baked_at = time.strftime("%Y-%m-%dT%H:%M:%S")
             rec.summary = _summary(obj.name if len(plan.objects) == 1 else f"{obj.name} (group of {len(plan.objects)})",
-                                   result, counts, self.rays)
+                                   result, counts, self.rays) + _domain_words(geom)
             rec.shadowed = result.shadowed
-            rec.shown_vertices = 0 if isinstance(geom, _Texels) else geom.shown
+            rec.shown_vertices = 0 if isinstance(geom, _Texels) else geom.shown_vertices
             rec.pose = geom.pose
             rec.shown_signature = geom.signature
             rec.bake_matrix = [float(x) for row in obj.matrix_world for x in row]
@@ -652,6 +661,18 @@ def _status(job, started, fraction):
     share = fraction or 0.0
     left_text = f", {seconds * (1.0 - share) / share:.0f} s left" if share > 0.01 else ""
     return f"{100 * share:.0f}%, {job.rays_traced:,} rays at {rate:.1f} M rays/s{left_text} (Esc cancels)"
+
+
+def _domain_words(geom) -> str:
+    """Where a vertex bake keeps its light, in words: per vertex, or per face corner."""
+    if isinstance(geom, _Texels):
+        return ""
+    split = geom.split
+    if split is None:
+        return "; light per vertex (the shading does not split at any vertex)"
+    return (f"; light per face corner: the shading splits at {split.split_vertices:,} of {split.vertices:,} "
+            f"vertices (flat faces, sharp edges or custom normals), so {split.rows:,} rows, one per vertex and "
+            "normal")
 
 
 def _summary(name, result, counts, rays):

@@ -64,7 +64,7 @@ from bpy_extras.io_utils import ExportHelper
 from ...prt import gltf, gltf_texels
 from ..data import lighting, mesh_io
 from ..data.baked import object_mode_poll, one_user_per_mesh, stale_problem
-from ..export import export_backdrop, export_looks, export_shapes, export_texels
+from ..export import export_backdrop, export_corners, export_looks, export_shapes, export_texels
 from ..live import relight as live
 from ..problems import Kind, Problem
 
@@ -179,9 +179,10 @@ LAMP_BOUNCE_ATTRIBUTE = "_prt_lamp_bounce"  # the lamps' measured bounced light,
 def temporary_lamp_bounce(mesh, radiance, undo) -> None:
     """The lamps' measured bounced light (V, 3) in a temporary FLOAT_VECTOR POINT
     attribute, which Blender's exporter writes as ``_PRT_LAMP_BOUNCE``; ``undo`` removes it."""
-    attr = mesh.attributes.new(LAMP_BOUNCE_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    domain, values = export_corners.corner_values(mesh, radiance)
+    attr = mesh.attributes.new(LAMP_BOUNCE_ATTRIBUTE, "FLOAT_VECTOR", domain)
     undo.callback(_remove_attribute, mesh, LAMP_BOUNCE_ATTRIBUTE)
-    attr.data.foreach_set("vector", np.ascontiguousarray(radiance, dtype=np.float32).ravel())
+    attr.data.foreach_set("vector", np.ascontiguousarray(values, dtype=np.float32).ravel())
 
 
 def _remove_attribute(mesh, name) -> None:
@@ -217,10 +218,11 @@ def temporary_colors(mesh, rgb, undo) -> None:
     render = attrs[attrs.render_color_index].name if 0 <= attrs.render_color_index < len(attrs) else ""
     name = _free_name(mesh)
     undo.callback(_restore_colors, mesh, name, attrs.active_color_name, render)
-    attr = attrs.new(name, "FLOAT_COLOR", "POINT")
     rgba = np.ones((len(rgb), 4), dtype=np.float32)
     rgba[:, :3] = rgb
-    attr.data.foreach_set("color", rgba.ravel())
+    domain, rgba = export_corners.corner_values(mesh, rgba)
+    attr = attrs.new(name, "FLOAT_COLOR", domain)
+    attr.data.foreach_set("color", np.ascontiguousarray(rgba).ravel())
     attrs.active_color = attr
     attrs.render_color_index = attrs.find(name)
 
@@ -577,6 +579,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                 temporary_colors(obj.data, color.rgb, undo)
             for obj in texel_objects:
                 export_texels.temporary_without_arrays(obj.data, undo)
+            for obj, _ in lit:
+                export_corners.temporary_corner_rows(obj.data, undo)
             for obj in objects if plan.export_materials != "NONE" else ():
                 export_looks.temporary_own_materials(obj, undo)
             for obj, _ in lit:

@@ -28,9 +28,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 UPDATES = 60
 
 
-def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE", smooth=False):
-    """The 100,002-vertex UV sphere baked at order 5; ``smooth`` shades it smooth, so a
-    glTF export keeps one vertex per vertex (flat faces split every corner)."""
+def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE", smooth=True):
+    """The 100,002-vertex UV sphere baked at order 5, shaded smooth (a row per vertex);
+    ``smooth`` False shades it flat, so its light is per face corner: a row per vertex
+    and face (about 400k rows)."""
     import bpy
 
     import demo
@@ -40,6 +41,8 @@ def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE
     obj = bpy.context.active_object
     if smooth:
         obj.data.shade_smooth()
+    else:
+        obj.data.shade_flat()
     mat = bpy.data.materials.new("Albedo")
     mat.use_nodes = True
     mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*color, 1.0)
@@ -67,9 +70,10 @@ def time_updates(scene):
     return np.array(times[5:]) * 1e3  # ms; the first few warm the caches
 
 
-def bumpy_field(hdri="sunrise", effects="SHADOWED", extraction="AUTO", side=316):
+def bumpy_field(hdri="sunrise", effects="SHADOWED", extraction="AUTO", side=316, smooth=True):
     """A side x side height field (99,856 vertices), z = 0.08 sin(12 x) cos(9 y) on the
-    unit square, shaded smooth, baked at order 5 with 16 rays."""
+    unit square, shaded smooth (or flat: a row per vertex and face), baked at order 5
+    with 16 rays."""
     import bpy
 
     import demo
@@ -87,7 +91,7 @@ def bumpy_field(hdri="sunrise", effects="SHADOWED", extraction="AUTO", side=316)
     mesh.polygons.add(len(quads))
     mesh.polygons.foreach_set("loop_start", np.arange(0, quads.size, 4, dtype=np.int32))
     mesh.update(calc_edges=True)
-    mesh.shade_smooth()
+    mesh.shade_smooth() if smooth else mesh.shade_flat()
     obj = bpy.data.objects.new("Field", mesh)
     scene = bpy.context.scene
     scene.collection.objects.link(obj)
@@ -180,6 +184,19 @@ def main():
         scene, obj = bumpy_field(extraction=extraction)
         row(f"field_sunrise_{extraction.lower()}", f"bumpy field, sunrise {extraction}, shadows baked",
             time_updates(scene), aim)
+    # Flat shading: the light per face corner, a row per vertex and normal (the relight's
+    # cost follows the rows), and the corners' colours one gather of them.
+    scene, obj = scene_with_mesh((0.8, 0.8, 0.8), smooth=False)
+    flat_rows = len(obj.data.vertices) + len(obj.data["_prt_rows"]["vertex"])
+    row("flat_sphere_grey", f"flat sphere, forest, no lights, grey ({flat_rows:,} rows)", time_updates(scene),
+        f"{flat_rows / len(obj.data.vertices):.2f} x the smooth sphere's rows")
+    scene, obj = bumpy_field(smooth=False)
+    flat_rows = len(obj.data.vertices) + len(obj.data["_prt_rows"]["vertex"])
+    row("flat_field_sunrise_auto", f"flat bumpy field, sunrise AUTO ({flat_rows:,} rows)", time_updates(scene),
+        f"{flat_rows / len(obj.data.vertices):.2f} x the smooth field's rows")
+    for key in ("flat_sphere_grey", "flat_field_sunrise_auto"):
+        smooth = {"flat_sphere_grey": "sphere_grey", "flat_field_sunrise_auto": "field_sunrise_auto"}[key]
+        figures[key]["times_smooth"] = figures[key]["median_ms"] / figures[smooth]["median_ms"]
     scene, obj = bumpy_field()
     ours, raw, per_turn = ray_throughput(scene, obj)
     figures["field_shadow_rays"] = {"relight_rays_per_second": ours, "raw_embreex_rays_per_second": raw,
@@ -187,6 +204,8 @@ def main():
     print(f"{'benchmark (100k vertices, order 5, ms per rotation)':<52} {'median':>7} {'best':>7}  note")
     for name, med, best, note in rows:
         print(f"{name:<52} {med:7.2f} {best:7.2f}  {note}")
+    for key in ("flat_sphere_grey", "flat_field_sunrise_auto"):
+        print(f"{key}: {figures[key]['times_smooth']:.2f} x its smooth twin's time")
     print(f"{'shadow rays, bumpy field: relight path':<52} {ours / 1e6:7.2f} M rays/s "
           f"({per_turn:,.0f} rays a turn); raw embreex on the same rays {raw / 1e6:.2f} M rays/s "
           f"({ours / raw:.0%} of raw)")

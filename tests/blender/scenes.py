@@ -151,6 +151,28 @@ def cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "COLOR"), na
     return result
 
 
+def lit_share(mesh) -> np.ndarray:
+    """(V, 1) the share of an open sky's light each vertex keeps when, as Cycles bakes
+    it, each of its corners is lit from its own triangle: the mean over its triangles of
+    (1 + n . n_f) / 2, the cosine-weighted share of the hemisphere about the vertex
+    normal n above the plane of a face of normal n_f (a closed form, independent of the
+    bake's tables)."""
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    face = np.empty(len(mesh.loop_triangles) * 3, dtype=np.float32)
+    mesh.loop_triangles.foreach_get("normal", face)
+    normals = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertex_normals.foreach_get("vector", normals)
+    tris, face, normals = tris.reshape(-1, 3), face.reshape(-1, 3).astype(np.float64), normals.reshape(-1, 3)
+    total = np.zeros(len(mesh.vertices))
+    count = np.zeros(len(mesh.vertices))
+    for k in range(3):
+        np.add.at(total, tris[:, k], 0.5 * (1.0 + np.einsum("ij,ij->i", normals[tris[:, k]], face)))
+        np.add.at(count, tris[:, k], 1.0)
+    return (total / np.maximum(count, 1.0))[:, None]
+
+
 def relative_error(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Per-vertex error over the mean radiance: mean |diff| over RGB / mean reference."""
     return np.abs(estimate - reference).mean(axis=1) / reference.mean()

@@ -71,7 +71,7 @@ def test_colour_attribute_feeding_base_color_is_the_albedo(scene):
     mat.node_tree.links.new(node.outputs["Color"], mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"])
     mesh.materials.append(mat)
     _bake(order=2)
-    np.testing.assert_allclose(scenes.colors(mesh), np.tile([0.25, 0.5, 0.75], (len(mesh.vertices), 1)), rtol=1e-5)
+    np.testing.assert_allclose(scenes.colors(mesh), np.array([0.25, 0.5, 0.75]) * scenes.lit_share(mesh), rtol=1e-5)
     assert "Paint" in mesh.color_attributes  # the user's attribute is kept
 
 
@@ -79,7 +79,7 @@ def test_no_material_bakes_blenders_default_grey(scene):
     scenes.uniform_world(scene)
     obj = scenes.smooth_sphere(segments=16, rings=8, albedo=None)
     _bake(order=2)
-    np.testing.assert_allclose(scenes.colors(obj.data), 0.8, rtol=1e-5)
+    np.testing.assert_allclose(scenes.colors(obj.data), 0.8 * scenes.lit_share(obj.data), rtol=1e-5)
 
 
 def test_selected_meshes_shadow_each_other(scene):

@@ -45,17 +45,18 @@ def test_bake_writes_transfer_colors_and_record(scene):
 
 def test_white_furnace_uniform_world_gives_its_radiance(scene):
     """Unoccluded cosine transfer under a uniform World returns the World's radiance
-    (independent answer: a white Lambertian surface reflects what it receives)."""
+    (independent answer: a white Lambertian surface reflects what it receives), less
+    what each corner's own face hides of it (``scenes.lit_share``, as Cycles)."""
     scenes.uniform_world(scene, color=(0.25, 0.5, 1.0), strength=2.0)
     obj = scenes.smooth_sphere(segments=16, rings=8)
     assert bpy.ops.prt.bake(order=3) == {"FINISHED"}
-    np.testing.assert_allclose(scenes.colors(obj.data), np.tile([0.5, 1.0, 2.0], (len(obj.data.vertices), 1)),
-                               rtol=1e-5)
+    want = np.array([0.5, 1.0, 2.0]) * scenes.lit_share(obj.data)
+    assert scenes.lit_share(obj.data).min() < 0.99  # the faces' planes really hide some
+    np.testing.assert_allclose(scenes.colors(obj.data), want, rtol=1e-5)
     scene.prt.exposure = 1.0
     scene.prt.strength = 0.5
     assert bpy.ops.prt.relight() == {"FINISHED"}
-    np.testing.assert_allclose(scenes.colors(obj.data), np.tile([0.5, 1.0, 2.0], (len(obj.data.vertices), 1)),
-                               rtol=1e-5)
+    np.testing.assert_allclose(scenes.colors(obj.data), want, rtol=1e-5)
 
 
 @pytest.mark.skipif(bpy.app.version >= (5, 0, 0), reason="from Blender 5.0 every World uses nodes")
@@ -119,7 +120,10 @@ def test_generative_modifier_bakes_base_vertices(scene):
     obj.modifiers.new("Subdivision", "SUBSURF")
     assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
     assert obj.data.prt.vertex_count == count and len(obj.data.vertices) == count
-    np.testing.assert_allclose(scenes.colors(obj.data), 0.5, rtol=1e-5)
+    shown = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
+    share = scenes.lit_share(shown)[:count]  # the base vertices come first on the subdivided surface
+    obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh_clear()
+    np.testing.assert_allclose(scenes.colors(obj.data), 0.5 * share, rtol=1e-5)
 
 
 def test_shared_mesh_is_baked_once_and_relight_warns(scene):
@@ -213,8 +217,9 @@ def test_nan_inf_negative_pixels_are_mended(scene):
     assert bpy.ops.prt.bake(order=4) == {"FINISHED"}
     rgb = scenes.colors(obj.data)
     assert np.all(np.isfinite(rgb))
-    # Three of 512 pixels lose one channel each: the light stays close to uniform 1.
-    np.testing.assert_allclose(rgb, 1.0, atol=0.02)
+    # Three of 512 pixels lose one channel each: the light stays close to uniform 1
+    # (less what each corner's face hides of it, as Cycles).
+    np.testing.assert_allclose(rgb, scenes.lit_share(obj.data), atol=0.02)
 
 
 def test_edit_mode_is_refused(scene):

@@ -69,7 +69,7 @@ def test_a_ridge_vertex_loses_the_light_below_its_faces_planes(effects):
     # Under a uniform sky of 1 the ridge gives (1 + cos 30) / 2 (Cycles, 4,096 samples: 0.9324).
     uniform = result.transfer[4, 0] * math.sqrt(4.0 * math.pi)
     assert uniform == pytest.approx((1.0 + math.cos(SLOPE)) / 2.0, abs=1e-6)
-    assert result.creased == 3 and "as Cycles shades each corner from its own face" in result.reason
+    assert result.creased == 3 and "each corner lit from its own face, as in Cycles" in result.reason
 
 
 def test_the_reference_is_the_open_cosine_where_nothing_slopes():
