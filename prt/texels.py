@@ -10,6 +10,7 @@ image rows); its centre is ((i + 0.5), (j + 0.5)) / resolution. Flat index j * r
   sample on the surface: the texel's centre where a triangle holds it, else the nearest
   point of a triangle that touches the texel (so a chart's rim is sampled, never black),
   as the triangle and barycentric weights of its corners.
+* ``overlapping(uv, resolution)``: the triangles holding a texel centre another holds.
 * ``check_uv(uv, resolution)``: what makes a UV map unfit (not finite, outside [0, 1],
   triangles of no area, charts overlapping, or with no empty texel between them for a
   gutter), in words, with what to do; None when it fits.
@@ -32,8 +33,8 @@ import numpy.typing as npt
 
 from . import geometry
 
-__all__ = ["TexelSamples", "sample", "check_uv", "chart_labels", "gutter_sources", "TexelGather",
-           "MAX_CANDIDATES"]
+__all__ = ["TexelSamples", "sample", "check_uv", "make_lightmap_fix", "overlapping", "chart_labels",
+           "gutter_sources", "TexelGather", "MAX_CANDIDATES"]
 
 MAX_CANDIDATES = 1 << 22  # (triangle, texel) pairs looked at in one pass: bounds the memory
 _INSIDE = 1e-9  # texels: a centre this far inside an edge (or further) is inside
@@ -231,14 +232,38 @@ def chart_labels(uv: npt.ArrayLike) -> np.ndarray:
     return geometry.component_labels(count, face[order][:-1][same], face[order][1:][same])
 
 
-def check_uv(uv: npt.ArrayLike, resolution: int, name: str = "the UV map") -> str | None:
+def overlapping(uv: npt.ArrayLike, resolution: int) -> np.ndarray:
+    """(F,) bool: the triangles of ``uv`` (F, 3, 2) holding a texel centre (strictly
+    inside) that another triangle holds too, at ``resolution``: the overlaps
+    ``check_uv`` refuses."""
+    t = _checked_uv(uv, resolution) * resolution
+    owners, centres = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for first, last in _batches(t, resolution):
+        owner, texel, _, strictly = _touching(t, resolution, first, last)
+        owners.append(owner[strictly])
+        centres.append(texel[strictly])
+    owner, centre = np.concatenate(owners), np.concatenate(centres)
+    shared = np.bincount(centre, minlength=resolution * resolution) > 1
+    folded = np.zeros(len(t), dtype=bool)
+    folded[owner[shared[centre]]] = True
+    return folded
+
+
+def make_lightmap_fix(resolution: int) -> str:
+    """What a UV map unfit at ``resolution`` needs, in words: a lightmap laid out for it."""
+    return (f"lay one out for it with PRT > Make Lightmap UV at Resolution {resolution} "
+            f"(bpy.ops.prt.lightmap_uv(resolution={resolution})), or pick another UV map")
+
+
+def check_uv(uv: npt.ArrayLike, resolution: int, name: str = "the UV map", fix: str | None = None) -> str | None:
     """Why ``uv`` (F, 3, 2) cannot hold a texel bake at ``resolution`` (a sentence that
-    says what to do), or None when every surface point has texels of its own: finite,
-    inside [0, 1], no triangle of zero area, no texel centre in two triangles, and no
-    covered texel of one chart beside (of its 8 neighbours) one of another, so at least
-    one empty texel lies between charts for a gutter."""
+    ends with ``fix``, what to do: by default ``make_lightmap_fix``), or None when every
+    surface point has texels of its own: finite, inside [0, 1], no triangle of zero area,
+    no texel centre in two triangles, and no covered texel of one chart beside (of its
+    8 neighbours) one of another, so at least one empty texel lies between charts for a
+    gutter."""
     u = _checked_uv(uv, resolution)
-    fix = "make one with Lightmap Pack (bpy.ops.prt.lightmap_uv) or pick another UV map"
+    fix = fix or make_lightmap_fix(resolution)
     if len(u) == 0:
         return f"{name} has no triangles; {fix}"
     if not np.all(np.isfinite(u)):
@@ -271,8 +296,7 @@ def check_uv(uv: npt.ArrayLike, resolution: int, name: str = "the UV map") -> st
     close = _charts_touching(chart.reshape(resolution, resolution))
     if close:
         return (f"{name} puts charts closer than one texel at {resolution} x {resolution} ({close} texel(s) beside "
-                "another chart's, with no empty texel between them for a gutter); add margin between charts "
-                "(Lightmap Pack's Margin) or raise the resolution")
+                f"another chart's, with no empty texel between them for a gutter); {fix}")
     return None
 
 

@@ -102,7 +102,7 @@ def test_unfit_uv_maps_are_named(case, words):
           "nan": np.where(np.arange(12).reshape(2, 3, 2) == 0, np.nan, square),
           "empty": np.zeros((0, 3, 2))}[case]
     message = texels.check_uv(uv, 32)
-    assert message is not None and words in message and "Lightmap Pack" in message
+    assert message is not None and words in message and "PRT > Make Lightmap UV at Resolution 32" in message
 
 
 def test_bad_arguments_are_refused():
