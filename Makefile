@@ -27,12 +27,15 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 ZIP := dist/prt_bake-$(VERSION).zip
-# One pin: the manifest's wheels name the embreex version; the requirements files are
-# checked against it (tests/scripts/check_pins.py, in make lint).
-EMBREEX := embreex==$(shell sed -n 's|.*wheels/embreex-\([^-]*\)-.*|\1|p' blender_manifest.toml | head -n 1)
+# One pin each: the manifest's wheels name the embreex and xatlas versions; the requirements
+# files are checked against them (tests/scripts/check_pins.py, in make lint).
+wheel_pin = $1==$(shell sed -n 's|.*wheels/$1-\([^-]*\)-.*|\1|p' blender_manifest.toml | head -n 1)
+BUNDLED := $(call wheel_pin,embreex) $(call wheel_pin,xatlas)
 # pip platform tags of the manifest's wheels (linux-x64, macos-arm64, macos-x64, windows-x64),
-# each for the two CPythons Blender bundles (3.11: 4.5-5.0; 3.13: 5.1-5.3)
-WHEEL_PLATFORMS := manylinux_2_28_x86_64 macosx_13_0_arm64 macosx_13_0_x86_64 win_amd64
+# each for the two CPythons Blender bundles (3.11: 4.5-5.0; 3.13: 5.1-5.3). Linux asks for
+# manylinux_2_28 (embreex's) and manylinux2014 (xatlas's): pip does not take the older tag
+# for the newer one.
+WHEEL_PLATFORMS := manylinux_2_28_x86_64,manylinux2014_x86_64 macosx_13_0_arm64 macosx_13_0_x86_64 win_amd64
 WHEEL_PYTHONS := 3.11 3.13
 # pytest is rooted in tests/ (tests/pytest.ini): the repository root is the add-on package.
 # Its `pythonpath` is the tests' one import path; scripts run with the same as PYTHONPATH.
@@ -87,7 +90,8 @@ wheels/.downloaded: blender_manifest.toml | $(VENV)/.installed
 	mkdir -p wheels
 	for py in $(WHEEL_PYTHONS); do for p in $(WHEEL_PLATFORMS); do \
 	  $(VENV)/bin/pip download -q --disable-pip-version-check --only-binary=:all: --no-deps \
-	    --python-version $$py --implementation cp --platform $$p -d wheels $(EMBREEX) || exit 1; \
+	    --python-version $$py --implementation cp --platform $$(echo $$p | sed 's/,/ --platform /g') \
+	    -d wheels $(BUNDLED) || exit 1; \
 	done; done
 	$(PY) tests/scripts/check_wheels.py
 	touch $@

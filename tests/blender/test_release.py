@@ -1,10 +1,11 @@
 """`make release`: one zip per platform, built by Blender's own builder, each with only
-its platform's embreex wheels (CPython 3.11 and 3.13), validated; the Linux one installs
+its platform's embreex and xatlas wheels (CPython 3.11 and 3.13), validated; the Linux one installs
 and bakes here under each Blender tested (it is in the smoke tier), and Blender refuses
 another platform's."""
 
 import os
 import pathlib
+import re
 import subprocess
 import sys
 import zipfile
@@ -24,13 +25,14 @@ def _version():
 def test_a_zip_per_platform_each_with_its_own_wheel_and_their_sums(release):
     names = sorted(p.name for p in release.glob("*.zip"))
     assert names == [f"prt_bake-{_version()}-{p}.zip" for p in PLATFORMS]
-    tags = {"linux_x64": "manylinux", "macos_arm64": "macosx_13_0_arm64", "macos_x64": "macosx_13_0_x86_64",
-            "windows_x64": "win_amd64"}
+    tags = {"linux_x64": r"-manylinux\w*_x86_64\.whl$", "macos_arm64": r"-macosx_\d+_\d+_arm64\.whl$",
+            "macos_x64": r"-macosx_\d+_\d+_x86_64\.whl$", "windows_x64": r"-win_amd64\.whl$"}
     for platform in PLATFORMS:
         wheels = [n for n in zipfile.ZipFile(release / f"prt_bake-{_version()}-{platform}.zip").namelist()
                   if n.endswith(".whl")]
-        pythons = sorted(w.split("-")[2] for w in wheels)
-        assert pythons == ["cp311", "cp313"] and all(tags[platform] in w for w in wheels), (platform, wheels)
+        packages = sorted((pathlib.PurePosixPath(w).name.split("-")[0], w.split("-")[2]) for w in wheels)
+        assert packages == [("embreex", "cp311"), ("embreex", "cp313"), ("xatlas", "cp311"), ("xatlas", "cp313")]
+        assert all(re.search(tags[platform], w) for w in wheels), (platform, wheels)
     sums = (release / "SHA256SUMS").read_text().split("\n")
     assert sorted(line.split()[1] for line in sums if line) == names
 

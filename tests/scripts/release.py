@@ -1,6 +1,6 @@
 """`make release`: one extension zip per platform with Blender's own builder
-(``--split-platforms``), each carrying only its platform's embreex wheels (one per
-CPython Blender bundles: 3.11 for 4.5-5.0, 3.13 for 5.1-5.3), each validated, with
+(``--split-platforms``), each carrying only its platform's wheels of each bundled package
+(embreex, xatlas; one per CPython Blender bundles: 3.11 for 4.5-5.0, 3.13 for 5.1-5.3), each validated, with
 their SHA-256 sums, in dist/release/ (replaced whole, only once every zip is built and
 checked).
 
@@ -10,6 +10,7 @@ checked).
 import argparse
 import hashlib
 import pathlib
+import re
 import shutil
 import subprocess
 import sys
@@ -20,23 +21,27 @@ import bundle_viewer
 from blender_tools import extension_cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-# Blender's platform names, and the wheel tag each one's embreex carries.
-WHEEL_TAGS = {"linux-x64": "manylinux", "macos-arm64": "macosx_13_0_arm64", "macos-x64": "macosx_13_0_x86_64",
-              "windows-x64": "win_amd64"}
-# The CPython ABI of each wheel a zip carries, one of each: Blender installs its own.
+# Blender's platform names, and the platform tag each one's wheels carry (embreex's macOS
+# wheels are for macOS 13, xatlas's for 10.14 and 11: any macosx_* of the machine).
+WHEEL_TAGS = {"linux-x64": re.compile(r"-manylinux\w*_x86_64\.whl$"),
+              "macos-arm64": re.compile(r"-macosx_\d+_\d+_arm64\.whl$"),
+              "macos-x64": re.compile(r"-macosx_\d+_\d+_x86_64\.whl$"), "windows-x64": re.compile(r"-win_amd64\.whl$")}
+# The packages a zip bundles, and the CPython ABI of each one's wheels, one of each: Blender installs its own.
+PACKAGES = ("embreex", "xatlas")
 PYTHON_TAGS = ("cp311", "cp313")
 
 
 def wheel_pythons(wheels: list[str]) -> list[str]:
-    """The CPython tag (cp311, ...) of each wheel name, in order."""
-    return [pathlib.PurePosixPath(w).name.split("-")[2] for w in wheels]
+    """The (package, CPython tag) of each wheel name, in order: ("embreex", "cp311"), ..."""
+    return [tuple(pathlib.PurePosixPath(w).name.split("-")[i] for i in (0, 2)) for w in wheels]
 
 
 def checked(package: pathlib.Path) -> str:
     """The platform ``package`` is for, after checking that its manifest (the builder's
     ``[build.generated]`` table, which overrides the source's lists) names that one
-    platform and exactly that platform's wheels (one per CPython of PYTHON_TAGS), that
-    they are inside and no other is; SystemExit with what is wrong otherwise."""
+    platform and exactly that platform's wheels (one per package of PACKAGES and CPython
+    of PYTHON_TAGS), that they are inside and no other is; SystemExit with what is wrong
+    otherwise."""
     with zipfile.ZipFile(package) as z:
         manifest = tomllib.loads(z.read("blender_manifest.toml").decode())
         names = set(z.namelist())
@@ -47,10 +52,10 @@ def checked(package: pathlib.Path) -> str:
     wheels = sorted(w.removeprefix("./") for w in manifest.get("wheels", []))
     tag = WHEEL_TAGS[platforms[0]]
     inside = sorted(n for n in names if n.endswith(".whl"))
-    if (not all(tag in w for w in wheels) or sorted(wheel_pythons(wheels)) != list(PYTHON_TAGS)
-            or inside != wheels):
-        raise SystemExit(f"{package.name}: for {platforms[0]} it should carry one {tag} wheel for each of "
-                         f"{PYTHON_TAGS}; its manifest names {wheels}, it holds {inside}")
+    want = sorted((p, py) for p in PACKAGES for py in PYTHON_TAGS)
+    if not all(tag.search(w) for w in wheels) or sorted(wheel_pythons(wheels)) != want or inside != wheels:
+        raise SystemExit(f"{package.name}: for {platforms[0]} it should carry one {tag.pattern} wheel of each of "
+                         f"{PACKAGES} for each of {PYTHON_TAGS}; its manifest names {wheels}, it holds {inside}")
     return platforms[0]
 
 
