@@ -21,7 +21,7 @@ import bpy
 import numpy as np
 
 from ...prt import frames, targets, texels
-from . import lightmap, mesh_io
+from . import lightmap, mesh_io, texel_density
 
 _PREFIX = "_prt_texel_"
 PIXEL_ROWS = _PREFIX + "pixel_row"
@@ -120,9 +120,11 @@ class Surface:
         self.part, self.uv_name, self.why, self.rotation, self.notes = part, uv_name, why, rotation, notes
 
 
-def read_surface(obj, depsgraph, uv_map: str, resolution: int, albedo_at) -> Surface:
+def read_surface(obj, depsgraph, uv_map: str, resolution: int, albedo_at, least: int | None = None) -> Surface:
     """The lightmap surface ``obj`` shows, checked: LightmapError when no UV map fits
     (none, not the one named, or one ``prt.texels.check_uv`` refuses at ``resolution``).
+    With ``least``, the texels a side are the least from ``least`` up to ``resolution``
+    at which the map fits (``texel_density.fitting``; ``part.resolution`` says which).
     ``albedo_at(obj, mesh, loops, lightmap_uv, resolution, samples)`` -> ((S, 3) in
     [0, 1] at the texel samples, notes)."""
     layer, why = lightmap.choose(obj.data, uv_map)
@@ -135,9 +137,7 @@ def read_surface(obj, depsgraph, uv_map: str, resolution: int, albedo_at) -> Sur
         if shown_layer is None:
             raise lightmap.LightmapError(f"{obj.name}: its modifiers drop the UV map '{name}'; bake with a UV map "
                                          "they keep, or apply them first")
-        problem = lightmap.problem(mesh, shown_layer, resolution)
-        if problem:
-            raise lightmap.LightmapError(problem)
+        resolution = texel_density.fitting(mesh, shown_layer, obj.data, least or resolution, resolution)
         uv = lightmap.corner_uv(mesh, shown_layer)
         samples = texels.sample(uv, resolution)
         albedo, notes = albedo_at(obj, mesh, _corner_loops(mesh), uv, resolution, samples)

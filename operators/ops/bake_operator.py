@@ -27,6 +27,7 @@ from ..data import (
     mesh_io,
     shape_keys,
     shown,
+    texel_density,
     texel_io,
 )
 from ..data.baked import object_mode_poll, write_problem
@@ -375,6 +376,9 @@ class PRT_OT_bake(bpy.types.Operator):
             for obj in objects:
                 _check_appliable(obj, self.single_user)
         depsgraph = context.evaluated_depsgraph_get()
+        # Texel density follows each object's size: Resolution is the largest's.
+        self._least_texels = texel_density.resolutions([o for o in objects if self._target_of(o) == "TEXELS"],
+                                                       self.resolution, depsgraph)
         geoms = []
         for obj in objects:
             if self._target_of(obj) == "TEXELS":
@@ -411,12 +415,14 @@ class PRT_OT_bake(bpy.types.Operator):
     def _read_texels(self, obj, depsgraph):
         """An object's lightmap surface, checked before a ray is traced."""
         try:
-            surface = texel_io.read_surface(obj, depsgraph, self.uv_map, self.resolution, _texel_albedo_of)
+            surface = texel_io.read_surface(obj, depsgraph, self.uv_map, self.resolution, _texel_albedo_of,
+                                            getattr(self, "_least_texels", {}).get(obj.name))
         except lightmap.LightmapError as err:
             raise BakeInputError(str(err)) from err
         except ValueError as err:  # e.g. an object scaled to zero
             raise BakeInputError(f"{obj.name}: {err}") from err
-        self.report({"INFO"}, f"{obj.name}: texels of {surface.why}, {self.resolution} x {self.resolution}")
+        side = surface.part.resolution
+        self.report({"INFO"}, f"{obj.name}: texels of {surface.why}, {side} x {side}")
         return _Texels(surface, mesh_io.geometry_hash(obj.data))
 
     # ----------------------------------------------------------------- finish

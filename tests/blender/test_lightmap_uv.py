@@ -1,7 +1,11 @@
-"""The lightmap UV map a texel bake will read (issue 18): bpy.ops.prt.lightmap_uv makes
-one that fits (checked by prt.texels.check_uv, which tests/core/test_texels.py holds to
-exact references), as one undo step; the choice of UV map follows its rule; unfit maps
-are named with what is wrong."""
+"""The lightmap UV map a texel bake will read: bpy.ops.prt.lightmap_uv makes one that
+fits (checked by prt.texels.check_uv, which tests/core/test_texels.py holds to exact
+references), as one undo step, covering a stated share of the map on Suzanne subdivided
+and made (never refused) on the test meshes at 256, 512 and 1024 texels; a map the user
+made is never replaced; a map made for one resolution is taken at another where a texel
+still parts its charts, else refused naming the fix; texel density follows each
+object's size; the choice of UV map follows its rule; unfit maps are named with what is
+wrong."""
 
 import sys
 
@@ -9,6 +13,8 @@ import bpy
 import numpy as np
 import pytest
 
+import model_files
+import scenes
 from installed import MODULE
 
 
@@ -82,3 +88,104 @@ def test_lightmap_uv_needs_object_mode_and_a_mesh(scene):
     assert not bpy.ops.prt.lightmap_uv.poll()
     bpy.ops.mesh.primitive_cube_add()
     assert bpy.ops.prt.lightmap_uv.poll()
+
+
+# Measured (tests/bench/lightmap_bench.py): 46.8 %, 54.8 %, 56.7 %; a chart per face with a
+# 3-texel margin covered 1.0 %, 22.2 %, 57.0 %.
+@pytest.mark.parametrize("resolution, share", [(256, 0.44), (512, 0.52), (1024, 0.54)])
+def test_suzanne_subdivided_once_is_covered_at_least_a_stated_share(scene, resolution, share):
+    """The share of texel centres a UV triangle holds, on Suzanne subdivided once (1,968
+    faces, quads: each a polygon whose corners xatlas's triangles must agree on)."""
+    obj = scenes.suzanne(1)
+    assert bpy.ops.prt.lightmap_uv(resolution=resolution) == {"FINISHED"}
+    texels = sys.modules[MODULE].prt.texels
+    uv = _lightmap().corner_uv(obj.data, obj.data.uv_layers["Lightmap"])
+    assert texels.check_uv(uv, resolution) is None
+    covered = np.count_nonzero(texels.sample(uv, resolution).inside) / resolution ** 2
+    print(f"Suzanne, 1,968 faces, at {resolution}: {covered:.1%} of the texel centres covered")
+    assert covered >= share, covered
+
+
+@pytest.mark.parametrize("resolution", [256, 512, 1024])
+@pytest.mark.parametrize("name", ["spot", "teapot", "homer", "fandisk"])
+def test_the_test_meshes_get_a_map_at_each_resolution(scene, name, resolution):
+    bpy.ops.wm.obj_import(filepath=str(model_files.path(name)))
+    obj = bpy.context.selected_objects[0]
+    scenes.select_only(obj)
+    assert bpy.ops.prt.lightmap_uv(resolution=resolution) == {"FINISHED"}
+    made = _lightmap().record(obj.data)
+    assert made["resolution"] == resolution and made["margin"] == 2
+    assert _lightmap().problem(obj.data, obj.data.uv_layers[made["uv_map"]], resolution) is None
+
+
+def _uv(layer):
+    uv = np.empty(len(layer.uv) * 2, np.float32)
+    layer.uv.foreach_get("vector", uv)
+    return uv
+
+
+def test_a_map_the_user_made_is_never_replaced(scene):
+    """A 'Lightmap' of the user's stays as it was (the new map is 'Lightmap.001', the
+    one a bake then takes); the operator's own map is replaced on the next run, unless
+    the user edited it since; each run one undo step."""
+    bpy.ops.mesh.primitive_monkey_add()
+    obj = bpy.context.active_object
+    mesh = obj.data
+    mine = mesh.uv_layers.new(name="Lightmap")
+    before = _uv(mine)
+    bpy.ops.ed.undo_push(message="Before")
+    assert bpy.ops.prt.lightmap_uv("EXEC_DEFAULT", True, resolution=256) == {"FINISHED"}
+    mesh = bpy.data.objects[obj.name].data
+    assert [l.name for l in mesh.uv_layers] == ["UVMap", "Lightmap", "Lightmap.001"]
+    np.testing.assert_array_equal(_uv(mesh.uv_layers["Lightmap"]), before)
+    assert _lightmap().choose(mesh)[0].name == "Lightmap.001"
+    assert bpy.ops.prt.lightmap_uv("EXEC_DEFAULT", True, resolution=512) == {"FINISHED"}  # its own: replaced
+    mesh = bpy.data.objects[obj.name].data
+    assert [l.name for l in mesh.uv_layers] == ["UVMap", "Lightmap", "Lightmap.001"]
+    assert _lightmap().record(mesh)["resolution"] == 512
+    _undo()
+    mesh = bpy.data.objects[obj.name].data
+    assert _lightmap().record(mesh)["resolution"] == 256  # one step back: the first run's map
+    edited = _uv(mesh.uv_layers["Lightmap.001"]) * 0.5
+    mesh.uv_layers["Lightmap.001"].uv.foreach_set("vector", edited)
+    assert bpy.ops.prt.lightmap_uv("EXEC_DEFAULT", True, resolution=256) == {"FINISHED"}  # edited: kept
+    mesh = bpy.data.objects[obj.name].data
+    assert [l.name for l in mesh.uv_layers] == ["UVMap", "Lightmap", "Lightmap.001", "Lightmap.002"]
+    np.testing.assert_array_equal(_uv(mesh.uv_layers["Lightmap.001"]), edited)
+    _undo()
+    assert [l.name for l in bpy.data.objects[obj.name].data.uv_layers] == ["UVMap", "Lightmap", "Lightmap.001"]
+
+
+def test_a_map_made_for_one_resolution_is_taken_or_refused_naming_the_fix_at_another(scene):
+    """Made for 512 (2 texels between charts): baked at 1024 the charts are 4 texels
+    apart, taken; at 128 half a texel, refused with the operator and resolution that fix
+    it, and that fix works."""
+    scenes.uniform_world(scene)
+    obj = scenes.suzanne(1)
+    assert bpy.ops.prt.lightmap_uv(resolution=512) == {"FINISHED"}
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=1024, order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert obj.data.prt.resolution == 1024
+    with pytest.raises(RuntimeError) as refused:
+        bpy.ops.prt.bake(target="TEXELS", resolution=128, order=2, effects="UNSHADOWED")
+    said = str(refused.value)
+    assert "closer than one texel at 128 x 128" in said and "laid out for 512 texels" in said, said
+    assert "PRT > Make Lightmap UV at Resolution 128" in said, said
+    assert bpy.ops.prt.lightmap_uv(resolution=128) == {"FINISHED"}
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=128, order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert obj.data.prt.resolution == 128
+
+
+def test_texel_density_follows_each_objects_size(scene):
+    """A 4 x 4 floor and a unit cube laid out and baked together at 128: the floor, the
+    larger, gets 128 texels a side, the cube 128 x sqrt(6 / 16) rounded up to 8: 80, in
+    its map's layout and its bake alike."""
+    scenes.uniform_world(scene)
+    bpy.ops.mesh.primitive_plane_add(size=4.0)
+    floor = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.0, 0.0, 0.5))
+    cube = bpy.context.active_object
+    scenes.select_only(floor, cube)
+    assert bpy.ops.prt.lightmap_uv(resolution=128) == {"FINISHED"}
+    assert (_lightmap().record(floor.data)["resolution"], _lightmap().record(cube.data)["resolution"]) == (128, 80)
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=128, order=2, effects="UNSHADOWED") == {"FINISHED"}
+    assert (floor.data.prt.resolution, cube.data.prt.resolution) == (128, 80)

@@ -72,17 +72,18 @@ def test_the_prt_material_shows_the_light_image_through_the_lightmap_uv(texel_ba
         assert tree.nodes.active.bl_idname == "ShaderNodeTexImage"  # Solid mode's Texture colour shows it
         # Cycles reads the material at each texel through the lightmap UV map: the light
         # image itself.
-        emitted = scenes.cycles_image_bake(bpy.context.scene, obj, TEXELS, samples=1, uv_map=obj.data.prt.uv_map,
+        side = obj.data.prt.resolution  # the cube's, smaller than the floor's: texel density follows size
+        emitted = scenes.cycles_image_bake(bpy.context.scene, obj, side, samples=1, uv_map=obj.data.prt.uv_map,
                                            kind="EMIT")
         light = scenes.image_rgb(obj.data.prt.image)
-        covered = np.zeros(TEXELS * TEXELS, bool)
+        covered = np.zeros(side * side, bool)
         covered[np.frombuffer(obj.data["_prt_texel_texel"], np.int32)] = True
         # Up to 5.2 Cycles bakes the texels whose centre a triangle holds and leaves a chart's
         # rim empty; 5.3 bakes rim texels too (the cube's 10,251 here against 9,600), its
         # sample off the triangle: the light is compared away from a chart's rim, at texels
         # whose four neighbours the bake covers as well.
         baked = emitted.max(axis=2) > 0
-        covered = covered.reshape(TEXELS, TEXELS)
+        covered = covered.reshape(side, side)
         assert np.count_nonzero(baked & covered) >= 0.75 * np.count_nonzero(covered)
         inner = covered.copy()
         inner[1:-1, 1:-1] &= covered[:-2, 1:-1] & covered[2:, 1:-1] & covered[1:-1, :-2] & covered[1:-1, 2:]
@@ -141,34 +142,50 @@ def test_a_textures_albedo_at_each_texel_is_cycles_color_bake(scene):
     assert np.ptp(ours, axis=0).min() > 0.5  # not four corner colours blended
 
 
-@pytest.mark.parametrize("smooth", [False, True])
-def test_an_object_of_many_charts_under_a_sun_lamp_is_cycles_image_bake(scene, smooth):
-    """Suzanne (500 faces, a Lightmap Pack chart each) under a Sun lamp alone, shadows
-    only, flat and smooth shaded, against Cycles' direct light at the texels it bakes
-    away from a chart's edge (at a rim Cycles' jittered samples leave the triangle): a
-    flat face shaded with its triangle's own normal, as Cycles does; a smooth one's
-    texels lifted onto the smooth surface, so they do not shadow themselves near the
-    terminator. The error is over the mean radiance."""
+def _suzanne_under_a_sun_against_cycles(scene, levels, smooth, resolution):
+    """Suzanne (``levels`` subdivisions) under a Sun lamp alone, laid out by Make
+    Lightmap UV and texel-baked at ``resolution``, shadows only, against Cycles' direct
+    light at the texels it bakes away from a chart's edge: (median, p95) of the error
+    over the mean radiance."""
     from scipy import ndimage
     scenes.uniform_world(scene, strength=0.0)
     scenes.sun_lamp(scene, (0.4, -0.5, 0.75), 3.0)
-    bpy.ops.mesh.primitive_monkey_add()
-    monkey = bpy.context.active_object
-    if smooth:
-        monkey.data.shade_smooth()
+    monkey = scenes.suzanne(levels)
+    (monkey.data.shade_smooth if smooth else monkey.data.shade_flat)()
     scenes.white_diffuse(monkey, (0.8, 0.8, 0.8))
     scenes.select_only(monkey)
-    assert bpy.ops.prt.lightmap_uv(resolution=256) == {"FINISHED"}
-    assert bpy.ops.prt.bake(target="TEXELS", resolution=256, order=3, rays=64, effects="SHADOWED") == {"FINISHED"}
+    assert bpy.ops.prt.lightmap_uv(resolution=resolution) == {"FINISHED"}
+    assert bpy.ops.prt.bake(target="TEXELS", resolution=resolution, order=3, rays=64,
+                            effects="SHADOWED") == {"FINISHED"}
     ours = scenes.image_rgb(monkey.data.prt.image).mean(axis=2)
-    cycles = scenes.cycles_image_bake(scene, monkey, 256, samples=64, uv_map="Lightmap", direct_only=True)
+    cycles = scenes.cycles_image_bake(scene, monkey, resolution, samples=64, uv_map="Lightmap", direct_only=True)
     cycles = cycles.mean(axis=2)
     inner = ndimage.binary_erosion(cycles > 0, np.ones((3, 3)))
     error = np.abs(ours - cycles)[inner] / cycles[inner].mean()
     median, p95 = float(np.median(error)), float(np.percentile(error, 95))
-    print(f"Suzanne, {'smooth' if smooth else 'flat'}, Sun lamp, {inner.sum()} texels: median {median:.2%}, "
-          f"p95 {p95:.2%}, p99 {np.percentile(error, 99):.2%}")
+    print(f"Suzanne ({len(monkey.data.polygons)} faces), {'smooth' if smooth else 'flat'}, Sun lamp, {resolution} "
+          f"texels, {inner.sum()} compared: median {median:.2%}, p95 {p95:.2%}, p99 {np.percentile(error, 99):.2%}")
+    return median, p95
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_an_object_of_many_charts_under_a_sun_lamp_is_cycles_image_bake(scene, smooth):
+    """Suzanne (500 faces, xatlas's charts) under a Sun lamp alone, shadows only, flat
+    and smooth shaded, against Cycles' direct light at the texels it bakes away from a
+    chart's edge (at a rim Cycles' jittered samples leave the triangle): a flat face
+    shaded with its triangle's own normal, as Cycles does; a smooth one's texels lifted
+    onto the smooth surface, so they do not shadow themselves near the terminator."""
+    median, p95 = _suzanne_under_a_sun_against_cycles(scene, 0, smooth, 256)
     assert median <= 0.005 and p95 <= 0.05, (median, p95)
+
+
+@pytest.mark.slow
+def test_make_lightmap_uvs_map_of_a_subdivided_suzanne_bakes_as_cycles_at_256(scene):
+    """Suzanne subdivided once (1,968 faces), Make Lightmap UV's map at 256 texels (a
+    chart per face left the charts 1 % of the map there), flat shaded under a Sun lamp:
+    the texel bake against Cycles' direct light."""
+    median, p95 = _suzanne_under_a_sun_against_cycles(scene, 1, False, 256)
+    assert median <= 0.01 and p95 <= 0.05, (median, p95)
 
 
 def test_a_floor_meeting_a_wall_neither_leaks_nor_darkens(scene):
