@@ -25,6 +25,10 @@ RESOLUTIONS = (256, 512, 1024)
 MARGIN = 2
 MESHES = ("suzanne-1", "suzanne-2", "spot", "teapot", "homer", "fandisk")
 METHODS = ("xatlas", "smart_uv", "lightmap_pack")
+# Smart UV Project + Pack Islands only here: Pack Islands took 12 s and 21 s on Suzanne
+# subdivided once at 256 and 512, and at 1024 had not finished after 10 minutes (CPU
+# mostly idle), so the larger cases would hold the bench for hours.
+SMART_UV = {("suzanne-1", 256), ("suzanne-1", 512), ("suzanne-2", 256)}
 
 
 def _mesh(name):
@@ -131,6 +135,8 @@ def layouts():
     for mesh in MESHES:
         for resolution in RESOLUTIONS:
             for method in METHODS:
+                if method == "smart_uv" and (mesh, resolution) not in SMART_UV:
+                    continue
                 obj = _mesh(mesh)
                 row = {"mesh": mesh, "faces": len(obj.data.polygons), "resolution": resolution, "method": method}
                 row.update(_measure(obj, method, resolution, addon))

@@ -62,7 +62,7 @@ def test_the_export_is_valid_and_any_viewer_shows_the_light_image(exported):
         prt = glb.extras(obj.name)["prt"]
         assert prt["version"] == 3 and prt["target"] == "texels" and prt["attributes"] == []
         block = prt["texels"]
-        assert block["resolution"] == TEXELS
+        assert block["resolution"] == obj.data.prt.resolution  # the cube's fewer: density follows size
         node = glb.nodes()[obj.name]
         primitive = glb.gltf.meshes[node.mesh].primitives[0]
         material = glb.gltf.materials[primitive.material]
@@ -131,7 +131,8 @@ def test_the_browser_viewer_relights_texels_as_blender_does(scene, tmp_path):
         texel = np.frombuffer(obj.data["_prt_texel_texel"], np.int32)
         for k, angle in enumerate(angles):
             page = mesh["lightmaps"][k]
-            assert (page["width"], page["height"]) == (TEXELS, TEXELS)
+            side = obj.data.prt.resolution  # the cube's fewer than the floor's: density follows size
+            assert (page["width"], page["height"]) == (side, side)
             got = np.array(page["data"]).reshape(-1, 4)[texel, :3]
             want = expected[angle][obj.name][texel]
             scale = np.abs(want).mean()

@@ -18,7 +18,6 @@ CODE = re.compile(r"```.*?```|`[^`]*`", re.S)
 # (page, section heading): why its figures are no measurement.
 NO_MEASUREMENTS = {
     ("docs/api.md", "The Python core (`prt/`, numpy only, no bpy)"): "a threshold (0.1 % of the light)",
-    ("docs/baking.md", "Make Lightmap UV"): "Lightmap Pack's margin, a setting",
     ("docs/conventions.md", "6. Storage layout (`operators/data/mesh_io.py`, `operators/properties.py`, "
                             "`prt/gltf.py`, `operators/ops/export_operator.py`)"):
         "constants of the format (683 lm/W, a 12-byte hash)",
