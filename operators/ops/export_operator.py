@@ -579,8 +579,6 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                 temporary_colors(obj.data, color.rgb, undo)
             for obj in texel_objects:
                 export_texels.temporary_without_arrays(obj.data, undo)
-            for obj, _ in lit:
-                export_corners.temporary_corner_rows(obj.data, undo)
             for obj in objects if plan.export_materials != "NONE" else ():
                 export_looks.temporary_own_materials(obj, undo)
             for obj, _ in lit:
@@ -588,6 +586,8 @@ class PRT_OT_export_gltf(bpy.types.Operator, ExportHelper):
                     temporary_lamp_bounce(obj.data, bounced[obj.name], undo)
                 if obj.name in shaped:
                     export_shapes.temporary_vertex_map(obj.data, undo)
+            for obj, _ in lit:  # last: the temporary attributes above are laid out by the rows it sets aside
+                export_corners.temporary_corner_rows(obj.data, undo)
             for obj in objects if self.include_transfer else ():
                 extras = extras_for(obj, scene.prt, light, exposure, lamps, scene_light.lamps,
                                     obj.data.attributes.get(LAMP_BOUNCE_ATTRIBUTE) is not None,

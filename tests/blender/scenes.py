@@ -87,12 +87,20 @@ def select_only(*objects):
 
 
 def colors(mesh, name="PRT") -> np.ndarray:
-    """(V, 3) float64 RGB of a FLOAT_COLOR POINT attribute."""
+    """(V, 3) float64 RGB of a FLOAT_COLOR POINT attribute; (L, 3), per face corner, of a
+    CORNER one (a bake whose shading splits)."""
     attr = mesh.color_attributes[name]
-    assert attr.domain == "POINT" and attr.data_type == "FLOAT_COLOR"
-    out = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
+    assert attr.domain in ("POINT", "CORNER") and attr.data_type == "FLOAT_COLOR"
+    out = np.empty(len(attr.data) * 4, dtype=np.float32)
     attr.data.foreach_get("color", out)
     return out.reshape(-1, 4)[:, :3].astype(np.float64)
+
+
+def corner_faces(mesh) -> np.ndarray:
+    """(L,) the face of each face corner."""
+    totals = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_total", totals)
+    return np.repeat(np.arange(len(mesh.polygons)), totals)
 
 
 def positions(mesh) -> np.ndarray:
@@ -152,7 +160,7 @@ def cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "COLOR"), na
 
 
 def lit_share(mesh) -> np.ndarray:
-    """(V, 1) the share of an open sky's light each vertex keeps when, as Cycles bakes
+    """(V, 3) (one value repeated per channel) the share of an open sky's light each vertex keeps when, as Cycles bakes
     it, each of its corners is lit from its own triangle: the mean over its triangles of
     (1 + n . n_f) / 2, the cosine-weighted share of the hemisphere about the vertex
     normal n above the plane of a face of normal n_f (a closed form, independent of the
@@ -170,7 +178,7 @@ def lit_share(mesh) -> np.ndarray:
     for k in range(3):
         np.add.at(total, tris[:, k], 0.5 * (1.0 + np.einsum("ij,ij->i", normals[tris[:, k]], face)))
         np.add.at(count, tris[:, k], 1.0)
-    return (total / np.maximum(count, 1.0))[:, None]
+    return np.repeat((total / np.maximum(count, 1.0))[:, None], 3, axis=1)
 
 
 def relative_error(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ def test_bake_writes_transfer_colors_and_record(scene):
     scenes.uniform_world(scene)
     bpy.ops.mesh.primitive_monkey_add()
     obj = bpy.context.active_object
+    obj.data.shade_smooth()  # per vertex (a flat one is per face corner: test_hard_edges.py)
     assert bpy.ops.prt.bake(order=4) == {"FINISHED"}
     mesh = obj.data
     names = sorted(a.name for a in mesh.attributes if a.name.startswith("_prt_"))

@@ -176,6 +176,7 @@ def test_bounces_carry_a_textured_floors_colour(scene):
     scenes.select_only(floor, box)
     assert bpy.ops.prt.bake(order=3, effects="INTERREFLECTED", rays=256, bounces=1) == {"FINISHED"}
     assert box.data.prt.channels == 3
-    under = np.array([v.co.z < -0.4 for v in box.data.vertices])
+    # The flat box's light is per face corner: its bottom face's corners.
+    under = np.array([f.normal.z < -0.5 for f in box.data.polygons])[scenes.corner_faces(box.data)]
     rgb = scenes.colors(box.data)[under]
     assert (rgb[:, 0] > 1.3 * rgb[:, 2]).all(), rgb
