@@ -12,6 +12,10 @@ Supported: Blender 4.5 LTS (the manifest's minimum) to 5.3. What differs:
   (``mod["Socket_2"]``, ``Socket_2_use_attribute``, ``Socket_2_attribute_name``); from 5.2
   RNA structs (``mod.properties.inputs.Socket_2`` with ``value``, ``type``,
   ``attribute_name``) and the modifier has no ID properties. ``node_group_inputs``.
+- Cycles' Principled BSDF: before 5.3 a tinted layer takes the same share of every
+  channel (its largest ratio), the coat's tint filters after it, and the Fresnel table is
+  on a 16-node grid; from 5.3 each channel keeps its own share, the coat is one layer
+  (``bsdf_coat_setup``) and the grid has 32 nodes. ``principled_generation``.
 - Python: 3.11 up to 5.0, 3.13 from 5.1, so embreex's wheel differs; not code: the
   manifest lists both wheels per platform and Blender installs its own.
 """
@@ -20,8 +24,17 @@ import warnings
 
 import bpy
 
+from ..prt import principled
+
 NODES_ALWAYS = (5, 0, 0)  # from here every World and Material uses its node tree
 MODIFIER_INPUTS_RNA = (5, 2, 0)  # from here a geometry-nodes modifier's inputs are RNA, not ID properties
+PRINCIPLED_LAYERS = (5, 3, 0)  # from here Cycles layers a Principled BSDF per channel, its coat as one layer
+
+
+def principled_generation() -> str:
+    """Which of ``prt.principled``'s models of Cycles' Principled BSDF this Blender's
+    Cycles follows: ``CYCLES_4_5`` before 5.3, ``CYCLES_5_3`` from it."""
+    return principled.CYCLES_5_3 if bpy.app.version >= PRINCIPLED_LAYERS else principled.CYCLES_4_5
 
 
 def uses_nodes(owner) -> bool:

@@ -412,7 +412,8 @@ class Looks:
 
     ``radiance_nodes``: nodes whose COLOR_0 is the radiance itself, shown with a white
     base colour; ``base_colors``: glTF material name -> linear RGB base colour factor of
-    the materials the other nodes keep (1 for a texture: the texture is the colour);
+    the materials the other nodes keep (for a texture, what multiplies it: 1 but for the
+    share a Principled BSDF's layers take);
     ``plain_color``: linear RGB for their primitives without a material (the albedo the
     bake gave them)."""
 

@@ -4,10 +4,14 @@ Each material slot gives a colour per face corner: the Base Color of a Principle
 the Color of a Diffuse BSDF feeding the active Material Output; where that socket is fed
 by a Color Attribute / Attribute node, that attribute's values; by an Image Texture, the
 texture averaged around each corner (``textures``); by anything else (a procedural
-texture, a mix, another shader), Cycles' own DIFFUSE COLOR bake of the material. A vertex
-takes the mean of its corners'. A material without a surface shader bakes as Blender's
-default grey, 0.8, with a note. While ``bpy.ops.prt.material`` shows the baked light, a
-slot holds a PRT material: the albedo is the slot's own material's (``own_materials``).
+texture, a mix, another shader), Cycles' own DIFFUSE COLOR bake of the material. A
+Principled BSDF's colour is weighed as Cycles' diffuse colour pass weighs it, for its
+metal, transmission, specular layer and coat (``principled_inputs``, ``prt.principled``;
+a material with other inputs linked, or a sheen, goes through Cycles' bake), so a metal
+or glass bakes black, with a note saying why. A vertex takes the mean of its corners'. A
+material without a surface shader bakes as Blender's default grey, 0.8, with a note.
+While ``bpy.ops.prt.material`` shows the baked light, a slot holds a PRT material: the
+albedo is the slot's own material's (``own_materials``).
 
 ``gltf_base_color``: whether glTF can hold a material's albedo as its base colour.
 """
@@ -18,12 +22,14 @@ import json
 import bpy
 import numpy as np
 
+from ...prt import principled
 from .. import versions
-from . import textures
+from . import principled_inputs, textures
 from .mesh_io import corner_vertices
 
 DEFAULT_ALBEDO = 0.8  # Blender's default surface
 KEPT = "prt_materials"  # on an object showing the PRT material: its slots' own links and materials, as JSON
+BLACK = 1e-6  # a diffuse weight or colour at most this gives no diffuse light
 
 
 def surface_shader(material):
@@ -49,17 +55,46 @@ def own_materials(obj) -> list:
 @dataclasses.dataclass
 class _Source:
     """Where one material's albedo comes from: a constant ``color``, a colour
-    ``attribute``, an image ``texture``, or ``cycles`` (its bake); ``note`` for the user."""
+    ``attribute``, an image ``texture`` (each the base colour, which a Principled BSDF's
+    ``bsdf`` weighs by Cycles' ``generation`` of its model), or ``cycles`` (its bake, and
+    ``why``); ``note`` for the user."""
 
     color: np.ndarray | None = None
     attribute: str | None = None
     texture: textures.ImageTexture | None = None
     cycles: bool = False
     note: str = ""
+    bsdf: principled.Principled | None = None
+    generation: str = principled.CYCLES_5_3
+    why: str = ""
+
+
+def _layered(base: np.ndarray, source: _Source) -> np.ndarray:
+    """(N, 3) diffuse albedo of base colours (N, 3): a Principled BSDF's weighed."""
+    return base if source.bsdf is None else principled.diffuse_albedo(base, source.bsdf, source.generation)
+
+
+def _no_diffuse_note(material, why: str) -> str:
+    return (f"material '{material.name}' gives no diffuse light ({why}), so it bakes black, as Cycles' diffuse "
+            "colour is; the bake holds diffuse light only (glossy reflections and refraction are a later "
+            "capability)")
 
 
 def _grey(note: str = "") -> _Source:
     return _Source(color=np.full(3, DEFAULT_ALBEDO), note=note)
+
+
+def _principled_layers(material, shader) -> dict:
+    """A Principled BSDF's weighing, as ``_Source`` fields: its ``bsdf`` and
+    ``generation`` (and a ``note`` when it gives no diffuse light), or ``why`` Cycles
+    must bake it."""
+    reading = principled_inputs.read(shader)
+    if reading.cycles:
+        return {"why": reading.cycles}
+    layers = {"bsdf": reading.bsdf, "generation": reading.generation}
+    if principled.diffuse_weight(reading.bsdf, reading.generation).max() <= BLACK:
+        layers["note"] = _no_diffuse_note(material, principled_inputs.no_diffuse(reading.bsdf))
+    return layers
 
 
 def _slot_albedo(material) -> _Source:
@@ -74,30 +109,40 @@ def _slot_albedo(material) -> _Source:
     socket = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}.get(shader.bl_idname)
     if socket is None:
         return _Source(cycles=True)  # another shader: what Cycles' diffuse colour pass makes of it
+    layers = _principled_layers(material, shader) if socket == "Base Color" else {}
+    if "why" in layers:
+        return _Source(cycles=True, why=layers["why"])
     color = shader.inputs[socket]
     if not color.is_linked:
-        return _Source(color=np.array(color.default_value[:3], dtype=np.float64))
+        return _Source(color=np.array(color.default_value[:3], dtype=np.float64), **layers)
     src = color.links[0].from_node
     if src.bl_idname == "ShaderNodeVertexColor":
-        return _Source(attribute=src.layer_name)
+        return _Source(attribute=src.layer_name, **layers)
     if src.bl_idname == "ShaderNodeAttribute" and src.attribute_type == "GEOMETRY":
-        return _Source(attribute=src.attribute_name)
+        return _Source(attribute=src.attribute_name, **layers)
     if color.links[0].from_socket.name == "Color":
         texture = textures.image_texture(src)
         if texture is not None:
-            return _Source(texture=texture)
+            return _Source(texture=texture, **layers)
     return _Source(cycles=True)
+
+
+def layers_weight(material) -> np.ndarray:
+    """(3,) what the material's layers leave of its base colour for the diffuse albedo:
+    a Principled BSDF's diffuse weight where the bake computes it, else 1."""
+    return _layered(np.ones((1, 3)), _slot_albedo(material))[0]
 
 
 def gltf_base_color(material) -> tuple[np.ndarray | None, bool, str]:
     """How a glTF material holds ``material``'s albedo as its base colour: (linear RGB
-    factor, False, '') for a constant colour; (1, True, '') for an 8-bit sRGB Image
-    Texture on a Principled BSDF's Base Color (the texture Blender's exporter writes);
-    (None, False, why not) for anything else."""
+    factor, False, '') for a constant colour (a Principled BSDF's weighed as the bake
+    weighs it); (its diffuse weight, True, '') for an 8-bit sRGB Image Texture on a
+    Principled BSDF's Base Color (the texture Blender's exporter writes, which the factor
+    multiplies); (None, False, why not) for anything else."""
     source = _slot_albedo(material)
     name = f"material '{material.name}'" if material is not None else ""
     if source.color is not None:
-        return source.color, False, ""
+        return _layered(source.color[None], source)[0], False, ""
     if source.texture is not None and surface_shader(material).bl_idname == "ShaderNodeBsdfPrincipled":
         image = source.texture.image
         space = image.colorspace_settings.name
@@ -106,11 +151,13 @@ def gltf_base_color(material) -> tuple[np.ndarray | None, bool, str]:
             return None, False, (f"{name} takes its Base Color from the image '{image.name}' in the colour space "
                                  f"{space}{' (float)' if image.is_float else ''}, which glTF's base colour (8-bit "
                                  "sRGB) cannot hold as it is")
-        return np.ones(3), True, ""
+        return layers_weight(material), True, ""
     if source.texture is not None:
         return None, False, f"{name} takes its texture into a Diffuse BSDF, which glTF's exporter cannot write"
     if source.attribute is not None:
         return None, False, f"{name} takes its colour from the attribute '{source.attribute}' (COLOR_0 holds the light)"
+    if source.why:
+        return None, False, f"{name} is a Principled BSDF whose diffuse colour only Cycles evaluates ({source.why})"
     return None, False, f"{name} makes its colour with nodes glTF cannot hold (a procedural texture, a mix, " \
                         "another shader)"
 
@@ -177,24 +224,27 @@ class _Cycles:
 def _slot_corners(source, index, mesh, slots, corner_vertex, mask, cycles) -> tuple[np.ndarray, str]:
     """(M, 3) albedo of the corners ``mask`` of slot ``index``, and a note ('' if none)."""
     if source.color is not None:
-        return np.broadcast_to(source.color, (int(mask.sum()), 3)), ""
+        return np.broadcast_to(_layered(source.color[None], source), (int(mask.sum()), 3)), ""
     if source.attribute is not None:
         by_vertex = _attribute_per_vertex(mesh, source.attribute, corner_vertex)
         if by_vertex is None:
             return np.full((int(mask.sum()), 3), DEFAULT_ALBEDO), (
                 f"colour attribute '{source.attribute}' is missing; baked as grey 0.8")
-        return by_vertex[corner_vertex[mask]], ""
+        return _layered(by_vertex[corner_vertex[mask]], source), ""
     if source.texture is not None:
         mesh.calc_loop_triangles()
         values, note = textures.corner_albedo(mesh, source.texture, _loop_triangle_slots(mesh, len(slots)) == index)
         note = f"material '{slots[index].name}': {note}" if note else ""
         if values is None:
             return np.full((int(mask.sum()), 3), DEFAULT_ALBEDO), note
-        return np.nan_to_num(values[mask], nan=DEFAULT_ALBEDO), note
+        return _layered(np.nan_to_num(values[mask], nan=DEFAULT_ALBEDO), source), note
     values, note = cycles.values()
     if values is None:
         return np.full((int(mask.sum()), 3), DEFAULT_ALBEDO), note
-    return values[corner_vertex[mask]], ""
+    values = values[corner_vertex[mask]]
+    if values.max(initial=0.0) <= BLACK:
+        return values, _no_diffuse_note(slots[index], "Cycles' diffuse colour pass is black on it")
+    return values, ""
 
 
 def corner_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, set]:
@@ -253,6 +303,6 @@ def sample_albedo(obj, mesh, loops: np.ndarray, lightmap_uv: np.ndarray, resolut
         values, note = textures.point_albedo(mesh, source.texture, loops, lightmap_uv, resolution, triangles[pick],
                                              barycentric[pick])
         if values is not None:
-            albedo[pick] = values
+            albedo[pick] = _layered(values, source)
     albedo, notes = clamped(albedo, notes)
     return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]

@@ -6,7 +6,8 @@ linked to the object (the mesh and its other users keep theirs), a PRT material 
 from the slot's own: RADIANCE colours as an emission of the ``PRT`` attribute (a texel
 bake: of its light image through its lightmap UV map); LIGHT
 colours (``Scene.prt.color_output``) as ``PRT`` times the material's Base Color, texture
-included, so the texture shows at its own resolution under the baked light. Which
+included (and the share of it a Principled BSDF's layers leave diffuse, as the bake
+weighed it), so the texture shows at its own resolution under the baked light. Which
 materials the slots had is kept on the object (``Object["prt_materials"]``), so running
 the operator again, now or after the file is saved and opened, puts them back exactly
 and removes the PRT materials it made.
@@ -15,6 +16,7 @@ and removes the PRT materials it made.
 import json
 
 import bpy
+import numpy as np
 
 from .. import versions
 from ..data import materials
@@ -87,6 +89,14 @@ def prt_material(source, mode: str, mesh=None):
         tree.links.new(base.links[0].from_socket, multiply.inputs[7])
     else:
         multiply.inputs[7].default_value = tuple(base.default_value)
+    weight = materials.layers_weight(source)
+    if not np.all(weight == 1.0):  # the share of the base colour a Principled BSDF's layers leave diffuse
+        layered = tree.nodes.new("ShaderNodeMix")
+        layered.data_type, layered.blend_type = "RGBA", "MULTIPLY"
+        layered.inputs["Factor"].default_value = 1.0
+        tree.links.new(multiply.outputs[2], layered.inputs[6])
+        layered.inputs[7].default_value = (*weight, 1.0)
+        multiply = layered
     tree.links.new(multiply.outputs[2], emission.inputs["Color"])
     return mat
 

@@ -117,8 +117,9 @@ def attribute_snapshot(mesh) -> dict:
 
 
 def white_diffuse(obj, color=(1.0, 1.0, 1.0)):
-    """A pure Lambertian material (Principled BSDF would take ~4% off the diffuse layer
-    for its specular Fresnel, which PRT's diffuse transfer does not model)."""
+    """A pure Lambertian material: its diffuse colour is ``color`` itself, where a
+    Principled BSDF's specular layer takes about 4 % of it (which the bake weighs as
+    Cycles does: tests/blender/test_principled.py), so a reference stays plain."""
     mat = bpy.data.materials.new("Diffuse")
     _use_nodes(mat)
     nodes = mat.node_tree.nodes

@@ -135,7 +135,9 @@ def test_light_mode_writes_the_texture_unlit_and_color_0_is_the_light(scene, tex
     assert "KHR_materials_unlit" in glb.gltf.extensionsUsed
     material = _material(glb, obj.name)
     assert "KHR_materials_unlit" in material.extensions
-    assert material.pbrMetallicRoughness.baseColorFactor == [1.0, 1.0, 1.0, 1.0]
+    # The factor is the Principled BSDF's diffuse weight (its specular layer takes 3.75 %:
+    # Cycles' diffuse colour of Base Color 0.8 is 0.770), which the texture is multiplied by.
+    assert material.pbrMetallicRoughness.baseColorFactor == pytest.approx([0.770 / 0.8] * 3 + [1.0], abs=1e-3)
     pixels = _texture_pixels(glb, material)
     own = np.array(image.pixels[:]).reshape(128, 128, 4)[::-1, :, :3]  # Blender's rows go up, the PNG's down
     assert np.abs(pixels - own).max() <= 1.0 / 255.0
@@ -147,10 +149,11 @@ def test_light_mode_writes_the_texture_unlit_and_color_0_is_the_light(scene, tex
     assert np.abs(color_0 - np.clip(light[index], 0.0, 1.0)).max() <= 1.0 / 255.0 + 1e-6
     assert color_0.max() < 1.0, "the test needs colours a viewer's product can reproduce unclamped"
 
-    # What a viewer shows at each vertex: the texture there times COLOR_0; the bake's
+    # What a viewer shows at each vertex: the factor times the texture there times COLOR_0; the bake's
     # albedo is the texture averaged around the vertex, so the two agree closely, but on
     # UV seams (a vertex the file splits), where the albedo mixes both sides' texture.
-    shown = _srgb_to_linear(_sample(pixels, glb.attribute(obj.name, "TEXCOORD_0"))) * color_0
+    factor = np.array(material.pbrMetallicRoughness.baseColorFactor[:3])
+    shown = factor * _srgb_to_linear(_sample(pixels, glb.attribute(obj.name, "TEXCOORD_0"))) * color_0
     inside = np.bincount(index, minlength=len(radiance))[index] == 1
     assert inside.mean() > 0.7
     error = np.abs(shown - radiance[index]).max(axis=1)[inside] / radiance[index].max(axis=1)[inside]

@@ -96,8 +96,9 @@ def test_radiance_renders_as_the_baked_colours(scene, tmp_path, engine):
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_light_renders_as_the_light_times_the_texture(scene, tmp_path, engine):
-    """LIGHT colours (1 under a uniform World of 1) times the material's own texture: each
-    half of the plane renders in its texture colour."""
+    """LIGHT colours (1 under a uniform World of 1) times the material's own texture and
+    the share of it its specular layer leaves diffuse: each half of the plane renders in
+    its texture colour so weighed, the radiance the bake computed."""
     scenes.uniform_world(scene, strength=1.0)
     plane = _plane_facing_camera()
     _textured_material(plane, _two_tone_texture())
@@ -109,8 +110,9 @@ def test_light_renders_as_the_light_times_the_texture(scene, tmp_path, engine):
     assert bpy.ops.prt.material() == {"FINISHED"}
     pix = _render(scene, engine, tmp_path / f"{engine}.exr")
     left, right = pix[16:32, 6:18, :3].reshape(-1, 3), pix[16:32, 30:42, :3].reshape(-1, 3)
-    np.testing.assert_allclose(np.median(left, axis=0), (0.9, 0.2, 0.1), atol=0.02)
-    np.testing.assert_allclose(np.median(right, axis=0), (0.1, 0.3, 0.8), atol=0.02)
+    weight = 0.770 / 0.8  # what the Principled BSDF's specular layer leaves diffuse (Cycles: 0.8 -> 0.770)
+    np.testing.assert_allclose(np.median(left, axis=0), np.multiply((0.9, 0.2, 0.1), weight), atol=0.02)
+    np.testing.assert_allclose(np.median(right, axis=0), np.multiply((0.1, 0.3, 0.8), weight), atol=0.02)
 
 
 def test_the_toggle_puts_the_users_materials_back_exactly(scene):

@@ -122,7 +122,7 @@ def test_a_textures_albedo_at_each_texel_is_cycles_color_bake(scene):
     texture = material.node_tree.nodes.new("ShaderNodeTexImage")
     texture.image, texture.interpolation = image, "Closest"
     nodes = material.node_tree.nodes
-    nodes.remove(nodes["Principled BSDF"])  # Lambertian: Principled's COLOR pass loses ~4 % to its specular layer
+    nodes.remove(nodes["Principled BSDF"])  # Lambertian: its COLOR pass is its colour
     diffuse = nodes.new("ShaderNodeBsdfDiffuse")
     material.node_tree.links.new(texture.outputs["Color"], diffuse.inputs["Color"])
     material.node_tree.links.new(diffuse.outputs["BSDF"], nodes["Material Output"].inputs["Surface"])

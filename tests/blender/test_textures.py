@@ -21,7 +21,7 @@ def _textured(obj, build, shader="ShaderNodeBsdfDiffuse"):
     """A material whose Diffuse BSDF's Color (or Principled BSDF's Base Color) ``build(tree)``
     feeds (it returns the output socket). Diffuse by default: Cycles' diffuse colour pass
     is then the colour itself, where a Principled BSDF's is its base colour less the
-    light its specular layer takes (about 4 %)."""
+    light its specular layer takes (about 4 %, which the bake weighs too)."""
     mat = bpy.data.materials.new("Textured")
     scenes._use_nodes(mat)
     tree = mat.node_tree
@@ -77,6 +77,18 @@ def test_image_texture_albedo_is_cycles_colour(scene, float_buffer, colorspace):
     ours = _baked_albedo(obj)
     _within(ours, _cycles_colour(scene, obj))
     assert obj.data.prt.channels == 3
+
+
+def test_an_image_on_a_principled_bsdf_is_cycles_colour_less_its_specular_layer(scene):
+    """The Base Color's texture weighed by the specular layer: as close to Cycles as the
+    Diffuse BSDF's (unweighed, the bake would be 4 % brighter everywhere)."""
+    scenes.uniform_world(scene)
+    obj = _grid()
+    image = scenes.image("Smooth", 128, 128, scenes.smooth_rgb())
+    _textured(obj, _image_node(image), shader="ShaderNodeBsdfPrincipled")
+    ours, cycles = _baked_albedo(obj), _cycles_colour(scene, obj)
+    _within(ours, cycles)
+    assert abs(ours.mean() / cycles.mean() - 1.0) < 0.01  # unweighed: 1.039
 
 
 def test_image_through_a_mapping_node(scene):

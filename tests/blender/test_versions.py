@@ -67,3 +67,15 @@ def test_an_input_read_from_an_attribute_says_so_and_which(scene, versions):
         modifier[f"{size}_use_attribute"], modifier[f"{size}_attribute_name"] = True, "height"
     got = versions.node_group_inputs(modifier)
     assert bool(got[f"{size}_use_attribute"]) is True and got[f"{size}_attribute_name"] == "height"
+
+
+def test_the_principled_model_is_the_one_this_blenders_cycles_ships(scene, versions):
+    """The Cycles kernel source every Blender ships says which model its Principled BSDF
+    follows: the coat as one layer (``bsdf_coat_setup``) from 5.3, else the older one."""
+    import os
+    kernel = os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "cycles", "source", "kernel")
+    with open(os.path.join(kernel, "closure", "bsdf_microfacet.h"), encoding="utf-8") as source:
+        one_layer_coat = "bsdf_coat_setup" in source.read()
+    principled = sys.modules[MODULE].prt.principled
+    assert versions.principled_generation() == (principled.CYCLES_5_3 if one_layer_coat else principled.CYCLES_4_5)
+    assert one_layer_coat == (bpy.app.version >= (5, 3, 0))
