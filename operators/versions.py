@@ -15,7 +15,7 @@ Supported: Blender 4.5 LTS (the manifest's minimum) to 5.3. What differs:
 - Cycles' Principled BSDF: before 5.3 a tinted layer takes the same share of every
   channel (its largest ratio), the coat's tint filters after it, and the Fresnel table is
   on a 16-node grid; from 5.3 each channel keeps its own share, the coat is one layer
-  (``bsdf_coat_setup``) and the grid has 32 nodes. ``principled_generation``.
+  (``bsdf_coat_setup``) and the grid has 32 nodes. ``principled_layers_per_channel``.
 - Python: 3.11 up to 5.0, 3.13 from 5.1, so embreex's wheel differs; not code: the
   manifest lists both wheels per platform and Blender installs its own.
 """
@@ -24,17 +24,16 @@ import warnings
 
 import bpy
 
-from ..prt import principled
-
 NODES_ALWAYS = (5, 0, 0)  # from here every World and Material uses its node tree
 MODIFIER_INPUTS_RNA = (5, 2, 0)  # from here a geometry-nodes modifier's inputs are RNA, not ID properties
 PRINCIPLED_LAYERS = (5, 3, 0)  # from here Cycles layers a Principled BSDF per channel, its coat as one layer
 
 
-def principled_generation() -> str:
-    """Which of ``prt.principled``'s models of Cycles' Principled BSDF this Blender's
-    Cycles follows: ``CYCLES_4_5`` before 5.3, ``CYCLES_5_3`` from it."""
-    return principled.CYCLES_5_3 if bpy.app.version >= PRINCIPLED_LAYERS else principled.CYCLES_4_5
+def principled_layers_per_channel() -> bool:
+    """Whether this Blender's Cycles layers a Principled BSDF as 5.3 does (each channel
+    its own share, the coat one layer, 32-node tables: ``prt.principled.CYCLES_5_3``),
+    else as 4.5 to 5.2 do (``CYCLES_4_5``)."""
+    return bpy.app.version >= PRINCIPLED_LAYERS
 
 
 def uses_nodes(owner) -> bool:

@@ -243,7 +243,8 @@ def _slot_corners(source, index, mesh, slots, corner_vertex, mask, cycles) -> tu
         return np.full((int(mask.sum()), 3), DEFAULT_ALBEDO), note
     values = values[corner_vertex[mask]]
     if values.max(initial=0.0) <= BLACK:
-        return values, _no_diffuse_note(slots[index], "Cycles' diffuse colour pass is black on it")
+        return values, _no_diffuse_note(slots[index], "Cycles' diffuse colour pass is black on it: a metal, glass, "
+                                                      "an emission or another shader that reflects no diffuse light")
     return values, ""
 
 

@@ -65,7 +65,8 @@ def read(shader) -> Reading:
         return Reading(cycles=why)
     values = {field: _value(shader.inputs[name]) for name, field in _VALUES.items()}
     bsdf = principled.Principled(**values, multiscatter=shader.distribution == "MULTI_GGX")
-    return Reading(bsdf=bsdf, generation=versions.principled_generation())
+    generation = principled.CYCLES_5_3 if versions.principled_layers_per_channel() else principled.CYCLES_4_5
+    return Reading(bsdf=bsdf, generation=generation)
 
 
 def no_diffuse(bsdf: principled.Principled) -> str:

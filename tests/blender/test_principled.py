@@ -152,7 +152,8 @@ def test_a_metal_bakes_black_and_the_report_says_why(scene, capfd, kind):
         metal = tree.nodes.new("ShaderNodeBsdfMetallic")
         metal.inputs["Base Color"].default_value = (*gold, 1.0)
         tree.links.new(metal.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
-        why = "(Cycles' diffuse colour pass is black on it)"
+        why = ("(Cycles' diffuse colour pass is black on it: a metal, glass, an emission or another shader that "
+               "reflects no diffuse light)")
     capfd.readouterr()
     ours, cycles = _ours_and_cycles(scene, obj)
     assert np.abs(cycles).max() == 0.0 and np.abs(ours).max() == 0.0

@@ -76,6 +76,5 @@ def test_the_principled_model_is_the_one_this_blenders_cycles_ships(scene, versi
     kernel = os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "cycles", "source", "kernel")
     with open(os.path.join(kernel, "closure", "bsdf_microfacet.h"), encoding="utf-8") as source:
         one_layer_coat = "bsdf_coat_setup" in source.read()
-    principled = sys.modules[MODULE].prt.principled
-    assert versions.principled_generation() == (principled.CYCLES_5_3 if one_layer_coat else principled.CYCLES_4_5)
+    assert versions.principled_layers_per_channel() == one_layer_coat
     assert one_layer_coat == (bpy.app.version >= (5, 3, 0))
