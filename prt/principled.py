@@ -45,8 +45,9 @@ of the half vector's angle, which makes the distribution at normal incidence uni
 ``u``), at the nodes of Cycles' own grids (``roughness = i / (N - 1)``, IOR index
 ``z = sqrt((n - 1) / (n + 1))``, N = 16 before Blender 5.3 and 32 from it), and reads
 them as Cycles does (linear interpolation, clamped). ``Fss``, where Cycles uses a fit,
-is the exact cosine-weighted mean of the Fresnel term here (the two differ by under
-0.003, which moves the diffuse weight by under 1e-4).
+is the exact cosine-weighted mean of the Fresnel term here (for IOR 1 to 3 the two
+differ by under 0.007, which moves the diffuse weight by under 4e-4: only Multiscatter
+GGX's darkening reads it).
 
 ``CYCLES_5_3`` and ``CYCLES_4_5`` name the two generations of the model (Blender 4.5 to
 5.2, and 5.3 on), which differ in how a tinted layer takes its share (the largest
