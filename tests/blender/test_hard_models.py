@@ -26,15 +26,24 @@ GREY = 0.8  # Blender's default surface, what a mesh without material bakes
 
 
 def _stored_transfer(mesh, order):
-    """(V, order**2) float32 from the _prt_ attributes, read here (not by the add-on)."""
+    """(V, order**2) float32 from the _prt_ attributes, read here (not by the add-on); where
+    the shading splits (the models' own normals), (L, order**2) at each face corner: its
+    row, the vertex's attributes or the extra rows beside them (docs/conventions.md)."""
     names = sorted(a.name for a in mesh.attributes if re.fullmatch(r"_prt_\d{3}", a.name))
     assert names == [f"_prt_{j:03d}" for j in range(order * order)]
-    out = np.empty((len(mesh.vertices), order * order), dtype=np.float32)
+    extra = np.frombuffer(mesh["_prt_rows"]["vertex"], dtype=np.int32) if "_prt_rows" in mesh else np.zeros(0)
+    out = np.empty((len(mesh.vertices) + len(extra), order * order), dtype=np.float32)
     for j, name in enumerate(names):
         attr = mesh.attributes[name]
         assert attr.data_type == "FLOAT" and attr.domain == "POINT"  # grey albedo: one channel
-        attr.data.foreach_get("value", out[:, j])
-    return out
+        column = np.empty(len(mesh.vertices), dtype=np.float32)
+        attr.data.foreach_get("value", column)
+        out[:, j] = np.concatenate([column, np.frombuffer(mesh["_prt_rows"][name], np.float32) if len(extra) else []])
+    if mesh.attributes.get("_prt_row") is None:
+        return out
+    rows = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.attributes["_prt_row"].data.foreach_get("value", rows)
+    return out[rows]
 
 
 @pytest.mark.parametrize("model", ["teapot", "stanford-bunny", "fandisk"])

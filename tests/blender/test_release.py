@@ -25,7 +25,7 @@ def _version():
 def test_a_zip_per_platform_each_with_its_own_wheel_and_their_sums(release):
     names = sorted(p.name for p in release.glob("*.zip"))
     assert names == [f"prt_bake-{_version()}-{p}.zip" for p in PLATFORMS]
-    tags = {"linux_x64": r"-manylinux\w*_x86_64\.whl$", "macos_arm64": r"-macosx_\d+_\d+_arm64\.whl$",
+    tags = {"linux_x64": r"-manylinux[\w.]*_x86_64\.whl$", "macos_arm64": r"-macosx_\d+_\d+_arm64\.whl$",
             "macos_x64": r"-macosx_\d+_\d+_x86_64\.whl$", "windows_x64": r"-win_amd64\.whl$"}
     for platform in PLATFORMS:
         wheels = [n for n in zipfile.ZipFile(release / f"prt_bake-{_version()}-{platform}.zip").namelist()

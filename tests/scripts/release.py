@@ -23,7 +23,7 @@ from blender_tools import extension_cli
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 # Blender's platform names, and the platform tag each one's wheels carry (embreex's macOS
 # wheels are for macOS 13, xatlas's for 10.14 and 11: any macosx_* of the machine).
-WHEEL_TAGS = {"linux-x64": re.compile(r"-manylinux\w*_x86_64\.whl$"),
+WHEEL_TAGS = {"linux-x64": re.compile(r"-manylinux[\w.]*_x86_64\.whl$"),
               "macos-arm64": re.compile(r"-macosx_\d+_\d+_arm64\.whl$"),
               "macos-x64": re.compile(r"-macosx_\d+_\d+_x86_64\.whl$"), "windows-x64": re.compile(r"-win_amd64\.whl$")}
 # The packages a zip bundles, and the CPython ABI of each one's wheels, one of each: Blender installs its own.
