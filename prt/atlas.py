@@ -6,7 +6,8 @@ A Blender UV map holds one UV per face corner, so a polygon's triangles must sha
 UVs of the corners they share; xatlas charts triangles, and may cut a quad along its
 diagonal. ``layout`` glues such a polygon back into the chart that holds most of its
 area (the other triangles unfolded onto it, as the surface lies), then packs the charts
-once more, so the margins hold for the glued charts too.
+once more, so the margins hold for the glued charts too. The charts keep half a margin
+from the square's edges, so maps laid side by side in one atlas keep theirs apart.
 
 Units: positions in any length unit (world space, so the charts follow the object's
 scale), UVs in [0, 1] of the square lightmap, margins in texels of ``resolution``.
@@ -234,24 +235,28 @@ def _packed(xatlas: ModuleType, uv: np.ndarray, corner: np.ndarray, resolution: 
             margin: int) -> tuple[np.ndarray, int, int]:
     """The charts of ``uv`` (L, 2, texels) packed into ``resolution`` with ``margin``:
     ((L, 2) in [0, 1], charts, side). The scale is searched (geometrically, bisecting
-    once bracketed) for the largest that xatlas packs into the square."""
+    once bracketed) for the largest that xatlas packs into the square less a border of
+    half the margin on each side, so that two maps laid side by side in an atlas still
+    keep a margin between their charts."""
+    inner = resolution - margin
     low, high, best, scale = 0.0, np.inf, None, 1.0
     for _ in range(_PACK_TRIES):
         atlas = _pack_once(xatlas, uv, corner, margin, scale)
         side = max(atlas.width, atlas.height)
-        if side <= resolution and scale > low:
+        if side <= inner and scale > low:
             low, best = scale, atlas
-        elif side > resolution:
+        elif side > inner:
             high = min(high, scale)
         if high / max(low, 1e-300) < 1.005:
             break
-        scale = np.sqrt(low * high) if 0.0 < low and high < np.inf else scale * resolution / side * 0.998
+        scale = np.sqrt(low * high) if 0.0 < low and high < np.inf else scale * inner / side * 0.998
     if best is None:
         raise ValueError(f"xatlas could not pack the charts into {resolution} x {resolution} texels")
     mapping, index, packed_uv = best[0]
     out = np.zeros_like(uv)
-    out[mapping.astype(np.int64)] = packed_uv.astype(np.float64) * (best.width, best.height) / resolution
-    if not np.allclose(out[corner], (packed_uv[index.astype(np.int64)] * (best.width, best.height)
+    border = 0.5 * margin
+    out[mapping.astype(np.int64)] = (packed_uv.astype(np.float64) * (best.width, best.height) + border) / resolution
+    if not np.allclose(out[corner], ((packed_uv[index.astype(np.int64)] * (best.width, best.height) + border)
                                      / resolution).reshape(corner.shape + (2,)), atol=1e-6):
         raise ValueError("xatlas split a corner between charts")  # never seen: a UV mesh's charts are its islands
     return np.clip(out, 0.0, 1.0), int(best.chart_count), int(max(best.width, best.height))
