@@ -342,21 +342,42 @@ def write_csv(path, rows, columns):
     os.replace(tmp, path)
 
 
-def report(grid: Grid, out: pathlib.Path):
+def kept_cycles_rows(path: pathlib.Path) -> list:
+    """The Cycles rows (method "cycles") of an earlier report's CSV: Cycles at N samples
+    against the stored references depends on neither PRT Bake's code nor its settings,
+    only on Blender and the references, so a report of a change to PRT may take them
+    from the last run with the same Blender (``--keep-cycles``) instead of spending most
+    of its time rendering them again."""
+    with open(path, newline="") as f:
+        return [r for r in csv.DictReader(f) if r["method"] == "cycles"]
+
+
+def _kept_label(path: pathlib.Path | None) -> str:
+    """How the page names the run the Cycles rows were kept from: its commit, as the
+    accuracy.md beside its CSV gives it."""
+    if path is None:
+        return ""
+    import re
+    page = path.with_suffix(".md")
+    found = re.search(r"\(commit ([^,]+), ([^,]+), Blender ([^,]+),", page.read_text()) if page.exists() else None
+    return f"the run of commit {found[1]} ({found[2]}, Blender {found[3]})" if found else f"those of {path.name}"
+
+
+def report(grid: Grid, out: pathlib.Path, keep_cycles: pathlib.Path | None = None):
     import provenance
     run = provenance.record()  # before the files change: the commit as it was run
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     shadows, auto = shadow_rows(grid)
     bounces = bounce_rows(grid)
-    cycles = cycles_rows(grid)
+    cycles = kept_cycles_rows(keep_cycles) if keep_cycles else cycles_rows(grid)
     windows = window_rows(grid)
     write_csv(out / "accuracy.csv", shadows + bounces + cycles, CSV_COLUMNS)
     write_csv(out / "accuracy_auto.csv", auto, CSV_COLUMNS + ("chosen",))
     write_csv(out / "accuracy_windows.csv", windows, WINDOW_COLUMNS)
     import accuracy_plot
     accuracy_plot.plot(out)
-    accuracy_plot.summary(out, time.perf_counter() - started, run)
+    accuracy_plot.summary(out, time.perf_counter() - started, run, kept_cycles=_kept_label(keep_cycles))
     print(f"report in {time.perf_counter() - started:.0f} s: {out}")
 
 
@@ -365,12 +386,14 @@ def main(argv=None):
     parser.add_argument("what", choices=("references", "report"))
     parser.add_argument("--quick", action="store_true", help="the CI subset (no rendering)")
     parser.add_argument("--output", type=pathlib.Path, default=DOCS, help="folder for accuracy.{csv,png,md}")
+    parser.add_argument("--keep-cycles", type=pathlib.Path, default=None,
+                        help="take the Cycles rows from this earlier accuracy.csv (same Blender) instead of rendering")
     args = parser.parse_args(argv)
     grid = QUICK if args.quick else GRID
     if args.what == "references":
         render_references(grid)
     else:
-        report(grid, args.output)
+        report(grid, args.output, args.keep_cycles)
 
 
 if __name__ == "__main__":

@@ -183,9 +183,10 @@ def cycles_seconds_for(error, cycles_curve):
     return None
 
 
-def summary(folder: pathlib.Path, seconds: float, run: dict | None = None):
+def summary(folder: pathlib.Path, seconds: float, run: dict | None = None, kept_cycles: str = ""):
     """``run``: the provenance the page names (``provenance.record()`` as the report began,
-    before it wrote its files; now by default)."""
+    before it wrote its files; now by default); ``kept_cycles``: where the Cycles rows
+    were taken from, when they were not rendered again ('' when they were)."""
     rows = _read(folder / "accuracy.csv")
     auto = _read(folder / "accuracy_auto.csv")
     windows = _read(folder / "accuracy_windows.csv")
@@ -202,7 +203,9 @@ def summary(folder: pathlib.Path, seconds: float, run: dict | None = None):
              "|PRT - Cycles| over the mean radiance, against Cycles diffuse bakes at 2048 samples; each figure "
              "below is the median over every model and HDRI. PRT relights each bake twice: with the HDRI's "
              "compact bright lights taken out of the SH and lit exactly with their shadows (the default, "
-             "`light_extraction` AUTO), and with everything in the SH.", ""]
+             "`light_extraction` AUTO), and with everything in the SH."
+             + (f" The Cycles rows (Cycles itself at 16 to 1024 samples) were not rendered again: they are "
+                f"{kept_cycles}'s, which depend on Blender and the references alone." if kept_cycles else ""), ""]
     lines += ["| order | rays | bake s | relight ms | median error | p95 error | SH only: median | SH only: p95 "
               "| Cycles s for PRT's median on its scenes |",
               "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
