@@ -68,12 +68,15 @@ class Surface:
     ``gather`` (a ``bounce.Gather``): the receivers whose transfer a ray that hits
     triangle f at barycentrics b reads, for bounces; ``refine`` (a
     ``prt.refine.PartsRefine``, or None: trace every receiver) which receivers to trace
-    and which to interpolate from their neighbours, level by level."""
+    and which to interpolate from their neighbours, level by level; ``faces`` (offsets
+    (R + 1,), triangles (C,)) the triangles each receiver is shaded on (a texel's own, a
+    vertex's around it), whose planes hide part of its sky (``faceplanes``; None: none)."""
 
     positions: npt.ArrayLike
     triangles: npt.ArrayLike
     gather: bounce.Gather
     refine: refine.PartsRefine | None = None
+    faces: tuple[npt.ArrayLike, npt.ArrayLike] | None = None
 
 
 @dataclasses.dataclass
@@ -180,9 +183,18 @@ class Bake:
         """The receivers' face planes, or None: texels (a point inside one face), cosine
         only as asked, or turned off."""
         s, g = self.settings, self.group
-        if not s.face_planes or s.effects == "UNSHADOWED" or g.surface is not None or not len(g.triangles):
+        if not s.face_planes or s.effects == "UNSHADOWED":
             return None
-        planes = faceplanes.FacePlanes(g.positions, g.normals, g.triangles, self.active)
+        if g.surface is not None:
+            if g.surface.faces is None:
+                return None
+            offsets, faces = (np.asarray(a, dtype=np.int64) for a in g.surface.faces)
+            planes = faceplanes.FacePlanes.on_faces(g.surface_positions, g.surface_triangles, offsets, faces,
+                                                    g.normals, self.active)
+        elif len(g.triangles):
+            planes = faceplanes.FacePlanes(g.positions, g.normals, g.triangles, self.active)
+        else:
+            return None
         planes.faces[~g.valid[self.active]] = 0  # no rays, no transfer
         planes.creased = int(np.count_nonzero(planes.faces))
         return planes if planes.faces.any() else None

@@ -75,21 +75,43 @@ class FacePlanes:
         corner_row = row_of[triangles[usable]].ravel()
         corner_face = np.repeat(np.flatnonzero(usable), 3)
         keep = corner_row >= 0
-        corner_row, corner_face = corner_row[keep], corner_face[keep]
+        self._keep(face_normals, corner_row[keep], corner_face[keep], normals[rows])
+
+    @classmethod
+    def on_faces(cls, positions: np.ndarray, triangles: np.ndarray, offsets: np.ndarray, faces: np.ndarray,
+                 normals: np.ndarray, rows: np.ndarray) -> FacePlanes:
+        """The planes of receivers that sample a surface (``positions`` (P, 3),
+        ``triangles`` (F, 3)): receiver r is shaded on the triangles ``faces[offsets[r]:
+        offsets[r + 1]]``, with its unit normal ``normals[r]``; ``rows`` the receivers baked."""
+        planes = cls.__new__(cls)
+        face_normals = sh.lengths_and_units(geometry.triangle_normals(positions, triangles))[1]
+        counts = np.diff(offsets)[rows]
+        corner_row = np.repeat(np.arange(rows.size), counts)
+        starts = np.repeat(offsets[:-1][rows] - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+        corner_face = faces[np.arange(int(counts.sum())) + starts]
+        usable = np.all(np.isfinite(face_normals[corner_face]), axis=1) & (
+            np.abs(face_normals[corner_face]).sum(axis=1) > 0)
+        planes._keep(face_normals, corner_row[usable], corner_face[usable], normals[rows])
+        return planes
+
+    def _keep(self, face_normals: np.ndarray, corner_row: np.ndarray, corner_face: np.ndarray,
+              row_normals: np.ndarray) -> None:
+        """Keep, per row, its corners' face normals where one differs from the row's."""
+        rows = len(row_normals)
         order = np.argsort(corner_row, kind="stable")
         corner_row, corner_face = corner_row[order], corner_face[order]
         plane = face_normals[corner_face]
-        cosine = np.einsum("ij,ij->i", plane, normals[rows][corner_row])
+        cosine = np.einsum("ij,ij->i", plane, row_normals[corner_row])
         differs = cosine < _SAME
-        creased = np.zeros(rows.size, dtype=bool)
+        creased = np.zeros(rows, dtype=bool)
         creased[corner_row[differs]] = True
         kept = creased[corner_row]
-        self.faces = np.bincount(corner_row[kept], minlength=rows.size).astype(np.int64)
+        self.faces = np.bincount(corner_row[kept], minlength=rows).astype(np.int64)
         self._offsets = np.concatenate([[0], np.cumsum(self.faces)])
         self._normals = plane[kept].astype(np.float32)
         tilt = np.where(cosine > 0.0, np.sqrt(np.maximum(1.0 - cosine * cosine, 0.0)), 1.0) + _MARGIN
         self._tilts = tilt[kept]
-        self.reach = np.full(rows.size, -1.0)
+        self.reach = np.full(rows, -1.0)
         np.maximum.at(self.reach, corner_row[kept], self._tilts)
         self.creased = int(np.count_nonzero(self.faces))
 

@@ -177,6 +177,24 @@ def _on_smooth_surface(samples: texels.TexelSamples, corners: np.ndarray, corner
     return point - np.einsum("sk,sk,skd->sd", samples.barycentric, below, n)
 
 
+def _shaded_on(laid: list, triangles: list, first_faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(offsets, faces) of the surface triangles each receiver is shaded on, in the
+    group's rows: a texel's own triangle, a vertex's triangles around it."""
+    counts, faces = [], []
+    for i, r in enumerate(laid):
+        if r.samples is not None:
+            counts.append(np.ones(len(r.positions), dtype=np.int64))
+            faces.append(np.asarray(r.samples.triangles, dtype=np.int64) + first_faces[i])
+            continue
+        t = triangles[i]
+        corner = t.ravel()
+        order = np.argsort(corner, kind="stable")
+        counts.append(np.bincount(corner, minlength=len(r.positions)).astype(np.int64))
+        faces.append(np.repeat(np.arange(len(t)), 3)[order] + first_faces[i])
+    every = np.concatenate(counts)
+    return np.concatenate([[0], np.cumsum(every)]), np.concatenate(faces)
+
+
 def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
           occluder_triangles: npt.ArrayLike | None = None, whole: bool = True, sparse: bool = True) -> Layout:
     """One ``bake.Group`` of ``parts`` (``VertexPart`` and ``TexelPart``, at least one a
@@ -202,7 +220,8 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     surface = bake.Surface(np.concatenate(surface_p),
                            np.concatenate([t + first_vertex[i] for i, t in enumerate(surface_t)]),
                            _PartsGather(first_faces, first_rows, [r.gather for r in laid]),
-                           refine.PartsRefine(first_rows, [r.refine for r in laid]) if sparse else None)
+                           refine.PartsRefine(first_rows, [r.refine for r in laid]) if sparse else None,
+                           _shaded_on(laid, surface_t, first_faces))
     g = bake.Group(np.concatenate([r.positions for r in laid]), np.concatenate([r.normals for r in laid]),
                    np.zeros((0, 3), np.int64), np.concatenate([r.albedo for r in laid]),
                    valid=np.concatenate([r.valid for r in laid]),

@@ -48,7 +48,9 @@ def mixed_furnace():
         layout = targets.group([targets.VertexPart(vp, vn, vt, np.ones((len(vp), 3))),
                                 targets.TexelPart(tp, tt, uv, tn[tt], 1.0, 160)])
         effects = "INTERREFLECTED" if bounces else "SHADOWED"
-        result = bake.Bake(layout.group, bake.Settings(order=3, rays=256, bounces=bounces, effects=effects)).run()
+        # The furnace's limit 1 is the smooth bowl's: no face planes (test_face_planes.py)
+        result = bake.Bake(layout.group, bake.Settings(order=3, rays=256, bounces=bounces, effects=effects,
+                                                       face_planes=False)).run()
         white = relight.radiance(result.transfer, _uniform(3))[:, 0]
         out[bounces] = [white[pick] for pick in layout.picks]
     return out

@@ -86,7 +86,9 @@ def bowl_furnace():
     for bounces in (0, 1, 8, 32):
         group, _ = _texel_group(p, t, uv, n[t], 1.0, 192)
         effects = "INTERREFLECTED" if bounces else "SHADOWED"
-        result = bake.Bake(group, bake.Settings(order=3, rays=256, bounces=bounces, effects=effects)).run()
+        # The furnace's limit 1 is the smooth bowl's: no face planes (test_face_planes.py)
+        result = bake.Bake(group, bake.Settings(order=3, rays=256, bounces=bounces, effects=effects,
+                                                face_planes=False)).run()
         out[bounces] = relight.radiance(result.transfer, _uniform(3))[:, 0]
     return out
 
@@ -107,3 +109,20 @@ def test_a_surface_group_takes_no_triangles_of_its_own():
     group.triangles = t
     with pytest.raises(bake.BakeError, match="surface"):
         bake.Bake(group, bake.Settings())
+
+
+def test_a_texel_keeps_what_its_own_triangles_plane_lets_through():
+    """A floor quad whose corners shade with normals tilted 25 degrees off its plane: a
+    texel's interpolated normal n leans off its triangle's normal n_f, and under a
+    uniform sky it keeps (1 + n . n_f) / 2 of the light (the cosine-weighted share of the
+    hemisphere about n above the triangle's plane; Cycles rejects the rest), where the
+    smooth normal alone would keep it all."""
+    p, t, uv, _ = _floor_quad()
+    tilt = math.radians(25.0)
+    lean = np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+    n = np.tile(lean, (2, 3, 1))
+    group, samples = _texel_group(p, t, uv, n, 1.0, 8, sparse=False)
+    got = bake.Bake(group, bake.Settings(order=3, rays=64, effects="SHADOWED")).run()
+    radiance = got.transfer @ _uniform(3)
+    np.testing.assert_allclose(radiance, (1.0 + math.cos(tilt)) / 2.0, rtol=0, atol=1e-6)
+    assert got.creased == len(samples.texels)
