@@ -185,6 +185,7 @@ bench: $(VENV)/.installed
 	$(SCRIPT) tests/bench/shape_keys_bench.py
 	$(SCRIPT) tests/bench/modifiers_bench.py
 	$(SCRIPT) tests/bench/principled_bench.py
+	$(SCRIPT) tests/bench/face_planes_bench.py
 	$(SCRIPT) tests/bench/viewer_bench.py
 
 clean:
