@@ -15,12 +15,14 @@ colour on) at 2048 samples, adaptive sampling off. Each is rendered once and sto
 geometry hash so a changed model or importer is refused instead of compared.
 
 The grid (``GRID``): four models of at most ~8k vertices under all eight bundled HDRIs,
-shadows only, at every order and ray count; bounces 0-3 on two models under two HDRIs
-(one with a small bright sun); Cycles itself at 16-1024 samples (another seed) on the
-same shadow scenes, which is what an artist would do instead, once per lighting. For each
-point: bake (or render) seconds, relight milliseconds, and the per-vertex error over the
-mean radiance (median and 95th percentile). The ringing windows are measured on the sun
-HDRIs. ``--quick`` runs a subset against the stored references (CI's check).
+shadows only, at every order (2-16) and ray count (64-2048), every pair of the two (the
+bakes past order 8 take seconds each; the Cycles sweep is most of the run); bounces 0-3
+on two models under two HDRIs (one with a small bright sun); Cycles itself at 16-1024
+samples (another seed) on the same shadow scenes, which is what an artist would do
+instead, once per lighting. For each point: bake (or render) seconds, relight
+milliseconds, and the per-vertex error over the mean radiance (median and 95th
+percentile). The ringing windows are measured on the sun HDRIs at every order.
+``--quick`` runs a subset against the stored references (CI's check).
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ class Grid:
     windows: tuple
 
 
-GRID = Grid(models=("suzanne", "spot", "homer", "fandisk"), hdris=HDRIS, orders=(2, 3, 4, 5, 6, 8),
+GRID = Grid(models=("suzanne", "spot", "homer", "fandisk"), hdris=HDRIS, orders=(2, 3, 4, 5, 6, 8, 10, 12, 16),
             rays=(64, 128, 256, 512, 1024, 2048), bounce_models=("suzanne", "homer"),
             bounce_hdris=("forest", "sunrise"),
             bounce_counts=(0, 1, 2, 3), bounce_orders=(4, 6), bounce_rays=(256, 1024),
@@ -341,6 +343,8 @@ def write_csv(path, rows, columns):
 
 
 def report(grid: Grid, out: pathlib.Path):
+    import provenance
+    run = provenance.record()  # before the files change: the commit as it was run
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     shadows, auto = shadow_rows(grid)
@@ -352,7 +356,7 @@ def report(grid: Grid, out: pathlib.Path):
     write_csv(out / "accuracy_windows.csv", windows, WINDOW_COLUMNS)
     import accuracy_plot
     accuracy_plot.plot(out)
-    accuracy_plot.summary(out, time.perf_counter() - started)
+    accuracy_plot.summary(out, time.perf_counter() - started, run)
     print(f"report in {time.perf_counter() - started:.0f} s: {out}")
 
 
