@@ -146,7 +146,7 @@ def cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "COLOR"), na
     bpy.ops.object.bake(type="DIFFUSE", pass_filter=set(passes))
     result = colors(mesh, name)
     mesh.color_attributes.remove(mesh.color_attributes[name])
-    if previous:
+    if previous and previous in mesh.color_attributes:  # 5.3 keeps a removed attribute's name active
         mesh.color_attributes.active_color = mesh.color_attributes[previous]
     return result
 
