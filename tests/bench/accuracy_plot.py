@@ -70,11 +70,12 @@ def plot(folder: pathlib.Path):
                     alpha=0.5, lw=1)
             curve = _curve([r for r in shadow_grid if int(r["order"]) == order], "rays")
             xs, ys = [v[0] for v in curve.values()], [100 * v[stat] for v in curve.values()]
-            ax.plot(xs, ys, "o-", color=colour, label=f"PRT order {order}, bright lights exact")
+            ax.plot(xs, ys, "o-", color=colour, label=f"PRT order {order}")
             if i == len(orders) - 1:
                 for rays, x, y in zip(curve, xs, ys, strict=True):
                     ax.annotate(f"{rays} rays", (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7)
-        ax.plot([], [], "--", color="grey", lw=1, label="dashed: the same orders, everything in the SH")
+        ax.plot([], [], "-", color="grey", label="solid: bright lights exact")
+        ax.plot([], [], "--", color="grey", lw=1, label="dashed: everything in the SH")
         if cycles:
             curve = _curve(cycles, "rays")
             xs, ys = [v[0] for v in curve.values()], [100 * v[stat] for v in curve.values()]
@@ -96,7 +97,9 @@ def plot(folder: pathlib.Path):
         ax.set_ylabel("per-vertex error / mean radiance (%)")
         ax.set_title(f"{title}, shadows only, median over models x 8 HDRIs")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, high * 8)  # a band above the curves for the legend's two columns
+        ax.legend(fontsize=7, ncol=2, loc="upper right")
     _plot_bounces(axes[1, 0], rows)
     _plot_sun(axes[1, 1], sh_only, windows, shadow_grid)
     fig.suptitle("PRT Bake: what accuracy costs in time (ground truth: Cycles diffuse bakes, 2048 samples)")
