@@ -12,7 +12,7 @@
 #   make viewer-figure  docs/viewer.png: the demo's Suzanne in the browser viewer beside Blender's render
 #   make figure7 docs/figure7.png: the seed's Figure 7 (three PRT bakes of Suzanne and Cycles)
 #   make accuracy  docs/accuracy.{csv,png,md}: error against time (renders missing Cycles references first)
-#   make bench   benchmarks on the newest Blender (tests/bench: SH core, bake, live relight, modifiers, the viewer in Chromium), printed and written to tests/bench/results
+#   make bench   benchmarks on the newest Blender (tests/bench: SH core, bake, live relight, each order's storage and relight, modifiers, the viewer in Chromium), printed and written to tests/bench/results
 #   make docs    the manual as a site: out/docs/index.html (Sphinx; every warning, a broken link among them, fails)
 #   make lint    ruff (pyproject.toml), mypy on the typed core prt/, and the pins (embreex, bpy, numpy)
 
@@ -175,6 +175,7 @@ bench: $(VENV)/.installed
 	$(SCRIPT) tests/bench/sh_bench.py
 	$(SCRIPT) tests/bench/bake_bench.py
 	$(SCRIPT) tests/bench/relight_bench.py
+	$(SCRIPT) tests/bench/orders_bench.py
 	$(SCRIPT) tests/bench/texel_bench.py
 	$(SCRIPT) tests/bench/lamp_bench.py
 	$(SCRIPT) tests/bench/probes_bench.py

@@ -5,7 +5,7 @@ runs its update callback, which relights every baked object.
 
 Two meshes of about 100k vertices, baked at order 5: the bench's UV sphere (100,002
 vertices, convex) and a bumpy height field (99,856 vertices, non-convex, so a low sun's
-shadow rays really are blocked in its valleys). Aims (issue 17), per rotation:
+shadow rays really are blocked in its valleys). Aims, per rotation:
   - no lights, grey transfer: <= 2.5 ms (goal 2.0, the product plus the write); RGB <= 6;
   - forest.exr's three extracted lights on an unshadowed bake: <= the no-light time + 1.5;
   - sunrise.exr's extracted sun with shadows on the field: <= 20 ms.
@@ -28,8 +28,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 UPDATES = 60
 
 
-def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE", smooth=False):
-    """The 100,002-vertex UV sphere baked at order 5; ``smooth`` shades it smooth, so a
+def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE", smooth=False, order=5):
+    """The 100,002-vertex UV sphere baked at ``order``; ``smooth`` shades it smooth, so a
     glTF export keeps one vertex per vertex (flat faces split every corner)."""
     import bpy
 
@@ -53,7 +53,7 @@ def scene_with_mesh(color, hdri="forest", effects="UNSHADOWED", extraction="NONE
                                                   f"{hdri}.exr"))
     scene.world.node_tree.links.new(env.outputs["Color"], scene.world.node_tree.nodes["Background"].inputs["Color"])
     scene.prt.light_extraction = extraction
-    assert bpy.ops.prt.bake(order=5, effects=effects, rays=16) == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=order, effects=effects, rays=16) == {"FINISHED"}
     return scene, obj
 
 
@@ -102,12 +102,13 @@ def bumpy_field(hdri="sunrise", effects="SHADOWED", extraction="AUTO", side=316)
     return scene, obj
 
 
-def product_floor(vertices, channels):
-    """numpy's product alone for the relight's arrays: one (V, 25) x (25, 3) product for
-    grey transfer, one (V, 25) x (25,) per channel for RGB (ms, best of 20)."""
+def product_floor(vertices, channels, coefficients=25):
+    """numpy's product alone for the relight's arrays: one (V, n2) x (n2, 3) product for
+    grey transfer, one (V, n2) x (n2,) per channel for RGB, n2 = ``coefficients`` (25 at
+    order 5; ms, best of 20)."""
     rng = np.random.default_rng(0)
-    blocks = [rng.random((vertices, 25), dtype=np.float32) for _ in range(channels)]
-    light = rng.random((25, 3), dtype=np.float32)
+    blocks = [rng.random((vertices, coefficients), dtype=np.float32) for _ in range(channels)]
+    light = rng.random((coefficients, 3), dtype=np.float32)
     best = math.inf
     for _ in range(20):
         t = time.perf_counter()
