@@ -70,7 +70,8 @@ def test_world_without_nodes_uses_its_colour(scene):
     scene.world = world
     obj = scenes.smooth_sphere(segments=8, rings=4)
     assert bpy.ops.prt.bake(order=2) == {"FINISHED"}
-    np.testing.assert_allclose(scenes.colors(obj.data), np.tile([0.2, 0.3, 0.4], (len(obj.data.vertices), 1)),
+    # the World's colour, less what each corner's own face hides of it (as Cycles)
+    np.testing.assert_allclose(scenes.colors(obj.data), np.array([0.2, 0.3, 0.4]) * scenes.lit_share(obj.data),
                                rtol=1e-5)
 
 
