@@ -125,15 +125,6 @@ def row_normals(mesh, split: Split, vertex_normals: np.ndarray) -> np.ndarray:
     return out
 
 
-def row_mean(per_corner: np.ndarray, split: Split, fallback: np.ndarray) -> np.ndarray:
-    """(R, C) mean of the corners' values (L, C) in each row; ``fallback`` (V, C) of its
-    vertex where a row has no corner (a loose vertex)."""
-    hits = np.bincount(split.corner_row, minlength=split.rows)
-    total = np.stack([np.bincount(split.corner_row, weights=per_corner[:, c], minlength=split.rows)
-                      for c in range(per_corner.shape[1])], axis=1)
-    return np.where(hits[:, None] > 0, total / np.maximum(hits, 1)[:, None], fallback[split.row_vertex])
-
-
 # --------------------------------------------------------------------------- storage
 
 def write(mesh, split: Split | None) -> None:

@@ -286,6 +286,15 @@ def vertex_albedo(obj, mesh, depsgraph=None, paused=None) -> tuple[np.ndarray, l
     return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
 
 
+def row_albedo(obj, mesh, corner_row: np.ndarray, rows: int, depsgraph=None, paused=None) -> tuple[np.ndarray, list]:
+    """(rows, 3) albedo of the rows a bake whose shading splits keeps (``corner_row`` (L,)
+    each face corner's row): the mean of each row's corners, so two materials meeting at
+    an edge stay apart; notes and arguments as ``vertex_albedo``'s."""
+    corner_rgb, notes = corner_albedo(obj, mesh, depsgraph, paused)
+    albedo, notes = clamped(_corner_mean(np.nan_to_num(corner_rgb, nan=DEFAULT_ALBEDO), corner_row, rows), notes)
+    return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
+
+
 def sample_albedo(obj, mesh, loops: np.ndarray, lightmap_uv: np.ndarray, resolution: int, triangles: np.ndarray,
                   barycentric: np.ndarray, depsgraph=None, paused=None) -> tuple[np.ndarray, list]:
     """(S, 3) albedo at points of ``mesh``'s loop triangles (``triangles`` (S,) into

@@ -19,11 +19,6 @@ from ..data import corners
 _ASIDE = "prt_aside"  # the prefix of a stored attribute while its corners stand in for it
 
 
-def split_of(mesh):
-    """The stored split of ``mesh``, or None."""
-    return corners.stored(mesh)
-
-
 def _set_aside(mesh, name: str) -> str:
     attr = mesh.attributes[name]
     attr.name = aside = _ASIDE + name
@@ -41,7 +36,7 @@ def _restore(mesh, name: str, aside: str) -> None:
 
 def temporary_corner_rows(mesh, undo: contextlib.ExitStack) -> None:
     """Every stored per-row attribute of ``mesh`` as a CORNER attribute for the exporter."""
-    split = split_of(mesh)
+    split = corners.stored(mesh)
     if split is None:
         return
     named = corners.extra_names(mesh)
@@ -63,7 +58,7 @@ def temporary_corner_rows(mesh, undo: contextlib.ExitStack) -> None:
 def corner_values(mesh, per_row: np.ndarray) -> tuple[str, np.ndarray]:
     """(domain, values) to hold ``per_row`` (rows, ...) in a temporary attribute: POINT
     as it is, or CORNER, each corner its row's, where the shading splits."""
-    split = split_of(mesh)
+    split = corners.stored(mesh)
     return ("POINT", per_row) if split is None else ("CORNER", split.expand(per_row))
 
 

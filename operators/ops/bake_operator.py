@@ -20,7 +20,6 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from ...prt import bake, raytrace, relight, sh, sunlight, targets
 from .. import shape_bake
 from ..data import (
-    corners,
     lamp_light,
     lighting,
     lightmap,
@@ -104,12 +103,7 @@ def _albedo_of(obj, mesh, depsgraph, split=None):
     changes."""
     if split is None:
         return materials.vertex_albedo(obj, mesh, depsgraph, live.paused)
-    # A row is one side of an edge: two materials meeting there stay apart.
-    corner_rgb, notes = materials.corner_albedo(obj, mesh, depsgraph, live.paused)
-    grey = np.full((len(mesh.vertices), 3), materials.DEFAULT_ALBEDO)
-    rows = corners.row_mean(np.nan_to_num(corner_rgb, nan=materials.DEFAULT_ALBEDO), split, grey)
-    albedo, notes = materials.clamped(rows, notes)
-    return albedo, [f"{obj.name}: {n}" for n in sorted(notes)]
+    return materials.row_albedo(obj, mesh, split.corner_row, split.rows, depsgraph, live.paused)
 
 
 def _texel_albedo_of(obj, mesh, loops, lightmap_uv, resolution, samples):
