@@ -87,6 +87,33 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     return plans, notes + words + joint_words + unmeasured
 
 
+def basis_rows(context, objects) -> dict:
+    """{object name: its rows, ``corners.Split`` or None (one per vertex)} of ``objects``
+    (meshes with shape keys, baked at their vertices): where the shading of the basis
+    (every key at 0) splits. Every shape of such a mesh keeps those rows (a bake of
+    every key has one set of rows for its shapes to blend; a bake of the keys shown
+    writes the corners the bake of every key would), so a crease only a key makes is
+    lit per vertex, as before corners."""
+    found: dict = {}
+    if not objects:
+        return found
+    with live.paused():
+        try:
+            with shape_keys.posed({o: (0, 0.0) for o in objects}):
+                context.view_layer.update()
+                depsgraph = context.evaluated_depsgraph_get()
+                for obj in objects:
+                    evaluated = obj.evaluated_get(depsgraph)
+                    mesh = evaluated.to_mesh()
+                    try:
+                        found[obj.name] = mesh_io.split_of(obj.data, mesh)
+                    finally:
+                        evaluated.to_mesh_clear()
+        finally:
+            context.view_layer.update()  # the keys as they were
+    return found
+
+
 def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
     """A plan per pose (object index, ((key index, value), ...): those keys at those
     values on that object, its other keys and every other keyed object at the basis;
@@ -272,9 +299,13 @@ def frame_plans(context, read, frames, framed) -> tuple[list, list]:
     plans, notes = [], []
     with live.paused():
         try:
+            fixed = None  # every frame keeps the first's rows
             for frame in frames:
                 scene.frame_set(frame)
-                plan, more = read()
+                plan, more = read(fixed=fixed)
+                if fixed is None:
+                    fixed = {o.name: g.split for o, g in zip(plan.objects, plan.geoms, strict=True)
+                             if isinstance(g, mesh_io.Geometry)}
                 plan.posed, plan.sample = tuple(framed), frame
                 plans.append(plan)
                 notes += more if len(plans) == 1 else []
@@ -330,6 +361,9 @@ def outputs(plans, results, first) -> dict:
     for index in plans[0].posed:
         mesh = plans[0].objects[index].data
         neighbour = shapes.neighbours(mesh_io.edge_vertices(mesh), len(mesh.vertices))
+        split = plans[0].geoms[index].split
+        if split is not None:  # each row's edge to its vertex's neighbour (rows < V: the vertices)
+            neighbour = neighbour[split.row_vertex]
         arrays = [_arrays(plans[0].geoms[index], *first[index], neighbour)]
         for plan, result in zip(plans[1:], results[1:], strict=True):
             if index in plan.posed:
@@ -360,7 +394,7 @@ def write(obj, arrays, plans, results, index) -> None:
     rec = mesh.prt
     if transfer.ndim == 3 and rec.channels == 1 or (bounced is not None and not rec.bounces):
         mesh_io.write_transfer(mesh, transfer, mesh_io.read_vectors(mesh, mesh_io.ALBEDO_ATTRIBUTE), bounced,
-                               arrays[0][2])  # the first shape made as rich as the others
+                               arrays[0][2], plans[0].geoms[index].split)  # the first shape made as rich as the others
     for j, shape in enumerate(arrays):
         mesh_io.write_shape(mesh, j, *shape)
     own = [(p, r) for p, r in zip(plans, results, strict=True) if index in p.posed]

@@ -10,7 +10,8 @@ runtime blends the baked transfers.
   COLOR_0 as float VEC4 and the COLOR_0 delta of each target (float VEC4, alpha delta 0),
   so base + delta is the target's colour to float32 rounding, and POSITION replaced
   where the caller has Blender's own.
-  Blender's vertex of each glTF vertex comes from a temporary float attribute the
+  Blender's vertex of each glTF vertex (its corner's row where the bake's shading
+  splits, every array then per row) comes from a temporary float attribute the
   exporter wrote (``VERTEX_ATTRIBUTE``), removed here.
 * ``strip_custom(document)``, ``compact(document, binary)``: custom attributes taken off
   (an export without the transfer), and what nothing references any more dropped, the
@@ -34,7 +35,7 @@ from . import gltf, shapes
 __all__ = ["VERTEX_ATTRIBUTE", "DIAGONALS", "FRAMES", "COEFFICIENTS", "BLEND", "COLOR_0", "POSITIONS", "shapes_block",
            "read_accessor", "add_shape_morphs", "strip_custom", "compact", "morph_problem"]
 
-VERTEX_ATTRIBUTE = "_PRT_VERTEX"  # Blender's vertex index of each glTF vertex, float32 (the export's own, removed)
+VERTEX_ATTRIBUTE = "_PRT_VERTEX"  # Blender's vertex (or row) of each glTF vertex, float32 (the export's own, removed)
 
 FRAMES = (
     "each baked shape j has, per vertex, a frame F_j with columns t, b, n (the node's rotation frame, Blender's "

@@ -55,6 +55,7 @@ class Geometry:
         self.notes = notes
         self.pose = ""  # the pose the bake saw, in words (shown.pose), set by the bake
         self.signature = ""  # its modifiers' settings and shape keys (shown.signature), set by the bake
+        self.rows_from = ""  # whose rows it keeps ("its basis", "its first frame"; "": its own), set by the bake
         self.rows = np.arange(len(positions)) if rows is None else rows
 
     @property
@@ -134,17 +135,31 @@ def world_surface(obj, mesh, matrix=None):
     return positions, n, valid
 
 
+FIND = "find"  # read_geometry's ``split``: the rows where the shading shown splits
+
+
+class RowsUnfit(ValueError):
+    """The shown surface of object ``name`` has other corners than the rows it was given
+    (a modifier changes its faces with the keys or the frame)."""
+
+    def __init__(self, name: str):
+        super().__init__(f"{name}: its faces change with its shape, so its corners cannot keep one set of rows")
+        self.name = name
+
+
 def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=None,
-                  as_baked: bool = False) -> Geometry:
+                  as_baked: bool = False, split=FIND) -> Geometry:
     """The surface ``obj`` shows and, per base vertex, its point on it (``shown``); with
     ``every_shown`` (the modifiers are to be applied) every shown vertex is written.
     Where no modifier keeps the base vertices (a geometry-nodes modifier that makes new
     geometry), the base mesh itself, with a note. Where the shading splits and the shown
-    surface has the base mesh's corners (``_split_of``), a row per vertex and normal.
+    surface has the base mesh's corners (``split_of``), a row per vertex and normal.
     ``albedo_of(obj, mesh, depsgraph, split=None)`` -> ((S, 3) or (R, 3) for a split,
     notes); ``matrix`` (4x4) instead of the object's world matrix; ``as_baked``: the rows
-    of the split its bake stored (``corners.stored``), not those of its shading now.
-    ValueError if the object's matrix is singular."""
+    of the split its bake stored (``corners.stored``), not those of its shading now;
+    ``split`` (a ``corners.Split``, or None for one row per vertex) those rows, given
+    (every shape of a bake of several keeps its first's): RowsUnfit if the shown
+    surface's corners are not theirs. ValueError if the object's matrix is singular."""
     base = obj.data
     notes = []
     keyed = False
@@ -173,14 +188,18 @@ def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=N
                              f"{len(mesh.vertices) / len(base.vertices):.0f} shown for each, which Blender "
                              "interpolates); apply_modifiers=True bakes every shown vertex")
             rotation = frames.rotation_part(np.array(obj.matrix_world if matrix is None else matrix))
-            split = corners.stored(base) if as_baked else _split_of(base, mesh, base.shape_keys is not None,
-                                                                    every_shown)
+            if as_baked:
+                split = corners.stored(base)
+            elif isinstance(split, str):
+                split = split_of(base, mesh, every_shown)
+            elif split is not None and not fits(mesh, split):
+                raise RowsUnfit(obj.name)
             positions, normals, valid = world_surface(obj, mesh, matrix)
             if split is None:
                 faces = triangles(mesh)
                 albedo, albedo_notes = albedo_of(obj, mesh, depsgraph)
             else:
-                positions, normals, valid, faces = _split_surface(obj, mesh, split, positions, valid, matrix)
+                positions, normals, valid, faces = split_surface(obj, mesh, split, matrix, positions, valid)
                 albedo, albedo_notes = albedo_of(obj, mesh, depsgraph, split=split)
                 rows = np.arange(split.rows)
         finally:
@@ -191,17 +210,28 @@ def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=N
                     rows, split)
 
 
-def _split_of(base, mesh, keyed: bool, every_shown: bool):
+def split_of(base, mesh, every_shown: bool = False):
     """``corners.find`` of the shown ``mesh`` where its corners are the base mesh's (its
-    modifiers keep the topology, or are to be applied) and no shape key is baked (keys
-    bake per vertex), else None."""
-    if keyed or not (every_shown or (len(mesh.loops) == len(base.loops) and len(mesh.vertices) == len(base.vertices))):
+    modifiers keep the topology, or are to be applied), else None."""
+    if not (every_shown or (len(mesh.loops) == len(base.loops) and len(mesh.vertices) == len(base.vertices))):
         return None
     return corners.find(mesh, corner_vertices(mesh))
 
 
-def _split_surface(obj, mesh, split, positions, valid, matrix):
-    """(positions, unit world normals, valid, triangles) over ``split``'s rows."""
+def fits(mesh, split) -> bool:
+    """Whether the shown ``mesh`` has the corners of ``split``'s rows: as many vertices
+    and corners, each corner on its row's vertex."""
+    if len(mesh.loops) != len(split.corner_row) or len(mesh.vertices) != split.vertices:
+        return False
+    return bool(np.array_equal(corner_vertices(mesh), split.row_vertex[split.corner_row]))
+
+
+def split_surface(obj, mesh, split, matrix=None, positions=None, valid=None):
+    """(positions, unit world normals, valid, triangles) over ``split``'s rows of the
+    shown ``mesh`` (at the object's world matrix or ``matrix``; ``positions`` and
+    ``valid`` its vertices' from ``world_surface``, if read already)."""
+    if positions is None:
+        positions, _, valid = world_surface(obj, mesh, matrix)
     world = np.array(obj.matrix_world if matrix is None else matrix, dtype=np.float64)
     n = _transformed(corners.row_normals(mesh, split, vertex_normals(mesh)), frames.normal_matrix(world))
     length = np.linalg.norm(n, axis=1)

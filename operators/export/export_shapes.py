@@ -19,9 +19,9 @@ writes the keys as morph targets; this adds the baked light to them.
   actions are taken off for the export (a moving node would need its frame anew on
   every frame, which the extras do not hold).
 
-Blender's vertex of each glTF vertex reaches the rewrite through a temporary float
-attribute the exporter writes like any other custom attribute (``VERTEX_ATTRIBUTE``);
-the rewrite takes it off again.
+Blender's vertex of each glTF vertex (where the shading splits, its corner's row:
+``corners``) reaches the rewrite through a temporary float attribute the exporter writes
+like any other custom attribute (``VERTEX_ATTRIBUTE``); the rewrite takes it off again.
 """
 
 import contextlib
@@ -31,7 +31,7 @@ import bpy
 import numpy as np
 
 from ...prt import gltf, gltf_shapes
-from ..data import mesh_io, shape_keys
+from ..data import corners, mesh_io, shape_keys
 from ..live import relight as live
 
 VERTEX_ATTRIBUTE = gltf_shapes.VERTEX_ATTRIBUTE.lower()  # the exporter upper-cases custom attributes
@@ -124,9 +124,11 @@ def prepare(obj, light, exposure: float, light_only: bool) -> ShapeExport | None
         return None
     mesh = obj.data
     baked = shape_keys.read_record(mesh.prt)
-    if len(mesh.vertices) >= _MAX_VERTICES:
-        raise gltf.GltfError(f"{obj.name}: {len(mesh.vertices):,} vertices; a mesh baked at every shape key "
-                             f"exports up to {_MAX_VERTICES - 1:,}")
+    split = corners.stored(mesh)
+    rows = len(mesh.vertices) if split is None else split.rows
+    if rows >= _MAX_VERTICES:
+        raise gltf.GltfError(f"{obj.name}: {rows:,} rows (vertices, and their further normals where the shading "
+                             f"splits); a mesh baked at every shape key exports up to {_MAX_VERTICES - 1:,}")
     blocks = mesh.shape_keys.key_blocks
     targets = exported_keys(mesh)
     colors = [_colors_posed(obj, (k, 1.0), light, exposure, light_only) for k in targets]
@@ -134,6 +136,9 @@ def prepare(obj, light, exposure: float, light_only: bool) -> ShapeExport | None
     wrong_base = bool(targets) and blocks[targets[0]].relative_key.name != blocks[0].name
     positions = {t: _blender_shape(obj, k) - reference for t, k in enumerate(targets)
                  if wrong_base or blocks[k].vertex_group or blocks[k].relative_key.name != blocks[0].name}
+    if split is not None:  # the file's vertices map to rows: each row's vertex's
+        positions = {t: p[split.row_vertex] for t, p in positions.items()}
+        reference = reference[split.row_vertex]
     base = _colors_posed(obj, (0, 0.0), light, exposure, light_only)  # last: the live cache then holds the basis
     rec = mesh.prt
     bounces = bool(rec.bounces and mesh.attributes.get(mesh_io.coefficient_name(0, mesh_io.BOUNCE_PREFIX)))
@@ -203,11 +208,15 @@ def _put_action(anim, action, slot) -> None:
 
 
 def temporary_vertex_map(mesh, undo: contextlib.ExitStack) -> None:
-    """Each vertex's index in a temporary float POINT attribute, which the exporter writes
-    per glTF vertex as ``_PRT_VERTEX``; ``undo`` removes it."""
-    attr = mesh.attributes.new(VERTEX_ATTRIBUTE, "FLOAT", "POINT")
+    """Each vertex's index in a temporary float POINT attribute (where the shading splits,
+    each corner's row in a CORNER one), which the exporter writes per glTF vertex as
+    ``_PRT_VERTEX``; ``undo`` removes it."""
+    split = corners.stored(mesh)
+    domain = "POINT" if split is None else "CORNER"
+    attr = mesh.attributes.new(VERTEX_ATTRIBUTE, "FLOAT", domain)
     undo.callback(_remove_attribute, mesh, VERTEX_ATTRIBUTE)
-    attr.data.foreach_set("value", np.arange(len(mesh.vertices), dtype=np.float32))
+    index = np.arange(len(mesh.vertices)) if split is None else split.corner_row
+    attr.data.foreach_set("value", index.astype(np.float32))
 
 
 def _remove_attribute(mesh, name: str) -> None:

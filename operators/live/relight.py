@@ -121,9 +121,10 @@ class _Entry:
         group, rows, rotation = found
         if self._shaped_group is None:
             span = shadows.span_of(obj)
-            positions, normals = shaped.shown_surface(obj)
-            if span is None or span[1] != len(positions):
+            surface = shaped.shown_surface(obj, self.split)
+            if span is None or surface is None or span[1] != len(surface[0]):
                 return None
+            positions, normals = surface
             # A baked shape's own (not split) scene: its shadows are then a fresh bake's, to the bit.
             self._shaped_group = group.reshaped(span[0], positions, normals, split=self.shaped.now.pure < 0)
             if self.shaped.now.pure == 0:

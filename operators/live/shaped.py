@@ -88,12 +88,20 @@ class Shaped:
         return relight.Surface(surface.albedo, surface.normals, self.now.bounced)
 
 
-def shown_surface(obj):
+def shown_surface(obj, split=None):
     """(positions, normals) float64 of every vertex of the surface Blender shows for
-    ``obj``, in the bake's world frame (the object at its bake matrix, as the bake read
-    it), normals zero where unusable: the shape the lights' shadows are traced on."""
+    ``obj`` (with ``split``, the bake's ``corners.Split``: of every row, each with its
+    corners' normal), in the bake's world frame (the object at its bake matrix, as the
+    bake read it), normals zero where unusable: the shape the lights' shadows are traced
+    on. None where the shown surface's corners are not the split's."""
     evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
-    positions, normals, valid = mesh_io.world_surface(obj, evaluated, mesh_io.bake_matrix(obj.data.prt))
+    matrix = mesh_io.bake_matrix(obj.data.prt)
+    if split is not None:
+        if not mesh_io.fits(evaluated, split):
+            return None
+        positions, normals, valid, _ = mesh_io.split_surface(obj, evaluated, split, matrix)
+        return positions, np.where(valid[:, None], normals, 0.0)
+    positions, normals, valid = mesh_io.world_surface(obj, evaluated, matrix)
     return positions, np.where(valid[:, None], normals, 0.0)
 
 

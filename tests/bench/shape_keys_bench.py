@@ -13,7 +13,8 @@ environment on the same mesh (the relight's floor), the blend alone (``prt.shape
 and raw embreex building the new shape's ray scene and tracing the sun's shadow rays
 (one per vertex facing it, arrays built beforehand, two threads). And what choosing the
 shapes costs the bake: one pair of keys measured for shading each other, one key's path
-turn, beside raw embreex building one ray scene of the mesh.
+turn, beside raw embreex building one ray scene of the mesh. And the sphere flat-shaded,
+every shape a row per vertex and normal: a key change with SH light, and with the suns.
 Prints the figures and writes tests/bench/results/shape_keys_bench.json with its provenance.
 """
 
@@ -28,12 +29,13 @@ CHANGES = 24
 KEYS = 4
 
 
-def _scene(extraction, local=False):
+def _scene(extraction, local=False, flat=False):
     """The UV sphere with ``KEYS`` keys, each bulging a side by up to 0.15 (normals
     turned under 30 degrees: one baked shape per key), baked at order 5 with shadows.
     Each key moves the hemisphere around its side (every vertex moves: the hard case),
     or with ``local`` the cap within 37 degrees of it (a tenth of the sphere each, as a
-    face's keys move a part of it)."""
+    face's keys move a part of it). ``flat``: flat-shaded, so every shape holds a row per
+    vertex and face normal (light per face corner)."""
     import bpy
 
     import demo
@@ -42,7 +44,7 @@ def _scene(extraction, local=False):
     demo.ensure_addon()
     bpy.ops.mesh.primitive_uv_sphere_add(segments=400, ring_count=251)  # 100,002 vertices
     obj = bpy.context.active_object
-    obj.data.shade_smooth()
+    obj.data.shade_flat() if flat else obj.data.shade_smooth()
     scenes.white_diffuse(obj, (0.8, 0.8, 0.8))
     scene = bpy.context.scene
     scenes.world_with_hdri(scene, "forest")
@@ -165,6 +167,11 @@ def main():
     figures["local_sun_key_change_ms"] = float(np.median(time_key_changes(obj)))
     moving = sys.modules["prt_bake"].operators.live.relight._cache[obj.data.as_pointer()]._shaped_group.scene.moving
     figures["local_moving_triangles"] = len(moving.triangles)
+    scene, obj, _ = _scene("NONE", flat=True)
+    figures["flat_sh_key_change_ms"] = float(np.median(time_key_changes(obj)))
+    figures["flat_rows"] = sys.modules["prt_bake"].operators.live.relight._cache[obj.data.as_pointer()].split.rows
+    scene, obj, _ = _scene("AUTO", flat=True)
+    figures["flat_sun_key_change_ms"] = float(np.median(time_key_changes(obj)))
     print(f"shape keys, {figures['vertices']:,} vertices, order 5, {KEYS} keys active ({figures['shapes']} shapes "
           f"baked in {figures['bake_seconds']:.1f} s): a key change relights in {figures['sh_key_change_ms']:.1f} ms "
           f"with SH light only (aim <= 30, goal 15; the blend alone {figures['sh_blend_alone_ms']:.1f} ms, a turn of "
@@ -178,7 +185,10 @@ def main():
           f"scene kept, {figures['local_moving_triangles']:,} moving ones built anew). Choosing the shapes: "
           f"{figures['pair_measure_ms']:.0f} ms to measure whether two keys shade each other (they miss "
           f"{figures['pair_shading']:.1%} of the sky: not baked together), {figures['path_turn_ms']:.0f} ms for a "
-          f"key's path turn; raw embreex builds one ray scene of the mesh in {figures['raw_scene_ms']:.0f} ms")
+          f"key's path turn; raw embreex builds one ray scene of the mesh in {figures['raw_scene_ms']:.0f} ms. "
+          f"Flat-shaded (light per face corner, {figures['flat_rows']:,} rows): a key change relights in "
+          f"{figures['flat_sh_key_change_ms']:.1f} ms with SH light only, {figures['flat_sun_key_change_ms']:.1f} ms "
+          "with the suns")
     provenance.write("shape_keys_bench", figures)
 
 

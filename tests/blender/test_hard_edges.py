@@ -8,79 +8,20 @@ import math
 import bpy
 import numpy as np
 import pytest
+from corner_scenes import bake, corner_colors, cycles_corners, cylinder, flat_box, turned_forest
 
 import scenes
 from gltf_readers import Glb, matched, to_blender, validate
 
 
-def _flat_box(levels=3):
-    """The default cube, subdivided (simple) ``levels`` times, flat-shaded: 386 vertices
-    at three, each on an edge or corner with two or three normals."""
-    bpy.ops.mesh.primitive_cube_add()
-    obj = bpy.context.active_object
-    mod = obj.modifiers.new("Subdivision", "SUBSURF")
-    mod.subdivision_type, mod.levels = "SIMPLE", levels
-    bpy.ops.object.modifier_apply(modifier=mod.name)
-    obj.data.shade_flat()
-    scenes.white_diffuse(obj, (0.8, 0.8, 0.8))
-    return obj
-
-
-def _cylinder(segments=16):
-    """Smooth sides and flat caps: the side's vertices split (side and cap), no other."""
-    bpy.ops.mesh.primitive_cylinder_add(vertices=segments)
-    obj = bpy.context.active_object
-    obj.data.shade_smooth()
-    for edge in obj.data.edges:  # the rims are sharp
-        a, b = (obj.data.vertices[i].co for i in edge.vertices)
-        edge.use_edge_sharp = abs(a.z - b.z) < 1e-6
-    scenes.white_diffuse(obj, (0.8, 0.8, 0.8))
-    return obj
-
-
-def _turned_forest(scene):
-    scenes.world_with_hdri(scene, "forest", rotation=(0.3, 0.2, 1.0))
-    scene.prt.light_source = "WORLD"
-
-
-def _bake(obj, **settings):
-    scenes.select_only(obj)
-    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
-
-
-def _corner_colors(mesh, name="PRT") -> np.ndarray:
-    attr = mesh.color_attributes[name]
-    assert attr.domain == "CORNER"
-    out = np.empty(len(attr.data) * 4, dtype=np.float32)
-    attr.data.foreach_get("color", out)
-    return out.reshape(-1, 4)[:, :3].astype(np.float64)
-
-
-def _cycles_corners(scene, obj, samples=512) -> np.ndarray:
-    """Cycles' diffuse bake (direct, colour) of ``obj`` into a CORNER colour attribute."""
-    mesh = obj.data
-    previous = mesh.color_attributes.active_color_name
-    attr = mesh.color_attributes.new("CYCLES", "FLOAT_COLOR", "CORNER")
-    mesh.color_attributes.active_color = attr
-    scene.render.engine = "CYCLES"
-    scene.cycles.device, scene.cycles.samples, scene.cycles.use_adaptive_sampling = "CPU", samples, False
-    scene.render.bake.target = "VERTEX_COLORS"
-    scenes.select_only(obj)
-    bpy.ops.object.bake(type="DIFFUSE", pass_filter={"DIRECT", "COLOR"})
-    result = _corner_colors(mesh, "CYCLES")
-    mesh.color_attributes.remove(mesh.color_attributes["CYCLES"])
-    mesh.color_attributes.active_color = mesh.color_attributes[previous]
-    return result
-
-
-def test_a_flat_box_is_lit_per_face_as_cycles_lights_it(scene):
+def test_aflat_box_is_lit_per_face_as_cycles_lights_it(scene):
     """Per vertex (one normal, one colour) this box was 2.0 % median, 96 % p95 off
     Cycles' corners: every edge vertex blended its faces' light."""
-    _turned_forest(scene)
-    obj = _flat_box()
-    _bake(obj, order=6, rays=512, bounces=0, effects="SHADOWED")
-    ours = _corner_colors(obj.data)
-    cycles = _cycles_corners(scene, obj)
+    turned_forest(scene)
+    obj = flat_box()
+    bake(obj, order=6, rays=512, bounces=0, effects="SHADOWED")
+    ours = corner_colors(obj.data)
+    cycles = cycles_corners(scene, obj)
     err = scenes.relative_error(ours, cycles)
     print(f"flat box per corner: median {np.median(err):.2%}, p95 {np.percentile(err, 95):.2%}, max {err.max():.2%}")
     assert np.median(err) < 0.015 and np.percentile(err, 95) < 0.05
@@ -90,21 +31,21 @@ def test_a_flat_box_is_lit_per_face_as_cycles_lights_it(scene):
 
 
 def test_a_smooth_mesh_keeps_the_point_domain(scene):
-    _turned_forest(scene)
+    turned_forest(scene)
     obj = scenes.smooth_sphere(segments=24, rings=12)
-    _bake(obj, order=3, rays=64, bounces=0)
+    bake(obj, order=3, rays=64, bounces=0)
     assert obj.data.color_attributes["PRT"].domain == "POINT"
     assert obj.data.attributes.get("_prt_row") is None and "_prt_rows" not in obj.data
 
 
 def test_only_the_split_vertices_get_more_rows(scene):
     """A cylinder with sharp rims: each rim vertex has a side and a cap normal."""
-    _turned_forest(scene)
-    obj = _cylinder(16)
-    _bake(obj, order=3, rays=64, bounces=0)
+    turned_forest(scene)
+    obj = cylinder(16)
+    bake(obj, order=3, rays=64, bounces=0)
     mesh = obj.data
     assert len(mesh.vertices) == 32 and len(mesh["_prt_rows"]["vertex"]) == 32
-    colors = _corner_colors(mesh)
+    colors = corner_colors(mesh)
     rows = np.empty(len(mesh.loops), dtype=np.int32)
     mesh.attributes["_prt_row"].data.foreach_get("value", rows)
     # Corners of one row share one colour; a rim vertex's side and cap corners differ.
@@ -114,15 +55,15 @@ def test_only_the_split_vertices_get_more_rows(scene):
 
 
 def test_two_materials_meeting_at_an_edge_stay_apart(scene):
-    _turned_forest(scene)
-    obj = _flat_box(levels=1)
+    turned_forest(scene)
+    obj = flat_box(levels=1)
     dark = bpy.data.materials.new("Dark")
     scenes._use_nodes(dark)
     dark.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.1, 0.1, 0.1, 1.0)
     obj.data.materials.append(dark)
     for face in obj.data.polygons:
         face.material_index = 1 if face.normal.z > 0.5 else 0
-    _bake(obj, order=3, rays=64, bounces=0, effects="UNSHADOWED")
+    bake(obj, order=3, rays=64, bounces=0, effects="UNSHADOWED")
     albedo = np.concatenate([_vectors(obj.data, "_prt_albedo"),
                              np.frombuffer(obj.data["_prt_rows"]["_prt_albedo"], np.float32).reshape(-1, 3)])
     assert albedo.min() < 0.2 and albedo.max() > 0.75  # no row averages the two
@@ -135,31 +76,31 @@ def _vectors(mesh, name):
 
 
 def test_the_corners_survive_a_save_and_relight_live(scene, tmp_path):
-    _turned_forest(scene)
-    obj = _flat_box(levels=2)
-    _bake(obj, order=4, rays=64, bounces=1)
-    baked = _corner_colors(obj.data)
+    turned_forest(scene)
+    obj = flat_box(levels=2)
+    bake(obj, order=4, rays=64, bounces=1)
+    baked = corner_colors(obj.data)
     path = tmp_path / "box.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     name = obj.name
     bpy.ops.wm.open_mainfile(filepath=str(path))
     obj = bpy.data.objects[name]
     assert bpy.ops.prt.relight() == {"FINISHED"}
-    np.testing.assert_array_equal(_corner_colors(obj.data), baked)  # the bake's bits, from the file
+    np.testing.assert_array_equal(corner_colors(obj.data), baked)  # the bake's bits, from the file
     bpy.context.scene.prt.rotation = (0.0, 0.0, 1.0)  # the live relight
-    turned = _corner_colors(obj.data)
+    turned = corner_colors(obj.data)
     assert np.abs(turned - baked).max() > 0.05
     bpy.context.scene.prt.rotation = (0.0, 0.0, 0.0)
-    np.testing.assert_allclose(_corner_colors(obj.data), baked, atol=1e-6)
+    np.testing.assert_allclose(corner_colors(obj.data), baked, atol=1e-6)
 
 
 def test_the_export_carries_each_corner_rows(scene, tmp_path):
     """glTF splits vertices where the corners differ: each file vertex's COLOR_0 and
     transfer are its corner's row's, and the file is validator-clean."""
-    _turned_forest(scene)
+    turned_forest(scene)
     scene.prt.exposure = -1.0
-    obj = _flat_box(levels=2)
-    _bake(obj, order=3, rays=64, bounces=0)
+    obj = flat_box(levels=2)
+    bake(obj, order=3, rays=64, bounces=0)
     mesh = obj.data
     assert bpy.ops.prt.export_gltf(filepath=str(tmp_path / "box.glb"), include_transfer=True) == {"FINISHED"}
     report = validate(tmp_path / "box.glb")[0]
@@ -173,7 +114,7 @@ def test_the_export_carries_each_corner_rows(scene, tmp_path):
     mesh.corner_normals.foreach_get("vector", normals)
     where = np.concatenate([scenes.positions(mesh)[corner_vertex], normals.reshape(-1, 3)], axis=1)
     t0 = np.concatenate([_scalars(mesh, "_prt_000"), np.frombuffer(mesh["_prt_rows"]["_prt_000"], np.float32)])
-    values = np.concatenate([np.clip(_corner_colors(mesh), 0.0, 1.0), t0[rows, None]], axis=1)
+    values = np.concatenate([np.clip(corner_colors(mesh), 0.0, 1.0), t0[rows, None]], axis=1)
     file_where = np.concatenate([to_blender(glb.attribute(obj.name, "POSITION")),
                                  to_blender(glb.attribute(obj.name, "NORMAL"))], axis=1)
     file_values = np.concatenate([glb.attribute(obj.name, "COLOR_0")[:, :3], glb.attribute(obj.name, "_PRT_000")],
@@ -206,7 +147,7 @@ def test_a_ridge_is_as_dark_as_cycles_makes_it(scene, degrees):
     scene.collection.objects.link(obj)
     mesh.shade_smooth()
     scenes.white_diffuse(obj)
-    _bake(obj, order=3, rays=4096, bounces=0, effects="SHADOWED")
+    bake(obj, order=3, rays=4096, bounces=0, effects="SHADOWED")
     ridge = scenes.colors(mesh)[3:6].mean(axis=1)
     np.testing.assert_allclose(ridge, (1.0 + math.cos(t)) / 2.0, atol=0.01)
 
@@ -216,7 +157,7 @@ def test_a_moved_lamp_relights_the_corners_as_a_fresh_bake(scene, kind):
     """A flat box on a floor, lit by a lamp: its shadows and light per corner follow the
     lamp at once, as a fresh bake of the new light would give them."""
     scenes.uniform_world(scene, strength=0.0)
-    box = _flat_box(levels=2)
+    box = flat_box(levels=2)
     box.location.z = 1.0
     bpy.ops.mesh.primitive_plane_add(size=6.0)
     floor = bpy.context.active_object
@@ -227,15 +168,15 @@ def test_a_moved_lamp_relights_the_corners_as_a_fresh_bake(scene, kind):
         lamp = scenes.lamp(scene, "POINT", (2.0, -1.5, 3.0), energy=300.0, shadow_soft_size=0.1)
     scenes.select_only(box, floor)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
-    before = _corner_colors(box.data)
+    before = corner_colors(box.data)
     if kind == "SUN":
         from mathutils import Vector
         lamp.rotation_quaternion = Vector((-0.6, 0.2, 0.8)).normalized().to_track_quat("Z", "Y")
     else:
         lamp.location.x -= 2.0
     bpy.context.view_layer.update()  # the depsgraph handler relights
-    moved = _corner_colors(box.data)
+    moved = corner_colors(box.data)
     assert np.abs(moved - before).max() > 0.05
     scenes.select_only(box, floor)
     assert bpy.ops.prt.bake(order=3, effects="SHADOWED", rays=32) == {"FINISHED"}
-    np.testing.assert_allclose(moved, _corner_colors(box.data), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(moved, corner_colors(box.data), rtol=0, atol=1e-5)
