@@ -16,7 +16,7 @@ import itertools
 import numpy as np
 
 from ..prt import bake, inbetweens, joint, sh, shapes
-from .data import mesh_io, shape_keys
+from .data import corners, mesh_io, shape_keys
 from .live import relight as live
 
 MAX_TURN = 30.0  # degrees of a key's turn of the normals one baked shape spans; more gets in-betweens
@@ -87,31 +87,50 @@ def key_plans(context, read, objects, keyed) -> tuple[list, list]:
     return plans, notes + words + joint_words + unmeasured
 
 
-def basis_rows(context, objects) -> dict:
-    """{object name: its rows, ``corners.Split`` or None (one per vertex)} of ``objects``
-    (meshes with shape keys, baked at their vertices): where the shading of the basis
-    (every key at 0) splits. Every shape of such a mesh keeps those rows (a bake of
-    every key has one set of rows for its shapes to blend; a bake of the keys shown
-    writes the corners the bake of every key would), so a crease only a key makes is
-    lit per vertex, as before corners."""
-    found: dict = {}
-    if not objects:
-        return found
+def key_rows(context, keyed) -> dict:
+    """{object name: its rows (``corners.Common.rows``: every shape of a bake keeps one set,
+    a row per vertex and normal it has in any of them)} of the ``keyed`` objects, over the
+    basis and each key alone at 1 (an in-between's normals lie between them)."""
+    poses = {o: [(0, 0.0)] + [(k, 1.0) for k in range(1, len(shape_keys.key_blocks(o.data)))] for o in keyed}
+    accumulated = {o.name: corners.Common(o.data) for o in keyed}
     with live.paused():
         try:
-            with shape_keys.posed({o: (0, 0.0) for o in objects}):
-                context.view_layer.update()
-                depsgraph = context.evaluated_depsgraph_get()
-                for obj in objects:
-                    evaluated = obj.evaluated_get(depsgraph)
-                    mesh = evaluated.to_mesh()
-                    try:
-                        found[obj.name] = mesh_io.split_of(obj.data, mesh)
-                    finally:
-                        evaluated.to_mesh_clear()
+            for step in range(max((len(p) for p in poses.values()), default=0)):
+                posed = {o: p[step] for o, p in poses.items() if step < len(p)}
+                with shape_keys.posed(posed):
+                    context.view_layer.update()
+                    _add_shown(context, posed, accumulated)
         finally:
             context.view_layer.update()  # the keys as they were
-    return found
+    return {name: common.rows() for name, common in accumulated.items()}
+
+
+def frame_rows(context, objects, frames) -> dict:
+    """{object name: its rows (``corners.Common.rows``)} of ``objects`` over the ``frames``;
+    the scene's frame put back after."""
+    scene = context.scene
+    was = (scene.frame_current, scene.frame_subframe)
+    accumulated = {o.name: corners.Common(o.data) for o in objects}
+    with live.paused():
+        try:
+            for frame in frames:
+                scene.frame_set(frame)
+                _add_shown(context, objects, accumulated)
+        finally:
+            scene.frame_set(was[0], subframe=was[1])
+    return {name: common.rows() for name, common in accumulated.items()}
+
+
+def _add_shown(context, objects, accumulated) -> None:
+    """Each object's surface shown now into its ``corners.Common``."""
+    depsgraph = context.evaluated_depsgraph_get()
+    for obj in objects:
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            accumulated[obj.name].add(mesh)
+        finally:
+            evaluated.to_mesh_clear()
 
 
 def _posed_plans(context, read, objects, keyed, poses) -> tuple[list, list]:
@@ -299,13 +318,9 @@ def frame_plans(context, read, frames, framed) -> tuple[list, list]:
     plans, notes = [], []
     with live.paused():
         try:
-            fixed = None  # every frame keeps the first's rows
             for frame in frames:
                 scene.frame_set(frame)
-                plan, more = read(fixed=fixed)
-                if fixed is None:
-                    fixed = {o.name: g.split for o, g in zip(plan.objects, plan.geoms, strict=True)
-                             if isinstance(g, mesh_io.Geometry)}
+                plan, more = read()
                 plan.posed, plan.sample = tuple(framed), frame
                 plans.append(plan)
                 notes += more if len(plans) == 1 else []

@@ -75,8 +75,12 @@ def find(mesh, corner_vertex: np.ndarray) -> Split | None:
     if getattr(mesh, "normals_domain", "CORNER") == "POINT" or not len(mesh.loops):
         return None
     normals = corner_normals(mesh).astype(np.float64)
-    leader = _leaders(corner_vertex.astype(np.int64), normals)
-    count = len(mesh.vertices)
+    return _from_leaders(_leaders(corner_vertex.astype(np.int64), normals), corner_vertex, len(mesh.vertices))
+
+
+def _from_leaders(leader: np.ndarray, corner_vertex: np.ndarray, count: int) -> Split | None:
+    """The rows of corners grouped by ``leader`` (L,): each corner's group's lowest corner
+    (``_leaders``), or None where every vertex has one group."""
     leaders, group_of = np.unique(leader, return_inverse=True)
     group_vertex = corner_vertex[leaders].astype(np.int64)
     if len(leaders) == np.unique(group_vertex).size:
@@ -92,6 +96,57 @@ def find(mesh, corner_vertex: np.ndarray) -> Split | None:
     row[extra] = count + np.arange(extra.size)
     row_vertex = np.concatenate([np.arange(count), group_vertex[extra]]).astype(np.int32)
     return Split(row[group_of.ravel()].astype(np.int32), row_vertex)
+
+
+UNFIT = "unfit"  # Common.rows of shapes whose faces differ: no one set of rows fits them
+
+
+class Common:
+    """The rows one set of shapes of a mesh share (a bake of every key, baked frames): a
+    row per vertex and normal it has in any of them, so at every shape each row's
+    corners share one normal. ``add`` each shown surface; ``rows()`` the Split, None
+    (one normal per vertex in all, or modifiers that give the first shape other corners
+    than the base mesh's, as a one-shape bake then bakes per vertex), or ``UNFIT`` where a
+    later shape's corners are not the first's (a modifier that rebuilds the faces as
+    the mesh moves)."""
+
+    def __init__(self, base):
+        self.base = base
+        self.corner_vertex: np.ndarray | None = None
+        self.group: np.ndarray | None = None  # (L,) int64 each corner's group over the shapes so far
+        self.modified = self.unfit = False
+
+    def add(self, mesh) -> None:
+        """The shown ``mesh`` of one shape."""
+        if self.modified or self.unfit:
+            return
+        corner_vertex = np.empty(len(mesh.loops), dtype=np.int32)
+        mesh.loops.foreach_get("vertex_index", corner_vertex)
+        if self.corner_vertex is None and (len(mesh.vertices) != len(self.base.vertices)
+                                           or len(corner_vertex) != len(self.base.loops)):
+            self.modified = True
+            return
+        if self.corner_vertex is not None and not np.array_equal(corner_vertex, self.corner_vertex):
+            self.unfit = True
+            return
+        self.corner_vertex = corner_vertex
+        if getattr(mesh, "normals_domain", "CORNER") == "POINT" or not len(corner_vertex):
+            leader = corner_vertex.astype(np.int64)  # one group per vertex
+        else:
+            leader = _leaders(corner_vertex.astype(np.int64), corner_normals(mesh).astype(np.float64))
+        if self.group is None:
+            self.group = leader
+        else:  # corners stay together only where every shape keeps them together
+            self.group = np.unique(np.stack([self.group, leader], axis=1), axis=0, return_inverse=True)[1].ravel()
+
+    def rows(self):
+        if self.unfit:
+            return UNFIT
+        if self.group is None:  # no shape, or modified
+            return None
+        lowest = np.full(int(self.group.max(initial=-1)) + 1, len(self.group), dtype=np.int64)
+        np.minimum.at(lowest, self.group, np.arange(len(self.group)))
+        return _from_leaders(lowest[self.group], self.corner_vertex, len(self.base.vertices))
 
 
 SAME_NORMAL = 1.0 - 1e-6  # cosine: corners within 0.08 degrees of their row's first share it

@@ -20,6 +20,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from ...prt import bake, raytrace, relight, sh, sunlight, targets
 from .. import shape_bake
 from ..data import (
+    corners,
     lamp_light,
     lighting,
     lightmap,
@@ -321,26 +322,19 @@ class PRT_OT_bake(bpy.types.Operator):
         shape (``shape_bake``), the first the basis or the first frame."""
         self._check_settings()
         objects, twins, notes = _targets(context, self.single_user)
-        rows = shape_bake.basis_rows(context, [o for o in objects if self._keeps_basis_rows(o)])
         self._unfit = set()
         while True:  # once more per mesh whose faces change with its shape: that one per vertex
             try:
-                return self._plans(context, objects, twins, list(notes), rows)
+                return self._plans(context, objects, twins, list(notes))
             except mesh_io.RowsUnfit as err:
                 if err.name in self._unfit:
                     raise BakeInputError(str(err)) from err
-                rows[err.name] = None
                 self._unfit.add(err.name)
 
-    def _keeps_basis_rows(self, obj) -> bool:
-        """Whether ``obj`` takes its rows from its basis (``shape_bake.basis_rows``): a mesh
-        with relative shape keys, baked at its vertices, its modifiers not applied."""
-        return bool(self._target_of(obj) == "VERTICES" and shape_keys.key_blocks(obj.data)
-                    and not shape_keys.absolute_note(obj) and not (self.apply_modifiers and obj.modifiers))
-
-    def _plans(self, context, objects, twins, notes, rows):
-        """``_prepare``'s plans, each object's rows as in ``rows`` (name -> ``corners.Split``
-        or None) where it names the object, else where its shading splits."""
+    def _plans(self, context, objects, twins, notes):
+        """``_prepare``'s plans. A mesh baked at several shapes keeps one set of rows in all
+        (``shape_bake.key_rows``, ``frame_rows``); one whose faces change with its shape,
+        per vertex."""
         if self.frame_step > 0:
             framed = [i for i, o in enumerate(objects) if self._target_of(o) == "VERTICES"]
             notes += [f"{o.name}: a texel bake bakes the frame shown" for o in objects if o not in
@@ -349,11 +343,13 @@ class PRT_OT_bake(bpy.types.Operator):
                 frames = shape_bake.frames_to_bake(context.scene, self.frame_start, self.frame_end, self.frame_step)
             except ValueError as err:
                 raise BakeInputError(str(err)) from err
-            read = functools.partial(self._read, context, objects, twins, set(), rows)
+            rows = shape_bake.frame_rows(context, [objects[i] for i in framed], frames)
+            read = functools.partial(self._read, context, objects, twins, set(), self._fit(rows))
             plans, more = shape_bake.frame_plans(context, read, frames, framed)
         else:
             keyed = self._keyed(objects, notes)
-            read = functools.partial(self._read, context, objects, twins, {o.name for o in keyed}, rows)
+            rows = shape_bake.key_rows(context, keyed)
+            read = functools.partial(self._read, context, objects, twins, {o.name for o in keyed}, self._fit(rows))
             if not keyed:
                 plan, more = read()
                 return [plan], notes + more
@@ -384,13 +380,18 @@ class PRT_OT_bake(bpy.types.Operator):
                 keyed.append(obj)
         return keyed
 
-    def _read(self, context, objects, twins, keyed_names, rows, fixed=None):
+    def _fit(self, rows: dict) -> dict:
+        """``rows`` (name -> ``corners.Split``, None, or ``corners.UNFIT``: its faces change
+        with its shape) as the reads take them: an unfit mesh (or one found so by a read,
+        ``_prepare``) per vertex, marked in ``_unfit``."""
+        self._unfit |= {n for n, r in rows.items() if r is corners.UNFIT}
+        return {n: None if n in self._unfit else r for n, r in rows.items()}
+
+    def _read(self, context, objects, twins, keyed_names, rows):
         """The plan of one bake of ``objects`` as they are shown now, and its notes; the
         objects named in ``keyed_names`` record a bake of every key; those named in
-        ``rows`` (their basis's) or ``fixed`` (their first frame's; name -> ``corners.Split``
-        or None) keep those rows."""
-        given = {n: (s, "its basis") for n, s in rows.items()}
-        given.update({n: (s, "its first frame") for n, s in (fixed or {}).items()})
+        ``rows`` (name -> ``corners.Split`` or None: one per vertex) keep those rows,
+        every shape's alike."""
         notes = []
         light = lighting.scene_light(context.scene, self.order)
         notes += [str(p) for p in (light.problem(),) if p]
@@ -416,12 +417,12 @@ class PRT_OT_bake(bpy.types.Operator):
             try:
                 geom = mesh_io.read_geometry(obj, depsgraph, _albedo_of,
                                              every_shown=self.apply_modifiers and bool(obj.modifiers),
-                                             split=given.get(obj.name, (mesh_io.FIND,))[0])
+                                             split=rows.get(obj.name, mesh_io.FIND))
             except mesh_io.RowsUnfit:
                 raise
             except ValueError as err:  # e.g. an object scaled to zero
                 raise BakeInputError(f"{obj.name}: {err}") from err
-            geom.rows_from = "unfit" if obj.name in self._unfit else given.get(obj.name, (None, ""))[1]
+            geom.rows_from = "unfit" if obj.name in self._unfit else "shapes" if obj.name in rows else ""
             notes.extend(geom.notes)
             each_key = obj.name in keyed_names
             geom.pose = shown.pose(obj, context.scene.frame_current, keys=not each_key)
@@ -699,12 +700,13 @@ def _domain_words(geom) -> str:
     if source == "unfit":
         return ("; light per vertex (its faces change with its shape, a modifier's doing, so no one set of rows "
                 "per vertex and normal fits every shape's corners)")
-    kept = f" (the rows of {source}, which every shape keeps)" if source else ""
+    shapes = " of its shapes" if source else ""
     if split is None:
-        return f"; light per vertex (the shading{f' of {source}' if source else ''} does not split at any vertex)"
-    return (f"; light per face corner: the shading{f' of {source}' if source else ''} splits at "
-            f"{split.split_vertices:,} of {split.vertices:,} vertices (flat faces, sharp edges or custom normals), "
-            f"so {split.rows:,} rows, one per vertex and normal{kept}")
+        return f"; light per vertex (the shading{shapes} does not split at any vertex)"
+    kept = "; every shape keeps these rows, one per normal a vertex has in any of them" if source else ""
+    return (f"; light per face corner: the shading{shapes} splits at {split.split_vertices:,} of "
+            f"{split.vertices:,} vertices (flat faces, sharp edges or custom normals), so {split.rows:,} rows, one "
+            f"per vertex and normal{kept}")
 
 
 def _summary(name, result, counts, rays):

@@ -413,6 +413,7 @@ def fold_grid(degrees, name="Grid", size=41, keys=("Fold",)):
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=size - 1, y_subdivisions=size - 1, size=2.0)
     obj = bpy.context.object
     obj.name = name
+    obj.data.shade_smooth()  # one normal per vertex at every shape (folded flat faces: test_hard_edges_shapes)
     white_diffuse(obj, (0.8, 0.8, 0.8))
     obj.shape_key_add(name="Basis")
     flat = positions(obj.data).astype(np.float64)

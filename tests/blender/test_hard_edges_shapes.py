@@ -1,8 +1,10 @@
-"""Light per face corner on meshes that change shape: a flat-shaded box with a shape key
-keeps its basis's rows in every baked shape, relights per corner at any key value as
-Cycles lights that shape (a sun's shadows traced live on it), and leaves in glTF with
-each morph target's COLOR_0 per corner, which the browser viewer relights as Blender
-does; a mesh whose faces change with its key bakes per vertex and says so."""
+"""Light per face corner on meshes that change shape: a mesh baked at every key, or at
+baked frames, keeps one set of rows in every shape (a row per vertex and normal it has
+in any of them: a crease only a key or a bend makes gets its rows), relights per corner
+at a baked shape and between two as Cycles lights that shape (a sun's shadows traced
+live on it), and leaves in glTF with each morph target's COLOR_0 per corner, which the
+browser viewer relights as Blender does; a mesh whose faces change with its key bakes
+per vertex and says so."""
 
 import bpy
 import numpy as np
@@ -48,13 +50,13 @@ def lit_box(scene):
     return obj, key
 
 
-def test_every_shape_keeps_the_basis_rows(lit_box):
+def test_every_shape_keeps_one_set_of_rows(lit_box):
     obj, _ = lit_box
     mesh = obj.data
     assert mesh.color_attributes["PRT"].domain == "CORNER"
-    assert _rows(mesh) == 6 * 5 * 5  # a row per face's grid point: 98 vertices, 150 rows
+    assert _rows(mesh) == 6 * 5 * 5  # a row per face's grid point: 98 vertices, 150 rows (the shear keeps faces flat)
     assert len(np.frombuffer(mesh["_prt_rows"]["_prt_s01_000"], np.float32)) == _rows(mesh) - len(mesh.vertices)
-    assert "the rows of its basis, which every shape keeps" in mesh.prt.summary
+    assert "every shape keeps these rows, one per normal a vertex has in any of them" in mesh.prt.summary
 
 
 @pytest.mark.parametrize("value", [1.0, 0.5])
@@ -180,3 +182,59 @@ def test_the_viewer_relights_the_corners_at_key_values_as_blender(addon, tmp_pat
         assert len(page) == _rows(obj.data)
         want = matched(to_blender(np.array(mesh["positions"]).reshape(-1, 3)), page, where, blender)
         np.testing.assert_allclose(page, want, rtol=1e-3, atol=1e-3 * np.abs(blender).mean())
+
+
+@pytest.mark.parametrize("frame", [5, 4])
+def test_baked_frames_keep_the_rows_of_every_frame(scene, frame):
+    """A flat box bent by an animated Simple Deform: the bend parts faces that were one
+    plane, so every baked frame keeps a row per normal a vertex has in any frame; at a
+    baked frame and between two, each corner is lit as Cycles lights that frame."""
+    turned_forest(scene)
+    obj = flat_box(levels=2)
+    bend = obj.modifiers.new("Bend", "SIMPLE_DEFORM")
+    bend.deform_method, bend.deform_axis = "BEND", "Z"
+    for key_frame, degrees in ((1, 0.0), (5, 60.0)):
+        bend.angle = np.radians(degrees)
+        obj.keyframe_insert('modifiers["Bend"].angle', frame=key_frame)
+    scene.frame_set(1)
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=6, rays=1024, bounces=0, effects="SHADOWED", frame_step=2, frame_start=1,
+                            frame_end=5) == {"FINISHED"}
+    mesh = obj.data
+    assert mesh.color_attributes["PRT"].domain == "CORNER" and _rows(mesh) > 150  # 150 unbent
+    assert "every shape keeps these rows" in mesh.prt.summary
+    scene.frame_set(frame)  # 5 baked, 4 between the baked 3 and 5
+    ours = scenes.relit(scene, obj)[0]
+    err = scenes.relative_error(ours, cycles_corners(scene, obj, samples=1024))
+    print(f"bent box at frame {frame}, {_rows(mesh)} rows: median {np.median(err):.2%}, "
+          f"p95 {np.percentile(err, 95):.2%}")
+    assert np.median(err) < 0.015 and np.percentile(err, 95) < 0.05
+
+
+def test_a_crease_only_a_key_makes_gets_its_rows(scene):
+    """A flat-shaded grid, one plane at its basis, folded 60 degrees by its key: the fold
+    line's 41 vertices get a row per side (they have two normals at 1), no other; at 1
+    its corners are lit as Cycles lights them, and at the basis both rows of a vertex
+    alike (one normal there)."""
+    turned_forest(scene)
+    obj, key = scenes.fold_grid(60.0)
+    obj.data.shade_flat()
+    scenes.select_only(obj)
+    assert bpy.ops.prt.bake(order=6, rays=1024, bounces=0, effects="SHADOWED") == {"FINISHED"}
+    mesh = obj.data
+    assert _rows(mesh) == 41 * 41 + 41
+    key.value = 1.0
+    ours = scenes.relit(scene, obj)[0]
+    err = scenes.relative_error(ours, cycles_corners(scene, obj, samples=1024))
+    print(f"flat grid folded 60 deg: median {np.median(err):.2%}, p95 {np.percentile(err, 95):.2%}")
+    assert np.median(err) < 0.015 and np.percentile(err, 95) < 0.05
+    key.value = 0.0
+    flat = scenes.relit(scene, obj)[0]
+    rows = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.attributes["_prt_row"].data.foreach_get("value", rows)
+    corner_vertex = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corner_vertex)
+    fold = rows >= len(mesh.vertices)  # the corners on the fold line's second rows
+    first = {v: i for i, v in enumerate(corner_vertex) if not fold[i]}
+    pairs = np.array([(i, first[v]) for i, v in enumerate(corner_vertex) if fold[i]])
+    np.testing.assert_allclose(flat[pairs[:, 0]], flat[pairs[:, 1]], rtol=0.02)

@@ -1,7 +1,8 @@
 """Issue 20's accuracy aims for shape keys, against Cycles on the shape shown.
 
-A 41 x 41 grid (2 m, grey 0.8, flat-shaded) whose half x > 0 folds up about its middle by
-a shape key (``test_shape_keys._fold_grid``: the flap faces the fixed half, so it shades
+A 41 x 41 grid (2 m, grey 0.8, smooth-shaded: flat-shaded, its fold line would get a
+row per side, ``test_hard_edges_shapes``) whose half x > 0 folds up about its middle by
+a shape key (``scenes.fold_grid``: the flap faces the fixed half, so it shades
 it and bounces light onto it), under forest.exr, order 6, 512 rays, one bounce (the
 issue's table's conditions; effects AUTO, bright lights extracted as the scene's
 default), against Cycles' diffuse bake of the same evaluated surface (the keys set

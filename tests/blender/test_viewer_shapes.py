@@ -37,6 +37,7 @@ def fold_grid(name, size, fold_degrees, left_degrees, color, location=(0.0, 0.0,
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=size - 1, y_subdivisions=size - 1, size=2.0, location=location)
     obj = bpy.context.object
     obj.name = name
+    obj.data.shade_smooth()  # one normal per vertex at every shape (folded flat faces: test_hard_edges_shapes)
     scenes.white_diffuse(obj, color)
     obj.shape_key_add(name="Basis")
     flat = scenes.positions(obj.data)
