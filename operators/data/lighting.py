@@ -19,11 +19,16 @@ import numpy as np
 from ...prt import envmap, frames, lights, relight, sh
 from .. import versions
 from ..problems import Kind, Problem
-from . import lamp_light
+from . import lamp_light, world_render
 
 
 class LightingError(ValueError):
     """The scene's lighting cannot be read; the message says what to do."""
+
+
+class _NotOneTexture(LightingError):
+    """The World is more than one Environment Texture (or a colour) behind a Background:
+    Cycles renders it (``world_render``). The message says why, in words."""
 
 
 _LINEAR_SPACES = {"Linear Rec.709", "Linear", "Non-Color", "Raw", "Linear CIE-XYZ E", "scene_linear"}
@@ -92,29 +97,37 @@ def project_image(image, order: int, max_lights: int = 0) -> tuple[np.ndarray, e
     key = _image_key(image, order, max_lights)
     hit = _projection_cache.get(key)
     if hit is None:
-        # An 8K HDRI holds far more than order**2 coefficients can: reduce it first (exact
-        # area weights, power kept), so projecting never needs gigabytes.
-        small, mended = envmap.reduce_equirect(image_pixels(image), max(512, 64 * order), return_mended=True)
-        found: tuple = ()
-        if max_lights:
-            extraction = lights.extract(small, max_lights)
-            small, found, mended = extraction.residual, extraction.lights, mended.combined(extraction.mended)
-        coeffs, more = envmap.project_equirect(small, order, return_mended=True)
-        hit = (coeffs, mended.combined(more), found)
+        hit = _projected(image_pixels(image), order, max_lights)
         if len(_projection_cache) >= _CACHE_LIMIT:
             _projection_cache.clear()
         _projection_cache[key] = hit
     return hit[0].copy(), hit[1], hit[2]
 
 
+def _projected(pixels: np.ndarray, order: int, max_lights: int) -> tuple:
+    """(coefficients, mended, found lights) of an equirect image's ``pixels``."""
+    # An 8K HDRI holds far more than order**2 coefficients can: reduce it first (exact
+    # area weights, power kept), so projecting never needs gigabytes.
+    small, mended = envmap.reduce_equirect(pixels, max(512, 64 * order), return_mended=True)
+    found: tuple = ()
+    if max_lights:
+        extraction = lights.extract(small, max_lights)
+        small, found, mended = extraction.residual, extraction.lights, mended.combined(extraction.mended)
+    coeffs, more = envmap.project_equirect(small, order, return_mended=True)
+    return coeffs, mended.combined(more), found
+
+
 # ------------------------------------------------------------------------ world graph
 
 class _WorldGraph:
     """What the World's node graph amounts to: an image (or a uniform colour), the
-    rotation its Mapping applies to lookups, and a strength."""
+    rotation its Mapping applies to lookups, and a strength; or, for any other World,
+    ``rendered`` (the World, to render as Cycles shades it) and ``why`` (in words)."""
 
-    def __init__(self, image=None, color=(0.0, 0.0, 0.0), lookup_rotation=None, strength=1.0):
+    def __init__(self, image=None, color=(0.0, 0.0, 0.0), lookup_rotation=None, strength=1.0, rendered=None,
+                 why=""):
         self.image = image
+        self.rendered, self.why = rendered, why
         self.color = np.asarray(color, dtype=np.float64)
         self.lookup_rotation = np.eye(3) if lookup_rotation is None else lookup_rotation
         self.strength = float(strength)
@@ -147,8 +160,8 @@ def _fixed_input(node, name):
     if socket is None:
         return None
     if socket.is_linked:
-        raise LightingError(f"The World's {node.bl_idname.removeprefix('ShaderNode')} node '{node.name}' has a "
-                            f"linked {name}; PRT Bake reads only fixed values (unlink it)")
+        raise _NotOneTexture(f"its {node.bl_idname.removeprefix('ShaderNode')} node '{node.name}' has a linked "
+                             f"{name}")
     return np.array(tuple(socket.default_value), dtype=np.float64)
 
 
@@ -158,16 +171,14 @@ def _mapping_rotation(node) -> np.ndarray:
     types) and an unconnected input (Cycles then maps the zero vector) are refused."""
     scale = _fixed_input(node, "Scale")
     if scale is not None and not np.allclose(scale, 1.0):
-        raise LightingError(f"The World's Mapping node '{node.name}' has Scale {tuple(np.round(scale, 3))}; "
-                            "PRT Bake can only turn an environment: set Scale to (1, 1, 1)")
+        shown = tuple(float(x) for x in np.round(scale, 3))
+        raise _NotOneTexture(f"its Mapping node '{node.name}' scales (Scale {shown}), which no turn of the image is")
     location = _fixed_input(node, "Location")
     if location is not None and node.vector_type in ("POINT", "TEXTURE") and not np.allclose(location, 0.0):
-        raise LightingError(f"The World's Mapping node '{node.name}' has a Location; an environment has none "
-                            "(set it to 0)")
+        raise _NotOneTexture(f"its Mapping node '{node.name}' has a Location")
     source = _linked_node(node.inputs["Vector"])
     if source is None:
-        raise LightingError(f"The World's Mapping node '{node.name}' has no Vector input, so Cycles maps a "
-                            "constant; connect Texture Coordinate > Generated to it")
+        raise _NotOneTexture(f"its Mapping node '{node.name}' has no Vector input (Cycles maps a constant)")
     _check_coordinates(source, node.name)
     r = frames.euler_xyz(tuple(_fixed_input(node, "Rotation")))
     return r.T if node.vector_type == "TEXTURE" else r
@@ -177,16 +188,15 @@ def _check_coordinates(node, consumer):
     """The view direction in a World: Texture Coordinate's Generated output."""
     link = next((l for out in node.outputs for l in out.links if l.to_node.name == consumer), None)
     if node.bl_idname != "ShaderNodeTexCoord" or (link is not None and link.from_socket.name != "Generated"):
-        raise LightingError(f"'{consumer}' reads its vector from '{node.name}'; PRT Bake understands "
-                            "Texture Coordinate > Generated (the view direction) or nothing")
+        raise _NotOneTexture(f"'{consumer}' reads its vector from '{node.name}', not Texture Coordinate > "
+                             "Generated (the view direction)")
 
 
 def _environment_light(env, strength) -> _WorldGraph:
     if env.image is None:
         raise LightingError(f"The World's Environment Texture '{env.name}' has no image; open an HDRI in it")
     if env.projection != "EQUIRECTANGULAR":
-        raise LightingError(f"The World's Environment Texture uses {env.projection} projection; "
-                            "PRT Bake reads equirectangular images only")
+        raise _NotOneTexture(f"its Environment Texture '{env.name}' uses the {env.projection} projection")
     rotation = None
     vec = _linked_node(env.inputs["Vector"])
     if vec is not None and vec.bl_idname == "ShaderNodeMapping":
@@ -197,9 +207,19 @@ def _environment_light(env, strength) -> _WorldGraph:
 
 
 def read_world(world) -> _WorldGraph:
-    """Interpret a World: Background fed by an Environment Texture, or a plain colour."""
+    """Interpret a World: Background fed by an Environment Texture, or a plain colour,
+    read directly; any other node tree, to be rendered (``_WorldGraph.rendered``)."""
     if world is None:
         raise LightingError("The scene has no World; add one, or set the PRT light source to Image")
+    try:
+        return _read_direct(world)
+    except _NotOneTexture as err:
+        return _WorldGraph(rendered=world, why=str(err))
+
+
+def _read_direct(world) -> _WorldGraph:
+    """``read_world`` of a World that is one Environment Texture or a colour;
+    _NotOneTexture for any other."""
     tree = world.node_tree if versions.uses_nodes(world) else None
     if tree is None:
         return _WorldGraph(color=tuple(world.color))
@@ -209,18 +229,16 @@ def read_world(world) -> _WorldGraph:
         raise LightingError(f"World '{world.name}' has no Background connected to its output; "
                             "connect one, or set the PRT light source to Image")
     if bg.bl_idname != "ShaderNodeBackground":
-        raise LightingError(f"World '{world.name}' outputs a {bg.bl_idname}, not a Background node; "
-                            "PRT Bake reads Background <- Environment Texture")
+        raise _NotOneTexture(f"its output is a {bg.bl_idname.removeprefix('ShaderNode')} node, not one Background")
     strength_socket = bg.inputs["Strength"]
     if strength_socket.is_linked:
-        raise LightingError("The World's Background Strength is linked; PRT Bake reads a fixed strength")
+        raise _NotOneTexture("its Background's Strength is linked")
     strength = strength_socket.default_value
     src = _linked_node(bg.inputs["Color"])
     if src is None:
         return _WorldGraph(color=tuple(bg.inputs["Color"].default_value)[:3], strength=strength)
     if src.bl_idname != "ShaderNodeTexEnvironment":
-        raise LightingError(f"The World's Background colour comes from '{src.name}' ({src.bl_idname}); "
-                            "use an Environment Texture, or set the PRT light source to Image")
+        raise _NotOneTexture(f"its Background's colour comes from '{src.name}' ({src.bl_idname})")
     return _environment_light(src, strength)
 
 
@@ -273,6 +291,7 @@ class SceneLight:
     frame: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
     lamps: tuple = ()  # prt.lamps.Lamp: Point, Spot and Area lamps, world space
     max_lamps: int = lamp_light.MAX_LAMPS  # lamps lit exactly per object; the rest through SH probes
+    path: str = ""  # how the light was read, in words: the image directly, or the World rendered, and why
 
     @functools.cached_property
     def coefficients(self) -> np.ndarray:
@@ -326,7 +345,9 @@ def flat_world_note(scene) -> str:
         graph = read_world(scene.world)
     except LightingError:
         return ""
-    return "" if graph.image is not None else "The World is one flat colour: turning it changes nothing"
+    if graph.image is not None or graph.rendered is not None:
+        return ""
+    return "The World is one flat colour: turning it changes nothing"
 
 
 def cached_lights_text(scene) -> str | None:
@@ -348,17 +369,59 @@ def _scene_light(scene, order: int) -> SceneLight:
     strength = wl.strength * settings.strength
     lamps = sun_lamps(scene) if settings.use_sun_lamps else ()
     near = lamp_light.scene_lamps(scene) if settings.use_sun_lamps else ()
+    if wl.rendered is not None:
+        return _rendered_light(scene, wl, order, strength, lamps, near)
     if wl.image is None:
         return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps, lamps=near,
-                          max_lamps=settings.max_lamps)
+                          max_lamps=settings.max_lamps, path="the World's colour")
     coeffs, mended, found = _windowed_image(wl.image, order, settings, strength)
     # The scene shows f(R w) with R the lookup rotation: the image turned by R^T, so a
     # light at d in the image is at R^T d in the world.
     to_world = (wl.lookup_rotation @ panel_rotation).T
     extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
                                   f"a light of '{wl.image.name}'") for f in found)
+    path = (f"the image '{wl.image.name}'" if settings.light_source == "IMAGE" else
+            f"the World's Environment Texture '{wl.image.name}', read directly (one image: no render needed)")
     light = SceneLight(coeffs, settings.light_source, wl.image.name, mended, extracted + lamps, to_world, near,
-                       settings.max_lamps)
+                       settings.max_lamps, path)
+    _last_light[scene.as_pointer()] = [light, None]
+    return light
+
+
+RENDER_SAMPLES = 16  # per pixel of a World's render: its SH within 0.11 % of the image's at order 6
+
+
+def render_width(order: int) -> int:
+    """The width of a World's equirectangular render for ``order`` bands (height half of
+    it): as an HDRI is reduced before its projection, 512 up to order 8."""
+    return max(512, 64 * order)
+
+
+def _rendered_light(scene, wl, order: int, strength: float, lamps, near) -> SceneLight:
+    """A World rendered as the diffuse rays see it (``world_render``), lit as an HDRI of
+    the same pixels is: projected, windowed, its bright lights taken out."""
+    settings, world = scene.prt, wl.rendered
+    width = render_width(order)
+    try:
+        pixels, seconds, _ = world_render.cached_render(world, width, RENDER_SAMPLES)
+    except world_render.WorldRenderError as err:
+        raise LightingError(f"{err}; set the PRT light source to Image to light by an HDRI instead") from err
+    max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
+    key = ("world", world_render.state_key(world), width, order, max_lights, settings.window,
+           float(settings.window_strength), strength)
+    hit = _windowed_cache.get(key)
+    if hit is None:
+        if len(_windowed_cache) >= _CACHE_LIMIT:
+            _windowed_cache.clear()
+        hit = _windowed_cache[key] = _windowed(_projected(pixels, order, max_lights), order, settings, strength)
+    coeffs, mended, found = hit
+    to_world = frames.euler_xyz(tuple(settings.rotation)).T  # the render is in world space
+    extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
+                                  f"a light of World '{world.name}'") for f in found)
+    path = (f"World '{world.name}' rendered by Cycles as the diffuse rays see it, since {wl.why}: "
+            f"{width} x {width // 2} pixels, {RENDER_SAMPLES} samples, {seconds:.1f} s")
+    light = SceneLight(coeffs, settings.light_source, world.name, mended, extracted + lamps, to_world, near,
+                       settings.max_lamps, path)
     _last_light[scene.as_pointer()] = [light, None]
     return light
 
@@ -374,13 +437,19 @@ def _windowed_image(image, order: int, settings, strength: float):
     key = (_image_key(image, order, max_lights), settings.window, float(settings.window_strength), strength)
     hit = _windowed_cache.get(key)
     if hit is None:
-        coeffs, mended, found = project_image(image, order, max_lights)
-        coeffs = coeffs * sh.per_coefficient(window_factors(settings, order), order)[:, None] * strength
-        coeffs.setflags(write=False)
         if len(_windowed_cache) >= _CACHE_LIMIT:
             _windowed_cache.clear()
-        hit = _windowed_cache[key] = (coeffs, mended, found)
+        hit = _windowed_cache[key] = _windowed(project_image(image, order, max_lights), order, settings, strength)
     return hit
+
+
+def _windowed(projected: tuple, order: int, settings, strength: float) -> tuple:
+    """(coefficients windowed and scaled by ``strength``, mended, found lights) of a
+    projection (``_projected``)."""
+    coeffs, mended, found = projected
+    coeffs = coeffs * sh.per_coefficient(window_factors(settings, order), order)[:, None] * strength
+    coeffs.setflags(write=False)
+    return coeffs, mended, found
 
 
 def sun_lamps(scene) -> tuple[BrightLight, ...]:

@@ -9,6 +9,7 @@ an equirectangular camera both start camera rays, so the job gives every Light P
 output the value a diffuse ray has before it renders (``world_render_job.DIFFUSE_RAY``).
 """
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -35,7 +36,7 @@ def command() -> list:
     return [sys.executable, JOB]
 
 
-def render(world, width: int, samples: int, frame: int) -> tuple[np.ndarray, float]:
+def render(world, width: int, samples: int) -> tuple[np.ndarray, float]:
     """((width / 2, width, 3) float32 radiance of ``world`` as diffuse rays see it,
     laid out as an Environment Texture's image, rows from the bottom; the seconds it
     took). WorldRenderError if the job fails."""
@@ -43,7 +44,7 @@ def render(world, width: int, samples: int, frame: int) -> tuple[np.ndarray, flo
     with tempfile.TemporaryDirectory(prefix="prt-world-") as folder:
         blend, out = os.path.join(folder, "world.blend"), os.path.join(folder, "world.npy")
         bpy.data.libraries.write(blend, {world}, path_remap="ABSOLUTE", fake_user=True)
-        args = command() + ["--", blend, world.name, out, str(int(width)), str(int(samples)), str(int(frame))]
+        args = command() + ["--", blend, world.name, out, str(int(width)), str(int(samples))]
         try:
             done = subprocess.run(args, capture_output=True, text=True, timeout=TIMEOUT, check=False)
         except (OSError, subprocess.TimeoutExpired) as err:
@@ -53,3 +54,77 @@ def render(world, width: int, samples: int, frame: int) -> tuple[np.ndarray, flo
             raise WorldRenderError(f"World '{world.name}': its render failed ({tail})")
         pixels = np.load(out)
     return pixels, time.perf_counter() - started
+
+
+# Node properties that change how a node looks in the editor, not what it gives.
+_LOOKS = {"location", "location_absolute", "width", "height", "dimensions", "select", "show_options",
+          "show_preview", "show_texture", "hide", "label", "use_custom_color", "color", "color_tag",
+          "warning_propagation", "bl_width_default", "bl_width_min", "bl_width_max", "bl_height_default",
+          "bl_height_min", "bl_height_max"}
+
+
+def state_key(world) -> str:
+    """A digest of everything of ``world`` a render depends on: its colour, every node's
+    settings and inputs' values (as animated now: keyframes and drivers write them),
+    its images (file, size, state) and node groups, and the links. Cheap enough to take
+    on every relight: a change of it renders again."""
+    parts: list = [world.name_full, tuple(world.color)]
+    tree = world.node_tree
+    if tree is not None:
+        _tree_state(tree, parts, set())
+    return hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest()
+
+
+def _tree_state(tree, parts: list, seen: set) -> None:
+    if tree.name_full in seen:
+        return
+    seen.add(tree.name_full)
+    for node in sorted(tree.nodes, key=lambda n: n.name):
+        parts.append((node.name, node.bl_idname))
+        for prop in node.bl_rna.properties:
+            if prop.identifier in _LOOKS or prop.identifier.startswith("bl_") or prop.type == "COLLECTION":
+                continue
+            parts.append((prop.identifier, _plain(getattr(node, prop.identifier, None), parts, seen)))
+        for socket in node.inputs:
+            parts.append((socket.identifier, socket.is_linked, _plain(getattr(socket, "default_value", None),
+                                                                      parts, seen)))
+    parts += [(link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier,
+               link.is_muted, link.is_valid) for link in tree.links]
+
+
+def _plain(value, parts: list, seen: set):
+    """``value`` as plain Python: arrays as tuples, an image by what its pixels depend on,
+    a node group walked into ``parts``, another ID by name."""
+    if isinstance(value, bpy.types.Image):
+        return (value.name_full, value.filepath_raw, value.source, value.is_dirty, tuple(value.size),
+                value.colorspace_settings.name, value.packed_file is not None)
+    if isinstance(value, bpy.types.NodeTree):
+        _tree_state(value, parts, seen)
+        return value.name_full
+    if isinstance(value, bpy.types.ID):
+        return value.name_full
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    try:
+        return tuple(value)
+    except TypeError:
+        return repr(value)
+
+
+_rendered: dict = {}  # (state key, width, samples) -> (pixels, seconds)
+_KEEP = 4
+
+
+def cached_render(world, width: int, samples: int) -> tuple[np.ndarray, float, bool]:
+    """``render`` of ``world`` as it is now, kept until it changes (``state_key``):
+    (pixels, the seconds its render took, whether it was rendered by this call)."""
+    key = (state_key(world), int(width), int(samples))
+    hit = _rendered.get(key)
+    if hit is not None:
+        return hit[0], hit[1], False
+    pixels, seconds = render(world, width, samples)
+    pixels.setflags(write=False)
+    if len(_rendered) >= _KEEP:
+        _rendered.pop(next(iter(_rendered)))
+    _rendered[key] = (pixels, seconds)
+    return pixels, seconds, True

@@ -4,7 +4,7 @@ image, and save its pixels as a ``.npy`` file. Nothing of the user's session is 
 this process has its own data, Render Result and undo.
 
     <python or blender -b -P> world_render_job.py -- <world.blend> <world name> <out.npy>
-        <width> <samples> <frame>
+        <width> <samples>
 
 The World is read from the .blend its caller wrote; every Light Path output it uses is
 replaced by a constant, the value a diffuse ray leaving a surface has (``DIFFUSE_RAY``),
@@ -46,25 +46,146 @@ def as_diffuse_rays(tree) -> int:
     return replaced
 
 
-def render(world, width: int, samples: int, frame: int) -> np.ndarray:
-    """(width / 2, width, 3) float32 radiance of ``world``, rows from the bottom."""
+HOT = 100.0  # a pixel this many times the mean is part of a light smaller than a pixel, maybe
+MAX_HOT_PIXELS = 64  # a bright spot of more pixels is resolved by the panorama itself
+MAX_SPOTS = 4
+ZOOM_SIZE = 64  # pixels a side of the close-up render of each bright spot
+
+
+def render(world, width: int, samples: int) -> np.ndarray:
+    """(width / 2, width, 3) float32 radiance of ``world``, rows from the bottom; each
+    bright spot (a sun disc smaller than a pixel, which a pixel's few samples hit or
+    miss) given the power a close-up render of it measures (``_mend_spots``)."""
     scene = bpy.data.scenes.new("PRT World")
     scene.world = world
-    scene.frame_set(frame)
-    camera = bpy.data.cameras.new("PRT equirect")
+    camera = bpy.data.cameras.new("PRT camera")
+    obj = bpy.data.objects.new("PRT camera", camera)
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    _settings(scene, samples)
+    pixels = _panorama(scene, camera, obj, width)
+    _mend_spots(scene, camera, obj, pixels)
+    return pixels
+
+
+def _panorama(scene, camera, obj, width: int) -> np.ndarray:
     camera.type = "PANO"
     if hasattr(camera, "panorama_type"):
         camera.panorama_type = "EQUIRECTANGULAR"
-    else:  # before Blender 4.? the panorama settings were Cycles'
+    else:  # Blender before 4.2 kept the panorama settings in Cycles'
         camera.cycles.panorama_type = "EQUIRECTANGULAR"
-    obj = bpy.data.objects.new("PRT equirect", camera)
-    scene.collection.objects.link(obj)
+    obj.rotation_mode = "XYZ"
     obj.rotation_euler = (math.pi / 2.0, 0.0, -math.pi / 2.0)
-    scene.camera = obj
+    return _shot(scene, width, width // 2)
+
+
+def _mend_spots(scene, camera, obj, pixels: np.ndarray) -> None:
+    """For each of up to ``MAX_SPOTS`` bright spots of the panorama (the brightest first):
+    a close-up render about it, and the spot's pixels scaled so the panorama holds the
+    power the close-up measures over the same directions. A spot takes every bright
+    pixel its close-up would see, so no close-up's edge cuts through another spot. In
+    place."""
+    height, width = pixels.shape[:2]
+    luminance = pixels.mean(axis=2)
+    hot = np.flatnonzero(luminance.ravel() > HOT * max(float(luminance.mean()), 1e-12))
+    if hot.size == 0 or hot.size > MAX_SPOTS * MAX_HOT_PIXELS:
+        return
+    rows, columns = np.divmod(hot, width)
+    directions = _equirect_directions(rows, columns, width, height)
+    step = 2.0 * math.pi / width
+    spots = _spots(directions, luminance.ravel()[hot], step)
+    spots.sort(key=lambda spot: -float(luminance.ravel()[hot[spot]].sum()))
+    for spot in spots[:MAX_SPOTS]:
+        if spot.size <= MAX_HOT_PIXELS:
+            _mend_spot(scene, camera, obj, pixels, rows[spot], columns[spot], directions[spot], step)
+
+
+def _spots(directions: np.ndarray, weights: np.ndarray, step: float) -> list:
+    """The bright pixels (unit ``directions``, ``weights``) in spots: pixels within three
+    pixels of each other join, and so does every pixel within a spot's close-up view
+    (``_view``), until none joins."""
+    group = np.arange(len(directions))
+    near = directions @ directions.T > math.cos(3.0 * step)
+    while True:
+        for i, j in zip(*np.nonzero(near), strict=True):
+            group[group == group[j]] = group[i]
+        joined = False
+        for g in np.unique(group):
+            members = group == g
+            centre, half = _view(directions[members], weights[members], step)
+            seen = (directions @ centre > math.cos(half * math.sqrt(2.0) + step)) & ~members
+            if seen.any():
+                near[np.flatnonzero(members)[0], np.flatnonzero(seen)] = True
+                joined = True
+        if not joined:
+            return [np.flatnonzero(group == g) for g in np.unique(group)]
+
+
+def _view(directions: np.ndarray, weights: np.ndarray, step: float) -> tuple:
+    """(centre, half angle) of a spot's close-up: about its weighted centre, its pixels
+    and a margin of two and a half pixels."""
+    centre = (directions * weights[:, None]).sum(axis=0)
+    centre /= np.linalg.norm(centre)
+    spread = float(np.arccos(np.clip(directions @ centre, -1.0, 1.0)).max())
+    return centre, spread + 2.5 * step
+
+
+def _mend_spot(scene, camera, obj, pixels, rows, columns, directions, step) -> None:
+    height, width = pixels.shape[:2]
+    centre, half = _view(directions, pixels[rows, columns].mean(axis=1), step)
+    camera.type = "PERSP"
+    camera.sensor_fit = "HORIZONTAL"
+    camera.angle = 2.0 * half
+    from mathutils import Vector
+    obj.rotation_mode = "QUATERNION"
+    obj.rotation_quaternion = Vector(centre.tolist()).to_track_quat("-Z", "Y")
+    close = _shot(scene, ZOOM_SIZE, ZOOM_SIZE).astype(np.float64)
+    basis = np.array(obj.rotation_quaternion.to_matrix(), dtype=np.float64)  # columns: camera x, y, z in the world
+    tan = math.tan(half)
+    t = ((np.arange(ZOOM_SIZE) + 0.5) / ZOOM_SIZE * 2.0 - 1.0) * tan
+    x, y = np.meshgrid(t, t)  # rows from the bottom: y up
+    cos = 1.0 / np.sqrt(1.0 + x * x + y * y)
+    solid = (2.0 * tan / ZOOM_SIZE) ** 2 * cos ** 3
+    power = (close * solid[:, :, None]).reshape(-1, 3).sum(axis=0)
+    # The panorama's pixels whose centres the close-up sees, and their power.
+    band = (np.abs(_equirect_rows(height) - math.asin(float(np.clip(centre[2], -1, 1)))) < half * 1.5 + step)
+    band_rows = np.flatnonzero(band)
+    grid_r, grid_c = np.meshgrid(band_rows, np.arange(width), indexing="ij")
+    seen = _equirect_directions(grid_r.ravel(), grid_c.ravel(), width, height) @ basis
+    inside = (seen[:, 2] < 0.0) & (np.abs(seen[:, 0]) < -seen[:, 2] * tan) & (np.abs(seen[:, 1]) < -seen[:, 2] * tan)
+    in_r, in_c = grid_r.ravel()[inside], grid_c.ravel()[inside]
+    areas = _pixel_solid_angles(height, width)
+    held = (pixels[in_r, in_c].astype(np.float64) * areas[in_r, None]).sum(axis=0)
+    spot_power = (pixels[rows, columns].astype(np.float64) * areas[rows, None]).sum(axis=0)
+    wanted = spot_power + (power - held)  # the rest of the close-up's view is the panorama's own
+    scale = np.where(spot_power > 0.0, np.maximum(wanted, 0.0) / np.where(spot_power > 0.0, spot_power, 1.0), 1.0)
+    pixels[rows, columns] = (pixels[rows, columns] * scale[None, :]).astype(np.float32)
+
+
+def _equirect_rows(height: int) -> np.ndarray:
+    """The elevation (radians) of each panorama row's centre, rows from the bottom."""
+    return ((np.arange(height) + 0.5) / height - 0.5) * math.pi
+
+
+def _equirect_directions(rows, columns, width: int, height: int) -> np.ndarray:
+    """Unit world directions of panorama pixels' centres (``prt.envmap``'s layout:
+    u = 0.5 - atan2(y, x) / 2 pi, v = 0.5 + asin(z) / pi)."""
+    phi = (0.5 - (np.asarray(columns) + 0.5) / width) * 2.0 * math.pi
+    z = np.sin(((np.asarray(rows) + 0.5) / height - 0.5) * math.pi)
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
+
+
+def _pixel_solid_angles(height: int, width: int) -> np.ndarray:
+    """(height,) the solid angle of a pixel of each panorama row."""
+    edges = np.cos(math.pi * np.arange(height + 1) / height)
+    return (2.0 * math.pi / width) * (edges[:-1] - edges[1:])[::-1]
+
+
+def _settings(scene, samples: int) -> None:
     scene.render.engine = "CYCLES"
     cycles = scene.cycles
     cycles.device, cycles.samples, cycles.use_adaptive_sampling, cycles.use_denoising = "CPU", samples, False, False
-    scene.render.resolution_x, scene.render.resolution_y = width, width // 2
     scene.render.resolution_percentage = 100
     scene.render.film_transparent = False
     scene.render.filter_size = 0.01  # each pixel its own directions: no blur across pixels
@@ -74,24 +195,32 @@ def render(world, width: int, samples: int, frame: int) -> np.ndarray:
     scene.display_settings.display_device = "sRGB"
     settings = scene.render.image_settings
     settings.file_format, settings.color_depth = "OPEN_EXR", "32"
-    path = sys.argv[sys.argv.index("--") + 3] + ".exr"
+
+
+def _shot(scene, width: int, height: int) -> np.ndarray:
+    """(height, width, 3) float32 of the scene's camera, rows from the bottom."""
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    path = sys.argv[sys.argv.index("--") + 3] + f".{width}x{height}.exr"
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True, scene=scene.name)
     image = bpy.data.images.load(path)
     image.colorspace_settings.name = "Non-Color"
     pixels = np.empty(len(image.pixels), dtype=np.float32)
     image.pixels.foreach_get(pixels)
-    return pixels.reshape(width // 2, width, 4)[:, :, :3]
+    bpy.data.images.remove(image)
+    return pixels.reshape(height, width, 4)[:, :, :3].copy()
 
 
 def main(argv) -> None:
-    source, name, out, width, samples, frame = argv
+    source, name, out, width, samples = argv
     with bpy.data.libraries.load(source) as (data_from, data_to):
         data_to.worlds = [name]
     world = data_to.worlds[0]
+    for animated in [world, *bpy.data.node_groups] + ([world.node_tree] if world.node_tree is not None else []):
+        animated.animation_data_clear()  # the values written are the caller's, as animated at its frame
     if world.node_tree is not None:
         as_diffuse_rays(world.node_tree)
-    np.save(out, render(world, int(width), int(samples), int(frame)))
+    np.save(out, render(world, int(width), int(samples)))
 
 
 if __name__ == "__main__":

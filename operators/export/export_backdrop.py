@@ -53,6 +53,10 @@ def prepare(scene, include_backdrop: bool, include_transfer: bool, notes: list):
     else:
         graph = lighting.read_world(scene.world)
         image, strength, mapping = graph.image, graph.strength, graph.lookup_rotation
+        if graph.rendered is not None:
+            notes.append(f"Include HDRI Backdrop: World '{graph.rendered.name}' is rendered by Cycles (not one "
+                         "image), and a rendered World's backdrop is not exported yet; the file carries none")
+            return None
     if image is None:
         notes.append("Include HDRI Backdrop: the light is one flat colour, with no image to show; the file carries no "
                      "backdrop (a viewer's neutral or SH sky backdrop shows it)")

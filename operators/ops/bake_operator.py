@@ -562,6 +562,8 @@ class PRT_OT_bake(bpy.types.Operator):
                 self.report({"INFO"}, shape_bake.words(plan.objects[index], plans, job.results, index))
         for n in notes:
             self.report({"WARNING"}, n)
+        if plan.light.path:
+            self.report({"INFO"}, f"Light: {plan.light.path}")
         if plan.light.lights:
             self.report({"INFO"}, f"Bright lights: {plan.light.describe()}")
         for words in lamp_words:

@@ -258,12 +258,14 @@ def test_colour_name_clash_is_refused_and_user_attribute_kept(scene):
 
 
 @pytest.mark.parametrize("change, match", [
-    ("scale", "Scale"),
-    ("location", "Location"),
-    ("unlinked", "no Vector input"),
-    ("object_coords", "Generated"),
+    ("scale", "its Mapping node 'Mapping' scales (Scale (-1.0, 1.0, 1.0))"),
+    ("location", "its Mapping node 'Mapping' has a Location"),
+    ("unlinked", "its Mapping node 'Mapping' has no Vector input"),
+    ("object_coords", "'Mapping' reads its vector from 'Texture Coordinate', not Texture Coordinate > Generated"),
 ])
-def test_mapping_that_is_not_a_rotation_is_refused(scene, change, match):
+def test_a_mapping_that_is_not_a_rotation_is_rendered(scene, change, match):
+    """No turn of the image is what Cycles shows (issue 32: once refused): the World is
+    rendered, and the light says why."""
     world = scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, 0.5))
     tree = world.node_tree
     mapping, coords = tree.nodes["Mapping"], tree.nodes["Texture Coordinate"]
@@ -277,9 +279,9 @@ def test_mapping_that_is_not_a_rotation_is_refused(scene, change, match):
         tree.links.remove(mapping.inputs["Vector"].links[0])
         tree.links.new(coords.outputs["Object"], mapping.inputs["Vector"])
     obj = scenes.smooth_sphere(segments=8, rings=4)
-    with _refused(match):
-        bpy.ops.prt.bake(order=2)
-    assert not obj.data.prt.is_baked
+    assert bpy.ops.prt.bake(order=2) == {"FINISHED"} and obj.data.prt.is_baked
+    path = sys.modules[MODULE].operators.data.lighting.scene_light(scene, 2).path
+    assert path.startswith("World 'World' rendered by Cycles") and match in path, path
 
 
 def test_zero_scale_object_is_refused(scene):

@@ -331,7 +331,8 @@ def test_a_texel_bake_stopped_midway_leaves_nothing_made(scene):
         def report(self, kind, text):
             self.reports.append(text)
 
-    for name in ("_check_settings", "_settings", "_prepare", "_read", "_keyed", "_read_texels", "_target_of"):
+    for name in ("_check_settings", "_settings", "_prepare", "_plans", "_fit", "_read", "_keyed", "_read_texels",
+                 "_target_of"):
         setattr(Modal, name, getattr(operator_class, name))
     modal = Modal()
     plans, _ = modal._prepare(bpy.context)

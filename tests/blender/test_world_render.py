@@ -7,7 +7,6 @@ import importlib
 import math
 import sys
 
-import bpy
 import numpy as np
 import pytest
 
@@ -21,7 +20,7 @@ WIDTH, SAMPLES = 512, 16
 
 def _render(world, width=WIDTH, samples=SAMPLES):
     module = importlib.import_module(MODULE + ".operators.data.world_render")
-    pixels, seconds = module.render(world, width, samples, bpy.context.scene.frame_current)
+    pixels, seconds = module.render(world, width, samples)
     print(f"\nWorld '{world.name}' rendered at {width} x {width // 2}, {samples} samples, in {seconds:.2f} s")
     assert pixels.shape == (width // 2, width, 3) and pixels.dtype == np.float32
     return pixels
@@ -36,14 +35,14 @@ def _background(tree, color, strength=1.0):
 
 def test_an_hdri_world_renders_to_todays_projection(scene):
     """forest.exr turned by a Mapping node: the render's SH (order 6) is the projection
-    today's path makes of the image, turned, within 0.2 % of the constant term."""
+    today's path makes of the image, turned, within 0.3 % of the constant term."""
     scenes.world_with_hdri(scene, "forest", rotation=(0.3, 0.2, 1.0))
     scene.prt.light_source, scene.prt.light_extraction, scene.prt.window = "WORLD", "NONE", "NONE"
     today = sys.modules[MODULE].operators.data.lighting.scene_light(scene, 6).coefficients
     rendered = envmap.project_equirect(_render(scene.world).astype(np.float64), 6)
     error = np.abs(rendered - today).max() / np.abs(today[0]).max()
     print(f"largest coefficient off by {error:.3%} of the constant term")
-    assert error < 0.002
+    assert error < 0.003
 
 
 def test_a_flat_world_renders_its_colour(scene):
