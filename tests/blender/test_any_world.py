@@ -3,7 +3,7 @@ Texture is rendered as the diffuse rays see it (``world_render``) and lit as an 
 those pixels is, its bright lights (a Sky Texture's sun disc) taken out; one
 Environment Texture keeps the direct path; the report says which. Against Cycles:
 Suzanne over a floor under a Sky Texture, a Light Path World and a gradient mixed with
-an HDRI (the slow tier)."""
+an HDRI (the slow tier); a keyframed sky lights each frame by its own sun."""
 
 import math
 import sys
@@ -134,3 +134,18 @@ def test_suzanne_over_a_floor_against_cycles(scene, make):
     median, p95 = _against_cycles(scene, obj)
     print(f"\n{make.__name__}: median {median:.2%}, p95 {p95:.2%}")
     assert median <= 0.02 and p95 <= 0.08
+
+
+def test_a_keyframed_sky_lights_each_frame_by_its_sun(scene):
+    """The sun's elevation keyframed 20 degrees at frame 1 and 50 at 11: a frame change
+    renders the World as animated there (the render holds the values of the frame
+    shown, not its own evaluation of the keys)."""
+    world = sky_world(scene, elevation=20.0)
+    sky = world.node_tree.nodes["Sky Texture"]
+    for frame, degrees in ((1, 20.0), (11, 50.0)):
+        sky.sun_elevation = math.radians(degrees)
+        sky.keyframe_insert("sun_elevation", frame=frame)
+    for frame, degrees in ((11, 50.0), (1, 20.0)):
+        scene.frame_set(frame)
+        sun = max(_lighting().scene_light(scene, 4).lights, key=lambda x: x.share)
+        assert abs(math.degrees(math.asin(sun.direction[2])) - degrees) < 1.0, frame
