@@ -82,7 +82,8 @@ def _tree_state(tree, parts: list, seen: set) -> None:
     for node in sorted(tree.nodes, key=lambda n: n.name):
         parts.append((node.name, node.bl_idname))
         for prop in node.bl_rna.properties:
-            if prop.identifier in _LOOKS or prop.identifier.startswith("bl_") or prop.type == "COLLECTION":
+            if (prop.identifier in _LOOKS or prop.identifier in ("rna_type", "id_data", "parent")
+                    or prop.identifier.startswith("bl_") or prop.type == "COLLECTION"):
                 continue
             parts.append((prop.identifier, _plain(getattr(node, prop.identifier, None), parts, seen)))
         for socket in node.inputs:
@@ -103,12 +104,33 @@ def _plain(value, parts: list, seen: set):
         return value.name_full
     if isinstance(value, bpy.types.ID):
         return value.name_full
+    if isinstance(value, bpy.types.bpy_struct):
+        return _struct_state(value, parts, seen, depth=0)
     if isinstance(value, (bool, int, float, str)) or value is None:
         return value
     try:
         return tuple(value)
     except TypeError:
         return repr(value)
+
+
+def _struct_state(struct, parts: list, seen: set, depth: int):
+    """The settings of a node's own struct (a Color Ramp and its elements, a curve
+    mapping, a texture mapping), walked a few levels deep."""
+    if depth > 3:
+        return None
+    out = []
+    for prop in struct.bl_rna.properties:
+        if prop.identifier in ("rna_type", "id_data"):  # (a struct's "color" is its colour, not a node's look)
+            continue
+        value = getattr(struct, prop.identifier, None)
+        if prop.type == "COLLECTION":
+            out.append(tuple(_struct_state(item, parts, seen, depth + 1) for item in value))
+        elif isinstance(value, bpy.types.bpy_struct) and not isinstance(value, bpy.types.ID):
+            out.append(_struct_state(value, parts, seen, depth + 1))
+        else:
+            out.append(_plain(value, parts, seen))
+    return tuple(out)
 
 
 _rendered: dict = {}  # (state key, width, samples) -> (pixels, seconds)

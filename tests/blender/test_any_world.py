@@ -149,3 +149,16 @@ def test_a_keyframed_sky_lights_each_frame_by_its_sun(scene):
         scene.frame_set(frame)
         sun = max(_lighting().scene_light(scene, 4).lights, key=lambda x: x.share)
         assert abs(math.degrees(math.asin(sun.direction[2])) - degrees) < 1.0, frame
+
+
+def test_a_change_inside_a_colour_ramp_renders_again(scene):
+    """The digest that decides a new render reads a node's own structs (a Color Ramp's
+    elements), not only its inputs; a change of a node's place in the editor is none."""
+    world = gradient_world(scene)
+    module = sys.modules[MODULE].operators.data.world_render
+    first = module.state_key(world)
+    ramp = world.node_tree.nodes["Color Ramp"]
+    ramp.location = (400.0, 300.0)
+    assert module.state_key(world) == first
+    ramp.color_ramp.elements[1].color = (1.0, 0.5, 0.2, 1.0)
+    assert module.state_key(world) != first
