@@ -321,9 +321,11 @@ class SceneLight:
         return "; ".join(parts)
 
 
-def scene_light(scene, order: int) -> SceneLight:
-    """World-space lighting for ``scene`` as its PRT settings choose."""
-    light = _scene_light(scene, order)
+def scene_light(scene, order: int, wait: bool = True) -> SceneLight:
+    """World-space lighting for ``scene`` as its PRT settings choose. A World to render
+    (``world_render``) is waited for, unless ``wait`` is False in a UI session (the live
+    relight): then the last light of the same order is the first answer while it renders."""
+    light = _scene_light(scene, order, wait)
     _last_lights[scene.as_pointer()] = light.describe()
     return light
 
@@ -356,7 +358,7 @@ def cached_lights_text(scene) -> str | None:
     return _last_lights.get(scene.as_pointer())
 
 
-def _scene_light(scene, order: int) -> SceneLight:
+def _scene_light(scene, order: int, wait: bool = True) -> SceneLight:
     order = sh.check_order(order)
     settings = scene.prt
     panel_rotation = frames.euler_xyz(tuple(settings.rotation))
@@ -370,7 +372,7 @@ def _scene_light(scene, order: int) -> SceneLight:
     lamps = sun_lamps(scene) if settings.use_sun_lamps else ()
     near = lamp_light.scene_lamps(scene) if settings.use_sun_lamps else ()
     if wl.rendered is not None:
-        return _rendered_light(scene, wl, order, strength, lamps, near)
+        return _rendered_light(scene, wl, order, strength, lamps, near, wait)
     if wl.image is None:
         return SceneLight(_uniform(wl.color, order) * strength, settings.light_source, lights=lamps, lamps=near,
                           max_lamps=settings.max_lamps, path="the World's colour")
@@ -389,6 +391,7 @@ def _scene_light(scene, order: int) -> SceneLight:
 
 
 RENDER_SAMPLES = 16  # per pixel of a World's render: its SH within 0.11 % of the image's at order 6
+WAIT_FOR_RENDERS = None  # None: the live relight waits for a World's render in the background only (tests set it)
 
 
 def render_width(order: int) -> int:
@@ -397,15 +400,24 @@ def render_width(order: int) -> int:
     return max(512, 64 * order)
 
 
-def _rendered_light(scene, wl, order: int, strength: float, lamps, near) -> SceneLight:
+def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: bool) -> SceneLight:
     """A World rendered as the diffuse rays see it (``world_render``), lit as an HDRI of
     the same pixels is: projected, windowed, its bright lights taken out."""
     settings, world = scene.prt, wl.rendered
     width = render_width(order)
+    previous = (_last_light.get(scene.as_pointer()) or [None])[0]
+    # In a UI session a render would hold the interface for its seconds: the last light
+    # is the first answer, and the render, beside the session, relights when it is in.
+    in_background = bpy.app.background if WAIT_FOR_RENDERS is None else WAIT_FOR_RENDERS
+    wait = wait or in_background or previous is None or previous.unturned.shape[0] != order * order
     try:
-        pixels, seconds, _ = world_render.cached_render(world, width, RENDER_SAMPLES)
+        got = world_render.cached_render(world, width, RENDER_SAMPLES, wait=wait)
     except world_render.WorldRenderError as err:
         raise LightingError(f"{err}; set the PRT light source to Image to light by an HDRI instead") from err
+    if got is None:
+        return dataclasses.replace(previous, path=f"{previous.path} (World '{world.name}' is rendering anew; "
+                                                  "this light until it is in)")
+    pixels, seconds, _ = got
     max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
     key = ("world", world_render.state_key(world), width, order, max_lights, settings.window,
            float(settings.window_strength), strength)

@@ -36,24 +36,48 @@ def command() -> list:
     return [sys.executable, JOB]
 
 
+class _Job:
+    """One World's render running in its own process: ``finished()``, then ``result()``."""
+
+    def __init__(self, world, width: int, samples: int):
+        self.name, self.started = world.name, time.perf_counter()
+        self.folder = tempfile.TemporaryDirectory(prefix="prt-world-")
+        blend, self.out = os.path.join(self.folder.name, "world.blend"), os.path.join(self.folder.name, "world.npy")
+        bpy.data.libraries.write(blend, {world}, path_remap="ABSOLUTE", fake_user=True)
+        args = command() + ["--", blend, world.name, self.out, str(int(width)), str(int(samples))]
+        try:
+            self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        except OSError as err:
+            self.folder.cleanup()
+            raise WorldRenderError(f"World '{world.name}': its render did not run ({err})") from err
+
+    def finished(self) -> bool:
+        return self.process.poll() is not None
+
+    def result(self, timeout: float = TIMEOUT) -> tuple[np.ndarray, float]:
+        """(pixels, seconds) once the process ends (waiting up to ``timeout``);
+        WorldRenderError if it failed."""
+        try:
+            stdout, stderr = self.process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired as err:
+            self.process.kill()
+            self.process.communicate()
+            self.folder.cleanup()
+            raise WorldRenderError(f"World '{self.name}': its render took over {timeout:.0f} s") from err
+        try:
+            if self.process.returncode != 0 or not os.path.exists(self.out):
+                tail = "; ".join((stderr or stdout).strip().splitlines()[-3:])
+                raise WorldRenderError(f"World '{self.name}': its render failed ({tail})")
+            return np.load(self.out), time.perf_counter() - self.started
+        finally:
+            self.folder.cleanup()
+
+
 def render(world, width: int, samples: int) -> tuple[np.ndarray, float]:
     """((width / 2, width, 3) float32 radiance of ``world`` as diffuse rays see it,
     laid out as an Environment Texture's image, rows from the bottom; the seconds it
     took). WorldRenderError if the job fails."""
-    started = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="prt-world-") as folder:
-        blend, out = os.path.join(folder, "world.blend"), os.path.join(folder, "world.npy")
-        bpy.data.libraries.write(blend, {world}, path_remap="ABSOLUTE", fake_user=True)
-        args = command() + ["--", blend, world.name, out, str(int(width)), str(int(samples))]
-        try:
-            done = subprocess.run(args, capture_output=True, text=True, timeout=TIMEOUT, check=False)
-        except (OSError, subprocess.TimeoutExpired) as err:
-            raise WorldRenderError(f"World '{world.name}': its render did not run ({err})") from err
-        if done.returncode != 0 or not os.path.exists(out):
-            tail = "; ".join((done.stderr or done.stdout).strip().splitlines()[-3:])
-            raise WorldRenderError(f"World '{world.name}': its render failed ({tail})")
-        pixels = np.load(out)
-    return pixels, time.perf_counter() - started
+    return _Job(world, width, samples).result()
 
 
 # Node properties that change how a node looks in the editor, not what it gives.
@@ -134,19 +158,54 @@ def _struct_state(struct, parts: list, seen: set, depth: int):
 
 
 _rendered: dict = {}  # (state key, width, samples) -> (pixels, seconds)
+_running: dict = {}  # (state key, width, samples) -> _Job, rendering while the session goes on
 _KEEP = 4
+listeners: list = []  # called (no arguments) when a render that ran beside the session is in
 
 
-def cached_render(world, width: int, samples: int) -> tuple[np.ndarray, float, bool]:
+def cached_render(world, width: int, samples: int, wait: bool = True):
     """``render`` of ``world`` as it is now, kept until it changes (``state_key``):
-    (pixels, the seconds its render took, whether it was rendered by this call)."""
+    (pixels, the seconds its render took, whether it was rendered by this call). With
+    ``wait`` False (a UI session, where a render would hold the interface for seconds)
+    a World not rendered yet starts rendering beside the session and gives None; a
+    timer (``poll``) takes it in and calls the ``listeners``."""
     key = (state_key(world), int(width), int(samples))
     hit = _rendered.get(key)
     if hit is not None:
         return hit[0], hit[1], False
-    pixels, seconds = render(world, width, samples)
+    if not wait:
+        if key not in _running:
+            for old in list(_running):  # an earlier state of the World: no longer wanted
+                _running.pop(old).process.kill()
+            _running[key] = _Job(world, width, samples)
+            if not bpy.app.timers.is_registered(poll):
+                bpy.app.timers.register(poll, first_interval=0.25)
+        return None
+    job = _running.pop(key, None) or _Job(world, width, samples)
+    pixels, seconds = job.result()
+    _keep(key, pixels, seconds)
+    return pixels, seconds, True
+
+
+def _keep(key, pixels: np.ndarray, seconds: float) -> None:
     pixels.setflags(write=False)
     if len(_rendered) >= _KEEP:
         _rendered.pop(next(iter(_rendered)))
     _rendered[key] = (pixels, seconds)
-    return pixels, seconds, True
+
+
+def poll():
+    """Take in the renders that ended (``bpy.app.timers``: again in 0.25 s while one
+    runs, else done); the listeners are called once some came in. A failed render is
+    dropped: the next relight asks again and, waiting, says why."""
+    ended = [key for key, job in _running.items() if job.finished()]
+    for key in ended:
+        job = _running.pop(key)
+        try:
+            _keep(key, *job.result(timeout=1.0))
+        except WorldRenderError as err:
+            print(f"PRT Bake: {err}")
+    if ended:
+        for listener in list(listeners):
+            listener()
+    return 0.25 if _running else None

@@ -22,7 +22,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 
 from ...prt import frames, lamps, relight
-from ..data import corners, lamp_light, lighting, mesh_io, shape_keys, texel_io
+from ..data import corners, lamp_light, lighting, mesh_io, shape_keys, texel_io, world_render
 from ..data.baked import baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 from ..problems import Kind, Problem
 from . import shadows, shaped
@@ -284,7 +284,7 @@ def relight_objects(scene, objects=None, verify=False, light_changed=False):
     objects = baked_objects(scene) if objects is None else objects
     if not objects:
         return [], []
-    light = lighting.scene_light(scene, max(o.data.prt.order for o in objects))
+    light = lighting.scene_light(scene, max(o.data.prt.order for o in objects), wait=False)
     objects, problems = one_user_per_mesh(objects)
     problems += [p for p in (light.problem(),) if p]
     done = []
@@ -614,10 +614,19 @@ _HANDLERS = (
 )
 
 
+def world_rendered() -> None:
+    """A World's render that ran beside a UI session is in: relight by it."""
+    scene = bpy.context.scene
+    if scene is not None:
+        safe_relight(scene, why="world rendered", light_changed=True)
+
+
 def register():
     for handlers, fn in _HANDLERS:
         if fn not in handlers:
             handlers.append(fn)
+    if world_rendered not in world_render.listeners:
+        world_render.listeners.append(world_rendered)
 
 
 def unregister():
@@ -626,4 +635,8 @@ def unregister():
             handlers.remove(fn)
     if bpy.app.timers.is_registered(lamps_at_rest):
         bpy.app.timers.unregister(lamps_at_rest)
+    if world_rendered in world_render.listeners:
+        world_render.listeners.remove(world_rendered)
+    if bpy.app.timers.is_registered(world_render.poll):
+        bpy.app.timers.unregister(world_render.poll)
     forget()

@@ -162,3 +162,31 @@ def test_a_change_inside_a_colour_ramp_renders_again(scene):
     assert module.state_key(world) == first
     ramp.color_ramp.elements[1].color = (1.0, 0.5, 0.2, 1.0)
     assert module.state_key(world) != first
+
+
+def test_in_a_ui_session_the_last_light_answers_while_the_world_renders(scene, monkeypatch):
+    """The live relight does not wait for a World's render in a UI session: the last
+    light of the same order answers first, the render runs beside the session, and its
+    timer (``poll``) takes it in and relights (the listeners)."""
+    import importlib
+    import time
+
+    render = importlib.import_module(MODULE + ".operators.data.world_render")
+    lighting = _lighting()
+    world = sky_world(scene, elevation=30.0)
+    first = lighting.scene_light(scene, 4, wait=False)  # no light before it: waited for
+    monkeypatch.setattr(lighting, "WAIT_FOR_RENDERS", False)  # as in a UI session
+    called = []
+    monkeypatch.setattr(render, "listeners", [lambda: called.append(True)])
+    world.node_tree.nodes["Sky Texture"].sun_elevation = math.radians(43.0)  # a sky no test rendered
+    answer = lighting.scene_light(scene, 4, wait=False)
+    assert "is rendering anew" in answer.path and np.array_equal(answer.unturned, first.unturned)
+    assert render._running and bpy.app.timers.is_registered(render.poll)
+    deadline = time.monotonic() + 120.0
+    while render.poll() is not None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert called and not render._running
+    done = lighting.scene_light(scene, 4, wait=False)
+    sun = max(done.lights, key=lambda x: x.share)
+    assert abs(math.degrees(math.asin(sun.direction[2])) - 43.0) < 1.0 and "rendering anew" not in done.path
+    bpy.app.timers.unregister(render.poll)
