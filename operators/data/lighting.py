@@ -431,11 +431,21 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
     extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
                                   f"a light of World '{world.name}'") for f in found)
     path = (f"World '{world.name}' rendered by Cycles as the diffuse rays see it, since {wl.why}: "
-            f"{width} x {width // 2} pixels, {RENDER_SAMPLES} samples, {seconds:.1f} s")
+            f"{width} x {width // 2} pixels, {RENDER_SAMPLES} samples, {seconds:.1f} s{_dark_words(world, pixels)}")
     light = SceneLight(coeffs, settings.light_source, world.name, mended, extracted + lamps, to_world, near,
                        settings.max_lamps, path)
     _last_light[scene.as_pointer()] = [light, None]
     return light
+
+
+def _dark_words(world, pixels) -> str:
+    """What the report adds where the World gives the rays that light the scene no
+    light ('' where it gives some)."""
+    if np.any(pixels):
+        return ""
+    why = (" (only the camera sees it, through its Light Path node)"
+           if world_render.nodes_of(world, "ShaderNodeLightPath") else "")
+    return f"; it gives the rays that light the scene no light{why}, so only lamps light them"
 
 
 _windowed_cache: dict = {}

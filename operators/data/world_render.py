@@ -80,6 +80,23 @@ def render(world, width: int, samples: int) -> tuple[np.ndarray, float]:
     return _Job(world, width, samples).result()
 
 
+def nodes_of(world, kind: str) -> list:
+    """The names of ``world``'s nodes of type ``kind`` (``bl_idname``), in its node
+    groups too."""
+    found, seen, trees = [], set(), [world.node_tree] if world.node_tree is not None else []
+    while trees:
+        tree = trees.pop()
+        if tree.name_full in seen:
+            continue
+        seen.add(tree.name_full)
+        for node in tree.nodes:
+            if node.bl_idname == kind:
+                found.append(node.name)
+            elif node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None:
+                trees.append(node.node_tree)
+    return found
+
+
 # Node properties that change how a node looks in the editor, not what it gives.
 _LOOKS = {"location", "location_absolute", "width", "height", "dimensions", "select", "show_options",
           "show_preview", "show_texture", "hide", "label", "use_custom_color", "color", "color_tag",

@@ -190,3 +190,21 @@ def test_in_a_ui_session_the_last_light_answers_while_the_world_renders(scene, m
     sun = max(done.lights, key=lambda x: x.share)
     assert abs(math.degrees(math.asin(sun.direction[2])) - 43.0) < 1.0 and "rendering anew" not in done.path
     bpy.app.timers.unregister(render.poll)
+
+
+def test_a_world_only_the_camera_sees_is_said_plainly(scene):
+    """Light Path > Is Camera Ray picks forest.exr for the camera and nothing for every
+    other ray: the render is black, and the light says why."""
+    world = scenes.world_with_hdri(scene, "forest")
+    tree = world.node_tree
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    path = tree.nodes.new("ShaderNodeLightPath")
+    tree.links.new(path.outputs["Is Camera Ray"], mix.inputs["Fac"])
+    tree.links.new(tree.nodes["Background"].outputs[0], mix.inputs[2])  # factor 1: the camera's
+    tree.links.new(mix.outputs[0], tree.nodes["World Output"].inputs["Surface"])
+    scene.prt.light_source = "WORLD"
+    light = _lighting().scene_light(scene, 3)
+    assert light.path.endswith("; it gives the rays that light the scene no light (only the camera sees it, "
+                               "through its Light Path node), so only lamps light them"), light.path
+    assert not np.any(light.unturned)
+
