@@ -128,7 +128,7 @@ def _add_shown(context, objects, accumulated) -> None:
         evaluated = obj.evaluated_get(depsgraph)
         mesh = evaluated.to_mesh()
         try:
-            accumulated[obj.name].add(mesh)
+            accumulated[obj.name].add(mesh, mesh_io.corner_vertices(mesh))
         finally:
             evaluated.to_mesh_clear()
 

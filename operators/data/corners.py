@@ -116,12 +116,11 @@ class Common:
         self.group: np.ndarray | None = None  # (L,) int64 each corner's group over the shapes so far
         self.modified = self.unfit = False
 
-    def add(self, mesh) -> None:
-        """The shown ``mesh`` of one shape."""
+    def add(self, mesh, corner_vertex: np.ndarray) -> None:
+        """The shown ``mesh`` of one shape, ``corner_vertex`` (L,) the vertex of each of
+        its corners."""
         if self.modified or self.unfit:
             return
-        corner_vertex = np.empty(len(mesh.loops), dtype=np.int32)
-        mesh.loops.foreach_get("vertex_index", corner_vertex)
         if self.corner_vertex is None and (len(mesh.vertices) != len(self.base.vertices)
                                            or len(corner_vertex) != len(self.base.loops)):
             self.modified = True

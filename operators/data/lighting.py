@@ -417,10 +417,9 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
     if got is None:
         return dataclasses.replace(previous, path=f"{previous.path} (World '{world.name}' is rendering anew; "
                                                   "this light until it is in)")
-    pixels, seconds, _ = got
+    pixels, seconds, rendered = got
     max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
-    key = ("world", world_render.state_key(world), width, order, max_lights, settings.window,
-           float(settings.window_strength), strength)
+    key = ("world", rendered, order, max_lights, settings.window, float(settings.window_strength), strength)
     hit = _windowed_cache.get(key)
     if hit is None:
         if len(_windowed_cache) >= _CACHE_LIMIT:

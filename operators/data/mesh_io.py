@@ -55,7 +55,7 @@ class Geometry:
         self.notes = notes
         self.pose = ""  # the pose the bake saw, in words (shown.pose), set by the bake
         self.signature = ""  # its modifiers' settings and shape keys (shown.signature), set by the bake
-        self.rows_from = ""  # whose rows it keeps ("its basis", "its first frame"; "": its own), set by the bake
+        self.rows_from = ""  # "shapes": the rows all its shapes keep; "unfit": per vertex, they differ; set by the bake
         self.rows = np.arange(len(positions)) if rows is None else rows
 
     @property
@@ -158,7 +158,7 @@ def read_geometry(obj, depsgraph, albedo_of, every_shown: bool = False, matrix=N
     notes); ``matrix`` (4x4) instead of the object's world matrix; ``as_baked``: the rows
     of the split its bake stored (``corners.stored``), not those of its shading now;
     ``split`` (a ``corners.Split``, or None for one row per vertex) those rows, given
-    (every shape of a bake of several keeps its first's): RowsUnfit if the shown
+    (every shape of a bake of several keeps one set): RowsUnfit if the shown
     surface's corners are not theirs. ValueError if the object's matrix is singular."""
     base = obj.data
     notes = []

@@ -182,14 +182,14 @@ listeners: list = []  # called (no arguments) when a render that ran beside the 
 
 def cached_render(world, width: int, samples: int, wait: bool = True):
     """``render`` of ``world`` as it is now, kept until it changes (``state_key``):
-    (pixels, the seconds its render took, whether it was rendered by this call). With
+    (pixels, the seconds its render took, the key it is kept by). With
     ``wait`` False (a UI session, where a render would hold the interface for seconds)
     a World not rendered yet starts rendering beside the session and gives None; a
     timer (``poll``) takes it in and calls the ``listeners``."""
     key = (state_key(world), int(width), int(samples))
     hit = _rendered.get(key)
     if hit is not None:
-        return hit[0], hit[1], False
+        return hit[0], hit[1], key
     if not wait:
         if key not in _running:
             for old in list(_running):  # an earlier state of the World: no longer wanted
@@ -201,7 +201,7 @@ def cached_render(world, width: int, samples: int, wait: bool = True):
     job = _running.pop(key, None) or _Job(world, width, samples)
     pixels, seconds = job.result()
     _keep(key, pixels, seconds)
-    return pixels, seconds, True
+    return pixels, seconds, key
 
 
 def _keep(key, pixels: np.ndarray, seconds: float) -> None:
