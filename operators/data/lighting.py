@@ -19,7 +19,7 @@ import numpy as np
 from ...prt import envmap, frames, lights, relight, sh
 from .. import versions
 from ..problems import Kind, Problem
-from . import lamp_light, world_render
+from . import lamp_light, world_parts, world_render
 
 
 class LightingError(ValueError):
@@ -165,7 +165,7 @@ def _fixed_input(node, name):
     return np.array(tuple(socket.default_value), dtype=np.float64)
 
 
-def _mapping_rotation(node) -> np.ndarray:
+def mapping_rotation(node) -> np.ndarray:
     """Rotation a Mapping node applies to the lookup direction. Only a pure rotation of
     the view direction is a turned environment: scale, location (for Point and Texture
     types) and an unconnected input (Cycles then maps the zero vector) are refused."""
@@ -200,7 +200,7 @@ def _environment_light(env, strength) -> _WorldGraph:
     rotation = None
     vec = _linked_node(env.inputs["Vector"])
     if vec is not None and vec.bl_idname == "ShaderNodeMapping":
-        rotation = _mapping_rotation(vec)
+        rotation = mapping_rotation(vec)
     elif vec is not None:
         _check_coordinates(vec, env.name)
     return _WorldGraph(image=env.image, lookup_rotation=rotation, strength=strength)
@@ -401,40 +401,107 @@ def render_width(order: int) -> int:
 
 
 def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: bool) -> SceneLight:
-    """A World rendered as the diffuse rays see it (``world_render``), lit as an HDRI of
-    the same pixels is: projected, windowed, its bright lights taken out."""
+    """A World rendered as the diffuse rays see it (``world_render``), in the parts that
+    turn on their own (``world_parts``), each lit as an HDRI of its pixels is:
+    projected, windowed, its bright lights taken out at the size its close-up measured,
+    then turned by the rotation it shows now and weighted."""
     settings, world = scene.prt, wl.rendered
     width = render_width(order)
+    parts = world_parts.split(world, _output_node(world.node_tree))
+    _check_scripts(scene, world)
     previous = (_last_light.get(scene.as_pointer()) or [None])[0]
     # In a UI session a render would hold the interface for its seconds: the last light
     # is the first answer, and the render, beside the session, relights when it is in.
     in_background = bpy.app.background if WAIT_FOR_RENDERS is None else WAIT_FOR_RENDERS
     wait = wait or in_background or previous is None or previous.unturned.shape[0] != order * order
+    spec = world_render.job_spec(parts, osl=osl_on(scene))
     try:
-        got = world_render.cached_render(world, width, RENDER_SAMPLES, wait=wait)
+        got = world_render.cached_render(world, width, RENDER_SAMPLES, spec, wait=wait)
     except world_render.WorldRenderError as err:
         raise LightingError(f"{err}; set the PRT light source to Image to light by an HDRI instead") from err
     if got is None:
         return dataclasses.replace(previous, path=f"{previous.path} (World '{world.name}' is rendering anew; "
                                                   "this light until it is in)")
-    pixels, seconds, rendered = got
+    rendered, key = got
+    coeffs, mended, extracted = np.zeros((order * order, 3)), envmap.Mended(), []
+    for index, part in enumerate(parts.parts):
+        part_coeffs, part_mended, found = _rendered_part(rendered, key, index, order, settings, strength)
+        turn = part.lookup.T  # the part shows f(lookup d): its render turned by lookup^T
+        coeffs += part.weight * sh.rotate(part_coeffs, turn)
+        mended = mended.combined(part_mended)
+        extracted += [(turn @ direction, irradiance * part.weight, angle, share * part.weight)
+                      for direction, irradiance, angle, share in found]
+    coeffs.setflags(write=False)
+    to_world = frames.euler_xyz(tuple(settings.rotation)).T  # the render is in world space
+    lights_found = tuple(BrightLight(to_world @ d, e, a, s, f"a light of World '{world.name}'")
+                         for d, e, a, s in extracted)
+    light = SceneLight(coeffs, settings.light_source, world.name, mended, lights_found + lamps, to_world, near,
+                       settings.max_lamps, _rendered_path(world, wl.why, parts, width, rendered))
+    _last_light[scene.as_pointer()] = [light, None]
+    return light
+
+
+def _rendered_part(rendered, key, index: int, order: int, settings, strength: float) -> tuple:
+    """(coefficients windowed and scaled, mended, [(direction, irradiance, angle, share)])
+    of part ``index`` of a World's render, in the part's frame at rest: kept with the
+    render (a turn reuses it). A light found where a close-up measured a spot takes that
+    spot's size."""
     max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
-    key = ("world", rendered, order, max_lights, settings.window, float(settings.window_strength), strength)
-    hit = _windowed_cache.get(key)
+    cache_key = ("world", key, index, order, max_lights, settings.window, float(settings.window_strength), strength)
+    hit = _windowed_cache.get(cache_key)
     if hit is None:
         if len(_windowed_cache) >= _CACHE_LIMIT:
             _windowed_cache.clear()
-        hit = _windowed_cache[key] = _windowed(_projected(pixels, order, max_lights), order, settings, strength)
-    coeffs, mended, found = hit
-    to_world = frames.euler_xyz(tuple(settings.rotation)).T  # the render is in world space
-    extracted = tuple(BrightLight(to_world @ f.direction, f.irradiance * strength, f.angle, f.share,
-                                  f"a light of World '{world.name}'") for f in found)
-    path = (f"World '{world.name}' rendered by Cycles as the diffuse rays see it, since {wl.why}: "
-            f"{width} x {width // 2} pixels, {RENDER_SAMPLES} samples, {seconds:.1f} s{_dark_words(world, pixels)}")
-    light = SceneLight(coeffs, settings.light_source, world.name, mended, extracted + lamps, to_world, near,
-                       settings.max_lamps, path)
-    _last_light[scene.as_pointer()] = [light, None]
-    return light
+        coeffs, mended, found = _windowed(_projected(rendered.pixels[index], order, max_lights), order, settings,
+                                          strength)
+        spots = rendered.spots_of(index)
+        step = 2.0 * math.pi / rendered.pixels.shape[2]
+        found = tuple((f.direction, f.irradiance * strength, _spot_size(f, spots, step), f.share) for f in found)
+        hit = _windowed_cache[cache_key] = coeffs, mended, found
+    return hit
+
+
+def _spot_size(found, spots, step: float) -> float:
+    """The angular diameter of the close-up's spot within three pixels (``step``
+    radians each) of the light ``found``, or the light's own from the panorama."""
+    near = [angle for direction, angle in spots
+            if angle > 0.0 and float(np.dot(direction, found.direction)) > math.cos(3.0 * step + angle)]
+    return near[0] if near else found.angle
+
+
+def _rendered_path(world, why: str, parts, width: int, rendered) -> str:
+    turning = parts.describe()
+    count = len(parts.parts)
+    turns = "" if not turning else (f"; in {count} parts, " if count > 1 else "; ") + (
+        f"rendered at rest and turned as the World shows it ({turning}), so a turn renders nothing")
+    return (f"World '{world.name}' rendered by Cycles as the diffuse rays see it, since {why}: "
+            f"{width} x {width // 2} pixels, {RENDER_SAMPLES} samples, {rendered.seconds:.1f} s{turns}"
+            f"{_dark_words(world, rendered.pixels)}")
+
+
+def output_node_name(world) -> str:
+    """The name of ``world``'s active World Output ('' without one)."""
+    node = _output_node(world.node_tree) if world.node_tree is not None else None
+    return node.name if node is not None else ""
+
+
+def osl_on(scene) -> bool:
+    """Whether Cycles runs Open Shading Language for ``scene`` (its Script nodes)."""
+    cycles = getattr(scene, "cycles", None)
+    return bool(getattr(cycles, "shading_system", False))
+
+
+def _check_scripts(scene, world) -> None:
+    """A World whose light an OSL Script node gives, where Cycles' OSL is off: said
+    plainly (Cycles would light by nothing from it)."""
+    feeding = world_parts.upstream(_output_node(world.node_tree))
+    scripts = [n.name for n in feeding if n.bl_idname == "ShaderNodeScript"]
+    scripts += [name for n in feeding if n.bl_idname == "ShaderNodeGroup" and n.node_tree is not None
+                for name in world_render.tree_nodes_of(n.node_tree, "ShaderNodeScript")]
+    if scripts and not osl_on(scene):
+        raise LightingError(f"World '{world.name}' has the OSL Script node '{scripts[0]}', which Cycles runs only "
+                            "with Open Shading Language on (Render Properties > Shading System > Open Shading "
+                            "Language, CPU device); turn it on, or set the PRT light source to Image")
 
 
 def _dark_words(world, pixels) -> str:

@@ -9,7 +9,9 @@ an equirectangular camera both start camera rays, so the job gives every Light P
 output the value a diffuse ray has before it renders (``world_render_job.DIFFUSE_RAY``).
 """
 
+import dataclasses
 import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -36,15 +38,25 @@ def command() -> list:
     return [sys.executable, JOB]
 
 
+def job_spec(split, rays: str = "DIFFUSE", osl: bool = False) -> dict:
+    """What the job renders (``world_render_job``): the parts of ``split``
+    (``world_parts.Split``) as ``rays`` (DIFFUSE: the light of the scene; CAMERA: what
+    the camera sees, the backdrop) see them, with Cycles' OSL on or off."""
+    return {**split.spec(), "rays": rays, "osl": bool(osl)}
+
+
 class _Job:
     """One World's render running in its own process: ``finished()``, then ``result()``."""
 
-    def __init__(self, world, width: int, samples: int):
+    def __init__(self, world, width: int, samples: int, spec: dict):
         self.name, self.started = world.name, time.perf_counter()
         self.folder = tempfile.TemporaryDirectory(prefix="prt-world-")
-        blend, self.out = os.path.join(self.folder.name, "world.blend"), os.path.join(self.folder.name, "world.npy")
+        blend, self.out = os.path.join(self.folder.name, "world.blend"), os.path.join(self.folder.name, "world.npz")
+        spec_path = os.path.join(self.folder.name, "spec.json")
+        with open(spec_path, "w", encoding="utf-8") as file:
+            json.dump(spec, file)
         bpy.data.libraries.write(blend, {world}, path_remap="ABSOLUTE", fake_user=True)
-        args = command() + ["--", blend, world.name, self.out, str(int(width)), str(int(samples))]
+        args = command() + ["--", blend, world.name, self.out, str(int(width)), str(int(samples)), spec_path]
         try:
             self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         except OSError as err:
@@ -54,8 +66,8 @@ class _Job:
     def finished(self) -> bool:
         return self.process.poll() is not None
 
-    def result(self, timeout: float = TIMEOUT) -> tuple[np.ndarray, float]:
-        """(pixels, seconds) once the process ends (waiting up to ``timeout``);
+    def result(self, timeout: float = TIMEOUT) -> "Rendered":
+        """The render once the process ends (waiting up to ``timeout``);
         WorldRenderError if it failed."""
         try:
             stdout, stderr = self.process.communicate(timeout=timeout)
@@ -68,22 +80,46 @@ class _Job:
             if self.process.returncode != 0 or not os.path.exists(self.out):
                 tail = "; ".join((stderr or stdout).strip().splitlines()[-3:])
                 raise WorldRenderError(f"World '{self.name}': its render failed ({tail})")
-            return np.load(self.out), time.perf_counter() - self.started
+            with np.load(self.out) as held:
+                pixels, spots = held["pixels"], held["spots"]
+            pixels.setflags(write=False)
+            return Rendered(pixels, spots, time.perf_counter() - self.started)
         finally:
             self.folder.cleanup()
 
 
-def render(world, width: int, samples: int) -> tuple[np.ndarray, float]:
-    """((width / 2, width, 3) float32 radiance of ``world`` as diffuse rays see it,
-    laid out as an Environment Texture's image, rows from the bottom; the seconds it
-    took). WorldRenderError if the job fails."""
-    return _Job(world, width, samples).result()
+@dataclasses.dataclass(frozen=True)
+class Rendered:
+    """A World's render: ``pixels`` (parts, width / 2, width, 3) float32 radiance of
+    each part (``world_parts``), laid out as an Environment Texture's image, rows from
+    the bottom; ``spots`` (n, 5) each bright spot's part, unit direction and angular
+    diameter (radians) as its close-up measured them; ``seconds`` the render took."""
+
+    pixels: np.ndarray
+    spots: np.ndarray
+    seconds: float
+
+    def spots_of(self, part: int) -> list:
+        """[(unit direction, angular diameter)] of part ``part``'s bright spots."""
+        return [(row[1:4], float(row[4])) for row in self.spots if int(row[0]) == part]
+
+
+def render(world, width: int, samples: int, spec: dict | None = None) -> Rendered:
+    """``world`` rendered as ``spec`` says (``job_spec``; None: whole, as diffuse rays
+    see it), at ``width`` x ``width / 2``. WorldRenderError if the job fails."""
+    from .world_parts import whole
+    return _Job(world, width, samples, spec or job_spec(whole())).result()
 
 
 def nodes_of(world, kind: str) -> list:
     """The names of ``world``'s nodes of type ``kind`` (``bl_idname``), in its node
     groups too."""
-    found, seen, trees = [], set(), [world.node_tree] if world.node_tree is not None else []
+    return tree_nodes_of(world.node_tree, kind) if world.node_tree is not None else []
+
+
+def tree_nodes_of(tree, kind: str) -> list:
+    """The names of the nodes of type ``kind`` in node tree ``tree`` and its groups."""
+    found, seen, trees = [], set(), [tree]
     while trees:
         tree = trees.pop()
         if tree.name_full in seen:
@@ -104,19 +140,20 @@ _LOOKS = {"location", "location_absolute", "width", "height", "dimensions", "sel
           "bl_height_min", "bl_height_max"}
 
 
-def state_key(world) -> str:
+def state_key(world, rests=()) -> str:
     """A digest of everything of ``world`` a render depends on: its colour, every node's
     settings and inputs' values (as animated now: keyframes and drivers write them),
-    its images (file, size, state) and node groups, and the links. Cheap enough to take
-    on every relight: a change of it renders again."""
+    its images (file, size, state) and node groups, and the links; not the ``rests``
+    (node name, ROTATION or SUN_ROTATION: ``world_parts``), which the render sets to
+    zero. Cheap enough to take on every relight: a change of it renders again."""
     parts: list = [world.name_full, tuple(world.color)]
     tree = world.node_tree
     if tree is not None:
-        _tree_state(tree, parts, set())
+        _tree_state(tree, parts, set(), {tuple(rest) for rest in rests})
     return hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest()
 
 
-def _tree_state(tree, parts: list, seen: set) -> None:
+def _tree_state(tree, parts: list, seen: set, rests=frozenset()) -> None:
     if tree.name_full in seen:
         return
     seen.add(tree.name_full)
@@ -124,10 +161,13 @@ def _tree_state(tree, parts: list, seen: set) -> None:
         parts.append((node.name, node.bl_idname))
         for prop in node.bl_rna.properties:
             if (prop.identifier in _LOOKS or prop.identifier in ("rna_type", "id_data", "parent")
-                    or prop.identifier.startswith("bl_") or prop.type == "COLLECTION"):
+                    or prop.identifier.startswith("bl_") or prop.type == "COLLECTION"
+                    or (prop.identifier == "sun_rotation" and (node.name, "SUN_ROTATION") in rests)):
                 continue
             parts.append((prop.identifier, _plain(getattr(node, prop.identifier, None), parts, seen)))
         for socket in node.inputs:
+            if socket.identifier == "Rotation" and (node.name, "ROTATION") in rests:
+                continue
             parts.append((socket.identifier, socket.is_linked, _plain(getattr(socket, "default_value", None),
                                                                       parts, seen)))
     parts += [(link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier,
@@ -174,41 +214,41 @@ def _struct_state(struct, parts: list, seen: set, depth: int):
     return tuple(out)
 
 
-_rendered: dict = {}  # (state key, width, samples) -> (pixels, seconds)
-_running: dict = {}  # (state key, width, samples) -> _Job, rendering while the session goes on
+_rendered: dict = {}  # (state key, spec, width, samples) -> Rendered
+_running: dict = {}  # (state key, spec, width, samples) -> _Job, rendering while the session goes on
 _KEEP = 4
 listeners: list = []  # called (no arguments) when a render that ran beside the session is in
 
 
-def cached_render(world, width: int, samples: int, wait: bool = True):
-    """``render`` of ``world`` as it is now, kept until it changes (``state_key``):
-    (pixels, the seconds its render took, the key it is kept by). With
-    ``wait`` False (a UI session, where a render would hold the interface for seconds)
-    a World not rendered yet starts rendering beside the session and gives None; a
-    timer (``poll``) takes it in and calls the ``listeners``."""
-    key = (state_key(world), int(width), int(samples))
+def cached_render(world, width: int, samples: int, spec: dict, wait: bool = True):
+    """``render`` of ``world`` as it is now, kept until it changes (``state_key``, the
+    spec's rests left out: a turn of a part renders nothing): (Rendered, the key it is
+    kept by). With ``wait`` False (a UI session, where a render would hold the
+    interface for seconds) a World not rendered yet starts rendering beside the session
+    and gives None; a timer (``poll``) takes it in and calls the ``listeners``."""
+    rests = [tuple(rest) for part in spec["parts"] for rest in part["rests"]]
+    key = (state_key(world, rests), json.dumps(spec, sort_keys=True), int(width), int(samples))
     hit = _rendered.get(key)
     if hit is not None:
-        return hit[0], hit[1], key
+        return hit, key
     if not wait:
         if key not in _running:
             for old in list(_running):  # an earlier state of the World: no longer wanted
                 _running.pop(old).process.kill()
-            _running[key] = _Job(world, width, samples)
+            _running[key] = _Job(world, width, samples, spec)
             if not bpy.app.timers.is_registered(poll):
                 bpy.app.timers.register(poll, first_interval=0.25)
         return None
-    job = _running.pop(key, None) or _Job(world, width, samples)
-    pixels, seconds = job.result()
-    _keep(key, pixels, seconds)
-    return pixels, seconds, key
+    job = _running.pop(key, None) or _Job(world, width, samples, spec)
+    rendered = job.result()
+    _keep(key, rendered)
+    return rendered, key
 
 
-def _keep(key, pixels: np.ndarray, seconds: float) -> None:
-    pixels.setflags(write=False)
+def _keep(key, rendered: Rendered) -> None:
     if len(_rendered) >= _KEEP:
         _rendered.pop(next(iter(_rendered)))
-    _rendered[key] = (pixels, seconds)
+    _rendered[key] = rendered
 
 
 def poll():
@@ -219,7 +259,7 @@ def poll():
     for key in ended:
         job = _running.pop(key)
         try:
-            _keep(key, *job.result(timeout=1.0))
+            _keep(key, job.result(timeout=1.0))
         except WorldRenderError as err:
             print(f"PRT Bake: {err}")
     if ended:

@@ -3,12 +3,18 @@ bpy module): render one World as the diffuse rays see it, to an equirectangular 
 image, and save its pixels as a ``.npy`` file. Nothing of the user's session is touched:
 this process has its own data, Render Result and undo.
 
-    <python or blender -b -P> world_render_job.py -- <world.blend> <world name> <out.npy>
-        <width> <samples>
+    <python or blender -b -P> world_render_job.py -- <world.blend> <world name> <out.npz>
+        <width> <samples> <spec.json>
 
-The World is read from the .blend its caller wrote; every Light Path output it uses is
-replaced by a constant, the value a diffuse ray leaving a surface has (``DIFFUSE_RAY``),
-so the camera's rays see what the rays that light the scene see. The camera is an
+The World is read from the .blend its caller wrote. The spec (``world_parts.Split.spec``
+and ``world_render.job_spec``) says which rays see it (``"rays"``: DIFFUSE, the light
+of the scene, or CAMERA, the backdrop), whether Cycles' OSL is on, and which parts to
+render: each a copy of the World, its turned nodes at rest, either one leaf shader
+alone or the World with the turning leaves cut out. For DIFFUSE, every Light Path
+output is replaced by a constant, the value a diffuse ray leaving a surface has
+(``DIFFUSE_RAY``), so the camera's rays see what the rays that light the scene see.
+The .npz holds ``pixels`` (parts, height, width, 3) and ``spots`` (n, 5): each bright
+spot's part, unit direction and measured angular diameter (radians). The camera is an
 equirectangular panorama at the origin, turned so its image is laid out as an
 Environment Texture's (``prt.envmap``: u = 0.5 - atan2(y, x) / 2 pi, row 0 at the bottom).
 """
@@ -52,10 +58,11 @@ MAX_SPOTS = 4
 ZOOM_SIZE = 64  # pixels a side of the close-up render of each bright spot
 
 
-def render(world, width: int, samples: int) -> np.ndarray:
-    """(width / 2, width, 3) float32 radiance of ``world``, rows from the bottom; each
-    bright spot (a sun disc smaller than a pixel, which a pixel's few samples hit or
-    miss) given the power a close-up render of it measures (``_mend_spots``)."""
+def render(world, width: int, samples: int, osl: bool = False) -> tuple[np.ndarray, list]:
+    """((width / 2, width, 3) float32 radiance of ``world``, rows from the bottom; its
+    bright spots (direction, angular diameter)). Each bright spot (a sun disc smaller
+    than a pixel, which a pixel's few samples hit or miss) is given the power a close-up
+    render of it measures (``_mend_spots``)."""
     scene = bpy.data.scenes.new("PRT World")
     scene.world = world
     camera = bpy.data.cameras.new("PRT camera")
@@ -63,9 +70,39 @@ def render(world, width: int, samples: int) -> np.ndarray:
     scene.collection.objects.link(obj)
     scene.camera = obj
     _settings(scene, samples)
+    scene.cycles.shading_system = bool(osl)
     pixels = _panorama(scene, camera, obj, width)
-    _mend_spots(scene, camera, obj, pixels)
-    return pixels
+    spots = _mend_spots(scene, camera, obj, pixels)
+    bpy.data.scenes.remove(scene)
+    return pixels, spots
+
+
+def part_world(world, spec: dict, part: dict):
+    """A copy of ``world`` as ``part`` of ``spec`` renders it: its rests at zero, and
+    either its leaf alone into the World Output or the spec's cuts removed."""
+    copy = world.copy()
+    tree = copy.node_tree
+    if tree is None:
+        return copy
+    for name, what in part["rests"]:
+        node = tree.nodes[name]
+        if what == "SUN_ROTATION":
+            node.sun_rotation = 0.0
+        else:
+            node.inputs["Rotation"].default_value = (0.0, 0.0, 0.0)
+    if part["leaf"] is not None:
+        name, identifier = part["leaf"]
+        source = next(s for s in tree.nodes[name].outputs if s.identifier == identifier)
+        tree.links.new(source, tree.nodes[spec["output"]].inputs["Surface"])
+    else:
+        for cut in spec["cuts"]:
+            for link in list(tree.links):
+                if (link.from_node.name, link.from_socket.identifier, link.to_node.name,
+                        link.to_socket.identifier) == tuple(cut):
+                    tree.links.remove(link)
+    if spec["rays"] == "DIFFUSE":
+        as_diffuse_rays(tree)
+    return copy
 
 
 def _panorama(scene, camera, obj, width: int) -> np.ndarray:
@@ -84,20 +121,20 @@ def _mend_spots(scene, camera, obj, pixels: np.ndarray) -> None:
     a close-up render about it, and the spot's pixels scaled so the panorama holds the
     power the close-up measures over the same directions. A spot takes every bright
     pixel its close-up would see, so no close-up's edge cuts through another spot. In
-    place."""
+    place; the spots' (unit direction, angular diameter in radians) as the close-ups
+    measure them."""
     height, width = pixels.shape[:2]
     luminance = pixels.mean(axis=2)
     hot = np.flatnonzero(luminance.ravel() > HOT * max(float(luminance.mean()), 1e-12))
     if hot.size == 0 or hot.size > MAX_SPOTS * MAX_HOT_PIXELS:
-        return
+        return []
     rows, columns = np.divmod(hot, width)
     directions = _equirect_directions(rows, columns, width, height)
     step = 2.0 * math.pi / width
     spots = _spots(directions, luminance.ravel()[hot], step)
     spots.sort(key=lambda spot: -float(luminance.ravel()[hot[spot]].sum()))
-    for spot in spots[:MAX_SPOTS]:
-        if spot.size <= MAX_HOT_PIXELS:
-            _mend_spot(scene, camera, obj, pixels, rows[spot], columns[spot], directions[spot], step)
+    return [_mend_spot(scene, camera, obj, pixels, rows[spot], columns[spot], directions[spot], step)
+            for spot in spots[:MAX_SPOTS] if spot.size <= MAX_HOT_PIXELS]
 
 
 def _spots(directions: np.ndarray, weights: np.ndarray, step: float) -> list:
@@ -130,7 +167,7 @@ def _view(directions: np.ndarray, weights: np.ndarray, step: float) -> tuple:
     return centre, spread + 2.5 * step
 
 
-def _mend_spot(scene, camera, obj, pixels, rows, columns, directions, step) -> None:
+def _mend_spot(scene, camera, obj, pixels, rows, columns, directions, step) -> tuple:
     height, width = pixels.shape[:2]
     centre, half = _view(directions, pixels[rows, columns].mean(axis=1), step)
     camera.type = "PERSP"
@@ -160,6 +197,25 @@ def _mend_spot(scene, camera, obj, pixels, rows, columns, directions, step) -> N
     wanted = spot_power + (power - held)  # the rest of the close-up's view is the panorama's own
     scale = np.where(spot_power > 0.0, np.maximum(wanted, 0.0) / np.where(spot_power > 0.0, spot_power, 1.0), 1.0)
     pixels[rows, columns] = (pixels[rows, columns] * scale[None, :]).astype(np.float32)
+    return _measured(close.mean(axis=2), x, y, solid, basis)
+
+
+def _measured(luminance, x, y, solid, basis) -> tuple:
+    """(unit direction, angular diameter) of the bright spot a close-up shows: its
+    centroid, and the diameter of the uniform disc of the same RMS spread (the meaning of
+    ``prt.lights.Light.angle`` and a Sun lamp's angle), over the pixels above a hundredth
+    of the brightest, the close-up's dimmest pixel taken as the sky behind."""
+    above = luminance - luminance.min()
+    weight = np.where(above > 0.01 * above.max(), above, 0.0) * solid
+    if not weight.sum() > 0.0:
+        return basis @ np.array([0.0, 0.0, -1.0]), 0.0
+    local = np.stack([x, y, -np.ones_like(x)], axis=-1)
+    local /= np.linalg.norm(local, axis=-1, keepdims=True)
+    centre = (local * weight[:, :, None]).reshape(-1, 3).sum(axis=0)
+    centre /= np.linalg.norm(centre)
+    angles = np.arccos(np.clip(local @ centre, -1.0, 1.0))
+    spread = math.sqrt(float((weight * angles ** 2).sum() / weight.sum()))
+    return basis @ centre, 2.0 * math.sqrt(2.0) * spread
 
 
 def _equirect_rows(height: int) -> np.ndarray:
@@ -212,15 +268,22 @@ def _shot(scene, width: int, height: int) -> np.ndarray:
 
 
 def main(argv) -> None:
-    source, name, out, width, samples = argv
+    import json
+
+    source, name, out, width, samples, spec_path = argv
+    with open(spec_path, encoding="utf-8") as file:
+        spec = json.load(file)
     with bpy.data.libraries.load(source) as (data_from, data_to):
         data_to.worlds = [name]
     world = data_to.worlds[0]
     for animated in [world, *bpy.data.node_groups] + ([world.node_tree] if world.node_tree is not None else []):
         animated.animation_data_clear()  # the values written are the caller's, as animated at its frame
-    if world.node_tree is not None:
-        as_diffuse_rays(world.node_tree)
-    np.save(out, render(world, int(width), int(samples)))
+    shots, spots = [], []
+    for index, part in enumerate(spec["parts"]):
+        pixels, found = render(part_world(world, spec, part), int(width), int(samples), spec.get("osl", False))
+        shots.append(pixels)
+        spots += [(index, *direction, angle) for direction, angle in found]
+    np.savez(out, pixels=np.stack(shots), spots=np.array(spots, dtype=np.float64).reshape(-1, 5))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,9 @@ Image source) as ``operators.data.lighting`` reads it, in its units (the World's
 Strength and the PRT strength times its pixels: the radiance the light's rows hold, before
 the ringing window), made at most ``prt.rgbe.MAX_WIDTH`` x ``MAX_HEIGHT`` by area averages
 and encoded as Radiance RGBE (``prt.rgbe``); a Backdrop, or None with a note for a World of
-one flat colour (nothing to show but that colour); refused without the transfer. ``add_to(document, binary, backdrop)``
+one flat colour (nothing to show but that colour); a World Cycles renders (not one image)
+gives what the camera sees of it, rendered (``world_render``, CAMERA rays); refused
+without the transfer. ``add_to(document, binary, backdrop)``
 appends the .hdr to the BIN chunk as a buffer view (``prt.gltf_texels.rewrite_glb``) and
 points every PRT node's ``extras.prt.backdrop`` at it (``prt.gltf.backdrop_block``).
 """
@@ -16,7 +18,7 @@ import dataclasses
 import numpy as np
 
 from ...prt import gltf, gltf_texels, rgbe
-from ..data import lighting
+from ..data import lighting, world_parts, world_render
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,9 +56,7 @@ def prepare(scene, include_backdrop: bool, include_transfer: bool, notes: list):
         graph = lighting.read_world(scene.world)
         image, strength, mapping = graph.image, graph.strength, graph.lookup_rotation
         if graph.rendered is not None:
-            notes.append(f"Include HDRI Backdrop: World '{graph.rendered.name}' is rendered by Cycles (not one "
-                         "image), and a rendered World's backdrop is not exported yet; the file carries none")
-            return None
+            return _rendered(scene, graph.rendered, notes)
     if image is None:
         notes.append("Include HDRI Backdrop: the light is one flat colour, with no image to show; the file carries no "
                      "backdrop (a viewer's neutral or SH sky backdrop shows it)")
@@ -64,6 +64,27 @@ def prepare(scene, include_backdrop: bool, include_transfer: bool, notes: list):
     small = rgbe.downsized(lighting.image_pixels(image)) * np.float32(strength * settings.strength)
     return Backdrop(rgbe.encode(small), small.shape[1], small.shape[0], tuple(settings.rotation),
                     np.asarray(mapping, dtype=np.float64), image.name)
+
+
+BACKDROP_SAMPLES = 16  # per pixel of a rendered World's backdrop: as its light's render
+
+
+def _rendered(scene, world, notes: list) -> Backdrop:
+    """The backdrop of a World Cycles renders (not one image): what the camera sees of
+    it (a Light Path World's camera branch), rendered at the backdrop's full size, in
+    world space (no Mapping turn: the render holds it)."""
+    spec = world_render.job_spec(world_parts.whole(lighting.output_node_name(world)), rays="CAMERA",
+                                 osl=lighting.osl_on(scene))
+    try:
+        rendered, _ = world_render.cached_render(world, rgbe.MAX_WIDTH, BACKDROP_SAMPLES, spec, wait=True)
+    except world_render.WorldRenderError as err:
+        raise gltf.GltfError(f"Include HDRI Backdrop: {err}; turn the backdrop off to export without it. "
+                             "Nothing was written") from err
+    notes.append(f"Include HDRI Backdrop: World '{world.name}' as the camera sees it, rendered by Cycles "
+                 f"({rgbe.MAX_WIDTH} x {rgbe.MAX_WIDTH // 2}, {BACKDROP_SAMPLES} samples, {rendered.seconds:.1f} s)")
+    small = rendered.pixels[0] * np.float32(scene.prt.strength)
+    return Backdrop(rgbe.encode(small), small.shape[1], small.shape[0], tuple(scene.prt.rotation), np.eye(3),
+                    world.name)
 
 
 def add_to(document: dict, binary: bytearray, backdrop: Backdrop) -> None:

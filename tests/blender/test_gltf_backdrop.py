@@ -107,15 +107,22 @@ def test_without_the_transfer_nothing_is_written(baked, tmp_path):
     assert not path.exists() and not list(tmp_path.iterdir())
 
 
-def test_a_flat_world_carries_none(scene, tmp_path, capfd):
-    scenes.uniform_world(scene, (0.4, 0.5, 0.6))
+def suzanne_exported(path, capfd, order=2):
+    """A Suzanne baked unshadowed under the scene's World and exported to ``path`` with
+    the backdrop: (the object, what the export printed)."""
     obj = scenes.suzanne(levels=0)
     scenes.select_only(obj)
-    assert bpy.ops.prt.bake(order=2, effects="UNSHADOWED") == {"FINISHED"}
-    path = tmp_path / "flat.glb"
+    assert bpy.ops.prt.bake(order=order, effects="UNSHADOWED") == {"FINISHED"}
     capfd.readouterr()
     assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True, include_backdrop=True) == {"FINISHED"}
-    assert "one flat colour, with no image to show" in capfd.readouterr().out
+    return obj, capfd.readouterr().out
+
+
+def test_a_flat_world_carries_none(scene, tmp_path, capfd):
+    scenes.uniform_world(scene, (0.4, 0.5, 0.6))
+    path = tmp_path / "flat.glb"
+    obj, out = suzanne_exported(path, capfd)
+    assert "one flat colour, with no image to show" in out
     assert Glb(path).extras(obj.name)["prt"]["backdrop"] is None
 
 

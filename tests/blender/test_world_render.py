@@ -20,10 +20,10 @@ WIDTH, SAMPLES = 512, 16
 
 def _render(world, width=WIDTH, samples=SAMPLES):
     module = importlib.import_module(MODULE + ".operators.data.world_render")
-    pixels, seconds = module.render(world, width, samples)
-    print(f"\nWorld '{world.name}' rendered at {width} x {width // 2}, {samples} samples, in {seconds:.2f} s")
-    assert pixels.shape == (width // 2, width, 3) and pixels.dtype == np.float32
-    return pixels
+    rendered = module.render(world, width, samples)
+    print(f"\nWorld '{world.name}' rendered at {width} x {width // 2}, {samples} samples, in {rendered.seconds:.2f} s")
+    assert rendered.pixels.shape == (1, width // 2, width, 3) and rendered.pixels.dtype == np.float32
+    return rendered.pixels[0]
 
 
 def _background(tree, color, strength=1.0):
