@@ -40,8 +40,9 @@ def command() -> list:
 
 def job_spec(split, rays: str = "DIFFUSE", osl: bool = False) -> dict:
     """What the job renders (``world_render_job``): the parts of ``split``
-    (``world_parts.Split``) as ``rays`` (DIFFUSE: the light of the scene; CAMERA: what
-    the camera sees, the backdrop) see them, with Cycles' OSL on or off."""
+    (``world_parts.Split``) as ``rays`` (DIFFUSE: the light of the scene; GLOSSY: what
+    glossy reflections see, for a later glossy capability; CAMERA: what the camera sees,
+    the backdrop) see them, with Cycles' OSL on or off."""
     return {**split.spec(), "rays": rays, "osl": bool(osl)}
 
 

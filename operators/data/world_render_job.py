@@ -8,11 +8,11 @@ this process has its own data, Render Result and undo.
 
 The World is read from the .blend its caller wrote. The spec (``world_parts.Split.spec``
 and ``world_render.job_spec``) says which rays see it (``"rays"``: DIFFUSE, the light
-of the scene, or CAMERA, the backdrop), whether Cycles' OSL is on, and which parts to
-render: each a copy of the World, its turned nodes at rest, either one leaf shader
-alone or the World with the turning leaves cut out. For DIFFUSE, every Light Path
-output is replaced by a constant, the value a diffuse ray leaving a surface has
-(``DIFFUSE_RAY``), so the camera's rays see what the rays that light the scene see.
+of the scene; GLOSSY, what glossy reflections see; or CAMERA, the backdrop), whether
+Cycles' OSL is on, and which parts to render: each a copy of the World, its turned nodes at rest, either one leaf shader
+alone or the World with the turning leaves cut out. For DIFFUSE and GLOSSY,
+every Light Path output is replaced by a constant, the value such a ray leaving a
+surface has (``DIFFUSE_RAY``, ``GLOSSY_RAY``), so the camera's rays see what those rays see.
 The .npz holds ``pixels`` (parts, height, width, 3) and ``spots`` (n, 5): each bright
 spot's part, unit direction and measured angular diameter (radians). The camera is an
 equirectangular panorama at the origin, turned so its image is laid out as an
@@ -30,21 +30,24 @@ DIFFUSE_RAY = {"Is Camera Ray": 0.0, "Is Shadow Ray": 0.0, "Is Diffuse Ray": 1.0
                "Is Singular Ray": 0.0, "Is Reflection Ray": 1.0, "Is Transmission Ray": 0.0,
                "Is Volume Scatter Ray": 0.0, "Ray Length": 1.0e10, "Ray Depth": 1.0, "Diffuse Depth": 1.0,
                "Glossy Depth": 0.0, "Transparent Depth": 0.0, "Transmission Depth": 0.0, "Portal Depth": 0.0}
+# ... and for a glossy reflection ray (what a later glossy capability lights by).
+GLOSSY_RAY = {**DIFFUSE_RAY, "Is Diffuse Ray": 0.0, "Is Glossy Ray": 1.0, "Diffuse Depth": 0.0, "Glossy Depth": 1.0}
+RAY_VALUES = {"DIFFUSE": DIFFUSE_RAY, "GLOSSY": GLOSSY_RAY}  # CAMERA: the panorama's own camera rays
 
 
-def as_diffuse_rays(tree) -> int:
+def as_rays(tree, values: dict) -> int:
     """Replace every link out of a Light Path node in ``tree`` (and the node groups it
-    uses) by a Value node holding the diffuse ray's value; the links replaced."""
+    uses) by a Value node holding that output's value in ``values``; the links replaced."""
     replaced = 0
     for node in list(tree.nodes):
         if node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None:
-            replaced += as_diffuse_rays(node.node_tree)
+            replaced += as_rays(node.node_tree, values)
         if node.bl_idname != "ShaderNodeLightPath":
             continue
         for output in node.outputs:
             for link in list(output.links):
                 value = tree.nodes.new("ShaderNodeValue")
-                value.outputs[0].default_value = DIFFUSE_RAY.get(output.name, 0.0)
+                value.outputs[0].default_value = values.get(output.name, 0.0)
                 target = link.to_socket
                 tree.links.remove(link)
                 tree.links.new(value.outputs[0], target)
@@ -100,8 +103,8 @@ def part_world(world, spec: dict, part: dict):
                 if (link.from_node.name, link.from_socket.identifier, link.to_node.name,
                         link.to_socket.identifier) == tuple(cut):
                     tree.links.remove(link)
-    if spec["rays"] == "DIFFUSE":
-        as_diffuse_rays(tree)
+    if spec["rays"] in RAY_VALUES:
+        as_rays(tree, RAY_VALUES[spec["rays"]])
     return copy
 
 

@@ -151,6 +151,36 @@ def test_a_keyframed_sky_lights_each_frame_by_its_sun(scene):
         assert abs(math.degrees(math.asin(sun.direction[2])) - degrees) < 1.0, frame
 
 
+def _sun(scene):
+    return max(_lighting().scene_light(scene, 4).lights, key=lambda x: x.share)
+
+
+def test_a_driven_sky_follows_the_frame(scene, monkeypatch):
+    """A driver on the sky's sun elevation (20 + frame degrees) renders the World again
+    at each new frame; one on its rotation (frame / 10 radians) turns it, rendering
+    nothing."""
+    world = sky_world(scene, elevation=20.0, rotation=0.0)
+    sky = world.node_tree.nodes["Sky Texture"]
+    driver = sky.driver_add("sun_elevation").driver
+    driver.type, driver.expression = "SCRIPTED", "radians(20 + frame)"
+    for frame in (10, 15):
+        scene.frame_set(frame)
+        assert abs(math.degrees(math.asin(_sun(scene).direction[2])) - (20.0 + frame)) < 1.0, frame
+    sky.driver_remove("sun_elevation")
+    driver = sky.driver_add("sun_rotation").driver
+    driver.type, driver.expression = "SCRIPTED", "frame / 10"
+    scene.frame_set(20)
+    _sun(scene)
+    render = sys.modules[MODULE].operators.data.world_render
+    monkeypatch.setattr(render, "_Job", lambda *a: pytest.fail("a render for a turn"))
+    azimuths = []
+    for frame in (21, 22, 23):
+        scene.frame_set(frame)
+        sun = _sun(scene)
+        azimuths.append(math.atan2(sun.direction[1], sun.direction[0]))
+    np.testing.assert_allclose(np.abs(np.diff(np.unwrap(azimuths))), 0.1, atol=0.01)
+
+
 def test_a_change_inside_a_colour_ramp_renders_again(scene):
     """The digest that decides a new render reads a node's own structs (a Color Ramp's
     elements), not only its inputs; a change of a node's place in the editor is none."""

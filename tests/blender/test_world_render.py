@@ -18,9 +18,10 @@ from installed import MODULE
 WIDTH, SAMPLES = 512, 16
 
 
-def _render(world, width=WIDTH, samples=SAMPLES):
+def _render(world, width=WIDTH, samples=SAMPLES, rays="DIFFUSE"):
     module = importlib.import_module(MODULE + ".operators.data.world_render")
-    rendered = module.render(world, width, samples)
+    whole = importlib.import_module(MODULE + ".operators.data.world_parts").whole("World Output")
+    rendered = module.render(world, width, samples, module.job_spec(whole, rays=rays))
     print(f"\nWorld '{world.name}' rendered at {width} x {width // 2}, {samples} samples, in {rendered.seconds:.2f} s")
     assert rendered.pixels.shape == (1, width // 2, width, 3) and rendered.pixels.dtype == np.float32
     return rendered.pixels[0]
@@ -51,10 +52,15 @@ def test_a_flat_world_renders_its_colour(scene):
     np.testing.assert_allclose(pixels.reshape(-1, 3), np.tile([0.4, 1.0, 1.8], (64 * 32, 1)), rtol=1e-5)
 
 
-@pytest.mark.parametrize("output, taken", [("Is Camera Ray", 0), ("Is Diffuse Ray", 1), ("Is Glossy Ray", 0)])
-def test_a_light_path_world_gives_the_diffuse_rays_branch(scene, output, taken):
+@pytest.mark.parametrize("rays, output, taken", [
+    ("DIFFUSE", "Is Camera Ray", 0), ("DIFFUSE", "Is Diffuse Ray", 1), ("DIFFUSE", "Is Glossy Ray", 0),
+    ("GLOSSY", "Is Glossy Ray", 1), ("GLOSSY", "Is Diffuse Ray", 0), ("CAMERA", "Is Camera Ray", 1),
+    ("CAMERA", "Is Diffuse Ray", 0)])
+def test_a_light_path_world_gives_the_branch_its_rays_take(scene, rays, output, taken):
     """Mix Shader by a Light Path output: factor 0 shows the first Background, 1 the
-    second; the diffuse rays (and so the render) take the branch their value picks."""
+    second; the diffuse rays (the light of the scene), the glossy ones (kept for a later
+    glossy capability) and the camera's (the backdrop) each take the branch their value
+    picks."""
     world = scenes.uniform_world(scene)
     tree = world.node_tree
     colors = [(0.9, 0.1, 0.1), (0.1, 0.2, 0.8)]
@@ -64,7 +70,7 @@ def test_a_light_path_world_gives_the_diffuse_rays_branch(scene, output, taken):
     for i, color in enumerate(colors):
         tree.links.new(_background(tree, color).outputs[0], mix.inputs[1 + i])
     tree.links.new(mix.outputs[0], tree.nodes["World Output"].inputs["Surface"])
-    pixels = _render(world, width=64, samples=1)
+    pixels = _render(world, width=64, samples=1, rays=rays)
     np.testing.assert_allclose(pixels.reshape(-1, 3), np.tile(colors[taken], (64 * 32, 1)), rtol=1e-5)
 
 
@@ -82,3 +88,20 @@ def test_a_sky_textures_sun_disc_is_at_its_elevation(scene):
     print(f"{sky.sky_type}: the disc at {elevation:.2f} degrees, {pixels.max():.0f} at its brightest")
     assert abs(elevation - 30.0) < 0.71
     assert pixels.max() > 100.0 * np.median(pixels)
+
+
+def test_the_users_data_stays_as_it_was(scene):
+    """A World's render runs in its own process: the session gains no datablock (no
+    Render Result, scene, camera or image), and its World is not changed."""
+    import bpy
+
+    world = scenes.uniform_world(scene)
+    sky = world.node_tree.nodes.new("ShaderNodeTexSky")
+    world.node_tree.links.new(sky.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    kinds = ("images", "scenes", "cameras", "objects", "worlds", "node_groups", "texts")
+    before = {kind: sorted(item.name for item in getattr(bpy.data, kind)) for kind in kinds}
+    state = importlib.import_module(MODULE + ".operators.data.world_render").state_key(world)
+    _render(world, width=64, samples=1)
+    assert {kind: sorted(item.name for item in getattr(bpy.data, kind)) for kind in kinds} == before
+    assert "Render Result" not in bpy.data.images
+    assert importlib.import_module(MODULE + ".operators.data.world_render").state_key(world) == state
