@@ -371,6 +371,12 @@ def _scene_light(scene, order: int, wait: bool = True) -> SceneLight:
     strength = wl.strength * settings.strength
     lamps = sun_lamps(scene) if settings.use_sun_lamps else ()
     near = lamp_light.scene_lamps(scene) if settings.use_sun_lamps else ()
+    if settings.light_source == "WORLD" and not _lights_diffuse(scene.world):
+        return SceneLight(np.zeros((order * order, 3)), "WORLD", scene.world.name, lights=lamps, lamps=near,
+                          max_lamps=settings.max_lamps,
+                          path=f"World '{scene.world.name}' is hidden from diffuse rays (World Properties > Settings "
+                               "> Ray Visibility > Diffuse), so, as in Cycles, it lights nothing; only lamps light "
+                               "the scene")
     if wl.rendered is not None:
         return _rendered_light(scene, wl, order, strength, lamps, near, wait)
     if wl.image is None:
@@ -388,6 +394,12 @@ def _scene_light(scene, order: int, wait: bool = True) -> SceneLight:
                        settings.max_lamps, path)
     _last_light[scene.as_pointer()] = [light, None]
     return light
+
+
+def _lights_diffuse(world) -> bool:
+    """Whether Cycles gives diffuse rays the World's light (its Ray Visibility)."""
+    visibility = getattr(world, "cycles_visibility", None)
+    return visibility is None or bool(visibility.diffuse)
 
 
 RENDER_SAMPLES = 16  # per pixel of a World's render: its SH within 0.11 % of the image's at order 6
@@ -408,13 +420,13 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
     settings, world = scene.prt, wl.rendered
     width = render_width(order)
     parts = world_parts.split(world, _output_node(world.node_tree))
-    _check_scripts(scene, world)
+    scripts = check_scripts(scene, world)
     previous = (_last_light.get(scene.as_pointer()) or [None])[0]
     # In a UI session a render would hold the interface for its seconds: the last light
     # is the first answer, and the render, beside the session, relights when it is in.
     in_background = bpy.app.background if WAIT_FOR_RENDERS is None else WAIT_FOR_RENDERS
     wait = wait or in_background or previous is None or previous.unturned.shape[0] != order * order
-    spec = world_render.job_spec(parts, osl=osl_on(scene))
+    spec = world_render.job_spec(parts, osl=bool(scripts))
     try:
         got = world_render.cached_render(world, width, RENDER_SAMPLES, spec, wait=wait)
     except world_render.WorldRenderError as err:
@@ -423,18 +435,19 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
         return dataclasses.replace(previous, path=f"{previous.path} (World '{world.name}' is rendering anew; "
                                                   "this light until it is in)")
     rendered, key = got
-    coeffs, mended, extracted = np.zeros((order * order, 3)), envmap.Mended(), []
+    coeffs, mended, extracted, total = np.zeros((order * order, 3)), envmap.Mended(), [], 0.0
     for index, part in enumerate(parts.parts):
-        part_coeffs, part_mended, found = _rendered_part(rendered, key, index, order, settings, strength)
+        part_coeffs, part_mended, found, part_total = _rendered_part(rendered, key, index, order, settings, strength)
         turn = part.lookup.T  # the part shows f(lookup d): its render turned by lookup^T
         coeffs += part.weight * sh.rotate(part_coeffs, turn)
         mended = mended.combined(part_mended)
-        extracted += [(turn @ direction, irradiance * part.weight, angle, share * part.weight)
-                      for direction, irradiance, angle, share in found]
+        total += part.weight * part_total
+        extracted += [(turn @ direction, irradiance * part.weight, angle) for direction, irradiance, angle in found]
+    coeffs = _at_most(extracted, coeffs, settings, order)
     coeffs.setflags(write=False)
     to_world = frames.euler_xyz(tuple(settings.rotation)).T  # the render is in world space
-    lights_found = tuple(BrightLight(to_world @ d, e, a, s, f"a light of World '{world.name}'")
-                         for d, e, a, s in extracted)
+    lights_found = tuple(BrightLight(to_world @ d, e, a, _luminance(e) / total if total > 0.0 else 0.0,
+                                     f"a light of World '{world.name}'") for d, e, a in extracted)
     light = SceneLight(coeffs, settings.light_source, world.name, mended, lights_found + lamps, to_world, near,
                        settings.max_lamps, _rendered_path(world, wl.why, parts, width, rendered))
     _last_light[scene.as_pointer()] = [light, None]
@@ -442,34 +455,62 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
 
 
 def _rendered_part(rendered, key, index: int, order: int, settings, strength: float) -> tuple:
-    """(coefficients windowed and scaled, mended, [(direction, irradiance, angle, share)])
-    of part ``index`` of a World's render, in the part's frame at rest: kept with the
-    render (a turn reuses it). A light found where a close-up measured a spot takes that
-    spot's size."""
+    """(coefficients windowed and scaled, mended, [(direction, irradiance, angle)], the
+    luminance of all its light, radiance x sr) of part ``index`` of a World's render, in
+    the part's frame at rest: kept with the render (a turn reuses it). A light found
+    where a close-up measured a spot takes that spot's size."""
     max_lights = settings.max_lights if settings.light_extraction == "AUTO" else 0
     cache_key = ("world", key, index, order, max_lights, settings.window, float(settings.window_strength), strength)
     hit = _windowed_cache.get(cache_key)
     if hit is None:
         if len(_windowed_cache) >= _CACHE_LIMIT:
             _windowed_cache.clear()
-        coeffs, mended, found = _windowed(_projected(rendered.pixels[index], order, max_lights), order, settings,
-                                          strength)
+        pixels = rendered.pixels[index]
+        coeffs, mended, found = _windowed(_projected(pixels, order, max_lights), order, settings, strength)
         spots = rendered.spots_of(index)
-        step = 2.0 * math.pi / rendered.pixels.shape[2]
-        found = tuple((f.direction, f.irradiance * strength, _spot_size(f, spots, step), f.share) for f in found)
-        hit = _windowed_cache[cache_key] = coeffs, mended, found
+        step = 2.0 * math.pi / pixels.shape[1]
+        found = tuple((f.direction, f.irradiance * strength, _spot_size(f, spots, step)) for f in found)
+        rows = pixels.astype(np.float64).sum(axis=1) @ lights.LUMINANCE  # each row's luminance
+        total = float(envmap.row_solid_angles(*pixels.shape[:2]) @ rows) * strength
+        hit = _windowed_cache[cache_key] = coeffs, mended, found, total
     return hit
 
 
 def _spot_size(found, spots, step: float) -> float:
-    """The angular diameter of the close-up's spot within three pixels (``step``
-    radians each) of the light ``found``, or the light's own from the panorama."""
-    near = [angle for direction, angle in spots
-            if angle > 0.0 and float(np.dot(direction, found.direction)) > math.cos(3.0 * step + angle)]
-    return near[0] if near else found.angle
+    """The angular diameter of the close-up's spot nearest the light ``found``, where the
+    light is that spot (its centre within its radius and two pixels, ``step`` radians
+    each, and the light no wider than the spot and three pixels); else the light's own
+    size from the panorama."""
+    if not spots:
+        return found.angle
+    direction, angle = max(spots, key=lambda spot: float(np.dot(spot[0], found.direction)))
+    apart = math.acos(min(1.0, float(np.dot(direction, found.direction))))
+    if angle > 0.0 and apart < angle / 2.0 + 2.0 * step and found.angle < angle + 3.0 * step:
+        return angle
+    return found.angle
+
+
+def _luminance(irradiance) -> float:
+    return float(np.dot(np.asarray(irradiance, dtype=np.float64)[:3], lights.LUMINANCE))
+
+
+def _at_most(extracted: list, coeffs: np.ndarray, settings, order: int) -> np.ndarray:
+    """The brightest ``max_lights`` of the parts' lights kept in ``extracted`` (in
+    place); each light beyond them put back into the SH ``coeffs`` (a direction's
+    radiance, windowed as the rest): the World has no more lights than one image would."""
+    extracted.sort(key=lambda light: -_luminance(light[1]))
+    extra = extracted[settings.max_lights:] if settings.light_extraction == "AUTO" else []
+    del extracted[len(extracted) - len(extra):]
+    if not extra:
+        return coeffs
+    directions = np.array([light[0] for light in extra])
+    irradiance = np.array([light[1] for light in extra], dtype=np.float64)
+    window = sh.per_coefficient(window_factors(settings, order), order)[:, None]
+    return coeffs + (sh.basis(directions, order).T @ irradiance) * window
 
 
 def _rendered_path(world, why: str, parts, width: int, rendered) -> str:
+    """How a rendered World's light was made, in words, for the report."""
     turning = parts.describe()
     count = len(parts.parts)
     turns = "" if not turning else (f"; in {count} parts, " if count > 1 else "; ") + (
@@ -491,17 +532,20 @@ def osl_on(scene) -> bool:
     return bool(getattr(cycles, "shading_system", False))
 
 
-def _check_scripts(scene, world) -> None:
-    """A World whose light an OSL Script node gives, where Cycles' OSL is off: said
-    plainly (Cycles would light by nothing from it)."""
-    feeding = world_parts.upstream(_output_node(world.node_tree))
-    scripts = [n.name for n in feeding if n.bl_idname == "ShaderNodeScript"]
+def check_scripts(scene, world) -> list:
+    """The OSL Script nodes feeding ``world``'s output (names; inside its groups too);
+    LightingError where there are some and Cycles' OSL is off: said plainly (Cycles
+    would light by nothing from them)."""
+    output = _output_node(world.node_tree) if world.node_tree is not None else None
+    feeding = world_parts.upstream(output) if output is not None else []
+    scripts = [n.name for n in feeding if n.bl_idname == "ShaderNodeScript" and not n.mute]
     scripts += [name for n in feeding if n.bl_idname == "ShaderNodeGroup" and n.node_tree is not None
                 for name in world_render.tree_nodes_of(n.node_tree, "ShaderNodeScript")]
     if scripts and not osl_on(scene):
         raise LightingError(f"World '{world.name}' has the OSL Script node '{scripts[0]}', which Cycles runs only "
                             "with Open Shading Language on (Render Properties > Shading System > Open Shading "
                             "Language, CPU device); turn it on, or set the PRT light source to Image")
+    return scripts
 
 
 def _dark_words(world, pixels) -> str:

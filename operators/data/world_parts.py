@@ -31,8 +31,9 @@ from ...prt import frames
 from . import world_render_job
 
 # Nodes whose output is a function of their inputs alone (no geometry, camera or
-# object read): a leaf made only of these, a Mapping, textures and Texture Coordinate
-# is a function of the view direction.
+# object read; Light Path's outputs are constants once the job replaces them), and
+# the direction's own readers (Texture Coordinate, Mapping): a leaf made only of these
+# and textures is a function of the view direction.
 _PURE = {"ShaderNodeMath", "ShaderNodeVectorMath", "ShaderNodeMix", "ShaderNodeMixRGB", "ShaderNodeMapRange",
          "ShaderNodeClamp", "ShaderNodeValToRGB", "ShaderNodeRGBToBW", "ShaderNodeValue", "ShaderNodeRGB",
          "ShaderNodeCombineXYZ", "ShaderNodeCombineColor", "ShaderNodeCombineRGB", "ShaderNodeCombineHSV",
@@ -64,18 +65,13 @@ class Part:
 
 @dataclasses.dataclass(frozen=True)
 class Split:
-    """``parts`` of a World and the ``cuts`` (from node, from socket identifier, to node,
-    to socket identifier) that take the turning leaves out of the part that does not
-    turn; ``output`` the World Output node's name."""
+    """``parts`` of a World and the ``cuts`` (node name, input socket identifier: the
+    sockets whose links the part that does not turn removes, taking the turning leaves
+    out); ``output`` the World Output node's name."""
 
     parts: tuple
     cuts: tuple
     output: str
-
-    def rests(self) -> set:
-        """Every (node name, what) some part renders at rest: values a render does not
-        depend on (``world_render.state_key`` leaves them out)."""
-        return {rest for part in self.parts for rest in part.rests}
 
     def spec(self) -> dict:
         """What the render job needs to render each part (JSON-ready)."""
@@ -94,30 +90,64 @@ def whole(output: str = "") -> Split:
     return Split((Part(None, 1.0, np.eye(3)),), (), output)
 
 
+@dataclasses.dataclass
+class _Leaf:
+    """A leaf shader of the World: its ``node`` and ``output``, its ``weight``, the
+    sockets it feeds (``into``: (node name, socket identifier), cut from the part that
+    does not turn), the nodes it reads (``reads``, names) and its turn (None, or
+    (lookup, rests, words))."""
+
+    node: object
+    output: object
+    weight: float
+    into: list
+    reads: set
+    turn: tuple | None
+
+
 def split(world, output_node) -> Split:
-    """``world``'s parts (``Split``); ``output_node`` its active World Output."""
+    """``world``'s parts (``Split``); ``output_node`` its active World Output. A World
+    with a linked Volume renders whole (its volume is one, not one per part)."""
+    if output_node is None or _source(output_node.inputs["Volume"]) is not None:
+        return whole(output_node.name if output_node is not None else "")
     socket = output_node.inputs["Surface"]
-    leaves: list = []
-    _leaves(_source(socket), 1.0, socket, leaves)
-    turning, fixed = [], []
-    for node, output, weight, into in leaves:
-        if weight == 0.0:
-            continue
-        turn = _turn(node)
-        (turning if turn is not None else fixed).append((node, output, weight, into, turn))
-    shared = set().union(*(_upstream_names(node) for node, *_ in fixed)) if fixed else set()
-    for entry in list(turning):  # a rest a fixed leaf also reads would change that leaf's light
-        if {name for name, _ in entry[4][1]} & shared:
-            turning.remove(entry)
-            fixed.append(entry[:4] + (None,))
+    found: list = []
+    _leaves(_source(socket), 1.0, socket, found)
+    leaves: dict = {}
+    for node, output, weight, into in found:  # a leaf reached twice is one part, its weights summed
+        key = (node.name, output.identifier)
+        if key in leaves:
+            leaves[key].weight += weight
+            leaves[key].into.append(into)
+        else:
+            leaves[key] = _Leaf(node, output, weight, [into], {n.name for n in upstream(node)}, _turn(node))
+    _demote_shared_rests(list(leaves.values()))
+    turning = [leaf for leaf in leaves.values() if leaf.turn is not None and leaf.weight != 0.0]
     if not turning:
         return whole(output_node.name)
-    parts = [Part((node.name, output.identifier), weight, lookup, rests, words)
-             for node, output, weight, _, (lookup, rests, words) in turning]
-    cuts = tuple(into for *_, into, _ in turning)
-    if fixed:
+    parts = [Part((leaf.node.name, leaf.output.identifier), leaf.weight, *leaf.turn) for leaf in turning]
+    if any(leaf.turn is None and leaf.weight != 0.0 for leaf in leaves.values()):
         parts.append(Part(None, 1.0, np.eye(3)))
+    cuts = tuple(into for leaf in turning for into in leaf.into)
     return Split(tuple(parts), cuts, output_node.name)
+
+
+def _demote_shared_rests(leaves: list) -> None:
+    """A turning leaf whose rest another leaf reads without resting it (a fixed leaf, or
+    one turned by something else) would leave that leaf's light stale when it turns:
+    it turns no more, until no such rest is left. In place."""
+    changed = True
+    while changed:
+        changed = False
+        for leaf in leaves:
+            if leaf.turn is None:
+                continue
+            for other in leaves:
+                rests = set(other.turn[1]) if other.turn is not None else set()
+                if other is not leaf and any(name in other.reads and (name, what) not in rests
+                                             for name, what in leaf.turn[1]):
+                    leaf.turn, changed = None, True
+                    break
 
 
 def _source(socket):
@@ -133,13 +163,13 @@ def _source(socket):
 
 
 def _leaves(fed, weight: float, into_socket, found: list) -> None:
-    """Append (node, output, weight, the link into the tree) for each leaf of the shader
-    fed by ``fed`` (``_source``), ``weight`` its share; the link is how the part that
-    does not turn drops that leaf."""
+    """Append (node, output, weight, the socket it feeds) for each leaf of the shader fed
+    by ``fed`` (``_source``), ``weight`` its share; the socket (node name, identifier)
+    is where the part that does not turn cuts that leaf out, reroutes and all."""
     if fed is None or weight == 0.0:
         return
     node, output = fed
-    into = (node.name, output.identifier, into_socket.node.name, into_socket.identifier)
+    into = (into_socket.node.name, into_socket.identifier)
     if node.mute:
         found.append((node, output, weight, into))
     elif node.bl_idname == "ShaderNodeAddShader":
@@ -175,14 +205,12 @@ def upstream(node) -> list:
         seen.add(here.name)
         order.append(here)
         for socket in here.inputs:
+            if not socket.enabled:
+                continue  # Cycles reads no link into an unavailable socket
             for link in socket.links:
                 if not getattr(link, "is_muted", False) and link.is_valid:
                     stack.append(link.from_node)
     return order
-
-
-def _upstream_names(node) -> set:
-    return {n.name for n in upstream(node)}
 
 
 def _turn(leaf):
@@ -201,7 +229,7 @@ def _turn(leaf):
         if lookup is None:
             return None
         rests, words = [(maps[0].name, ROTATION)], [f"Mapping '{maps[0].name}' rotation"]
-        if len(skies) == 1 and skies[0].sky_type in _ROTATING_SKIES:
+        if len(skies) == 1 and skies[0].sky_type in _ROTATING_SKIES and _only_into_sky(maps[0], skies[0], nodes):
             lookup = _sky_lookup(skies[0]) @ lookup
             rests.append((skies[0].name, SUN_ROTATION))
             words.append(f"Sky Texture '{skies[0].name}' sun rotation")
@@ -215,7 +243,17 @@ def _reads_direction_itself(texture) -> bool:
     """A texture with no live Vector input looks up the view direction itself (a sky
     of Blender 5, whose Vector input is unavailable, always does)."""
     vector = next((s for s in texture.inputs if s.identifier == "Vector"), None)
-    return vector is None or not vector.enabled or not vector.is_linked
+    return vector is None or not vector.enabled or _source(vector) is None
+
+
+def _only_into_sky(mapping, sky, nodes) -> bool:
+    """The Mapping's turned direction reaches the leaf only as the sky's own Vector: then
+    the sky's sun rotation composes with the Mapping's turn (anything between them, or
+    another reader of the Mapping, would not turn with the sun)."""
+    names = {n.name for n in nodes}
+    links = [link for out in mapping.outputs for link in out.links if link.to_node.name in names]
+    return bool(links) and all(link.to_node.name == sky.name and link.to_socket.identifier == "Vector"
+                               for link in links)
 
 
 def _only_into(coords, mapping, nodes) -> bool:

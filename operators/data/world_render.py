@@ -6,7 +6,9 @@ render here would replace the user's Render Result; the job has its own data and
 undo, and the World reaches it through a .blend of the World alone (its images and node
 groups with it, paths made absolute). Why a camera at all: Cycles' ENVIRONMENT bake and
 an equirectangular camera both start camera rays, so the job gives every Light Path
-output the value a diffuse ray has before it renders (``world_render_job.DIFFUSE_RAY``).
+output the value a diffuse ray has before it renders (``world_render_job.DIFFUSE_RAY``;
+a glossy ray's for GLOSSY, and the camera's own for the backdrop). The World goes in
+parts (``world_parts``), each rendered with its turn at rest, so a turn renders nothing.
 """
 
 import dataclasses
@@ -147,7 +149,9 @@ def state_key(world, rests=()) -> str:
     its images (file, size, state) and node groups, and the links; not the ``rests``
     (node name, ROTATION or SUN_ROTATION: ``world_parts``), which the render sets to
     zero. Cheap enough to take on every relight: a change of it renders again."""
-    parts: list = [world.name_full, tuple(world.color)]
+    visibility = getattr(world, "cycles_visibility", None)
+    parts: list = [world.name_full, tuple(world.color),
+                   _struct_state(visibility, [], set(), depth=0) if visibility is not None else None]
     tree = world.node_tree
     if tree is not None:
         _tree_state(tree, parts, set(), {tuple(rest) for rest in rests})
@@ -171,6 +175,9 @@ def _tree_state(tree, parts: list, seen: set, rests=frozenset()) -> None:
                 continue
             parts.append((socket.identifier, socket.is_linked, _plain(getattr(socket, "default_value", None),
                                                                       parts, seen)))
+        for socket in node.outputs:  # a Value or RGB node holds its value on its output
+            if hasattr(socket, "default_value"):
+                parts.append(("out", socket.identifier, _plain(socket.default_value, parts, seen)))
     parts += [(link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier,
                link.is_muted, link.is_valid) for link in tree.links]
 
@@ -215,7 +222,7 @@ def _struct_state(struct, parts: list, seen: set, depth: int):
     return tuple(out)
 
 
-_rendered: dict = {}  # (state key, spec, width, samples) -> Rendered
+_rendered: dict = {}  # (state key, spec, width, samples) -> Rendered, least recently used first
 _running: dict = {}  # (state key, spec, width, samples) -> _Job, rendering while the session goes on
 _KEEP = 4
 listeners: list = []  # called (no arguments) when a render that ran beside the session is in
@@ -229,8 +236,9 @@ def cached_render(world, width: int, samples: int, spec: dict, wait: bool = True
     and gives None; a timer (``poll``) takes it in and calls the ``listeners``."""
     rests = [tuple(rest) for part in spec["parts"] for rest in part["rests"]]
     key = (state_key(world, rests), json.dumps(spec, sort_keys=True), int(width), int(samples))
-    hit = _rendered.get(key)
+    hit = _rendered.pop(key, None)
     if hit is not None:
+        _rendered[key] = hit  # the most recently used is the last dropped
         return hit, key
     if not wait:
         if key not in _running:

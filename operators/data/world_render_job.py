@@ -1,7 +1,7 @@
 """Run by ``world_render`` in a separate Blender (``blender -b -P`` or a Python with the
-bpy module): render one World as the diffuse rays see it, to an equirectangular float
-image, and save its pixels as a ``.npy`` file. Nothing of the user's session is touched:
-this process has its own data, Render Result and undo.
+bpy module): render one World, in parts, as the rays a spec names see it, to
+equirectangular float images, and save them as an ``.npz`` file. Nothing of the user's
+session is touched: this process has its own data, Render Result and undo.
 
     <python or blender -b -P> world_render_job.py -- <world.blend> <world name> <out.npz>
         <width> <samples> <spec.json>
@@ -9,10 +9,11 @@ this process has its own data, Render Result and undo.
 The World is read from the .blend its caller wrote. The spec (``world_parts.Split.spec``
 and ``world_render.job_spec``) says which rays see it (``"rays"``: DIFFUSE, the light
 of the scene; GLOSSY, what glossy reflections see; or CAMERA, the backdrop), whether
-Cycles' OSL is on, and which parts to render: each a copy of the World, its turned nodes at rest, either one leaf shader
-alone or the World with the turning leaves cut out. For DIFFUSE and GLOSSY,
-every Light Path output is replaced by a constant, the value such a ray leaving a
-surface has (``DIFFUSE_RAY``, ``GLOSSY_RAY``), so the camera's rays see what those rays see.
+Cycles' OSL is on, and which parts to render: each a copy of the World, its turned
+nodes at rest, either one leaf shader alone or the World with the turning leaves cut
+out. For DIFFUSE and GLOSSY, every Light Path output is replaced by a constant, the
+value such a ray leaving a surface has (``DIFFUSE_RAY``, ``GLOSSY_RAY``), so the
+camera's rays see what those rays see.
 The .npz holds ``pixels`` (parts, height, width, 3) and ``spots`` (n, 5): each bright
 spot's part, unit direction and measured angular diameter (radians). The camera is an
 equirectangular panorama at the origin, turned so its image is laid out as an
@@ -84,6 +85,8 @@ def part_world(world, spec: dict, part: dict):
     """A copy of ``world`` as ``part`` of ``spec`` renders it: its rests at zero, and
     either its leaf alone into the World Output or the spec's cuts removed."""
     copy = world.copy()
+    if hasattr(copy, "cycles_visibility"):
+        copy.cycles_visibility.camera = True  # the panorama's camera rays must see it, whatever the scene's may
     tree = copy.node_tree
     if tree is None:
         return copy
@@ -91,18 +94,19 @@ def part_world(world, spec: dict, part: dict):
         node = tree.nodes[name]
         if what == "SUN_ROTATION":
             node.sun_rotation = 0.0
-        else:
+        elif what == "ROTATION":
             node.inputs["Rotation"].default_value = (0.0, 0.0, 0.0)
+        else:
+            raise ValueError(f"unknown rest {what!r} of node '{name}'")
     if part["leaf"] is not None:
         name, identifier = part["leaf"]
         source = next(s for s in tree.nodes[name].outputs if s.identifier == identifier)
         tree.links.new(source, tree.nodes[spec["output"]].inputs["Surface"])
     else:
-        for cut in spec["cuts"]:
-            for link in list(tree.links):
-                if (link.from_node.name, link.from_socket.identifier, link.to_node.name,
-                        link.to_socket.identifier) == tuple(cut):
-                    tree.links.remove(link)
+        cuts = {tuple(cut) for cut in spec["cuts"]}
+        for link in list(tree.links):
+            if (link.to_node.name, link.to_socket.identifier) in cuts:
+                tree.links.remove(link)
     if spec["rays"] in RAY_VALUES:
         as_rays(tree, RAY_VALUES[spec["rays"]])
     return copy
@@ -119,7 +123,7 @@ def _panorama(scene, camera, obj, width: int) -> np.ndarray:
     return _shot(scene, width, width // 2)
 
 
-def _mend_spots(scene, camera, obj, pixels: np.ndarray) -> None:
+def _mend_spots(scene, camera, obj, pixels: np.ndarray) -> list:
     """For each of up to ``MAX_SPOTS`` bright spots of the panorama (the brightest first):
     a close-up render about it, and the spot's pixels scaled so the panorama holds the
     power the close-up measures over the same directions. A spot takes every bright

@@ -73,8 +73,12 @@ def _rendered(scene, world, notes: list) -> Backdrop:
     """The backdrop of a World Cycles renders (not one image): what the camera sees of
     it (a Light Path World's camera branch), rendered at the backdrop's full size, in
     world space (no Mapping turn: the render holds it)."""
+    try:
+        scripts = lighting.check_scripts(scene, world)
+    except lighting.LightingError as err:
+        raise gltf.GltfError(f"Include HDRI Backdrop: {err}. Nothing was written") from err
     spec = world_render.job_spec(world_parts.whole(lighting.output_node_name(world)), rays="CAMERA",
-                                 osl=lighting.osl_on(scene))
+                                 osl=bool(scripts))
     try:
         rendered, _ = world_render.cached_render(world, rgbe.MAX_WIDTH, BACKDROP_SAMPLES, spec, wait=True)
     except world_render.WorldRenderError as err:
@@ -82,8 +86,8 @@ def _rendered(scene, world, notes: list) -> Backdrop:
                              "Nothing was written") from err
     notes.append(f"Include HDRI Backdrop: World '{world.name}' as the camera sees it, rendered by Cycles "
                  f"({rgbe.MAX_WIDTH} x {rgbe.MAX_WIDTH // 2}, {BACKDROP_SAMPLES} samples, {rendered.seconds:.1f} s)")
-    small = rendered.pixels[0] * np.float32(scene.prt.strength)
-    return Backdrop(rgbe.encode(small), small.shape[1], small.shape[0], tuple(scene.prt.rotation), np.eye(3),
+    pixels = rendered.pixels[0] * np.float32(scene.prt.strength)  # already the backdrop's size
+    return Backdrop(rgbe.encode(pixels), pixels.shape[1], pixels.shape[0], tuple(scene.prt.rotation), np.eye(3),
                     world.name)
 
 

@@ -10,10 +10,10 @@
    panorama of the same World (no process, no close-up): the ratio is what the route
    adds.
 2. A turn, live (the depsgraph handler relights): the sky's sun rotation (the World
-   rendered once, at rest), against today's turn of an HDRI through its Mapping, on the
-   hard case, the non-convex height field of 99,856 vertices baked at order 5 with
-   shadows, whose extracted sun's shadow rays really are traced. Aim: the sky's turn in
-   the time an HDRI's takes.
+   rendered once, at rest), against today's turn of the same sky as an HDRI (its render
+   in an Environment Texture) through a Mapping, on the hard case, the non-convex height
+   field of 99,856 vertices baked at order 5 with shadows, whose extracted sun's shadow
+   rays really are traced. Aim: the sky's turn in the time the HDRI's takes.
 Prints the figures and writes tests/bench/results/world_bench.json with its provenance.
 """
 
@@ -94,32 +94,65 @@ def time_turns(set_turn) -> np.ndarray:
     return np.array(times[2:]) * 1e3
 
 
+def _colors(obj) -> np.ndarray:
+    import scenes
+    return scenes.colors(obj.data).copy()
+
+
+def _as_hdri(scene, pixels: np.ndarray):
+    """``scene``'s World replaced by one Environment Texture of ``pixels`` (an equirect
+    float image, rows from the bottom) behind a Mapping: (the Mapping's Rotation socket)."""
+    import bpy
+
+    import scenes
+    height, width = pixels.shape[:2]
+    image = bpy.data.images.new("sky.exr", width, height, float_buffer=True)
+    image.colorspace_settings.name = "Linear Rec.709"
+    rgba = np.concatenate([pixels, np.ones((height, width, 1), np.float32)], axis=2)
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    world = scenes.uniform_world(scene)
+    tree = world.node_tree
+    env, coordinates, mapping = (tree.nodes.new(kind) for kind in
+                                 ("ShaderNodeTexEnvironment", "ShaderNodeTexCoord", "ShaderNodeMapping"))
+    env.image = image
+    tree.links.new(coordinates.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    tree.links.new(env.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    return mapping.inputs["Rotation"]
+
+
+def _timed_turns(obj, set_turn) -> np.ndarray:
+    before = _colors(obj)
+    times = time_turns(set_turn)
+    assert not np.allclose(before, _colors(obj)), "the turn relit nothing"
+    return times
+
+
 def turns(figures: dict) -> None:
     import bpy
     import relight_bench
     import test_any_world
 
     scene, obj = relight_bench.bumpy_field(hdri="sunrise", effects="SHADOWED", extraction="AUTO")
-    tree = scene.world.node_tree
-    coordinates = tree.nodes.new("ShaderNodeTexCoord")
-    mapping = tree.nodes.new("ShaderNodeMapping")
-    tree.links.new(coordinates.outputs["Generated"], mapping.inputs["Vector"])
-    tree.links.new(mapping.outputs["Vector"], tree.nodes["Environment Texture"].inputs["Vector"])
-    rotation = mapping.inputs["Rotation"]
-    hdri = time_turns(lambda angle: setattr(rotation, "default_value", (0.0, 0.0, angle)))
-    test_any_world.sky_world(scene, elevation=25.0)
-    sky = scene.world.node_tree.nodes["Sky Texture"]
     t = time.perf_counter()
-    sky.sun_rotation = 0.1
-    bpy.context.view_layer.update()  # the World rendered, once
+    world = test_any_world.sky_world(scene, elevation=25.0, rotation=0.0)  # the source set: relit, rendered once
+    bpy.context.view_layer.update()
     first = time.perf_counter() - t
-    turned = time_turns(lambda angle: setattr(sky, "sun_rotation", angle))
+    sky = world.node_tree.nodes["Sky Texture"]
+    turned = _timed_turns(obj, lambda angle: setattr(sky, "sun_rotation", angle))
+    sky.sun_rotation = 0.0
+    module = sys.modules["prt_bake"].operators.data
+    pixels = module.world_render.render(world, module.lighting.render_width(5), module.lighting.RENDER_SAMPLES)
+    rotation = _as_hdri(scene, np.array(pixels.pixels[0]))
+    bpy.context.view_layer.update()
+    hdri = _timed_turns(obj, lambda angle: setattr(rotation, "default_value", (0.0, 0.0, -angle)))
     figures.update(hdri_turn_ms=float(np.median(hdri)), sky_turn_ms=float(np.median(turned)),
                    sky_first_s=first, vertices=len(obj.data.vertices))
     print(f"a turn on the height field ({figures['vertices']:,} vertices, order 5, shadows, the sun taken out): "
-          f"sunrise.exr through its Mapping {figures['hdri_turn_ms']:.1f} ms; the Sky Texture's sun rotation "
-          f"{figures['sky_turn_ms']:.1f} ms ({figures['sky_turn_ms'] / figures['hdri_turn_ms']:.2f}x; the "
-          f"sky's first light, rendered, {first:.1f} s)")
+          f"the Sky Texture's sun rotation {figures['sky_turn_ms']:.1f} ms; the same sky as an HDRI (its render "
+          f"in an Environment Texture) turned by its Mapping, today's turn, {figures['hdri_turn_ms']:.1f} ms "
+          f"({figures['sky_turn_ms'] / figures['hdri_turn_ms']:.2f}x); the sky's first light, rendered, {first:.1f} s")
 
 
 def main():

@@ -66,10 +66,11 @@ def test_the_skys_sun_rotation_turns_with_no_render(scene, monkeypatch):
     assert _off_by(first.coefficients, fresh.coefficients) > 0.05  # the turn is no small change
 
 
-def mixed_world(scene, turn=0.4):
+def mixed_world(scene, turn=0.4, reroute=False):
     """forest.exr through a Mapping (turned ``turn`` about Z) mixed 0.4 into a
     blue-to-white gradient up the sky that reads Texture Coordinate itself: one branch
-    turns, one does not."""
+    turns, one does not (``reroute``: the turning branch reaches the mix through a
+    Reroute node)."""
     world = scenes.world_with_hdri(scene, "forest", rotation=(0.0, 0.0, turn))
     tree = world.node_tree
     forest = tree.nodes["Background"]
@@ -86,17 +87,24 @@ def mixed_world(scene, turn=0.4):
     tree.links.new(gradient.outputs["Fac"], ramp.inputs["Fac"])
     tree.links.new(ramp.outputs["Color"], sky.inputs["Color"])
     tree.links.new(sky.outputs[0], mix.inputs[1])
-    tree.links.new(forest.outputs[0], mix.inputs[2])
+    if reroute:
+        via = tree.nodes.new("NodeReroute")
+        tree.links.new(forest.outputs[0], via.inputs[0])
+        tree.links.new(via.outputs[0], mix.inputs[2])
+    else:
+        tree.links.new(forest.outputs[0], mix.inputs[2])
     tree.links.new(mix.outputs[0], tree.nodes["World Output"].inputs["Surface"])
     scene.prt.light_source = "WORLD"
     return world
 
 
-def test_one_branch_of_a_mix_turns_alone(scene, monkeypatch):
+@pytest.mark.parametrize("reroute", [False, True])
+def test_one_branch_of_a_mix_turns_alone(scene, monkeypatch, reroute):
     """The Mapping's branch turns from 0.4 to 1.9 radians with no render; the gradient
     branch keeps its own projection; together they equal a fresh render of the whole
-    World within 0.5 % of the constant term."""
-    world = mixed_world(scene, turn=0.4)
+    World within 0.5 % of the constant term (a Reroute before the mix too: the part
+    that does not turn cuts the branch at the mix's socket, not a link's ends)."""
+    world = mixed_world(scene, turn=0.4, reroute=reroute)
     _plain(scene)
     lighting = _lighting()
     first = lighting.scene_light(scene, ORDER)
@@ -122,6 +130,62 @@ def test_a_change_of_anything_else_renders_again(scene, monkeypatch):
     again = lighting.scene_light(scene, 3)
     fresh = _whole(scene, monkeypatch, order=3).coefficients
     assert _off_by(again.coefficients, fresh) < 0.005 < _off_by(first.coefficients, fresh)
+
+
+def _split(world):
+    parts = _module("world_parts")
+    return parts.split(world, world.node_tree.nodes["World Output"])
+
+
+def test_what_turns_and_what_does_not(scene):
+    """The split, read from the nodes alone (no render): two branches turned by one
+    Mapping turn together; a Mapping a branch that does not turn also reads turns
+    nothing; a leaf reached twice is one part, its weights summed; a World with a
+    Volume renders whole."""
+    world = mixed_world(scene)
+    tree = world.node_tree
+    assert [(p.leaf, p.weight, p.rests) for p in _split(world).parts] == [
+        (("Background", "Background"), pytest.approx(0.4), (("Mapping", "ROTATION"),)), (None, 1.0, ())]
+    gradient, mapping = tree.nodes["Gradient Texture"], tree.nodes["Mapping"]
+    tree.links.new(mapping.outputs["Vector"], gradient.inputs["Vector"])  # the gradient turns with it
+    turned = (("Mapping", "ROTATION"),)
+    assert [(p.leaf, p.rests) for p in _split(world).parts] == [(("Gradient", "Background"), turned),
+                                                                (("Background", "Background"), turned)]
+    both = tree.nodes.new("ShaderNodeVectorMath")  # ... and reads the direction unturned too: it does not turn
+    tree.links.new(mapping.outputs["Vector"], both.inputs[0])
+    tree.links.new(tree.nodes["Texture Coordinate"].outputs["Generated"], both.inputs[1])
+    tree.links.new(both.outputs["Vector"], gradient.inputs["Vector"])
+    assert [p.leaf for p in _split(world).parts] == [None]
+    tree.links.new(tree.nodes["Texture Coordinate"].outputs["Generated"], gradient.inputs["Vector"])
+    add = tree.nodes.new("ShaderNodeAddShader")
+    for socket in add.inputs[:2]:
+        tree.links.new(tree.nodes["Background"].outputs[0], socket)
+    tree.links.new(add.outputs[0], tree.nodes["World Output"].inputs["Surface"])
+    (part,) = _split(world).parts
+    assert part.weight == 2.0 and part.leaf == ("Background", "Background")
+    tree.links.new(tree.nodes.new("ShaderNodeVolumeScatter").outputs[0], tree.nodes["World Output"].inputs["Volume"])
+    assert [p.leaf for p in _split(world).parts] == [None]
+
+
+def test_a_world_hidden_from_diffuse_rays_lights_nothing(scene):
+    """World > Ray Visibility > Diffuse off: Cycles gives diffuse surfaces none of its
+    light, and the light says so (lamps alone light the scene)."""
+    world = sky_world(scene)
+    world.cycles_visibility.diffuse = False
+    light = _lighting().scene_light(scene, 3)
+    assert not np.any(light.coefficients) and "is hidden from diffuse rays" in light.path
+
+
+def test_a_value_nodes_change_renders_again(scene):
+    """A Value node keeps its number on its output: the digest reads it."""
+    world = mixed_world(scene)
+    tree = world.node_tree
+    value = tree.nodes.new("ShaderNodeValue")
+    tree.links.new(value.outputs[0], tree.nodes["Mix Shader"].inputs["Fac"])
+    render = _module("world_render")
+    first = render.state_key(world)
+    value.outputs[0].default_value = 0.9
+    assert render.state_key(world) != first
 
 
 @pytest.mark.parametrize("size", [0.545, 3.0])
@@ -205,3 +269,23 @@ def test_the_skys_sun_turned_live_against_cycles(scene, monkeypatch):
     median, p95 = float(np.median(err)), float(np.percentile(err, 95))
     print(f"\nthe sky's sun turned live: median {median:.2%}, p95 {p95:.2%}")
     assert median <= 0.02 and p95 <= 0.08
+
+
+def _sky_types():
+    return list(bpy.types.ShaderNodeTexSky.bl_rna.properties["sky_type"].enum_items.keys())
+
+
+@pytest.mark.parametrize("sky_type", _sky_types())
+def test_every_sky_type_lights(scene, sky_type):
+    """Every Sky Texture type this Blender has lights the scene (Preetham and
+    Hosek-Wilkie under Blender 4.5 give the lower half the horizon's light, brighter
+    than their zenith: no more is asked than light); the types that place the sun by a
+    rotation turn, the others (a sun direction) render again."""
+    world = sky_world(scene, elevation=30.0)
+    sky = world.node_tree.nodes["Sky Texture"]
+    sky.sky_type = sky_type
+    light = _lighting().scene_light(scene, 3)
+    print(f"\n{sky_type}: {light.path}")
+    assert np.all(light.coefficients[0] > 0.0)
+    turns = sky_type in ("NISHITA", "SINGLE_SCATTERING", "MULTIPLE_SCATTERING")
+    assert ("sun rotation" in light.path) == turns
