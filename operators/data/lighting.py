@@ -419,7 +419,7 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
     then turned by the rotation it shows now and weighted."""
     settings, world = scene.prt, wl.rendered
     width = render_width(order)
-    parts = world_parts.split(world, _output_node(world.node_tree))
+    parts = split_world(world)
     scripts = check_scripts(scene, world)
     previous = (_last_light.get(scene.as_pointer()) or [None])[0]
     # In a UI session a render would hold the interface for its seconds: the last light
@@ -452,6 +452,21 @@ def _rendered_light(scene, wl, order: int, strength: float, lamps, near, wait: b
                        settings.max_lamps, _rendered_path(world, wl.why, parts, width, rendered))
     _last_light[scene.as_pointer()] = [light, None]
     return light
+
+
+def split_world(world):
+    """``world_parts.split`` of a World to render, its Mappings read as the direct path
+    reads them (``mapping_rotation``)."""
+    return world_parts.split(world, _output_node(world.node_tree), _mapping_lookup)
+
+
+def _mapping_lookup(node):
+    """``mapping_rotation`` of a Mapping node, or None where it is no pure rotation of
+    the Generated coordinate."""
+    try:
+        return mapping_rotation(node)
+    except LightingError:
+        return None
 
 
 def _rendered_part(rendered, key, index: int, order: int, settings, strength: float) -> tuple:

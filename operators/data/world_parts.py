@@ -105,9 +105,11 @@ class _Leaf:
     turn: tuple | None
 
 
-def split(world, output_node) -> Split:
-    """``world``'s parts (``Split``); ``output_node`` its active World Output. A World
-    with a linked Volume renders whole (its volume is one, not one per part)."""
+def split(world, output_node, mapping_lookup=None) -> Split:
+    """``world``'s parts (``Split``); ``output_node`` its active World Output;
+    ``mapping_lookup(node)`` the lookup rotation of a Mapping node that only rotates the
+    Generated coordinate, else None (without it no Mapping turns). A World with a linked
+    Volume renders whole (its volume is one, not one per part)."""
     if output_node is None or _source(output_node.inputs["Volume"]) is not None:
         return whole(output_node.name if output_node is not None else "")
     socket = output_node.inputs["Surface"]
@@ -120,7 +122,8 @@ def split(world, output_node) -> Split:
             leaves[key].weight += weight
             leaves[key].into.append(into)
         else:
-            leaves[key] = _Leaf(node, output, weight, [into], {n.name for n in upstream(node)}, _turn(node))
+            leaves[key] = _Leaf(node, output, weight, [into], {n.name for n in upstream(node)},
+                                _turn(node, mapping_lookup))
     _demote_shared_rests(list(leaves.values()))
     turning = [leaf for leaf in leaves.values() if leaf.turn is not None and leaf.weight != 0.0]
     if not turning:
@@ -213,7 +216,7 @@ def upstream(node) -> list:
     return order
 
 
-def _turn(leaf):
+def _turn(leaf, mapping_lookup):
     """(lookup, rests, words) where ``leaf``'s sky is one function of the direction turned
     by a Mapping's rotation or a sky's sun rotation; None where it is not."""
     nodes = upstream(leaf)
@@ -224,8 +227,8 @@ def _turn(leaf):
     skies = [n for n in nodes if n.bl_idname == "ShaderNodeTexSky"]
     implicit = [n for n in nodes if n.bl_idname.startswith("ShaderNodeTex") and n.bl_idname != "ShaderNodeTexCoord"
                 and _reads_direction_itself(n)]
-    if len(maps) == 1 and not implicit and _only_into(coords, maps[0], nodes):
-        lookup = _mapping_lookup(maps[0])
+    if len(maps) == 1 and not implicit and _only_into(coords, maps[0], nodes) and mapping_lookup is not None:
+        lookup = mapping_lookup(maps[0])
         if lookup is None:
             return None
         rests, words = [(maps[0].name, ROTATION)], [f"Mapping '{maps[0].name}' rotation"]
@@ -261,15 +264,6 @@ def _only_into(coords, mapping, nodes) -> bool:
     names = {n.name for n in nodes}
     return all(link.to_node.name == mapping.name for c in coords for out in c.outputs for link in out.links
                if link.to_node.name in names)
-
-
-def _mapping_lookup(node):
-    """The lookup rotation of a Mapping that only rotates the Generated coordinate, or None."""
-    from . import lighting  # (lighting imports this module)
-    try:
-        return lighting.mapping_rotation(node)
-    except lighting.LightingError:
-        return None
 
 
 def _sky_lookup(sky) -> np.ndarray:

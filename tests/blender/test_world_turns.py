@@ -38,7 +38,7 @@ def _whole(scene, monkeypatch, order=ORDER):
     no turn), through the same projection and extraction."""
     parts = _module("world_parts")
     with monkeypatch.context() as patch:
-        patch.setattr(parts, "split", lambda world, output: parts.whole(output.name))
+        patch.setattr(parts, "split", lambda world, output, *rest: parts.whole(output.name))
         return _lighting().scene_light(scene, order)
 
 
@@ -133,8 +133,7 @@ def test_a_change_of_anything_else_renders_again(scene, monkeypatch):
 
 
 def _split(world):
-    parts = _module("world_parts")
-    return parts.split(world, world.node_tree.nodes["World Output"])
+    return _lighting().split_world(world)
 
 
 def test_what_turns_and_what_does_not(scene):
