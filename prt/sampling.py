@@ -56,6 +56,25 @@ def spin_angles(seed: int, vertex_ids: npt.ArrayLike) -> np.ndarray:
     return (h >> np.uint64(11)).astype(np.float64) * (2.0 * math.pi / 2.0**53)
 
 
+def object_key(name: str) -> int:
+    """A receiver's object as a 31-bit ray seed key, from its name alone (blake2b), so
+    an object's rays never depend on what else is baked with it, or in which order."""
+    import hashlib
+    digest = hashlib.blake2b(str(name).encode("utf-8"), digest_size=8).digest()
+    return int.from_bytes(digest, "little") & 0x7FFFFFFF
+
+
+def receiver_ids(key: int, local: npt.ArrayLike) -> np.ndarray:
+    """int64 ray seed ids of an object's receivers: its ``key`` (``object_key``) in the
+    high 32 bits, each receiver's own index (a vertex row, a flat texel) in the low 32."""
+    local = np.asarray(local, dtype=np.int64)
+    if local.size and (local.min() < 0 or local.max() >= 2 ** 32):
+        raise ValueError("receiver indices must be in 0 .. 2**32 - 1")
+    if not 0 <= int(key) < 2 ** 31:
+        raise ValueError(f"a seed key is a 31-bit non-negative integer, got {key!r}")
+    return (np.int64(key) << np.int64(32)) | local
+
+
 def normal_cos_sin(normals: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """((cos theta, sin theta), (cos phi, sin phi)) of unit normals, straight from the
     components: no inverse trigonometry, whose SIMD and scalar paths in numpy round

@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 
-from . import bake, bounce, refine, sh, texels
+from . import bake, bounce, refine, sampling, sh, texels
 
 __all__ = ["VertexPart", "TexelPart", "Layout", "group", "texel_points"]
 
@@ -35,6 +35,7 @@ class VertexPart:
     albedo: npt.ArrayLike
     valid: npt.ArrayLike | None = None
     rows: npt.ArrayLike | None = None
+    seed_key: int | None = None  # prt.sampling.object_key of its object (None: seeded by its place in the group)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +52,7 @@ class TexelPart:
     corner_albedo: npt.ArrayLike
     resolution: int
     samples: texels.TexelSamples | None = None
+    seed_key: int | None = None  # prt.sampling.object_key of its object (None: seeded by its place in the group)
 
 
 @dataclasses.dataclass
@@ -202,8 +204,10 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     them all); else only what is written (a vertex part's ``rows``, every texel).
     ``sparse``: texels whose neighbours agree are interpolated, not traced
     (``prt.refine``); else every texel is traced.
-    Ray directions are seeded per part by vertex or flat texel index, offset by the
-    parts before, so a part's rays do not repeat another's."""
+    Ray directions are seeded per part by vertex or flat texel index: under the part's
+    ``seed_key`` (``prt.sampling.receiver_ids``: its rays are its own, whatever else is
+    in the group), or, without one, offset by the parts before, so a part's rays do not
+    repeat another's."""
     if not any(isinstance(p, TexelPart) for p in parts):
         raise ValueError("targets.group lays out groups with texels; a group of vertices alone is a bake.Group")
     laid = [_receivers(p) for p in parts]
@@ -225,7 +229,9 @@ def group(parts: list, occluder_positions: npt.ArrayLike | None = None,
     g = bake.Group(np.concatenate([r.positions for r in laid]), np.concatenate([r.normals for r in laid]),
                    np.zeros((0, 3), np.int64), np.concatenate([r.albedo for r in laid]),
                    valid=np.concatenate([r.valid for r in laid]),
-                   vertex_ids=np.concatenate([r.seeds + seed_offsets[i] for i, r in enumerate(laid)]),
+                   vertex_ids=np.concatenate([r.seeds + seed_offsets[i] if p.seed_key is None else
+                                              sampling.receiver_ids(p.seed_key, r.seeds)
+                                              for i, (p, r) in enumerate(zip(parts, laid, strict=True))]),
                    occluder_positions=occluder_positions, occluder_triangles=occluder_triangles, active=active,
                    surface=surface)
     if whole:

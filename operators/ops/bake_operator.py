@@ -10,6 +10,7 @@ bake runs modally with progress) leaves every mesh as it was. In background mode
 bake runs to the end and prints progress about once a second.
 """
 
+import dataclasses
 import functools
 import time
 
@@ -17,7 +18,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ...prt import bake, raytrace, relight, sh, sunlight, targets
+from ...prt import bake, raytrace, relight, sampling, sh, sunlight, targets
 from .. import shape_bake
 from ..data import (
     corners,
@@ -183,11 +184,12 @@ class _Plan:
         return sum(len(r) for r in self.rows) - texels, texels
 
 
-def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
+def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool, names):
     """(group, rows, picks) of meshes baked at their vertices: every shown vertex of every
     object in the group. Bounces gather from every shown vertex, so with them
     (``whole``) the whole surface is baked; shadows alone need only the written vertices
-    (the others still occlude)."""
+    (the others still occlude). Each object's rays are seeded by its name (``names``)
+    and its own rows (``prt.sampling.receiver_ids``): the same whatever else is baked."""
     offsets = np.cumsum([0] + [g.shown for g in geoms])
     rows = [g.rows + o for g, o in zip(geoms, offsets[:-1], strict=True)]
     written = np.cumsum([0] + [len(g.rows) for g in geoms])
@@ -198,6 +200,8 @@ def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
         triangles=np.concatenate([g.triangles + o for g, o in zip(geoms, offsets, strict=False)]),
         albedo=np.concatenate([g.albedo for g in geoms]),
         valid=np.concatenate([g.valid for g in geoms]),
+        vertex_ids=np.concatenate([sampling.receiver_ids(sampling.object_key(name), np.arange(g.shown))
+                                   for g, name in zip(geoms, names, strict=True)]),
         occluder_positions=occluder_positions,
         occluder_triangles=occluder_triangles,
         active=None if whole else np.concatenate(rows),
@@ -205,19 +209,22 @@ def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool):
     return group, rows, picks
 
 
-def _part(geom):
+def _part(geom, name: str):
     """A ``prt.targets`` part of one object: its texels, or its vertices (every shown one
-    receives; its written ones are ``rows``)."""
+    receives; its written ones are ``rows``), its rays seeded by the object's ``name``."""
+    key = sampling.object_key(name)
     if isinstance(geom, _Texels):
-        return geom.surface.part
-    return targets.VertexPart(geom.positions, geom.normals, geom.triangles, geom.albedo, geom.valid, geom.rows)
+        return dataclasses.replace(geom.surface.part, seed_key=key)
+    return targets.VertexPart(geom.positions, geom.normals, geom.triangles, geom.albedo, geom.valid, geom.rows,
+                              seed_key=key)
 
 
-def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool, adaptive: bool):
+def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool, adaptive: bool, names):
     """(group, rows, picks) of a group with texel-baked meshes among it
     (``prt.targets.group``); each ``_Texels`` gets its samples and the texel each pixel
     of its light image shows."""
-    layout = targets.group([_part(g) for g in geoms], occluder_positions, occluder_triangles, whole, adaptive)
+    layout = targets.group([_part(g, name) for g, name in zip(geoms, names, strict=True)], occluder_positions,
+                           occluder_triangles, whole, adaptive)
     for g, samples in zip(geoms, layout.samples, strict=True):
         if isinstance(g, _Texels):
             g.samples, g.pixel_rows = samples, texel_io.pixel_rows(samples)
@@ -436,8 +443,9 @@ class PRT_OT_bake(bpy.types.Operator):
         occluders, occ_p, occ_t = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
         whole = self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED")
         texels = any(isinstance(g, _Texels) for g in geoms)
-        layout = (_mixed_layout(geoms, occ_p, occ_t, whole, self.adaptive) if texels else
-                  _vertex_layout(geoms, occ_p, occ_t, whole))
+        names = [obj.name for obj in objects]
+        layout = (_mixed_layout(geoms, occ_p, occ_t, whole, self.adaptive, names) if texels else
+                  _vertex_layout(geoms, occ_p, occ_t, whole, names))
         return _Plan(objects, geoms, layout, light, occluders), notes
 
     def _target_of(self, obj) -> str:

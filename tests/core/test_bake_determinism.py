@@ -200,3 +200,15 @@ def test_bounces_with_every_vertex_in_another_order_are_right(field):
     order = np.arange(len(p))[::-1]
     backward = bake.Bake(bake.Group(p, n, t, 0.8, active=order), settings).run().transfer
     np.testing.assert_allclose(backward, forward[order], rtol=0, atol=1e-6)
+
+
+def test_receiver_ids_keep_an_objects_key_and_its_own_indices():
+    ids = sampling.receiver_ids(sampling.object_key("Floor"), np.arange(5))
+    assert ids.dtype == np.int64 and np.all(ids >= 0)
+    np.testing.assert_array_equal(ids & 0xFFFFFFFF, np.arange(5))
+    assert len(set((ids >> 32).tolist())) == 1
+    assert sampling.object_key("Floor") == sampling.object_key("Floor") != sampling.object_key("Floor.001")
+    with pytest.raises(ValueError, match="31-bit"):
+        sampling.receiver_ids(2 ** 31, np.arange(2))
+    with pytest.raises(ValueError, match="receiver indices"):
+        sampling.receiver_ids(1, np.array([-1]))

@@ -82,3 +82,26 @@ def test_a_group_of_vertices_alone_is_refused():
     p, n, t = meshes.bowl(math.pi / 2.0, rings=2, segments=8)
     with pytest.raises(ValueError, match="texels"):
         targets.group([targets.VertexPart(p, n, t, np.ones((len(p), 3)))])
+
+
+def test_a_parts_rays_under_its_seed_key_do_not_depend_on_the_others():
+    """``seed_key``: a part's ray seeds are its key and its own receiver indices, so the
+    same part gets the same seeds first, second or alone in a group; without keys the
+    parts are offset by those before them (their seeds never repeat)."""
+    (vp, vn, vt), (tp, tn, tt) = _halves()
+    uv = _atlas(tt)
+
+    def seeds(parts):
+        layout = targets.group(parts)
+        return [layout.group.vertex_ids[rows] for rows in layout.rows]
+
+    vertex = targets.VertexPart(vp, vn, vt, np.ones((len(vp), 3)), seed_key=7)
+    texel = targets.TexelPart(tp, tt, uv, tn[tt], 1.0, 16, seed_key=11)
+    first, second = seeds([vertex, texel]), seeds([texel, vertex])
+    np.testing.assert_array_equal(first[0], second[1])
+    np.testing.assert_array_equal(first[1], second[0])
+    assert np.all(first[0] >> 32 == 7) and np.all(first[1] >> 32 == 11)
+    np.testing.assert_array_equal(seeds([texel])[0], first[1])
+    plain = seeds([targets.VertexPart(vp, vn, vt, np.ones((len(vp), 3))),
+                   targets.TexelPart(tp, tt, uv, tn[tt], 1.0, 16)])
+    assert not set(plain[0].tolist()) & set(plain[1].tolist())
