@@ -192,6 +192,10 @@ class PRT_BakeRecord(bpy.types.PropertyGroup):
     effects: StringProperty(name="Effects", default="", description="What was simulated")
     reason: StringProperty(name="Why", default="", description="Why those effects were chosen")
     seed: IntProperty(name="Seed", default=0, description="Seed of the ray directions")
+    ray_key: IntProperty(
+        name="Ray Key", default=-1, min=-1,
+        description="This mesh's part of its rays' seed: set from its object's name at its first bake and kept, so "
+                    "a copy or a renamed object keeps its rays (-1: not baked yet)")
     seconds: FloatProperty(name="Seconds", default=0.0, description="Wall time of the bake")
     vertex_count: IntProperty(name="Vertices", default=0, description="Vertex count at bake time")
     geometry_hash: StringProperty(name="Geometry hash", default="",

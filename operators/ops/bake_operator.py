@@ -184,11 +184,18 @@ class _Plan:
         return sum(len(r) for r in self.rows) - texels, texels
 
 
-def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool, names):
+def ray_key(obj) -> int:
+    """``obj``'s part of its rays' seed: its mesh's kept ray key, else (a first bake)
+    its name's (``prt.sampling.object_key``); the bake keeps it in the record."""
+    kept = obj.data.prt.ray_key
+    return kept if kept >= 0 else sampling.object_key(obj.name)
+
+
+def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool, keys):
     """(group, rows, picks) of meshes baked at their vertices: every shown vertex of every
     object in the group. Bounces gather from every shown vertex, so with them
     (``whole``) the whole surface is baked; shadows alone need only the written vertices
-    (the others still occlude). Each object's rays are seeded by its name (``names``)
+    (the others still occlude). Each object's rays are seeded by its ray key (``keys``)
     and its own rows (``prt.sampling.receiver_ids``): the same whatever else is baked."""
     offsets = np.cumsum([0] + [g.shown for g in geoms])
     rows = [g.rows + o for g, o in zip(geoms, offsets[:-1], strict=True)]
@@ -200,8 +207,8 @@ def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool, n
         triangles=np.concatenate([g.triangles + o for g, o in zip(geoms, offsets, strict=False)]),
         albedo=np.concatenate([g.albedo for g in geoms]),
         valid=np.concatenate([g.valid for g in geoms]),
-        vertex_ids=np.concatenate([sampling.receiver_ids(sampling.object_key(name), np.arange(g.shown))
-                                   for g, name in zip(geoms, names, strict=True)]),
+        vertex_ids=np.concatenate([sampling.receiver_ids(key, np.arange(g.shown))
+                                   for g, key in zip(geoms, keys, strict=True)]),
         occluder_positions=occluder_positions,
         occluder_triangles=occluder_triangles,
         active=None if whole else np.concatenate(rows),
@@ -209,21 +216,20 @@ def _vertex_layout(geoms, occluder_positions, occluder_triangles, whole: bool, n
     return group, rows, picks
 
 
-def _part(geom, name: str):
+def _part(geom, key: int):
     """A ``prt.targets`` part of one object: its texels, or its vertices (every shown one
-    receives; its written ones are ``rows``), its rays seeded by the object's ``name``."""
-    key = sampling.object_key(name)
+    receives; its written ones are ``rows``), its rays seeded by its ray ``key``."""
     if isinstance(geom, _Texels):
         return dataclasses.replace(geom.surface.part, seed_key=key)
     return targets.VertexPart(geom.positions, geom.normals, geom.triangles, geom.albedo, geom.valid, geom.rows,
                               seed_key=key)
 
 
-def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool, adaptive: bool, names):
+def _mixed_layout(geoms, occluder_positions, occluder_triangles, whole: bool, adaptive: bool, keys):
     """(group, rows, picks) of a group with texel-baked meshes among it
     (``prt.targets.group``); each ``_Texels`` gets its samples and the texel each pixel
     of its light image shows."""
-    layout = targets.group([_part(g, name) for g, name in zip(geoms, names, strict=True)], occluder_positions,
+    layout = targets.group([_part(g, key) for g, key in zip(geoms, keys, strict=True)], occluder_positions,
                            occluder_triangles, whole, adaptive)
     for g, samples in zip(geoms, layout.samples, strict=True):
         if isinstance(g, _Texels):
@@ -443,9 +449,9 @@ class PRT_OT_bake(bpy.types.Operator):
         occluders, occ_p, occ_t = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
         whole = self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED")
         texels = any(isinstance(g, _Texels) for g in geoms)
-        names = [obj.name for obj in objects]
-        layout = (_mixed_layout(geoms, occ_p, occ_t, whole, self.adaptive, names) if texels else
-                  _vertex_layout(geoms, occ_p, occ_t, whole, names))
+        keys = [ray_key(obj) for obj in objects]
+        layout = (_mixed_layout(geoms, occ_p, occ_t, whole, self.adaptive, keys) if texels else
+                  _vertex_layout(geoms, occ_p, occ_t, whole, keys))
         return _Plan(objects, geoms, layout, light, occluders), notes
 
     def _target_of(self, obj) -> str:
@@ -540,6 +546,7 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.rays = self.rays if result.rays_traced else 0
             rec.bounces = result.bounces
             rec.effects, rec.reason, rec.seed = result.effects, result.reason, self.seed
+            rec.ray_key = ray_key(obj)
             rec.seconds = result.seconds
             rec.vertex_count = len(mesh.vertices)
             rec.geometry_hash = geom.geometry_hash

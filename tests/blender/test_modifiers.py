@@ -56,15 +56,17 @@ def _suzanne(*modifiers, name="Suzanne"):
 def test_base_vertices_get_the_shown_surfaces_transfer(scene, modifiers):
     """A base vertex's transfer is, to the bit, what a bake of the applied mesh gives at
     the vertex it became (the same rays: a vertex's rays depend on its place on the
-    shown surface and its id, not on which vertices bake with it)."""
+    shown surface, its object's ray key and its id, not on which vertices bake with it).
+    The applied one is a copy of the kept one after its bake, so it keeps its ray key."""
     scenes.world_with_hdri(scene, "forest")
     kept = _suzanne(*modifiers, name="Kept")
-    applied = _suzanne(*modifiers, name="Applied")
-    applied.location = kept.location  # the same place: the same rays
     count = len(kept.data.vertices)
     settings = dict(order=3, effects="SHADOWED", rays=64)
     scenes.select_only(kept)
     assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
+    applied = kept.copy()  # in the same place: the same rays
+    applied.data, applied.name = kept.data.copy(), "Applied"
+    scene.collection.objects.link(applied)
     shown = len(kept.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices)
     assert kept.modifiers and len(kept.data.vertices) == count and kept.data.prt.shown_vertices == shown
     scenes.select_only(applied)
