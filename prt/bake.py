@@ -47,7 +47,7 @@ import numpy.typing as npt
 
 from . import bounce, faceplanes, geometry, raytrace, refine, sampling, sh, visibility
 
-__all__ = ["EFFECTS", "BOUNCE_CUTOFF", "Group", "Settings", "Result", "Bake", "BakeError"]
+__all__ = ["EFFECTS", "BOUNCE_CUTOFF", "Group", "Settings", "Result", "Bake", "BakeError", "Kept"]
 
 EFFECTS = ("AUTO", "UNSHADOWED", "SHADOWED", "INTERREFLECTED")
 BOUNCE_CUTOFF = 0.005
@@ -150,10 +150,40 @@ class Result:
     creased: int = 0            # receivers whose corners were each lit from their own face (``faceplanes``)
 
 
+@dataclasses.dataclass
+class Kept:
+    """What a bake with shadows keeps to bring rows up to date later (``prt.moves``),
+    per active row (A): ``blocked`` (A, n2) the blocked rays' sums before the face
+    planes, exact (``visibility``); ``traced`` (A,) the rays it traced; ``probe_blocked``
+    (A,) AUTO's probe rays blocked and ``convex`` (A,) whether it is locally convex (None
+    unless AUTO traced a probe); ``factor`` (A,) and ``below`` (A, n2) the face planes'
+    scale of the blocked sums and what they hide (None without planes)."""
+
+    blocked: np.ndarray
+    traced: np.ndarray
+    probe_blocked: np.ndarray | None = None
+    convex: np.ndarray | None = None
+    factor: np.ndarray | None = None
+    below: np.ndarray | None = None
+
+
 class Bake:
-    def __init__(self, group: Group, settings: Settings) -> None:
+    """``scene``: the group's triangles as a ray scene the caller built and keeps (a
+    ``raytrace.SplitScene`` of what stood still and what moved, ``prt.moves``), traced
+    instead of one built here; ``traced``: the caller knows the group needs rays (rows
+    re-baked of a group whose bake traced them), so AUTO's test of the whole group for
+    convexity is skipped; ``keep``: keep the sums of a bake with shadows (``kept``, a
+    ``Kept``; None when no ray was traced)."""
+
+    def __init__(self, group: Group, settings: Settings, scene: raytrace.Tracer | None = None,
+                 traced: bool = False, keep: bool = False) -> None:
         self.settings = _checked_settings(settings)
         self.group = _checked_group(group)
+        self._given_scene = scene
+        self._traced = traced
+        self._keep = keep
+        self.kept: Kept | None = None
+        self._probe: tuple[np.ndarray, np.ndarray] | None = None  # AUTO: (probe rays blocked, locally convex)
         self.result: Result | None = None
         self.rays_traced = 0
         self.ray_seconds = 0.0
@@ -221,12 +251,12 @@ class Bake:
         channels, channel_note = self._channels()
         self._check_memory(channels)
         plan = self._static_plan()
-        scene: raytrace.RayScene | None = None
+        scene: raytrace.Tracer | None = None
         bounced: np.ndarray | None = None
         light_bounce: bounce.LightBounce | None = None
         try:
             if plan is None:
-                scene = self._scene()
+                scene = self._given_scene or self._scene()
                 want_hits = s.effects == "INTERREFLECTED" or (
                     s.effects == "AUTO" and s.bounces > 0 and g.albedo[self.active].max() > BOUNCE_CUTOFF)
                 shared = visibility.SharedSet(s.rays, s.order)
@@ -268,7 +298,7 @@ class Bake:
                     bounced = total - direct
                     direct = total
         finally:  # also when the caller stops the bake early
-            if scene is not None:
+            if scene is not None and scene is not self._given_scene:
                 scene.close()
         creased = 0 if self.planes is None else self.planes.creased
         self.result = Result(direct, channels, effects, f"{reason}{_creased_words(creased)}; {channel_note}",
@@ -287,7 +317,7 @@ class Bake:
             return "cosine only", "no vertex has a usable position and normal"
         if len(g.surface_triangles) == 0 and g.occluder_triangles is None:
             return "cosine only", "there are no triangles to cast shadows"
-        if s.effects == "AUTO" and g.occluder_triangles is None:
+        if s.effects == "AUTO" and g.occluder_triangles is None and not self._traced:
             # Welded by position: a vertex split by its normals (a hard edge) is one point.
             welded, corner = np.unique(g.surface_positions, axis=0, return_inverse=True)
             convex, _ = geometry.is_convex(welded, corner.ravel()[g.surface_triangles])
@@ -343,9 +373,10 @@ class Bake:
             g = self.group
             convex = (np.zeros(self.active.size, dtype=bool) if g.surface is not None else
                       geometry.locally_convex(g.positions, g.normals, g.triangles)[self.active])
+            self._probe = (counts.copy(), convex)
             yield rows[(counts[rows] > 0) | ~convex[rows]], probe, s.rays
 
-    def _trace(self, scene: raytrace.RayScene, shared: visibility.SharedSet,
+    def _trace(self, scene: raytrace.Tracer, shared: visibility.SharedSet,
                want_hits: bool) -> Generator[float, None, tuple[np.ndarray, np.ndarray, bounce.Entries | None]]:
         """Trace every level's passes; returns (blocked sums (A, n2), blocked counts (A,),
         transport entries of blocked rays or None); the rows interpolated instead are in
@@ -402,8 +433,7 @@ class Bake:
             yield from self._trace_pass(scene, functools.partial(trace, counts_only=counts_only), consume,
                                         traced_rows, first, last)
         entries = _merge_entries(parts) if want_hits else None
-        if planes is not None:
-            blocked, entries = self._with_planes(blocked, cleared, entries, scene.map, frames_a)
+        blocked, entries = self._kept_and_planes(blocked, cleared, traced, entries, scene.map, frames_a)
         if entries is not None and self.fills:
             # Interpolated rows' probe hits: their bounces are their sources' too.
             keep = np.ones(a.size, dtype=bool)
@@ -413,6 +443,16 @@ class Bake:
             entries = (entries[0][kept], entries[1][kept], entries[2][kept])
         return blocked, counts, entries
 
+    def _kept_and_planes(self, blocked: np.ndarray, cleared: np.ndarray, traced: np.ndarray,
+                         entries: bounce.Entries | None, map_fn: bounce.MapFn,
+                         frames_a: np.ndarray) -> tuple[np.ndarray, bounce.Entries | None]:
+        """Keep the sums as traced (``keep``), then weigh them by the face planes."""
+        if self._keep:
+            self.kept = Kept(blocked, traced, *(self._probe or (None, None)))
+        if self.planes is None:
+            return blocked, entries
+        return self._with_planes(blocked, cleared, entries, map_fn, frames_a)
+
     def _with_planes(self, blocked: np.ndarray, cleared: np.ndarray, entries: bounce.Entries | None,
                      map_fn: bounce.MapFn, frames_a: np.ndarray) -> tuple[np.ndarray, bounce.Entries | None]:
         """The traced rows' blocked sums and bounce entries with their face planes': the
@@ -420,7 +460,10 @@ class Bake:
         faces, and what the planes hide."""
         below, hidden = self._below_planes(map_fn, frames_a)
         scale = self._above_scale(cleared, hidden)
-        blocked = blocked * (scale / self._faces())[:, None] + below
+        factor = scale / self._faces()
+        if self.kept is not None:
+            self.kept.factor, self.kept.below = factor, below
+        blocked = blocked * factor[:, None] + below
         if entries is not None:
             entries = (entries[0], entries[1], (entries[2] * scale[entries[0]]).astype(np.float32))
         return blocked, entries
@@ -467,7 +510,7 @@ class Bake:
         """(A,) each row's face planes, at least 1: what its weighted sums divide by."""
         return np.ones(self.active.size) if self.planes is None else np.maximum(self.planes.faces, 1).astype(float)
 
-    def _trace_pass(self, scene: raytrace.RayScene, trace: Callable[[np.ndarray, int, int], _Traced],
+    def _trace_pass(self, scene: raytrace.Tracer, trace: Callable[[np.ndarray, int, int], _Traced],
                     consume: Callable[[np.ndarray, visibility.SliceResult], None], rows: np.ndarray, first: int,
                     last: int) -> Iterator[float]:
         """Rays ``first:last`` of ``rows``, in slices streamed through the scene's threads,
@@ -524,16 +567,30 @@ class Bake:
         albedo = self.group.albedo[self.active]
         return _with_albedo(white, albedo if rows is None else albedo[rows], channels)
 
+    def rows_transfer(self, kept: Kept, rows: np.ndarray, channels: int,
+                      map_fn: bounce.MapFn | None = None) -> np.ndarray:
+        """The direct transfer of active ``rows`` from ``kept`` sums, to the bit as
+        ``steps`` makes it from the same sums (every step is elementwise over rows)."""
+        blocked = kept.blocked[rows]
+        if kept.factor is not None and kept.below is not None:
+            blocked = blocked * kept.factor[rows][:, None] + kept.below[rows]
+        return self._with_albedo(self._white_of(blocked / self.settings.rays, self.active[rows], map_fn),
+                                 channels, rows)
+
     def _white(self, blocked_mean: np.ndarray, map_fn: bounce.MapFn | None = None,
                rows: np.ndarray | None = None) -> np.ndarray:
         """World-space white transfer of active ``rows`` (all by default) from the
-        blocked ray means (A, n2).
+        blocked ray means (A, n2)."""
+        a = self.active if rows is None else self.active[rows]
+        return self._white_of(blocked_mean if rows is None else blocked_mean[rows], a, map_fn)
+
+    def _white_of(self, blocked_mean: np.ndarray, a: np.ndarray, map_fn: bounce.MapFn | None = None) -> np.ndarray:
+        """World-space white transfer of the group's vertices ``a`` from their blocked
+        ray means (len(a), n2).
 
         Rows are turned in blocks, on ``map_fn``'s threads when given: each row's bits
         depend on that row alone (``sh.rotate_zyz_cs`` is elementwise over rows)."""
         s, g = self.settings, self.group
-        a = self.active if rows is None else self.active[rows]
-        blocked_mean = blocked_mean if rows is None else blocked_mean[rows]
         local = visibility.SharedSet(1, s.order).cosine[None, :] - blocked_mean
         local[~g.valid[a]] = 0.0
         polar, azimuth = sampling.normal_cos_sin(g.normals[a])

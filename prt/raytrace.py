@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["RayScene", "SplitScene", "RaytraceUnavailable", "EPSILON", "default_threads"]
+__all__ = ["RayScene", "SplitScene", "RaytraceUnavailable", "EPSILON", "default_threads", "Tracer"]
 
 EPSILON = 2e-5          # origin offset, in scene diagonals
 RAYS_PER_TASK = 1 << 16  # embreex has a per-call cost; this amortises it
@@ -139,13 +139,23 @@ class RayScene:
         n = origins.shape[0]
         if self._scene is None or n == 0:  # i.e. self.empty
             return np.full(n, -1, dtype=np.int64), np.zeros(n, np.float32), np.zeros(n, np.float32)
+        tri, u, v, _ = self.closest_hits_at(origins, dirs)
+        return tri, u, v
+
+    def closest_hits_at(self, origins: np.ndarray,
+                        dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``closest_hits`` and each hit's distance (normalised units; inf: none)."""
+        n = origins.shape[0]
+        if self._scene is None or n == 0:  # i.e. self.empty
+            return (np.full(n, -1, dtype=np.int64), np.zeros(n, np.float32), np.zeros(n, np.float32),
+                    np.full(n, np.inf, np.float32))
         o, d = _rays(origins, dirs)
         found = self._scene.run(o, d, query="INTERSECT", output=1)
         prim = found["primID"].astype(np.int64)
         hit = prim >= 0
         tri = np.full(n, -1, dtype=np.int64)
         tri[hit] = self.triangle_ids[prim[hit]]
-        return tri, found["u"], found["v"]
+        return tri, found["u"], found["v"], np.where(hit, found["tfar"], np.float32(np.inf))
 
 
 class SplitScene:
@@ -155,10 +165,10 @@ class SplitScene:
     triangle to take a mesh in and 0.4 us to build its tree, so a whole 200,000-triangle
     group costs a quarter of a second."""
 
-    def __init__(self, still: RayScene, moving: RayScene | None) -> None:
+    def __init__(self, still: RayScene, moving: RayScene | None, moving_offset: int = 0) -> None:
         if moving is not None and not (np.array_equal(still.center, moving.center) and still.scale == moving.scale):
             raise ValueError("the two parts of a split scene must share one frame")
-        self.still, self.moving = still, moving
+        self.still, self.moving, self.moving_offset = still, moving, moving_offset
         self.center, self.scale, self.threads = still.center, still.scale, still.threads
 
     @property
@@ -174,6 +184,21 @@ class SplitScene:
     def map(self, fn: Callable[[_T], _R], items: Iterable[_T]) -> list[_R]:
         return (self.moving or self.still).map(fn, items)
 
+    def submit(self, fn: Callable[..., _R], *args: Any) -> concurrent.futures.Future[_R]:
+        return (self.moving or self.still).submit(fn, *args)
+
+    def closest_hits(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nearer of the two parts' closest hits; the moving part's triangles are
+        numbered after the still part's (``moving_offset``)."""
+        tri, u, v, far = self.still.closest_hits_at(origins, dirs)
+        if self.moving is None:
+            return tri, u, v
+        m_tri, m_u, m_v, m_far = self.moving.closest_hits_at(origins, dirs)
+        nearer = m_far < far
+        tri[nearer] = m_tri[nearer] + self.moving_offset
+        u[nearer], v[nearer] = m_u[nearer], m_v[nearer]
+        return tri, u, v
+
     def occluded(self, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray | None = None) -> np.ndarray:
         """(N,) bool: whether each ray hits either part (the moving part asked only for
         the rays the still part lets through)."""
@@ -187,6 +212,9 @@ class SplitScene:
     def close(self) -> None:
         if self.moving is not None:
             self.moving.close()
+
+
+Tracer = RayScene | SplitScene  # what a bake traces
 
 
 def _rays(origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -104,6 +104,21 @@ def frames(normals: np.ndarray, spins: np.ndarray) -> np.ndarray:
     return f
 
 
+def paired_directions(frames_v: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """(N, 3) float32: frame ``frames_v[i]`` (N, 3, 3) applied to direction ``local[i]``
+    (N, 3), each to the bit as ``world_directions`` makes it (the same float32 products
+    and sums, in the same order): a few rays picked from many vertices."""
+    f = frames_v.astype(np.float32, copy=False)
+    l32 = local.astype(np.float32, copy=False)
+    out = np.empty((len(f), 3), dtype=np.float32)
+    for i in range(3):
+        component = f[:, i, 0] * l32[:, 0]
+        component += f[:, i, 1] * l32[:, 1]
+        component += f[:, i, 2] * l32[:, 2]
+        out[:, i] = component
+    return out
+
+
 def world_directions(frames_v: np.ndarray, local: np.ndarray) -> np.ndarray:
     """(V, R, 3) float32 ray directions: every vertex's frame applied to the shared set.
     Elementwise (no BLAS), so a direction's bits never depend on the batch it is in;

@@ -60,7 +60,7 @@ class SliceResult:
         self.cleared = cleared
 
 
-def trace_slice(scene: raytrace.RayScene, origins: np.ndarray, frames_v: np.ndarray, shared: SharedSet, start: int,
+def trace_slice(scene: raytrace.Tracer, origins: np.ndarray, frames_v: np.ndarray, shared: SharedSet, start: int,
                 stop: int, receivers: bounce.Receivers | None = None, counts_only: bool = False,
                 planes: faceplanes.PlaneSlice | None = None) -> SliceResult:
     """Trace rays ``start:stop`` of the shared set from each vertex of a slice, on the

@@ -1,0 +1,382 @@
+"""Members of a baked group that move: the shadows between them follow, ray for ray.
+
+A bake with shadows and no bounces is a function of each receiver's rays alone, and a
+receiver's rays depend only on its position, normal and seed (``prt.sampling``): rows
+re-baked alone get the bits a bake of the whole group gives them (``prt.bake``). So when
+members move (any change of their vertices' world positions, the triangles kept: a move,
+a turn, any scale), only these rows can change:
+
+* every row of a moved member (its rays turn with it, and its rays meet the others anew);
+* the rows of the others whose rays meet a moved member where it stood or where it
+  stands: each ray is first tested against the member's bounding spheres (numpy), then
+  the few that pass against its triangles there (Embree).
+
+``Follow.move`` re-bakes those rows alone, against a ray scene split in two
+(``raytrace.SplitScene``): the members that stood still (built once per set of moving
+members, and kept while the same ones move) and the moved ones (small, built per move).
+The light is then the bake of the new layout, ray for ray. What can differ from a fresh
+bake of that layout is the tracer's float32 normalisation: a fresh bake takes it from
+the new layout's bounds, this keeps the first bake's, so a ray grazing an edge may land
+on its other side (``tests/core/test_moves.py`` counts them).
+
+Spaces: world; positions in the scene's units; the transfer as ``prt.bake`` gives it
+(world-space SH, per active row).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import numpy.typing as npt
+
+from . import bake, faceplanes, raytrace, sampling, visibility
+
+__all__ = ["Member", "Follow", "Moved"]
+
+_RAYS_PER_TEST = 1 << 18  # rays tested against a moved member at once (numpy temporaries)
+
+
+@dataclasses.dataclass(frozen=True)
+class Member:
+    """One object of a group: its vertices ``first_vertex : first_vertex + vertices``
+    of the group's positions, its triangles ``first_triangle : first_triangle +
+    triangles`` of the group's triangles (indexing its own vertices only)."""
+
+    first_vertex: int
+    vertices: int
+    first_triangle: int
+    triangles: int
+
+    @property
+    def vertex_rows(self) -> slice:
+        return slice(self.first_vertex, self.first_vertex + self.vertices)
+
+    @property
+    def triangle_rows(self) -> slice:
+        return slice(self.first_triangle, self.first_triangle + self.triangles)
+
+
+@dataclasses.dataclass(frozen=True)
+class Moved:
+    """What one ``Follow.move`` did: the active rows re-baked (indices into the
+    transfer), how many rays were tested against the moved members' spheres and how
+    many against their triangles, and the seconds it took."""
+
+    rows: np.ndarray
+    rays_tested: int
+    rays_traced: int
+    seconds: float
+
+
+class Follow:
+    """A vertex bake with shadows (no bounces, no occluders beyond the members), kept to
+    follow its members' moves: ``transfer`` is always the bake of the layout shown.
+
+    ``group``: a ``prt.bake.Group`` of vertex receivers (no ``surface``), its vertices
+    and triangles the ``members``' in order; ``settings`` the bake's (``bounces`` are
+    not simulated: a bounce reads every receiver). The constructor bakes.
+
+    Kept (``prt.bake.Kept``, per active row): the blocked rays' exact sums, the rays
+    traced, AUTO's probe; ``n2`` float64 numbers and a few integers a row (order 5: 216
+    bytes a vertex). A move then traces only the rays that pass a moved member's
+    bounding sphere, where it stood or stands, and of those, against what stood still,
+    only the ones whose answer the member changes; each changed ray adds or takes its
+    basis values from its row's sums, exactly, and only the changed rows turn to world
+    space again. The moved members' own rows, and AUTO's rows whose probe changes its
+    verdict, are baked again whole."""
+
+    def __init__(self, group: bake.Group, members: list[Member], settings: bake.Settings) -> None:
+        if group.surface is not None or group.occluder_triangles is not None:
+            raise ValueError("moves are followed for groups of vertex receivers without occluders")
+        if settings.effects not in ("AUTO", "SHADOWED"):
+            raise ValueError(f"moves are followed for bakes with shadows (AUTO or SHADOWED), not {settings.effects}")
+        self.settings = dataclasses.replace(settings, bounces=0)
+        # The group as given (a re-bake checks it again: unit normals normalised twice
+        # would round otherwise); the bake keeps it as checked (the rays it traces).
+        self._positions = np.array(group.positions, dtype=np.float64)  # (V, 3) world, as given
+        self._normals = np.array(group.normals, dtype=np.float64)  # (V, 3), as given
+        self._triangles = np.asarray(group.triangles, dtype=np.int64).reshape(-1, 3)
+        self.members = _checked_members(members, len(self._positions), self._triangles)
+        self._given = dataclasses.replace(group, positions=self._positions, normals=self._normals)
+        self._whole = raytrace.RayScene(self._positions, self._triangles, threads=settings.threads)
+        self.frame = (self._whole.center, self._whole.scale)  # every later scene shares it
+        self._bake = bake.Bake(self._given, self.settings, scene=self._whole, traced=True, keep=True)
+        self.result = self._bake.run()
+        self.active = self._bake.active
+        self.transfer = self.result.transfer
+        if self._bake.kept is None:
+            raise ValueError("the bake traced no ray, so there is nothing to follow")
+        self.kept = self._bake.kept
+        # Each row's face planes: which bake's (a list of ``FacePlanes`` or None, the
+        # first bake's first), and its row there (-1: none).
+        self._plane_sources: list[faceplanes.FacePlanes | None] = [self._bake.planes]
+        self._plane_owner = np.zeros(self.active.size, dtype=np.int64)
+        self._plane_local = np.arange(self.active.size)
+        self._row_of = np.full(len(self._positions), -1, dtype=np.int64)
+        self._row_of[self.active] = np.arange(self.active.size)
+        self._shared = visibility.SharedSet(self.settings.rays, self.settings.order)
+        self._probe = min(self.settings.rays, max(16, self.settings.rays // 8))
+        self._still: tuple[frozenset[int], raytrace.RayScene] | None = None
+        # Each active row's ray frame and origin, as the bake makes them (float32)
+        self._frames = np.zeros((self.active.size, 3, 3), dtype=np.float32)
+        self._origins = np.zeros((self.active.size, 3), dtype=np.float32)
+        self._place_rows(np.arange(self.active.size))
+
+    def _place_rows(self, rows: np.ndarray) -> None:
+        """The ray frames and origins of active ``rows`` as the group stands."""
+        g, s = self._bake.group, self.settings
+        v = self.active[rows]
+        self._frames[rows] = sampling.frames(g.normals[v], sampling.spin_angles(s.seed, g.vertex_ids[v]))
+        self._origins[rows] = self._whole.origins(g.positions[v], g.normals[v])
+
+    @property
+    def group(self) -> bake.Group:
+        """The group as it stands now, checked (``prt.bake``)."""
+        return self._bake.group
+
+    def close(self) -> None:
+        self._whole.close()
+        if self._still is not None:
+            self._still[1].close()
+
+    # ------------------------------------------------------------------ moves
+
+    def move(self, moved: dict[int, tuple[npt.ArrayLike, npt.ArrayLike]]) -> Moved:
+        """Members moved: ``{member index: (world positions (n, 3), unit normals (n, 3))}``
+        as they stand now. Brings every row up to date; returns what it did."""
+        start = time.perf_counter()
+        placed = {m: self._checked_place(m, p, n) for m, (p, n) in moved.items()}
+        if not placed:
+            return Moved(np.zeros(0, dtype=np.int64), 0, 0, 0.0)
+        moving = frozenset(placed)
+        before = self._members_scene(moving, self._positions)
+        positions, normals = self._positions.copy(), self._normals.copy()
+        for m, (p, n) in placed.items():
+            rows = self.members[m].vertex_rows
+            positions[rows], normals[rows] = p, n
+        after = self._members_scene(moving, positions)
+        still = self._still_scene(moving, positions)
+        try:
+            spheres = [_bounding_sphere(points[self.members[m].vertex_rows])
+                       for m in placed for points in (self._positions, positions)]
+            changed, tested, traced = self._changed_rays(moving, spheres, before, after, still)
+            self._positions, self._normals = positions, normals
+            self._given = dataclasses.replace(self._given, positions=positions, normals=normals)
+            self._bake.group = bake._checked_group(self._given)
+            self._place_rows(self._member_rows(moving))
+            again = np.union1d(self._member_rows(moving), self._apply(changed))
+            if again.size:
+                self._rebake(again, moving, still, after)
+            turned = np.setdiff1d(np.unique(changed[0]), again)
+            if turned.size:
+                self.transfer[turned] = self._bake.rows_transfer(self.kept, turned, self.result.channels,
+                                                                 self._whole.map)
+        finally:
+            before.close()
+            after.close()
+        return Moved(np.union1d(again, turned), tested, traced, time.perf_counter() - start)
+
+    def _checked_place(self, m: int, positions: npt.ArrayLike, normals: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        if not 0 <= m < len(self.members):
+            raise ValueError(f"no member {m}: the group has {len(self.members)}")
+        count = self.members[m].vertices
+        p = np.asarray(positions, dtype=np.float64)
+        n = np.asarray(normals, dtype=np.float64)
+        if p.shape != (count, 3) or n.shape != (count, 3):
+            raise ValueError(f"member {m} has {count} vertices: positions and normals must be ({count}, 3), "
+                             f"got {p.shape} and {n.shape}")
+        return p, n
+
+    def _member_rows(self, moving: frozenset[int]) -> np.ndarray:
+        """The active rows of the ``moving`` members."""
+        mask = np.zeros(len(self._positions), dtype=bool)
+        for m in moving:
+            mask[self.members[m].vertex_rows] = True
+        rows = self._row_of[mask]
+        return rows[rows >= 0]
+
+    def _triangles_of(self, moving: frozenset[int], inside: bool) -> np.ndarray:
+        keep = np.zeros(len(self._triangles), dtype=bool)
+        for m in moving:
+            keep[self.members[m].triangle_rows] = True
+        return self._triangles[keep if inside else ~keep]
+
+    def _members_scene(self, moving: frozenset[int], positions: np.ndarray) -> raytrace.RayScene:
+        """The ``moving`` members' triangles at ``positions``, in the bake's frame (their
+        own vertices only: the scene takes in no other)."""
+        mask = np.zeros(len(positions), dtype=bool)
+        for m in moving:
+            mask[self.members[m].vertex_rows] = True
+        index = np.cumsum(mask) - 1
+        return raytrace.RayScene(positions[mask], index[self._triangles_of(moving, True)],
+                                 threads=self.settings.threads, frame=self.frame)
+
+    def _still_scene(self, moving: frozenset[int], positions: np.ndarray) -> raytrace.RayScene:
+        """Every member but ``moving``, as it stands, in the bake's frame; kept while the
+        same members move (no other can have moved meanwhile: it would be in ``moving``)."""
+        if self._still is not None and self._still[0] == moving:
+            return self._still[1]
+        if self._still is not None:
+            self._still[1].close()
+        scene = raytrace.RayScene(positions, self._triangles_of(moving, False), threads=self.settings.threads,
+                                  frame=self.frame)
+        self._still = (moving, scene)
+        return scene
+
+    # --------------------------------------------------------- what can change
+
+    def _changed_rays(self, moving: frozenset[int], spheres: list, before: raytrace.RayScene,
+                      after: raytrace.RayScene, still: raytrace.RayScene) -> tuple[tuple, int, int]:
+        """((rows, rays, +1 newly blocked / -1 newly open), rays tested, rays traced) of
+        the still members' rows: of each row's traced rays, those through a sphere are
+        traced against the moving members before and after; where the answers differ,
+        against what stood still too (a ray it blocks stays blocked)."""
+        s, g, kept = self.settings, self._bake.group, self.kept
+        mask = np.ones(self.active.size, dtype=bool)
+        mask[self._member_rows(moving)] = False
+        rows = np.flatnonzero(mask & g.valid[self.active])
+        step = max(1, _RAYS_PER_TEST // s.rays)
+        blocks = [rows[lo:lo + step] for lo in range(0, rows.size, step)]
+        centre, scale = self.frame
+        normalised = [((c - centre) / scale, r / scale) for c, r in spheres]
+
+        def one(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+            origins, frames_v = self._origins[block], self._frames[block]
+            near = np.zeros((block.size, s.rays), dtype=bool)
+            for c, r in normalised:
+                near |= _towards_sphere(origins, frames_v, self._shared.local, c, r)
+            near &= np.arange(s.rays)[None, :] < kept.traced[block][:, None]
+            row, ray = np.nonzero(near)
+            o, d = origins[row], sampling.paired_directions(frames_v[row], self._shared.local32[ray])
+            was, now = before.occluded(o, d), after.occluded(o, d)
+            flip = np.flatnonzero(was != now)
+            traced = 2 * row.size + flip.size
+            flip = flip[~still.occluded(o[flip], d[flip])]
+            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), traced
+
+        found = self._whole.map(one, blocks) if blocks else []
+        empty = np.zeros(0, dtype=np.int64)
+        changed = tuple(np.concatenate([f[i] for f in found]) if found else empty for i in range(3))
+        return changed, rows.size * s.rays, int(sum(f[3] for f in found))
+
+    def _apply(self, changed: tuple) -> np.ndarray:
+        """Add each changed ray's basis values to its row's sums (weighted by the face
+        planes it clears), count AUTO's probe; returns the rows AUTO must bake again:
+        a locally convex row whose probe changes its verdict (all open: the probe alone;
+        one blocked: every ray)."""
+        rows, rays, sign = changed
+        kept = self.kept
+        if not rows.size:
+            return np.zeros(0, dtype=np.int64)
+        weight = sign.astype(np.float64) * self._cleared(rows, rays)
+        # Sums of multiples of 2^-32: exact in any order (``visibility``), so grouped by row
+        order = np.argsort(rows, kind="stable")
+        sorted_rows = rows[order]
+        starts = np.flatnonzero(np.r_[True, sorted_rows[1:] != sorted_rows[:-1]])
+        kept.blocked[sorted_rows[starts]] += np.add.reduceat(
+            weight[order][:, None] * self._shared.table[rays[order]], starts, axis=0)
+        if kept.probe_blocked is None or kept.convex is None:
+            return np.zeros(0, dtype=np.int64)
+        probe = rays < self._probe
+        was = kept.probe_blocked > 0
+        np.add.at(kept.probe_blocked, rows[probe], sign[probe])
+        verdict = np.unique(rows)
+        return verdict[kept.convex[verdict] & ((kept.probe_blocked[verdict] > 0) != was[verdict])]
+
+    def _cleared(self, rows: np.ndarray, rays: np.ndarray) -> np.ndarray:
+        """(N,) float64: the face planes each ray (row, ray) clears, as the bake counts
+        them (``faceplanes.clear_counts``: per ray, whatever the batch); 1 without planes."""
+        out = np.ones(rows.size)
+        g, s = self._bake.group, self.settings
+        owners = self._plane_owner[rows]
+        for j in np.unique(owners):
+            planes = self._plane_sources[j] if j >= 0 else None
+            pick = np.flatnonzero(owners == j)
+            unique, inverse = np.unique(rows[pick], return_inverse=True)
+            taken = None if planes is None else planes.take(self._plane_local[unique])
+            if taken is None:
+                continue
+            v = self.active[unique]
+            frames_v = sampling.frames(g.normals[v], sampling.spin_angles(s.seed, g.vertex_ids[v])).astype(np.float32)
+            counts = faceplanes.clear_counts(sampling.world_directions(frames_v, self._shared.local32), taken,
+                                             self._shared.local[:, 2])
+            out[pick] = counts[inverse, rays[pick]]
+        return out
+
+    # ----------------------------------------------------------------- re-bake
+
+    def _rebake(self, rows: np.ndarray, moving: frozenset[int], still: raytrace.RayScene,
+                moved: raytrace.RayScene) -> None:
+        """Bake active ``rows`` alone in the layout now; put them and their sums in."""
+        part = dataclasses.replace(self._given, active=self.active[rows])
+        again = bake.Bake(part, self.settings, scene=raytrace.SplitScene(still, moved), traced=True, keep=True)
+        result = again.run()
+        self.transfer[rows] = result.transfer
+        self._splice(rows, again)
+
+    def _splice(self, rows: np.ndarray, again: bake.Bake) -> None:
+        """The re-baked ``rows``' sums, probe and face planes into what is kept."""
+        kept, new = self.kept, again.kept
+        if new is None:  # nothing traced (no valid row): nothing blocked, no planes
+            kept.blocked[rows], kept.traced[rows] = 0.0, 0
+            self._plane_owner[rows] = -1
+            return
+        kept.blocked[rows], kept.traced[rows] = new.blocked, new.traced
+        if kept.probe_blocked is not None and new.probe_blocked is not None and kept.convex is not None:
+            kept.probe_blocked[rows], kept.convex[rows] = new.probe_blocked, new.convex
+        if new.factor is not None and kept.factor is None:  # planes where the first bake had none
+            kept.factor, kept.below = np.ones(self.active.size), np.zeros_like(kept.blocked)
+        if kept.factor is not None and kept.below is not None:
+            # no planes at these rows: the blocked sums as they are (times 1, plus 0)
+            kept.factor[rows] = 1.0 if new.factor is None else new.factor
+            kept.below[rows] = 0.0 if new.below is None else new.below
+        self._plane_sources.append(again.planes)
+        self._plane_owner[rows] = len(self._plane_sources) - 1
+        self._plane_local[rows] = np.arange(rows.size)
+
+
+def _checked_members(members: list[Member], vertices: int, triangles: np.ndarray) -> list[Member]:
+    """The members, checked to cover the group's ``vertices`` and ``triangles`` in order,
+    each member's triangles indexing its own vertices."""
+    vertex, triangle = 0, 0
+    for i, m in enumerate(members):
+        if m.first_vertex != vertex or m.first_triangle != triangle or m.vertices < 0 or m.triangles < 0:
+            raise ValueError(f"member {i} must start at vertex {vertex} and triangle {triangle}")
+        t = triangles[m.triangle_rows]
+        if t.size and (t.min() < m.first_vertex or t.max() >= m.first_vertex + m.vertices):
+            raise ValueError(f"member {i}'s triangles index vertices of another member")
+        vertex, triangle = vertex + m.vertices, triangle + m.triangles
+    if vertex != vertices or triangle != len(triangles):
+        raise ValueError(f"the members cover {vertex} vertices and {triangle} triangles; the group has "
+                         f"{vertices} and {len(triangles)}")
+    return list(members)
+
+
+def _bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centre, radius) of a sphere holding every finite point (world units)."""
+    finite = points[np.all(np.isfinite(points), axis=1)]
+    if not finite.size:
+        return np.zeros(3), 0.0
+    centre = (finite.min(axis=0) + finite.max(axis=0)) / 2.0
+    return centre, float(np.sqrt(((finite - centre) ** 2).sum(axis=1).max()))
+
+
+def _towards_sphere(origins: np.ndarray, frames_v: np.ndarray, local: np.ndarray, centre: np.ndarray,
+                    radius: float) -> np.ndarray:
+    """(B, R) bool: the rays (origins (B, 3), vertex frames (B, 3, 3), the shared set
+    ``local`` (R, 3); normalised frame) whose line ahead passes within ``radius`` of
+    ``centre``: within the cone the sphere fills seen from the origin. Tested in each
+    vertex's own frame (the centre's direction turned back once per vertex, then one
+    product with the shared set), so no direction is built; generous by 1e-5 in the
+    cone's cosine and a millionth of the radius, far beyond the float32 rounding of the
+    directions the bake traces, so a ray that meets what the sphere holds always passes."""
+    to = centre[None, :] - origins.astype(np.float64)  # (B, 3)
+    distance = np.sqrt((to ** 2).sum(axis=1))
+    reach = radius * (1.0 + 1e-6) + 1e-6
+    inside = distance <= reach
+    safe = np.where(inside, 1.0, distance)
+    towards = np.einsum("bji,bj->bi", frames_v.astype(np.float64), to / safe[:, None])  # F^T u
+    cone = np.sqrt(np.maximum(1.0 - (reach / safe) ** 2, 0.0)) - 1e-5
+    return inside[:, None] | (towards @ local.T >= cone[:, None])
