@@ -173,15 +173,17 @@ class Bake:
     instead of one built here; ``traced``: the caller knows the group needs rays (rows
     re-baked of a group whose bake traced them), so AUTO's test of the whole group for
     convexity is skipped; ``keep``: keep the sums of a bake with shadows (``kept``, a
-    ``Kept``; None when no ray was traced)."""
+    ``Kept``; None when no ray was traced); ``channels``: bake these (1 or 3) whatever
+    the albedo (rows of a bake that chose them)."""
 
     def __init__(self, group: Group, settings: Settings, scene: raytrace.Tracer | None = None,
-                 traced: bool = False, keep: bool = False) -> None:
+                 traced: bool = False, keep: bool = False, channels: int | None = None) -> None:
         self.settings = _checked_settings(settings)
         self.group = _checked_group(group)
         self._given_scene = scene
         self._traced = traced
         self._keep = keep
+        self._given_channels = channels
         self.kept: Kept | None = None
         self._probe: tuple[np.ndarray, np.ndarray] | None = None  # AUTO: (probe rays blocked, locally convex)
         self.result: Result | None = None
@@ -195,6 +197,8 @@ class Bake:
     # ------------------------------------------------------------------ plan
 
     def _channels(self) -> tuple[int, str]:
+        if self._given_channels is not None:
+            return self._given_channels, f"{self._given_channels} channel(s), as asked"
         albedo = self.group.albedo[self.active]
         if albedo.size == 0 or np.ptp(albedo, axis=1).max() <= _GREY:
             return 1, "grey albedo, 1 channel"
@@ -315,7 +319,7 @@ class Bake:
             return "cosine only", "cosine only was asked for"
         if not g.valid[self.active].any():
             return "cosine only", "no vertex has a usable position and normal"
-        if len(g.surface_triangles) == 0 and g.occluder_triangles is None:
+        if len(g.surface_triangles) == 0 and g.occluder_triangles is None and self._given_scene is None:
             return "cosine only", "there are no triangles to cast shadows"
         if s.effects == "AUTO" and g.occluder_triangles is None and not self._traced:
             # Welded by position: a vertex split by its normals (a hard edge) is one point.

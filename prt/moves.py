@@ -87,12 +87,17 @@ class Follow:
     space again. The moved members' own rows, and AUTO's rows whose probe changes its
     verdict, are baked again whole."""
 
-    def __init__(self, group: bake.Group, members: list[Member], settings: bake.Settings) -> None:
+    def __init__(self, done: bake.Bake, group: bake.Group, members: list[Member]) -> None:
+        """Follow a bake that ran (``done``, made with ``keep``) of ``group`` (as given to
+        it) made of ``members``. ``Follow.baked`` bakes and follows."""
+        s = done.settings
         if group.surface is not None or group.occluder_triangles is not None:
             raise ValueError("moves are followed for groups of vertex receivers without occluders")
-        if settings.effects not in ("AUTO", "SHADOWED"):
-            raise ValueError(f"moves are followed for bakes with shadows (AUTO or SHADOWED), not {settings.effects}")
-        self.settings = dataclasses.replace(settings, bounces=0)
+        if s.effects not in ("AUTO", "SHADOWED") or done.result is None or done.result.bounces:
+            raise ValueError("moves are followed for a finished bake with shadows (AUTO or SHADOWED) and no bounces")
+        if done.kept is None:
+            raise ValueError("the bake traced no ray (or did not keep its sums), so there is nothing to follow")
+        self.settings, self.result, self.kept, self._bake = s, done.result, done.kept, done
         # The group as given (a re-bake checks it again: unit normals normalised twice
         # would round otherwise); the bake keeps it as checked (the rays it traces).
         self._positions = np.array(group.positions, dtype=np.float64)  # (V, 3) world, as given
@@ -100,36 +105,41 @@ class Follow:
         self._triangles = np.asarray(group.triangles, dtype=np.int64).reshape(-1, 3)
         self.members = _checked_members(members, len(self._positions), self._triangles)
         self._given = dataclasses.replace(group, positions=self._positions, normals=self._normals)
-        self._whole = raytrace.RayScene(self._positions, self._triangles, threads=settings.threads)
-        self.frame = (self._whole.center, self._whole.scale)  # every later scene shares it
-        self._bake = bake.Bake(self._given, self.settings, scene=self._whole, traced=True, keep=True)
-        self.result = self._bake.run()
-        self.active = self._bake.active
-        self.transfer = self.result.transfer
-        if self._bake.kept is None:
-            raise ValueError("the bake traced no ray, so there is nothing to follow")
-        self.kept = self._bake.kept
+        self.frame = raytrace.frame_of(self._positions)  # the bake's; every later scene shares it
+        self.active = done.active
+        self.transfer = done.result.transfer
         # Each row's face planes: which bake's (a list of ``FacePlanes`` or None, the
         # first bake's first), and its row there (-1: none).
-        self._plane_sources: list[faceplanes.FacePlanes | None] = [self._bake.planes]
+        self._plane_sources: list[faceplanes.FacePlanes | None] = [done.planes]
         self._plane_owner = np.zeros(self.active.size, dtype=np.int64)
         self._plane_local = np.arange(self.active.size)
         self._row_of = np.full(len(self._positions), -1, dtype=np.int64)
         self._row_of[self.active] = np.arange(self.active.size)
-        self._shared = visibility.SharedSet(self.settings.rays, self.settings.order)
-        self._probe = min(self.settings.rays, max(16, self.settings.rays // 8))
+        self._shared = visibility.SharedSet(s.rays, s.order)
+        self._probe = min(s.rays, max(16, s.rays // 8))
         self._still: tuple[frozenset[int], raytrace.RayScene] | None = None
         # Each active row's ray frame and origin, as the bake makes them (float32)
         self._frames = np.zeros((self.active.size, 3, 3), dtype=np.float32)
         self._origins = np.zeros((self.active.size, 3), dtype=np.float32)
         self._place_rows(np.arange(self.active.size))
 
+    @classmethod
+    def baked(cls, group: bake.Group, members: list[Member], settings: bake.Settings) -> Follow:
+        """Bake ``group`` (bounces are not simulated: a bounce reads every receiver) and
+        follow it."""
+        _checked_members(members, len(np.asarray(group.positions)), np.asarray(group.triangles).reshape(-1, 3))
+        if settings.effects not in ("AUTO", "SHADOWED"):
+            raise ValueError(f"moves are followed for bakes with shadows (AUTO or SHADOWED), not {settings.effects}")
+        done = bake.Bake(group, dataclasses.replace(settings, bounces=0), keep=True)
+        done.run()
+        return cls(done, group, members)
+
     def _place_rows(self, rows: np.ndarray) -> None:
         """The ray frames and origins of active ``rows`` as the group stands."""
         g, s = self._bake.group, self.settings
         v = self.active[rows]
         self._frames[rows] = sampling.frames(g.normals[v], sampling.spin_angles(s.seed, g.vertex_ids[v]))
-        self._origins[rows] = self._whole.origins(g.positions[v], g.normals[v])
+        self._origins[rows] = raytrace.origins_in(self.frame, g.positions[v], g.normals[v])
 
     @property
     def group(self) -> bake.Group:
@@ -137,7 +147,6 @@ class Follow:
         return self._bake.group
 
     def close(self) -> None:
-        self._whole.close()
         if self._still is not None:
             self._still[1].close()
 
@@ -172,7 +181,7 @@ class Follow:
             turned = np.setdiff1d(np.unique(changed[0]), again)
             if turned.size:
                 self.transfer[turned] = self._bake.rows_transfer(self.kept, turned, self.result.channels,
-                                                                 self._whole.map)
+                                                                 still.map)
         finally:
             before.close()
             after.close()
@@ -244,19 +253,25 @@ class Follow:
 
         def one(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
             origins, frames_v = self._origins[block], self._frames[block]
-            near = np.zeros((block.size, s.rays), dtype=bool)
-            for c, r in normalised:
-                near |= _towards_sphere(origins, frames_v, self._shared.local, c, r)
-            near &= np.arange(s.rays)[None, :] < kept.traced[block][:, None]
-            row, ray = np.nonzero(near)
+            traced = np.arange(s.rays)[None, :] < kept.traced[block][:, None]
+            near = [np.zeros((block.size, s.rays), dtype=bool) for _ in range(2)]  # towards before, after
+            for i, (c, r) in enumerate(normalised):
+                near[i % 2] |= _towards_sphere(origins, frames_v, self._shared.local, c, r)
+            row, ray = np.nonzero((near[0] | near[1]) & traced)
             o, d = origins[row], sampling.paired_directions(frames_v[row], self._shared.local32[ray])
-            was, now = before.occluded(o, d), after.occluded(o, d)
+            answers = []
+            for scene, towards in zip((before, after), near, strict=True):
+                ask = np.flatnonzero(towards[row, ray])
+                hit = np.zeros(row.size, dtype=bool)
+                hit[ask] = scene.occluded(o[ask], d[ask])
+                answers.append((hit, ask.size))
+            (was, asked_was), (now, asked_now) = answers
             flip = np.flatnonzero(was != now)
-            traced = 2 * row.size + flip.size
+            count = asked_was + asked_now + flip.size
             flip = flip[~still.occluded(o[flip], d[flip])]
-            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), traced
+            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), count
 
-        found = self._whole.map(one, blocks) if blocks else []
+        found = still.map(one, blocks) if blocks else []
         empty = np.zeros(0, dtype=np.int64)
         changed = tuple(np.concatenate([f[i] for f in found]) if found else empty for i in range(3))
         return changed, rows.size * s.rays, int(sum(f[3] for f in found))
@@ -287,33 +302,51 @@ class Follow:
 
     def _cleared(self, rows: np.ndarray, rays: np.ndarray) -> np.ndarray:
         """(N,) float64: the face planes each ray (row, ray) clears, as the bake counts
-        them (``faceplanes.clear_counts``: per ray, whatever the batch); 1 without planes."""
+        them (``faceplanes.clear_counts``: per ray, whatever the batch); 1 at a row
+        without planes. Counted ray index by ray index (one height each), only at rows
+        that keep planes."""
         out = np.ones(rows.size)
-        g, s = self._bake.group, self.settings
         owners = self._plane_owner[rows]
-        for j in np.unique(owners):
-            planes = self._plane_sources[j] if j >= 0 else None
-            pick = np.flatnonzero(owners == j)
-            unique, inverse = np.unique(rows[pick], return_inverse=True)
-            taken = None if planes is None else planes.take(self._plane_local[unique])
-            if taken is None:
+        for j in np.unique(owners[owners >= 0]):
+            planes = self._plane_sources[j]
+            if planes is None:
                 continue
-            v = self.active[unique]
-            frames_v = sampling.frames(g.normals[v], sampling.spin_angles(s.seed, g.vertex_ids[v])).astype(np.float32)
-            counts = faceplanes.clear_counts(sampling.world_directions(frames_v, self._shared.local32), taken,
-                                             self._shared.local[:, 2])
-            out[pick] = counts[inverse, rays[pick]]
+            pick = np.flatnonzero(owners == j)
+            pick = pick[planes.faces[self._plane_local[rows[pick]]] > 0]
+            for k in np.unique(rays[pick]):
+                at = pick[rays[pick] == k]
+                taken = planes.take(self._plane_local[rows[at]])
+                assert taken is not None  # every row here keeps planes
+                dirs = sampling.paired_directions(self._frames[rows[at]], np.repeat(self._shared.local32[k:k + 1],
+                                                                                    at.size, axis=0))
+                out[at] = faceplanes.clear_counts(dirs[:, None, :], taken, self._shared.local[k:k + 1, 2])[:, 0]
         return out
 
     # ----------------------------------------------------------------- re-bake
 
     def _rebake(self, rows: np.ndarray, moving: frozenset[int], still: raytrace.RayScene,
                 moved: raytrace.RayScene) -> None:
-        """Bake active ``rows`` alone in the layout now; put them and their sums in."""
-        part = dataclasses.replace(self._given, active=self.active[rows])
-        again = bake.Bake(part, self.settings, scene=raytrace.SplitScene(still, moved), traced=True, keep=True)
-        result = again.run()
-        self.transfer[rows] = result.transfer
+        """Bake active ``rows`` alone in the layout now; put them and their sums in.
+
+        The bake takes only those rows' vertices and the triangles at them (their face
+        planes, their neighbours for AUTO's local convexity), in the group's order: a
+        row's bake reads nothing else (the rays meet the scenes given)."""
+        vertices = self.active[rows]
+        at = np.zeros(len(self._positions), dtype=bool)
+        at[vertices] = True
+        ring = self._triangles[at[self._triangles].any(axis=1)]
+        keep = at.copy()
+        keep[ring.ravel()] = True
+        index = np.cumsum(keep) - 1
+        albedo = np.asarray(self._given.albedo, dtype=np.float64)
+        part = dataclasses.replace(
+            self._given, positions=self._positions[keep], normals=self._normals[keep], triangles=index[ring],
+            albedo=albedo if albedo.ndim == 0 else albedo[keep],
+            valid=None if self._given.valid is None else np.asarray(self._given.valid)[keep],
+            vertex_ids=self._bake.group.vertex_ids[keep], active=index[vertices])
+        again = bake.Bake(part, self.settings, scene=raytrace.SplitScene(still, moved), traced=True, keep=True,
+                          channels=self.result.channels)
+        self.transfer[rows] = again.run().transfer
         self._splice(rows, again)
 
     def _splice(self, rows: np.ndarray, again: bake.Bake) -> None:
@@ -369,14 +402,15 @@ def _towards_sphere(origins: np.ndarray, frames_v: np.ndarray, local: np.ndarray
     ``local`` (R, 3); normalised frame) whose line ahead passes within ``radius`` of
     ``centre``: within the cone the sphere fills seen from the origin. Tested in each
     vertex's own frame (the centre's direction turned back once per vertex, then one
-    product with the shared set), so no direction is built; generous by 1e-5 in the
-    cone's cosine and a millionth of the radius, far beyond the float32 rounding of the
-    directions the bake traces, so a ray that meets what the sphere holds always passes."""
+    product with the shared set, in float32), so no direction is built; generous by 1e-4
+    in the cone's cosine and a millionth of the radius, far beyond the float32 rounding
+    of this test and of the directions the bake traces, so a ray that meets what the
+    sphere holds always passes."""
     to = centre[None, :] - origins.astype(np.float64)  # (B, 3)
     distance = np.sqrt((to ** 2).sum(axis=1))
     reach = radius * (1.0 + 1e-6) + 1e-6
     inside = distance <= reach
     safe = np.where(inside, 1.0, distance)
-    towards = np.einsum("bji,bj->bi", frames_v.astype(np.float64), to / safe[:, None])  # F^T u
-    cone = np.sqrt(np.maximum(1.0 - (reach / safe) ** 2, 0.0)) - 1e-5
-    return inside[:, None] | (towards @ local.T >= cone[:, None])
+    towards = np.einsum("bji,bj->bi", frames_v, (to / safe[:, None]).astype(np.float32))  # F^T u
+    cone = (np.sqrt(np.maximum(1.0 - (reach / safe) ** 2, 0.0)) - 1e-4).astype(np.float32)
+    return inside[:, None] | (towards @ local.astype(np.float32).T >= cone[:, None])

@@ -18,7 +18,8 @@ from typing import Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["RayScene", "SplitScene", "RaytraceUnavailable", "EPSILON", "default_threads", "Tracer"]
+__all__ = ["RayScene", "SplitScene", "RaytraceUnavailable", "EPSILON", "default_threads", "Tracer", "frame_of",
+           "origins_in"]
 
 EPSILON = 2e-5          # origin offset, in scene diagonals
 RAYS_PER_TASK = 1 << 16  # embreex has a per-call cost; this amortises it
@@ -47,6 +48,20 @@ def default_threads() -> int:
     return max(1, min(os.cpu_count() or 1, 16))
 
 
+def frame_of(positions: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centre (3,), scale) a ray scene of ``positions`` (P, 3) normalises by: the middle
+    of the finite ones' bounds, and their diagonal (1 for a single point)."""
+    finite = positions[np.all(np.isfinite(positions), axis=1)]
+    lo, hi = finite.min(axis=0), finite.max(axis=0)
+    return (lo + hi) / 2.0, float(np.linalg.norm(hi - lo)) or 1.0
+
+
+def origins_in(frame: tuple[np.ndarray, float], positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Ray origins (V, 3) float32 in ``frame`` (``frame_of``), as every scene in it makes
+    them: positions normalised, pushed EPSILON along the normal."""
+    return ((positions - frame[0]) / frame[1] + EPSILON * normals).astype(np.float32)
+
+
 class RayScene:
     """Triangles (F, 3) indexing positions (P, 3), world space; non-finite vertices and
     out-of-range or repeated-corner triangles are left out. ``frame`` (centre (3,),
@@ -64,9 +79,7 @@ class RayScene:
         if not finite.any():
             raise ValueError("positions has no finite vertex")
         if frame is None:
-            lo, hi = p[finite].min(axis=0), p[finite].max(axis=0)
-            self.center = (lo + hi) / 2.0
-            self.scale = float(np.linalg.norm(hi - lo)) or 1.0
+            self.center, self.scale = frame_of(p)
         else:
             self.center, self.scale = np.asarray(frame[0], dtype=np.float64), float(frame[1])
         keep = np.all((t >= 0) & (t < len(p)), axis=1)
@@ -97,7 +110,7 @@ class RayScene:
 
     def origins(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """Normalised ray origins (V, 3) float32: positions pushed EPSILON along the normal."""
-        return (self.normalise(positions) + EPSILON * normals).astype(np.float32)
+        return origins_in((self.center, self.scale), positions, normals)
 
     # --------------------------------------------------------------------- queries
 

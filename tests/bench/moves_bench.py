@@ -88,7 +88,7 @@ def main():
     fresh = bake.Bake(group, settings).run()
     full = time.perf_counter() - start
     raw = _raw_embreex(group)
-    follow = moves.Follow(group, members, settings)
+    follow = moves.Follow.baked(group, members, settings)
     box = members[1].vertex_rows
     rest_p, rest_n = np.asarray(group.positions)[box], np.asarray(group.normals)[box]
     centre = rest_p.mean(axis=0)

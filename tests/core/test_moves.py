@@ -57,7 +57,7 @@ def settings(request):
 
 def test_a_move_gives_the_bake_of_the_new_layout_ray_for_ray(settings):
     p, n, t, members, ids = _layout()
-    follow = moves.Follow(_group(p, n, t, ids), members, settings)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     np.testing.assert_array_equal(follow.transfer, _fresh(p, n, t, ids, settings))  # at the bake: the bake
     new_p, new_n = _moved(p, n, members[1], _turn_z(30.0), np.array([0.5, -0.3, 0.0]))
     done = follow.move({1: (new_p, new_n)})
@@ -79,7 +79,7 @@ def test_against_a_fresh_bake_only_rays_that_graze_an_edge_differ(settings):
     the coordinates then moves a ray that grazes an edge, so a row may differ by a ray
     or two (1 / 32 of a basis value each); most rows are the same bits."""
     p, n, t, members, ids = _layout()
-    follow = moves.Follow(_group(p, n, t, ids), members, settings)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     new_p, new_n = _moved(p, n, members[1], _turn_z(-50.0), np.array([-0.4, 0.5, 0.3]))
     follow.move({1: (new_p, new_n)})
     p2, n2 = p.copy(), n.copy()
@@ -106,7 +106,7 @@ def test_a_box_moved_away_leaves_the_floor_as_the_floor_baked_alone():
     members = [moves.Member(0, floor, 0, 2 * 15 * 15), moves.Member(floor, 8, 2 * 15 * 15, 12)]
     ids = np.concatenate([sampling.receiver_ids(3, np.arange(floor)), sampling.receiver_ids(4, np.arange(8))])
     settings = bake.Settings(order=ORDER, rays=RAYS, bounces=0, effects="SHADOWED", seed=2)
-    follow = moves.Follow(_group(p, n, t, ids), members, settings)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     alone = _fresh(p[:floor], n[:floor], t[:2 * 15 * 15], ids[:floor], settings)
     assert np.any(follow.transfer[:floor] != alone)  # its shadow is there
     done = follow.move({1: (p[floor:] + [1000.0, 0.0, 0.0], n[floor:])})
@@ -117,7 +117,7 @@ def test_a_box_moved_away_leaves_the_floor_as_the_floor_baked_alone():
 
 def test_moving_back_gives_the_first_bits_and_two_members_move_at_once(settings):
     p, n, t, members, ids = _layout(field_size=12)
-    follow = moves.Follow(_group(p, n, t, ids), members, settings)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     first = follow.transfer.copy()
     follow.move({1: _moved(p, n, members[1], _turn_z(90.0), np.array([0.3, 0.3, 0.0]))})
     assert np.any(follow.transfer != first)
@@ -137,7 +137,7 @@ def test_a_member_far_from_every_receiver_costs_nearly_nothing():
     p = p.copy()
     p[members[1].vertex_rows] += [0.0, 0.0, -50.0]  # far below the field: under every horizon
     settings = bake.Settings(order=ORDER, rays=RAYS, bounces=0, effects="SHADOWED", seed=1)
-    follow = moves.Follow(_group(p, n, t, ids), members, settings)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     done = follow.move({1: (p[members[1].vertex_rows] + [3.0, 0.0, 0.0], n[members[1].vertex_rows])})
     assert done.rays_traced == 0
     np.testing.assert_array_equal(done.rows, np.arange(members[0].vertices, len(p)))  # the box's own rows
@@ -146,15 +146,15 @@ def test_a_member_far_from_every_receiver_costs_nearly_nothing():
 
 def test_bad_moves_are_refused_with_what_is_wrong():
     p, n, t, members, ids = _layout(field_size=8)
-    follow = moves.Follow(_group(p, n, t, ids), members, bake.Settings(order=2, rays=16, effects="SHADOWED"))
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, bake.Settings(order=2, rays=16, effects="SHADOWED"))
     with pytest.raises(ValueError, match="member 1 has 8 vertices"):
         follow.move({1: (np.zeros((3, 3)), np.zeros((3, 3)))})
     with pytest.raises(ValueError, match="no member 5"):
         follow.move({5: (np.zeros((8, 3)), np.zeros((8, 3)))})
     with pytest.raises(ValueError, match="must start at vertex"):
-        moves.Follow(_group(p, n, t, ids), members[1:], bake.Settings(order=2, rays=16, effects="SHADOWED"))
+        moves.Follow.baked(_group(p, n, t, ids), members[1:], bake.Settings(order=2, rays=16, effects="SHADOWED"))
     with pytest.raises(ValueError, match="with shadows"):
-        moves.Follow(_group(p, n, t, ids), members, bake.Settings(order=2, rays=16, effects="UNSHADOWED"))
+        moves.Follow.baked(_group(p, n, t, ids), members, bake.Settings(order=2, rays=16, effects="UNSHADOWED"))
     follow.close()
 
 
@@ -167,7 +167,7 @@ def test_rays_of_creased_receivers_keep_their_face_planes_weights(settings):
     members = [moves.Member(0, 8, 0, 12), moves.Member(8, 8, 12, 12)]
     p, n, t = np.vstack([bp, sp]), np.vstack([bn, sn]), np.vstack([bt, st + 8])
     ids = np.concatenate([sampling.receiver_ids(7, np.arange(8)), sampling.receiver_ids(8, np.arange(8))])
-    follow = moves.Follow(_group(p, n, t, ids), members, settings)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     assert follow._bake.planes is not None and follow._bake.planes.faces[:8].all()  # every corner creased
     new_p = sp + [0.0, -2.5, 0.0]  # to the top corner at (1, -1, 2)
     done = follow.move({1: (new_p, sn)})
