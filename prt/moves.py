@@ -118,6 +118,10 @@ class Follow:
         self._shared = visibility.SharedSet(s.rays, s.order)
         self._probe = min(s.rays, max(16, s.rays // 8))
         self._still: tuple[frozenset[int], raytrace.RayScene] | None = None
+        # The last moving members, and the flat ids (row * rays + ray) of the other rows'
+        # traced rays that meet them where they stand: the next move of the same ones
+        # knows where they stood without tracing it.
+        self._met: tuple[frozenset[int], np.ndarray] | None = None
         # Each active row's ray frame and origin, as the bake makes them (float32)
         self._frames = np.zeros((self.active.size, 3, 3), dtype=np.float32)
         self._origins = np.zeros((self.active.size, 3), dtype=np.float32)
@@ -160,7 +164,8 @@ class Follow:
         if not placed:
             return Moved(np.zeros(0, dtype=np.int64), 0, 0, 0.0)
         moving = frozenset(placed)
-        before = self._members_scene(moving, self._positions)
+        known = self._met is not None and self._met[0] == moving  # where they stood: the rays that met them
+        before = None if known else self._members_scene(moving, self._positions)
         positions, normals = self._positions.copy(), self._normals.copy()
         for m, (p, n) in placed.items():
             rows = self.members[m].vertex_rows
@@ -175,7 +180,10 @@ class Follow:
             self._given = dataclasses.replace(self._given, positions=positions, normals=normals)
             self._bake.group = bake._checked_group(self._given)
             self._place_rows(self._member_rows(moving))
-            again = np.union1d(self._member_rows(moving), self._apply(changed))
+            verdicts = self._apply(changed)
+            if verdicts.size:  # rows whose traced rays change: what met them is not known
+                self._met = None
+            again = np.union1d(self._member_rows(moving), verdicts)
             if again.size:
                 self._rebake(again, moving, still, after)
             turned = np.setdiff1d(np.unique(changed[0]), again)
@@ -183,7 +191,8 @@ class Follow:
                 self.transfer[turned] = self._bake.rows_transfer(self.kept, turned, self.result.channels,
                                                                  still.map)
         finally:
-            before.close()
+            if before is not None:
+                before.close()
             after.close()
         return Moved(np.union1d(again, turned), tested, traced, time.perf_counter() - start)
 
@@ -236,12 +245,13 @@ class Follow:
 
     # --------------------------------------------------------- what can change
 
-    def _changed_rays(self, moving: frozenset[int], spheres: list, before: raytrace.RayScene,
+    def _changed_rays(self, moving: frozenset[int], spheres: list, before: raytrace.RayScene | None,
                       after: raytrace.RayScene, still: raytrace.RayScene) -> tuple[tuple, int, int]:
         """((rows, rays, +1 newly blocked / -1 newly open), rays tested, rays traced) of
         the still members' rows: of each row's traced rays, those through a sphere are
-        traced against the moving members before and after; where the answers differ,
-        against what stood still too (a ray it blocks stays blocked)."""
+        traced against the moving members before and after (before: known, when the
+        same members moved last, from the rays that met them then); where the answers
+        differ, against what stood still too (a ray it blocks stays blocked)."""
         s, g, kept = self.settings, self._bake.group, self.kept
         mask = np.ones(self.active.size, dtype=bool)
         mask[self._member_rows(moving)] = False
@@ -250,30 +260,44 @@ class Follow:
         blocks = [rows[lo:lo + step] for lo in range(0, rows.size, step)]
         centre, scale = self.frame
         normalised = [((c - centre) / scale, r / scale) for c, r in spheres]
+        met = self._met[1] if self._met is not None and self._met[0] == moving else None
 
-        def one(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        def one(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]:
             origins, frames_v = self._origins[block], self._frames[block]
             traced = np.arange(s.rays)[None, :] < kept.traced[block][:, None]
             near = [np.zeros((block.size, s.rays), dtype=bool) for _ in range(2)]  # towards before, after
             for i, (c, r) in enumerate(normalised):
-                near[i % 2] |= _towards_sphere(origins, frames_v, self._shared.local, c, r)
+                if i % 2 or met is None:
+                    near[i % 2] |= _towards_sphere(origins, frames_v, self._shared.local, c, r)
+            if met is not None:  # the rays that met them where they stood
+                flat = met[(met >= block[0] * s.rays) & (met < (block[-1] + 1) * s.rays)]
+                at = np.searchsorted(block, flat // s.rays)
+                keep = (at < block.size) & (block[np.minimum(at, block.size - 1)] == flat // s.rays)
+                near[0][at[keep], flat[keep] % s.rays] = True
             row, ray = np.nonzero((near[0] | near[1]) & traced)
             o, d = origins[row], sampling.paired_directions(frames_v[row], self._shared.local32[ray])
+            count = 0
             answers = []
-            for scene, towards in zip((before, after), near, strict=True):
+            for scene, towards in zip((None if met is not None else before, after), near, strict=True):
                 ask = np.flatnonzero(towards[row, ray])
                 hit = np.zeros(row.size, dtype=bool)
-                hit[ask] = scene.occluded(o[ask], d[ask])
-                answers.append((hit, ask.size))
-            (was, asked_was), (now, asked_now) = answers
+                if scene is None:
+                    hit[ask] = True  # known to meet them
+                else:
+                    hit[ask] = scene.occluded(o[ask], d[ask])
+                    count += ask.size
+                answers.append(hit)
+            was, now = answers
+            meeting = block[row[now]] * s.rays + ray[now]
             flip = np.flatnonzero(was != now)
-            count = asked_was + asked_now + flip.size
+            count += flip.size
             flip = flip[~still.occluded(o[flip], d[flip])]
-            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), count
+            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), count, meeting
 
         found = still.map(one, blocks) if blocks else []
         empty = np.zeros(0, dtype=np.int64)
         changed = tuple(np.concatenate([f[i] for f in found]) if found else empty for i in range(3))
+        self._met = (moving, np.sort(np.concatenate([f[4] for f in found])) if found else empty)
         return changed, rows.size * s.rays, int(sum(f[3] for f in found))
 
     def _apply(self, changed: tuple) -> np.ndarray:
@@ -313,13 +337,13 @@ class Follow:
                 continue
             pick = np.flatnonzero(owners == j)
             pick = pick[planes.faces[self._plane_local[rows[pick]]] > 0]
-            for k in np.unique(rays[pick]):
-                at = pick[rays[pick] == k]
-                taken = planes.take(self._plane_local[rows[at]])
-                assert taken is not None  # every row here keeps planes
-                dirs = sampling.paired_directions(self._frames[rows[at]], np.repeat(self._shared.local32[k:k + 1],
-                                                                                    at.size, axis=0))
-                out[at] = faceplanes.clear_counts(dirs[:, None, :], taken, self._shared.local[k:k + 1, 2])[:, 0]
+            if not pick.size:
+                continue
+            unique, inverse = np.unique(rows[pick], return_inverse=True)
+            taken = planes.take(self._plane_local[unique])
+            assert taken is not None  # every row here keeps planes
+            dirs = sampling.world_directions(self._frames[unique], self._shared.local32)
+            out[pick] = faceplanes.clear_counts(dirs, taken, self._shared.local[:, 2])[inverse, rays[pick]]
         return out
 
     # ----------------------------------------------------------------- re-bake
