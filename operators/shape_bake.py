@@ -30,16 +30,20 @@ MAX_TURN_TOGETHER = 22.5  # ... for keys baked together: the two parts turn agai
 
 class Chain:
     """The bakes of several groups (one per shape), one after another, as one job: its
-    steps' progress runs over all of them; ``results`` in order."""
+    steps' progress runs over all of them; ``results`` in order. ``keep``: the first
+    bake keeps its sums (``prt.bake.Kept``) and stays as ``first``, to follow moves."""
 
-    def __init__(self, groups, settings):
-        self.groups, self.settings = groups, settings
+    def __init__(self, groups, settings, keep: bool = False):
+        self.groups, self.settings, self.keep = groups, settings, keep
         self.results: list = []
+        self.first = None
         self.rays_traced, self.ray_seconds = 0, 0.0
 
     def steps(self):
         for i, group in enumerate(self.groups):
-            job = bake.Bake(group, self.settings)
+            job = bake.Bake(group, self.settings, keep=self.keep and i == 0)
+            if self.keep and i == 0:
+                self.first = job
             rays, seconds = self.rays_traced, self.ray_seconds
             for fraction in job.steps():
                 self.rays_traced, self.ray_seconds = rays + job.rays_traced, seconds + job.ray_seconds

@@ -273,6 +273,20 @@ def write_transfer(mesh, transfer: np.ndarray, albedo: np.ndarray, bounced: np.n
     _write_vectors(mesh, NORMAL_ATTRIBUTE, normals)
 
 
+def update_transfer(mesh, transfer: np.ndarray) -> None:
+    """Overwrite the stored transfer's values (``_prt_NNN``, and the rows past the
+    vertices where the shading splits) with ``transfer``, of the stored order, channels
+    and rows (the light of a moved layout, ``live.moves``); the rest of the bake stays."""
+    data = np.ascontiguousarray(transfer, dtype=np.float32)
+    field = "value" if data.ndim == 2 else "vector"
+    count = len(mesh.vertices)
+    for j in range(data.shape[1]):
+        attr = mesh.attributes[coefficient_name(j)]
+        attr.data.foreach_set(field, data[:count, j].ravel())
+        if len(data) > count:
+            corners.write_extra(mesh, attr.name, data[count:, j])
+
+
 def _write_coefficients(mesh, prefix: str, part: np.ndarray | None) -> None:
     """One POINT attribute per SH coefficient of ``part`` (V, n2) or (V, n2, 3), named
     ``prefix`` + its index."""

@@ -25,7 +25,7 @@ from ...prt import frames, lamps, relight
 from ..data import corners, lamp_light, lighting, mesh_io, shape_keys, texel_io, world_render
 from ..data.baked import baked_objects, one_user_per_mesh, reshaped_problem, stale_problem, write_problem
 from ..problems import Kind, Problem
-from . import shadows, shaped
+from . import moves, shadows, shaped
 
 _VISIBILITY_KEPT = 8  # light directions whose shadows an object keeps (several lights, a few turns)
 
@@ -240,6 +240,7 @@ def forget(mesh=None):
         _cache.clear()
         lamp_words.clear()
         shadows.forget()
+        moves.forget()
     else:
         _cache.pop(mesh.as_pointer(), None)
 
@@ -472,12 +473,27 @@ def _on_updates(scene, depsgraph):
     elif lamps and scene.prt.use_sun_lamps:
         _relight_progressive(scene, None, "lamps changed")
     elif moved:
-        _relight_progressive(scene, moved, "objects moved or changed shape")
+        _relight_progressive(scene, moved + _follow_moves(scene, depsgraph, moved), "objects moved or changed shape")
 
 
 REST_SECONDS = 0.25  # a lamp or a shape unchanged this long is at rest: its light is refined to full quality
 _quick = [False]  # True inside a relight that may give lamps a first answer
 _rough: dict = {"since": 0.0, "scenes": set()}  # when a first answer was last given, and the scenes shown one
+
+
+def _follow_moves(scene, depsgraph, moved=()) -> list:
+    """The objects whose light the followed groups' moves changed (``moves``), their
+    cached transfer dropped; none when none of ``moved`` (empty: any) is followed."""
+    if moved and not any(moves.followed(o) for o in moved):
+        return []
+    try:
+        changed = moves.follow(scene, depsgraph)
+    except Exception:  # noqa: BLE001 - the light stays that of the last layout followed
+        traceback.print_exc()
+        return []
+    for obj in changed:
+        forget(obj.data)
+    return [o for o in changed if o not in moved]
 
 
 def _progressive() -> bool:
@@ -566,7 +582,7 @@ def on_frame_change(scene, depsgraph=None):
                  for o in baked_objects(scene) if o.data.prt.shapes)
     state = (tuple(settings.rotation), settings.strength, settings.exposure, _lamp_state(scene), keys)
     key = scene.as_pointer()
-    if _frame_state.get(key) != state:
+    if _follow_moves(scene, depsgraph or bpy.context.evaluated_depsgraph_get()) or _frame_state.get(key) != state:
         _frame_state[key] = state
         safe_relight(scene, why="frame changed")
 

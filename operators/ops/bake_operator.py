@@ -12,13 +12,14 @@ bake runs to the end and prints progress about once a second.
 
 import dataclasses
 import functools
+import json
 import time
 
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ...prt import bake, raytrace, relight, sampling, sh, sunlight, targets
+from ...prt import bake, moves, raytrace, relight, sampling, sh, sunlight, targets
 from .. import shape_bake
 from ..data import (
     corners,
@@ -33,6 +34,7 @@ from ..data import (
     texel_io,
 )
 from ..data.baked import object_mode_poll, write_problem
+from ..live import moves as live_moves
 from ..live import relight as live
 from ..live import shadows, viewport
 from ..properties import ADAPTIVE_DESCRIPTION, BAKE_TARGET_ITEMS, EFFECT_ITEMS, MAX_BAKE_ORDER, SHAPE_KEY_ITEMS
@@ -571,6 +573,8 @@ class PRT_OT_bake(bpy.types.Operator):
             shape_bake.write(plan.objects[index], arrays, plans, job.results, index)
         if group_shadows is not None:
             shadows.keep(plan.record, group_shadows, plan.objects, plan.rows, plan.spans())
+        followed, why_not = _follow_moves(plans, job)
+        notes += [why_not] if why_not else []
         if shaped:
             notes += [str(p) for p in shape_bake.relight(context, [plan.objects[i] for i in shaped])]
             for index in shaped:
@@ -583,6 +587,9 @@ class PRT_OT_bake(bpy.types.Operator):
             self.report({"INFO"}, f"Bright lights: {plan.light.describe()}")
         for words in lamp_words:
             self.report({"INFO"}, f"Lamps: {words}")
+        if followed:
+            self.report({"INFO"}, f"Moves followed: when one of these {len(plan.objects)} meshes moves, the shadows "
+                                  "between them move with it")
         self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
                     _summary(f"{len(plan.objects)} meshes", result, plan.counts(), self.rays))
         if self.show_colours and viewport.show(list(viewport.views(context)), plan.objects):
@@ -595,7 +602,7 @@ class PRT_OT_bake(bpy.types.Operator):
     def execute(self, context):
         try:
             plans, notes = self._prepare(context)
-            job = shape_bake.Chain([p.group for p in plans], self._settings())
+            job = shape_bake.Chain([p.group for p in plans], self._settings(), keep=_followable(plans)[0])
             _drive(job, printing=bpy.app.background)
         except (BakeInputError, lighting.LightingError, bake.BakeError, raytrace.RaytraceUnavailable) as err:
             self.report({"ERROR"}, str(err))
@@ -607,7 +614,8 @@ class PRT_OT_bake(bpy.types.Operator):
             return self.execute(context)
         try:
             self._plans, self._notes = self._prepare(context)
-            self._job = shape_bake.Chain([p.group for p in self._plans], self._settings())
+            self._job = shape_bake.Chain([p.group for p in self._plans], self._settings(),
+                                         keep=_followable(self._plans)[0])
         except (BakeInputError, lighting.LightingError, bake.BakeError, raytrace.RaytraceUnavailable) as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -648,6 +656,41 @@ class PRT_OT_bake(bpy.types.Operator):
 
 
 # ----------------------------------------------------------------------- helpers
+
+def _followable(plans) -> tuple[bool, str]:
+    """(whether the bake of ``plans`` can follow its members' moves, why not): a vertex
+    bake of two or more meshes, one shape, with shadows and no occluders of the scene."""
+    plan = plans[0]
+    if len(plan.objects) < 2:
+        return False, ""  # alone, a mesh's move changes nothing of its light but its turn
+    if len(plans) > 1:
+        return False, "a bake of several shapes (keys, frames)"
+    if any(isinstance(g, _Texels) for g in plan.geoms):
+        return False, "texels are not followed yet"
+    if plan.group.occluder_triangles is not None:
+        return False, "the scene's occluders are not followed yet"
+    return True, ""
+
+
+def _follow_moves(plans, job) -> tuple[bool, str]:
+    """Keep the group's bake to follow its members' moves (``live.moves``): (whether it
+    is followed, else why not, '' when there is nothing to say)."""
+    plan, result = plans[0], job.results[0]
+    live_moves.forget(json.loads(plan.record)["key"])
+    can, why = _followable(plans)
+    if can and result.bounces:
+        can, why = False, "bounces are not followed yet"
+    if can and (job.first is None or job.first.kept is None):
+        can, why = False, ""  # no ray traced: nothing can shadow another member
+    if not can:
+        return False, (f"Moving these meshes will not move their shadows on each other ({why}): re-bake after "
+                       "moving them") if why else ""
+    offsets = np.cumsum([0] + [g.shown for g in plan.geoms])
+    triangles = np.cumsum([0] + [len(g.triangles) for g in plan.geoms])
+    members = [moves.Member(int(offsets[i]), g.shown, int(triangles[i]), len(g.triangles))
+               for i, g in enumerate(plan.geoms)]
+    live_moves.keep(plan.record, moves.Follow(job.first, plan.group, members), plan.objects, plan.picks)
+    return True, ""
 
 def _spread(pixel_rows, per_row):
     """Per-texel rows as per-pixel rows of a light image (``pixel_rows``), or as they are

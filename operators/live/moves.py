@@ -1,0 +1,113 @@
+"""Members of a baked group that move: the shadows between them follow (``prt.moves``).
+
+A vertex bake of two or more meshes with shadows and no bounces keeps its
+``prt.moves.Follow`` here, in memory, under the group's key (``Mesh.prt.group``), with
+each member's rows in it and its world matrix at the layout its light shows. When
+members move (the depsgraph handler, a frame change), their surfaces are read as the
+bake reads them, at their matrices now; the Follow brings every row that can change up
+to date (the bake of the layout shown, ray for ray); the changed members' transfer is
+written into their attributes, in each object's frame as the bake writes it; a moved
+member's bake matrix becomes the one shown; and the group's shadow scene for suns and
+lamps is built again from the records.
+
+Not kept across a file's reopening, an undo, or a new bake of a member: the light then
+stays that of the last layout followed, and is followed again after the next bake.
+"""
+
+import json
+
+import bpy
+import numpy as np
+
+from ...prt import frames, moves, sh
+from ..data import mesh_io
+from . import shadows
+
+
+class _Group:
+    """A followed group: the Follow, its members' names, each one's rows in it (its
+    written vertices), and each one's world matrix at the layout its light shows."""
+
+    def __init__(self, follow: moves.Follow, names: list, picks: list, matrices: list) -> None:
+        self.follow, self.names, self.picks, self.matrices = follow, names, picks, matrices
+
+
+_groups: dict = {}  # group key -> _Group
+
+
+def keep(group_json: str, follow: moves.Follow, objects, picks) -> None:
+    """Follow a bake's group from now on: ``objects`` in the group's order, ``picks``
+    each one's rows of the Follow's transfer."""
+    key = json.loads(group_json)["key"]
+    forget(key)
+    _groups[key] = _Group(follow, [o.name for o in objects], [np.asarray(p) for p in picks],
+                          [np.array(o.matrix_world, dtype=np.float64) for o in objects])
+
+
+def forget(key=None) -> None:
+    """Stop following one group (all of them if None)."""
+    for k in list(_groups) if key is None else [key]:
+        group = _groups.pop(k, None)
+        if group is not None:
+            group.follow.close()
+
+
+def followed(obj) -> bool:
+    """Whether moves of ``obj`` are followed (it is a member of a kept group)."""
+    key = _key(obj)
+    return key is not None and key in _groups and obj.name in _groups[key].names
+
+
+def _key(obj):
+    group = obj.data.prt.group if obj.type == "MESH" else ""
+    return json.loads(group).get("key") if group else None
+
+
+def follow(scene, depsgraph) -> list:
+    """Bring every kept group whose members stand elsewhere than its light shows up to
+    date; returns the objects whose light changed (their attributes written, their
+    cached transfer to be read again)."""
+    changed = []
+    for key in list(_groups):
+        group = _groups[key]
+        objects = [bpy.data.objects.get(n) for n in group.names]
+        if any(o is None or _key(o) != key for o in objects):
+            forget(key)  # a member is gone, or baked again: nothing to follow
+            continue
+        now = [np.array(o.matrix_world, dtype=np.float64) for o in objects]
+        moved = [i for i, (a, b) in enumerate(zip(group.matrices, now, strict=True)) if not np.array_equal(a, b)]
+        if moved:
+            changed += _follow(group, key, objects, now, moved, depsgraph)
+    return changed
+
+
+def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
+    places = {}
+    for i in moved:
+        geom = mesh_io.read_geometry(objects[i], depsgraph, _no_albedo, every_shown=_every_shown(objects[i]),
+                                     as_baked=True)
+        member = group.follow.members[i]
+        if len(geom.positions) != member.vertices:
+            forget(key)  # its surface has other rows now: no longer this bake
+            return []
+        places[i] = (geom.positions, geom.normals)
+    done = group.follow.move(places)
+    for i in moved:
+        group.matrices[i] = now[i]
+        objects[i].data.prt.bake_matrix = [float(x) for row in now[i] for x in row]
+    touched = [i for i, pick in enumerate(group.picks) if i in moved or np.isin(pick, done.rows).any()]
+    for i in touched:
+        rotation = frames.rotation_part(now[i])
+        transfer = sh.rotate_all(group.follow.transfer[group.picks[i]], rotation.T).astype(np.float32)
+        mesh_io.update_transfer(objects[i].data, transfer)
+    shadows.forget(key)  # the suns' and lamps' ray scene: built again from the records, as they stand
+    return [objects[i] for i in touched]
+
+
+def _every_shown(obj) -> bool:
+    return obj.data.prt.shown_vertices == len(obj.data.vertices)
+
+
+def _no_albedo(obj, mesh, depsgraph, split=None):
+    """The moved surface's rows need no albedo: the bake kept its own."""
+    return np.zeros((len(mesh.vertices) if split is None else split.rows, 3)), []

@@ -1,0 +1,134 @@
+"""Members of a baked group that move (issue 33, ``operators/live/moves.py``): the
+shadows between them follow, live, per vertex; what is not followed is said.
+
+The references are fresh bakes through the operator, never the follow itself: a copy of
+the floor (keeping its ray key) baked alone, and the group baked again where it stands."""
+
+import bpy
+import numpy as np
+
+import scenes
+
+SETTINGS = {"order": 4, "rays": 32, "effects": "SHADOWED", "bounces": 0}
+
+
+def _transfer(mesh, order=SETTINGS["order"]):
+    """The stored transfer of a vertex bake without split rows, (V, n2) float32."""
+    out = np.empty((len(mesh.vertices), order * order), dtype=np.float32)
+    for j in range(order * order):
+        mesh.attributes[f"_prt_{j:03d}"].data.foreach_get("value", out[:, j])
+    return out
+
+
+def _floor_and_box(scene, floor_kind="GRID"):
+    """A 4 m floor (a flat grid, or Suzanne's bumps: ``floor_kind``) and a 0.6 m box on it."""
+    scenes.world_with_hdri(scene, "forest")
+    if floor_kind == "GRID":
+        bpy.ops.mesh.primitive_grid_add(x_subdivisions=30, y_subdivisions=30, size=4.0)
+    else:
+        bpy.ops.mesh.primitive_monkey_add(size=3.0, rotation=(-1.2, 0.0, 0.0))
+    floor = bpy.context.active_object
+    floor.name = "Floor"
+    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
+    bpy.ops.mesh.primitive_cube_add(size=0.6, location=(0.3, 0.2, 0.3 if floor_kind == "GRID" else 1.6))
+    box = bpy.context.active_object
+    box.name = "Box"
+    scenes.white_diffuse(box, (0.8, 0.8, 0.8))
+    return floor, box
+
+
+def test_a_box_moved_off_the_floor_leaves_the_floor_as_the_floor_baked_alone(scene, capfd):
+    """The same rays, the same seed: a flat floor's rays meet nothing once the box has
+    gone, so its light is, to the bit, a bake of the floor alone."""
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    assert "Moves followed: when one of these 2 meshes moves, the shadows between them move with it" in \
+        capfd.readouterr().out
+    alone = floor.copy()  # keeps the floor's ray key: the same rays
+    alone.data = floor.data.copy()
+    alone.name = "Floor alone"
+    scene.collection.objects.link(alone)
+    scenes.select_only(alone)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    colours = scenes.colors(floor.data).copy()
+    assert not np.array_equal(_transfer(floor.data), _transfer(alone.data))  # the box's shadow is there
+    start = box.location.copy()
+    box.location.x += 1000.0
+    bpy.context.view_layer.update()  # the depsgraph handler follows the move
+    np.testing.assert_array_equal(_transfer(floor.data), _transfer(alone.data))
+    assert not np.array_equal(scenes.colors(floor.data), colours)  # relit: the shadow left with the box
+    np.testing.assert_array_equal(scenes.colors(floor.data), scenes.colors(alone.data))
+    box.location = start  # back (exactly: 0.3 + 1000 - 1000 is not 0.3 in float32): the first bake's light
+    bpy.context.view_layer.update()
+    np.testing.assert_array_equal(scenes.colors(floor.data), colours)
+
+
+def test_a_moved_and_turned_box_lights_as_a_fresh_bake_of_the_layout(scene):
+    """Suzanne's bumps shadow each other and the box; the box slid and turned: every
+    member's light is the bake of the new layout but for rays grazing an edge (the
+    tracer's frame follows the layout's bounds in a fresh bake, ``prt.moves``)."""
+    monkey, box = _floor_and_box(scene, "SUZANNE")
+    scenes.select_only(monkey, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    before = [_transfer(o.data).copy() for o in (monkey, box)]
+    box.location = (-0.4, -0.9, 1.2)
+    box.rotation_euler = (0.3, 0.0, 0.8)
+    bpy.context.view_layer.update()
+    followed = [_transfer(o.data).copy() for o in (monkey, box)]
+    shown = [scenes.colors(o.data).copy() for o in (monkey, box)]
+    assert not np.array_equal(followed[0], before[0])
+    scenes.select_only(monkey, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
+    for got, fresh in zip(followed, (_transfer(monkey.data), _transfer(box.data)), strict=True):
+        same = np.all(got == fresh, axis=1)
+        assert same.mean() >= 0.98, same.mean()
+        assert np.abs(got - fresh).max() <= 0.05
+    for got, o in zip(shown, (monkey, box), strict=True):
+        np.testing.assert_allclose(got, scenes.colors(o.data), rtol=0, atol=0.02)
+
+
+def test_a_keyframed_box_lights_the_floor_as_it_stands_at_every_frame(scene):
+    floor, box = _floor_and_box(scene)
+    box.keyframe_insert("location", frame=1)
+    box.location = (1.3, -0.6, 0.3)
+    box.keyframe_insert("location", frame=11)
+    scene.frame_set(1)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    first = _transfer(floor.data).copy()
+    scene.frame_set(6)  # half way: followed on the frame change, no frame_step
+    halfway = _transfer(floor.data).copy()
+    assert not np.array_equal(halfway, first)
+    reference = floor.copy()
+    reference.data = floor.data.copy()
+    reference.name = "Floor at 6"
+    twin = box.copy()
+    twin.animation_data_clear()
+    twin.location = box.matrix_world.translation
+    twin.data = box.data.copy()
+    twin.name = "Box at 6"
+    for o in (reference, twin):
+        scene.collection.objects.link(o)
+    floor.hide_set(True)
+    box.hide_set(True)
+    scenes.select_only(reference, twin)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    same = np.all(_transfer(reference.data) == halfway, axis=1)
+    assert same.mean() >= 0.98, same.mean()
+    assert np.abs(_transfer(reference.data) - halfway).max() <= 0.05
+    scene.frame_set(1)
+    np.testing.assert_array_equal(_transfer(floor.data), first)
+
+
+def test_what_is_not_followed_is_said(scene, capfd):
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1) == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "Moving these meshes will not move their shadows on each other (bounces are not followed yet)" in out
+    assert "Moves followed" not in out
+    scenes.select_only(floor)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "Moves followed" not in out and "will not move their shadows" not in out  # alone: nothing to say
