@@ -188,6 +188,7 @@ bench: $(VENV)/.installed
 	$(SCRIPT) tests/bench/principled_bench.py
 	$(SCRIPT) tests/bench/face_planes_bench.py
 	$(SCRIPT) tests/bench/world_bench.py
+	$(SCRIPT) tests/bench/moves_bench.py
 	$(SCRIPT) tests/bench/viewer_bench.py
 
 clean:

@@ -21,6 +21,7 @@ class Kind(enum.Enum):
     BAD_MATRIX = "bad matrix"        # the object's matrix is singular
     SHARED_MESH = "shared mesh"      # users of one mesh turned differently (a warning)
     RESHAPED = "reshaped"            # modifiers, shape keys or non-uniform scale changed since the bake (a warning)
+    MOVED = "moved"                  # what it was baked with moved against it, not followed (a warning)
     PROPERTY_CLASH = "property clash"  # a custom property where the export writes its own
     BAD_PIXELS = "bad pixels"        # the lighting image was mended where it matters (a warning)
     LIGHTING = "lighting"            # the scene's lighting cannot be read

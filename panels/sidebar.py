@@ -7,6 +7,7 @@ negative-light readout comes from the lighting module's cache).
 import bpy
 
 from ..operators.data import lighting, shape_keys
+from ..operators.live import moves as live_moves
 from ..operators.live import relight as live
 from ..operators.problems import Kind
 
@@ -156,6 +157,9 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         elif live.known_problem(obj, (Kind.RESHAPED,)):
             box.label(text=f"{obj.name}: shows another surface than baked (modifiers, shape keys or scale); "
                            "re-bake", icon="MODIFIER")
+        elif live.known_problem(obj, (Kind.MOVED,)):
+            box.label(text=f"{obj.name}: what it was baked with moved, and this bake does not follow moves; "
+                           "re-bake them together", icon="ORIENTATION_GLOBAL")
         col = box.column(align=True)
         col.label(text=f"{rec.effects}, order {rec.order}, {rec.channels} channel(s)", icon="CHECKMARK")
         for part in rec.reason.split("; "):
@@ -166,6 +170,9 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
             col.label(text=f"Light image: {rec.image.name if rec.image else 'missing (re-bake)'}", icon="IMAGE_DATA")
         else:
             col.label(text=f"{rec.vertex_count:,} vertices, {rec.rays} rays, {rec.seconds:.2f} s, {rec.baked_at}")
+        if live_moves.followed(obj):
+            col.label(text="Moves followed: the shadows between it and what it was baked with move with them",
+                      icon="CON_FOLLOWPATH")
         if rec.pose:
             col.label(text=f"Baked in {rec.pose}", icon="ARMATURE_DATA")
         words = shape_keys.words(rec)

@@ -21,6 +21,7 @@ import numpy as np
 
 from ...prt import frames, moves, sh
 from ..data import mesh_io
+from ..problems import Kind, Problem
 from . import shadows
 
 
@@ -35,13 +36,14 @@ class _Group:
 _groups: dict = {}  # group key -> _Group
 
 
-def keep(group_json: str, follow: moves.Follow, objects, picks) -> None:
+def keep(group_json: str, follow: moves.Follow, objects, picks, matrices) -> None:
     """Follow a bake's group from now on: ``objects`` in the group's order, ``picks``
-    each one's rows of the Follow's transfer."""
+    each one's rows of the Follow's transfer, ``matrices`` each one's world matrix as
+    the bake read it (a move while it ran is followed at the next update)."""
     key = json.loads(group_json)["key"]
     forget(key)
     _groups[key] = _Group(follow, [o.name for o in objects], [np.asarray(p) for p in picks],
-                          [np.array(o.matrix_world, dtype=np.float64) for o in objects])
+                          [np.array(m, dtype=np.float64) for m in matrices])
 
 
 def forget(key=None) -> None:
@@ -91,7 +93,11 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
             forget(key)  # its surface has other rows now: no longer this bake
             return []
         places[i] = (geom.positions, geom.normals)
-    done = group.follow.move(places)
+    try:
+        done = group.follow.move(places)
+    except Exception:
+        forget(key)  # what it keeps may be half brought up to date: followed no more
+        raise
     for i in moved:
         group.matrices[i] = now[i]
         objects[i].data.prt.bake_matrix = [float(x) for row in now[i] for x in row]
@@ -102,6 +108,45 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
         mesh_io.update_transfer(objects[i].data, transfer)
     shadows.forget(key)  # the suns' and lamps' ray scene: built again from the records, as they stand
     return [objects[i] for i in touched]
+
+
+def apart_problem(obj):
+    """A MOVED warning when the objects baked with ``obj`` (members, scene occluders)
+    stand otherwise against it than at the bake and its moves are not followed: the
+    shadows between them are still the bake's. None when they stand as baked (the whole
+    group moved or turned together changes nothing), or are followed, or are gone."""
+    rec = obj.data.prt
+    if not rec.group or followed(obj):
+        return None
+    record = json.loads(rec.group)
+    others = [(n, _baked_matrix(n)) for n in record["members"] if n != obj.name]
+    others += [(n, np.array(m, dtype=np.float64).reshape(4, 4)) for n, m in record["occluders"]]
+    if not others:
+        return None
+    mine_then = np.linalg.inv(mesh_io.bake_matrix(rec))
+    mine_now = np.linalg.inv(np.array(obj.matrix_world, dtype=np.float64))
+    moved = []
+    for name, then in others:
+        other = bpy.data.objects.get(name)
+        if other is None or then is None:
+            continue
+        now = np.array(other.matrix_world, dtype=np.float64)
+        if not np.allclose(mine_now @ now, mine_then @ then, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(then).max())):
+            moved.append(name)
+    if not moved:
+        return None
+    return Problem(Kind.MOVED, obj.name,
+                   f"{obj.name}: {', '.join(moved[:3])}{' and more' if len(moved) > 3 else ''} moved against it since "
+                   "they were baked together, and this bake does not follow moves: the shadows between them are "
+                   "still the bake's (re-bake them together)")
+
+
+def _baked_matrix(name):
+    """A member's world matrix at its bake (None if it is gone or holds no bake)."""
+    other = bpy.data.objects.get(name)
+    if other is None or other.type != "MESH" or not other.data.prt.is_baked:
+        return None
+    return mesh_io.bake_matrix(other.data.prt)
 
 
 def _every_shown(obj) -> bool:

@@ -302,7 +302,7 @@ def relight_objects(scene, objects=None, verify=False, light_changed=False):
                 continue
         entry.write(obj.data)
         done.append(obj.name)
-        problems += [p for p in (_reshaped_warning(obj, reuse=light_changed),) if p]
+        problems += [p for p in (_reshaped_warning(obj, reuse=light_changed), moves.apart_problem(obj)) if p]
     return done, problems
 
 

@@ -168,6 +168,8 @@ class _Plan:
         self.group, self.rows, self.picks = layout
         self.light = light  # a lighting.SceneLight
         self.record = shadows.new_record(objects, occluders)  # the group, for the lights' shadows later
+        # Each object's world matrix as read: what its light is for (it may move while the bake runs)
+        self.matrices = [np.array(o.matrix_world, dtype=np.float64) for o in objects]
         self.posed: tuple = ()  # the objects (indices) whose shape this plan gives, of several baked
         self.sample = None  # which shape: ((key index, value), ...), a frame, or None (the basis)
         self.diagonals: dict = {}  # the basis plan's: (object index, key, key) -> how keys baked together blend
@@ -523,8 +525,8 @@ class PRT_OT_bake(bpy.types.Operator):
 
     def _write(self, plan, result, outputs):
         counts = plan.counts()
-        for obj, geom, (transfer, bounced, albedo, normals, rgb) in zip(plan.objects, plan.geoms, outputs,
-                                                                         strict=True):
+        for obj, geom, matrix, (transfer, bounced, albedo, normals, rgb) in zip(plan.objects, plan.geoms,
+                                                                                 plan.matrices, outputs, strict=True):
             if self.single_user and obj.data.users > 1:
                 obj.data = obj.data.copy()  # a mesh of its own, to hold its own bake
                 self.report({"INFO"}, f"{obj.name}: now has a mesh of its own, '{obj.data.name}'")
@@ -559,7 +561,7 @@ class PRT_OT_bake(bpy.types.Operator):
             rec.shown_vertices = 0 if isinstance(geom, _Texels) else geom.shown_vertices
             rec.pose = geom.pose
             rec.shown_signature = geom.signature
-            rec.bake_matrix = [float(x) for row in obj.matrix_world for x in row]
+            rec.bake_matrix = [float(x) for row in matrix for x in row]
             rec.group = plan.record
             rec.shapes = ""  # one shape baked (``_write_shapes`` records a bake of every key)
             rec.is_baked = True
@@ -689,7 +691,8 @@ def _follow_moves(plans, job) -> tuple[bool, str]:
     triangles = np.cumsum([0] + [len(g.triangles) for g in plan.geoms])
     members = [moves.Member(int(offsets[i]), g.shown, int(triangles[i]), len(g.triangles))
                for i, g in enumerate(plan.geoms)]
-    live_moves.keep(plan.record, moves.Follow(job.first, plan.group, members), plan.objects, plan.picks)
+    live_moves.keep(plan.record, moves.Follow(job.first, plan.group, members), plan.objects, plan.picks,
+                    plan.matrices)
     return True, ""
 
 def _spread(pixel_rows, per_row):

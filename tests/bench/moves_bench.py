@@ -102,6 +102,9 @@ def main():
         rows.append(int(done.rows.size))
         traced.append(done.rays_traced)
     follow.close()
+    layout = bake.Group(follow._positions, follow._normals, group.triangles, 0.8, vertex_ids=group.vertex_ids)
+    fresh_now = bake.Bake(layout, settings).run().transfer  # the last layout, baked afresh (its own frame)
+    same = np.all(follow.transfer == fresh_now, axis=1)
     later = timings[1:]
     figures = {
         "floor_vertices": members[0].vertices, "box_vertices": members[1].vertices, "order": ORDER, "rays": RAYS,
@@ -110,6 +113,8 @@ def main():
         "rows_rebaked_median": int(np.median(rows[1:])), "rays_traced_median": int(np.median(traced[1:])),
         "rays_tested": (members[0].vertices + members[1].vertices) * RAYS,
         "full_over_move": full / float(np.median(later)), "rays_traced_in_bake": fresh.rays_traced,
+        "rows_as_fresh_bake": float(same.mean()), "max_difference_from_fresh": float(np.abs(follow.transfer
+                                                                                         - fresh_now).max()),
     }
     print(f"A {figures['box_vertices']:,}-vertex box moved over a {figures['floor_vertices']:,}-vertex floor "
           f"(order {ORDER}, {RAYS} rays, shadows)")
@@ -120,6 +125,8 @@ def main():
           f"{figures['move_max_s'] * 1000:.0f} ms max; {figures['rows_rebaked_median']:,} rows re-baked, "
           f"{figures['rays_traced_median']:,} rays traced of {figures['rays_tested']:,} tested")
     print(f"  full re-bake / move   {figures['full_over_move']:8.1f} x")
+    print(f"  after the last move, {same.mean():.4%} of the rows are a fresh bake's bits (largest difference "
+          f"{figures['max_difference_from_fresh']:.2e}: rays grazing an edge, the tracer's frame)")
     provenance.write("moves_bench", figures)
 
 

@@ -132,3 +132,48 @@ def test_what_is_not_followed_is_said(scene, capfd):
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
     out = capfd.readouterr().out
     assert "Moves followed" not in out and "will not move their shadows" not in out  # alone: nothing to say
+
+
+def test_a_parent_moving_two_members_and_a_stretch_are_followed(scene):
+    """A box parented to another moves with it (two members at once); a non-uniform
+    scale of a member bakes its own light again where it stands: both against a fresh
+    bake of the layout shown."""
+    floor, box = _floor_and_box(scene, "SUZANNE")
+    bpy.ops.mesh.primitive_cube_add(size=0.3, location=(0.3, 0.2, 2.0))
+    lid = bpy.context.active_object
+    lid.name = "Lid"
+    scenes.white_diffuse(lid, (0.8, 0.8, 0.8))
+    lid.parent = box
+    lid.matrix_parent_inverse = box.matrix_world.inverted()
+    scenes.select_only(floor, box, lid)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    box.location = (-0.3, 0.5, 1.4)
+    box.scale = (1.6, 0.7, 1.0)
+    bpy.context.view_layer.update()
+    followed = [_transfer(o.data).copy() for o in (floor, box, lid)]
+    scenes.select_only(floor, box, lid)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    for got, o in zip(followed, (floor, box, lid), strict=True):
+        fresh = _transfer(o.data)
+        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
+        assert np.abs(got - fresh).max() <= 0.05, o.name
+
+
+def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
+    """Bounces are not followed: a member moved against the others is a MOVED warning
+    (the shadows are the bake's); the whole group moved together is none."""
+    import sys
+    live = sys.modules[scenes.MODULE].operators.live.relight
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="INTERREFLECTED", bounces=1) == {"FINISHED"}
+    for o in (floor, box):
+        o.location.z += 2.0  # together: nothing between them changed
+    bpy.context.view_layer.update()
+    assert not [p for p in live.relight_objects(scene, [floor, box])[1] if p.kind.value == "moved"]
+    box.location.x += 0.5
+    bpy.context.view_layer.update()
+    moved = [p for p in live.relight_objects(scene, [floor, box])[1] if p.kind.value == "moved"]
+    assert {p.name for p in moved} == {"Floor", "Box"}
+    assert "Floor: Box moved against it since they were baked together, and this bake does not follow moves" in \
+        str(moved[0]) + str(moved[1])
