@@ -730,6 +730,18 @@ def _checked_triangles(triangles: object, count: int, name: str, indexed: str) -
     return t
 
 
+def checked_normals(positions: np.ndarray, normals: np.ndarray,
+                    valid: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(unit normals, zero where not valid; valid) of vertices (float64 (V, 3) each), as
+    a bake checks them, vertex by vertex: ``valid`` (V,) those the caller marks usable
+    (None: all), and of them those with a finite position and a finite, non-zero normal."""
+    length, unit = sh.lengths_and_units(normals)
+    ok = np.isfinite(length) & (length > 0) & np.all(np.isfinite(unit), axis=1) & np.all(np.isfinite(positions), axis=1)
+    if valid is not None:
+        ok &= valid
+    return np.where(ok[:, None], unit, 0.0), ok
+
+
 def _checked_group(g: Group) -> _CheckedGroup:
     p = np.asarray(g.positions, dtype=np.float64)
     count = p.shape[0] if p.ndim == 2 else -1
@@ -748,10 +760,7 @@ def _checked_group(g: Group) -> _CheckedGroup:
         albedo = np.repeat(albedo[:, None], 3, axis=1)
     if albedo.shape != (count, 3) or not np.all(np.isfinite(albedo)) or albedo.min() < 0 or albedo.max() > 1:
         raise BakeError("albedo must be a number, (V,) or (V, 3), finite and within [0, 1]")
-    length, unit = sh.lengths_and_units(n)
-    valid = np.isfinite(length) & (length > 0) & np.all(np.isfinite(unit), axis=1) & np.all(np.isfinite(p), axis=1)
-    if g.valid is not None:
-        valid &= np.asarray(g.valid, dtype=bool)
+    n, valid = checked_normals(p, n, None if g.valid is None else np.asarray(g.valid, dtype=bool))
     ids = np.arange(count, dtype=np.int64) if g.vertex_ids is None else np.asarray(g.vertex_ids, dtype=np.int64)
     if ids.shape != (count,):
         raise BakeError(f"vertex_ids must have one id per vertex ({count})")
@@ -764,7 +773,6 @@ def _checked_group(g: Group) -> _CheckedGroup:
     if occ_t is not None:
         occ_p = np.asarray(occ_p, dtype=np.float64).reshape(-1, 3)
         occ_t = _checked_triangles(occ_t, len(occ_p), "occluder_triangles", "occluder_positions")
-    n = np.where(valid[:, None], unit, 0.0)
     checked = _CheckedGroup(p, n, t, albedo, valid, ids, occ_p, occ_t, active, g.surface)
     checked.surface_positions, checked.surface_triangles = _checked_surface(g.surface, p, t)
     return checked

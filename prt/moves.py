@@ -98,6 +98,10 @@ class Follow:
         if done.kept is None:
             raise ValueError("the bake traced no ray (or did not keep its sums), so there is nothing to follow")
         self.settings, self.result, self.kept, self._bake = s, done.result, done.kept, done
+        # Its own copies of what it brings up to date: the caller's arrays stay as given.
+        checked = done.group
+        checked.positions = checked.surface_positions = np.array(checked.positions, dtype=np.float64)
+        checked.normals, checked.valid = checked.normals.copy(), checked.valid.copy()
         # The group as given (a re-bake checks it again: unit normals normalised twice
         # would round otherwise); the bake keeps it as checked (the rays it traces).
         self._positions = np.array(group.positions, dtype=np.float64)  # (V, 3) world, as given
@@ -107,7 +111,7 @@ class Follow:
         self._given = dataclasses.replace(group, positions=self._positions, normals=self._normals)
         self.frame = raytrace.frame_of(self._positions)  # the bake's; every later scene shares it
         self.active = done.active
-        self.transfer = done.result.transfer
+        self.transfer = done.result.transfer.copy()
         # Each row's face planes: which bake's (a list of ``FacePlanes`` or None, the
         # first bake's first), and its row there (-1: none).
         self._plane_sources: list[faceplanes.FacePlanes | None] = [done.planes]
@@ -178,7 +182,7 @@ class Follow:
             changed, tested, traced = self._changed_rays(moving, spheres, before, after, still)
             self._positions, self._normals = positions, normals
             self._given = dataclasses.replace(self._given, positions=positions, normals=normals)
-            self._bake.group = bake._checked_group(self._given)
+            self._check_rows(moving)
             self._place_rows(self._member_rows(moving))
             verdicts = self._apply(changed)
             if verdicts.size:  # rows whose traced rays change: what met them is not known
@@ -195,6 +199,16 @@ class Follow:
                 before.close()
             after.close()
         return Moved(np.union1d(again, turned), tested, traced, time.perf_counter() - start)
+
+    def _check_rows(self, moving: frozenset[int]) -> None:
+        """The checked group (the bake's) brought to the moved members' vertices, as a
+        bake checks them (``bake.checked_normals``, vertex by vertex)."""
+        g, given = self._bake.group, self._given.valid
+        for m in moving:
+            rows = self.members[m].vertex_rows
+            g.positions[rows] = self._positions[rows]
+            g.normals[rows], g.valid[rows] = bake.checked_normals(
+                self._positions[rows], self._normals[rows], None if given is None else np.asarray(given)[rows])
 
     def _checked_place(self, m: int, positions: npt.ArrayLike, normals: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         if not 0 <= m < len(self.members):

@@ -117,6 +117,7 @@ def test_a_box_moved_away_leaves_the_floor_as_the_floor_baked_alone():
 
 def test_moving_back_gives_the_first_bits_and_two_members_move_at_once(settings):
     p, n, t, members, ids = _layout(field_size=12)
+    given = p.copy(), n.copy()
     follow = moves.Follow.baked(_group(p, n, t, ids), members, settings)
     first = follow.transfer.copy()
     follow.move({1: _moved(p, n, members[1], _turn_z(90.0), np.array([0.3, 0.3, 0.0]))})
@@ -129,6 +130,8 @@ def test_moving_back_gives_the_first_bits_and_two_members_move_at_once(settings)
     follow.move({0: (field_p, field_n), 1: (box_p, box_n)})
     p2, n2 = np.vstack([field_p, box_p]), np.vstack([field_n, box_n])
     np.testing.assert_array_equal(follow.transfer, _fresh(p2, n2, t, ids, settings, follow.frame))
+    np.testing.assert_array_equal(p, given[0])  # the caller's arrays stay as given
+    np.testing.assert_array_equal(n, given[1])
     follow.close()
 
 
