@@ -203,6 +203,10 @@ TROUBLE = {
                     "Make Single User and Bake Each (the Bake panel's button), or accept one lighting."),
     "RESHAPED": ("Modifiers, shape keys, the pose, the frame or a non-uniform scale changed since the bake: the "
                  "colours relight, but for the surface as baked (a warning).", "Re-bake to light what is shown."),
+    "MOVED": ("Meshes baked together stand otherwise against each other than at the bake, and this bake "
+              "does not follow moves (texels, bounces, scene occluders, several shapes, or the file reopened): "
+              "the shadows between them are still the bake's (a warning).",
+              "Select them all and bake again where they stand; see Objects that move (docs/moves.md)."),
     "PROPERTY_CLASH": ("A custom property of yours has a name the glTF export writes itself (`prt` in "
                        "extras).", "Rename the custom property, or export without the transfer."),
     "BAD_PIXELS": ("The lighting image holds NaN, infinite or negative pixels where they matter; they were "
