@@ -17,7 +17,7 @@ members, and kept while the same ones move) and the moved ones (small, built per
 The light is then the bake of the new layout, ray for ray. What can differ from a fresh
 bake of that layout is the tracer's float32 normalisation: a fresh bake takes it from
 the new layout's bounds, this keeps the first bake's, so a ray grazing an edge may land
-on its other side (``tests/core/test_moves.py`` counts them).
+on its other side (``tests/blender/test_moving_objects.py`` allows for them).
 
 Spaces: world; positions in the scene's units; the transfer as ``prt.bake`` gives it
 (world-space SH, per active row).

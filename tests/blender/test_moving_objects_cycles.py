@@ -1,0 +1,88 @@
+"""Issue 33's aim against Cycles: after a move, every receiver of the group is held to a
+fresh bake of the layout shown (the floor): within 0.5 points of its median error and 3
+points of its p95, against Cycles' diffuse bake (direct light, 512 samples) of that layout.
+
+Two layouts: a box slid 1 m across a floor and turned; a ball lifted off it. Order 6,
+256 rays, shadows, no bounces (what is followed), under forest.exr."""
+
+import bpy
+import numpy as np
+import pytest
+
+import scenes
+
+pytestmark = pytest.mark.slow
+
+SETTINGS = {"order": 6, "rays": 256, "effects": "SHADOWED", "bounces": 0}
+
+
+def _floor(scene):
+    scenes.world_with_hdri(scene, "forest")
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=40, y_subdivisions=40, size=4.0)
+    floor = bpy.context.active_object
+    floor.name = "Floor"
+    scenes.white_diffuse(floor, (0.8, 0.8, 0.8))
+    return floor
+
+
+def _errors(objects, cycles):
+    err = np.concatenate([scenes.relative_error(scenes.colors(o.data), c) for o, c in zip(objects, cycles,
+                                                                                          strict=True)])
+    return float(np.median(err)), float(np.percentile(err, 95))
+
+
+def _against_cycles(scene, objects, move):
+    """(errors of the followed light, of a fresh bake, of the bake's light not followed)
+    after ``move()``, median and p95."""
+    import sys
+    live_moves = sys.modules[scenes.MODULE].operators.live.moves
+    rest = [o.matrix_world.copy() for o in objects]
+    scenes.select_only(*objects)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    live_moves.forget()  # as before issue 33: the light the bake left
+    move()
+    bpy.context.view_layer.update()
+    stale = [scenes.colors(o.data).copy() for o in objects]
+    for o, m in zip(objects, rest, strict=True):
+        o.matrix_world = m
+    bpy.context.view_layer.update()
+    scenes.select_only(*objects)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    move()
+    bpy.context.view_layer.update()  # followed
+    followed = [scenes.colors(o.data).copy() for o in objects]
+    cycles = [scenes.cycles_diffuse_bake(scene, o, samples=512) for o in objects]
+    scenes.select_only(*objects)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
+    fresh = _errors(objects, cycles)
+    figures = []
+    for shown in (followed, stale):
+        err = np.concatenate([scenes.relative_error(f, c) for f, c in zip(shown, cycles, strict=True)])
+        figures.append((float(np.median(err)), float(np.percentile(err, 95))))
+    return figures[0], fresh, figures[1]
+
+
+@pytest.mark.parametrize("layout", ["box slid and turned", "ball lifted"])
+def test_the_followed_light_is_held_to_a_fresh_bake_against_cycles(scene, layout):
+    floor = _floor(scene)
+    if layout == "box slid and turned":
+        bpy.ops.mesh.primitive_cube_add(size=0.8, location=(-0.5, 0.0, 0.4))
+        mover = bpy.context.active_object
+        mover.data.shade_smooth()  # one colour per vertex, as Cycles bakes POINT colours
+
+        def move():
+            mover.location.x += 1.0
+            mover.rotation_euler.z = 0.6
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.4, location=(0.2, 0.1, 0.4), segments=32, ring_count=16)
+        mover = bpy.context.active_object
+        mover.data.shade_smooth()
+
+        def move():
+            mover.location.z += 0.5
+    scenes.white_diffuse(mover, (0.8, 0.8, 0.8))
+    followed, fresh, stale = _against_cycles(scene, [floor, mover], move)
+    print(f"{layout}: followed median {followed[0]:.2%}, p95 {followed[1]:.2%}; fresh bake median {fresh[0]:.2%}, "
+          f"p95 {fresh[1]:.2%}; not followed (the bake's light) median {stale[0]:.2%}, p95 {stale[1]:.2%}")
+    assert followed[0] <= fresh[0] + 0.005 and followed[1] <= fresh[1] + 0.03, (followed, fresh)
+    assert stale[1] > followed[1] + 0.05, (stale, followed)  # what following buys
