@@ -22,6 +22,8 @@ class Kind(enum.Enum):
     SHARED_MESH = "shared mesh"      # users of one mesh turned differently (a warning)
     RESHAPED = "reshaped"            # modifiers, shape keys or non-uniform scale changed since the bake (a warning)
     MOVED = "moved"                  # what it was baked with moved against it, not followed (a warning)
+    HIDDEN = "hidden"                # what it was baked with is hidden: its shadow stays (a warning)
+    AMONG = "among"                  # a mesh not baked with it now stands among its group (a warning)
     PROPERTY_CLASH = "property clash"  # a custom property where the export writes its own
     BAD_PIXELS = "bad pixels"        # the lighting image was mended where it matters (a warning)
     LIGHTING = "lighting"            # the scene's lighting cannot be read

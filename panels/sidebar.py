@@ -11,6 +11,13 @@ from ..operators.live import moves as live_moves
 from ..operators.live import relight as live
 from ..operators.problems import Kind
 
+# What the panel says of what a bake was baked with (``live.moves.company_problems``)
+_COMPANY_WORDS = {
+    Kind.MOVED: "what it was baked with moved, and this bake does not follow moves; re-bake them together",
+    Kind.HIDDEN: "baked with a mesh hidden now, whose shadow stays; bake again without it",
+    Kind.AMONG: "a mesh not baked with it stands among them, with no shadow; bake them together",
+}
+
 
 class _PRTPanel:
     bl_space_type = "VIEW_3D"
@@ -157,9 +164,9 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         elif live.known_problem(obj, (Kind.RESHAPED,)):
             box.label(text=f"{obj.name}: shows another surface than baked (modifiers, shape keys or scale); "
                            "re-bake", icon="MODIFIER")
-        elif live.known_problem(obj, (Kind.MOVED,)):
-            box.label(text=f"{obj.name}: what it was baked with moved, and this bake does not follow moves; "
-                           "re-bake them together", icon="ORIENTATION_GLOBAL")
+        company = live.known_problem(obj, (Kind.MOVED, Kind.HIDDEN, Kind.AMONG))
+        if company is not None:
+            box.label(text=f"{obj.name}: {_COMPANY_WORDS[company.kind]}", icon="ORIENTATION_GLOBAL")
         col = box.column(align=True)
         col.label(text=f"{rec.effects}, order {rec.order}, {rec.channels} channel(s)", icon="CHECKMARK")
         for part in rec.reason.split("; "):

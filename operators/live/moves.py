@@ -110,20 +110,48 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
     return [objects[i] for i in touched]
 
 
-def apart_problem(obj):
-    """A MOVED warning when the objects baked with ``obj`` (members, scene occluders)
-    stand otherwise against it than at the bake and its moves are not followed: the
-    shadows between them are still the bake's. None when they stand as baked (the whole
-    group moved or turned together changes nothing), or are followed, or are gone."""
-    rec = obj.data.prt
-    if not rec.group or followed(obj):
+def company_problems(scene, objects) -> list:
+    """Warnings on what each baked object of ``objects`` was baked with, as it stands:
+    a member or occluder moved against it while its bake does not follow moves (MOVED:
+    the shadows between them are the bake's), one hidden since (HIDDEN: its shadow is
+    still in the light), and a visible mesh not baked with them that now stands among
+    them (AMONG: its shadow is not in the light; one that stood there at the bake was
+    left out on purpose)."""
+    problems, among = [], {}
+    for obj in objects:
+        rec = obj.data.prt
+        if not rec.group:
+            continue
+        record = json.loads(rec.group)
+        problems += [p for p in (_apart_problem(obj, record), _hidden_problem(obj, record)) if p]
+        if record["key"] not in among:
+            among[record["key"]] = _outsiders(scene, record)
+        if among[record["key"]]:
+            problems.append(_among_problem(obj, among[record["key"]]))
+    return problems
+
+
+def _among_problem(obj, names):
+    one = len(names) == 1
+    return Problem(Kind.AMONG, obj.name, f"{obj.name}: {_names(names)} now stand{'s' if one else ''} among what it "
+                   f"was baked with, but {'was' if one else 'were'} not baked with it: no shadow of "
+                   f"{'it' if one else 'theirs'} is in its light (select them all and bake)")
+
+
+def _names(names) -> str:
+    return f"{', '.join(names[:3])}{' and more' if len(names) > 3 else ''}"
+
+
+def _apart_problem(obj, record):
+    """MOVED, when what ``obj`` was baked with stands otherwise against it and the moves
+    are not followed (the whole group moved or turned together is no change)."""
+    if followed(obj):
         return None
-    record = json.loads(rec.group)
     others = [(n, _baked_matrix(n)) for n in record["members"] if n != obj.name]
     others += [(n, np.array(m, dtype=np.float64).reshape(4, 4)) for n, m in record["occluders"]]
     if not others:
         return None
-    mine_then = np.linalg.inv(mesh_io.bake_matrix(rec))
+    mine_then = np.linalg.inv(mesh_io.bake_matrix(obj.data.prt))
     mine_now = np.linalg.inv(np.array(obj.matrix_world, dtype=np.float64))
     moved = []
     for name, then in others:
@@ -136,9 +164,58 @@ def apart_problem(obj):
     if not moved:
         return None
     return Problem(Kind.MOVED, obj.name,
-                   f"{obj.name}: {', '.join(moved[:3])}{' and more' if len(moved) > 3 else ''} moved against it since "
-                   "they were baked together, and this bake does not follow moves: the shadows between them are "
-                   "still the bake's (re-bake them together)")
+                   f"{obj.name}: {_names(moved)} moved against it since they were baked together, and this bake "
+                   "does not follow moves: the shadows between them are still the bake's (re-bake them together)")
+
+
+def _hidden_problem(obj, record):
+    """HIDDEN, when a member or occluder baked with ``obj`` is hidden now."""
+    hidden = [n for n in record["members"] + [o[0] for o in record["occluders"]]
+              if n != obj.name and _hidden(bpy.data.objects.get(n))]
+    if not hidden:
+        return None
+    return Problem(Kind.HIDDEN, obj.name, f"{obj.name}: {_names(hidden)} {'is' if len(hidden) == 1 else 'are'} "
+                   "hidden, but was baked with it: its shadow is still in the light (bake again without it)")
+
+
+def _hidden(obj) -> bool:
+    return obj is not None and (obj.hide_render or not obj.visible_get())
+
+
+def _outsiders(scene, record) -> list:
+    """Names of the visible meshes of ``scene`` neither baked with the group nor standing
+    among it at its bake (``record["beside"]``) whose bounds now meet the members'."""
+    members = [bpy.data.objects.get(n) for n in record["members"]]
+    members = [m for m in members if m is not None]
+    if not members:
+        return []
+    lo, hi = _bounds(members)
+    known = set(record["members"]) | {o[0] for o in record["occluders"]} | set(record.get("beside", ()))
+    return [o.name for o in scene.objects if o.type == "MESH" and o.name not in known and not _hidden(o)
+            and not _holds(o, record.get("key")) and _meets(_bounds([o]), (lo, hi))]
+
+
+def _holds(obj, key) -> bool:
+    """Whether ``obj`` holds the bake of group ``key`` (a member renamed, or its copy)."""
+    return key is not None and _key(obj) == key
+
+
+def _bounds(objects) -> tuple[np.ndarray, np.ndarray]:
+    """The world bounds (low, high corners) of ``objects``' bounding boxes."""
+    corners = np.concatenate([np.array(o.bound_box, dtype=np.float64) @ np.array(o.matrix_world)[:3, :3].T
+                              + np.array(o.matrix_world)[:3, 3] for o in objects])
+    return corners.min(axis=0), corners.max(axis=0)
+
+
+def _meets(a, b) -> bool:
+    return bool(np.all(a[0] <= b[1]) and np.all(b[0] <= a[1]))
+
+
+def beside(scene, objects, occluders) -> list:
+    """Names of the visible meshes standing among ``objects`` at their bake but left out
+    of it (not warned of later: left out on purpose)."""
+    record = {"members": [o.name for o in objects], "occluders": [[o.name, None] for o in occluders]}
+    return _outsiders(scene, record)
 
 
 def _baked_matrix(name):

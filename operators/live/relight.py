@@ -302,8 +302,33 @@ def relight_objects(scene, objects=None, verify=False, light_changed=False):
                 continue
         entry.write(obj.data)
         done.append(obj.name)
-        problems += [p for p in (_reshaped_warning(obj, reuse=light_changed), moves.apart_problem(obj)) if p]
-    return done, problems
+        problems += [p for p in (_reshaped_warning(obj, reuse=light_changed),) if p]
+    return done, problems + _company(scene, [o for o in objects if o.name in done])
+
+
+_COMPANY = (Kind.MOVED, Kind.HIDDEN, Kind.AMONG)
+
+
+def _company(scene, objects) -> list:
+    """``moves.company_problems``; a failure there is printed, never in the relight's way."""
+    try:
+        return moves.company_problems(scene, objects)
+    except Exception:  # noqa: BLE001 - warnings only
+        traceback.print_exc()
+        return []
+
+
+def _company_changed(scene) -> None:
+    """A mesh not baked moved or was hidden: the warnings on what each bake was baked with,
+    brought up to date without a relight."""
+    key = scene.as_pointer()
+    kept = [p for p in _last_problems.get(key, ()) if p.kind not in _COMPANY]
+    problems = kept + _company(scene, baked_objects(scene))
+    if problems != _last_problems.get(key, []):
+        fresh = [p for p in problems if p not in _last_problems.get(key, [])]
+        if fresh:
+            print("PRT Bake: " + "; ".join(map(str, fresh)))
+        _last_problems[key] = problems
 
 
 def _reshaped_warning(obj, reuse: bool):
@@ -454,7 +479,7 @@ def on_depsgraph_update(scene, depsgraph):
 
 
 def _on_updates(scene, depsgraph):
-    moved, lamps, world = [], False, False
+    moved, lamps, world, others = [], False, False, False
     for update in depsgraph.updates:
         data = update.id.original if hasattr(update.id, "original") else update.id
         if isinstance(data, bpy.types.Light) or (isinstance(data, bpy.types.Object) and data.type == "LIGHT"):
@@ -463,17 +488,28 @@ def _on_updates(scene, depsgraph):
             world = world or _lights_scene(scene, data)
         elif isinstance(data, bpy.types.Mesh) and update.is_updated_geometry:
             _mark_dirty(data)
-        elif isinstance(data, bpy.types.Object) and data.type == "MESH" and data.data.prt.is_baked:
-            if update.is_updated_geometry:
-                _mark_dirty(data.data)
-            if update.is_updated_transform or (update.is_updated_geometry and _keys_moved(data)):
-                moved.append(data)
+        elif isinstance(data, bpy.types.Object) and data.type == "MESH":
+            others |= _mesh_update(data, update, moved)
+    if others and not moved:
+        _company_changed(scene)
     if world:
         safe_relight(scene, why="the World changed", light_changed=True)
     elif lamps and scene.prt.use_sun_lamps:
         _relight_progressive(scene, None, "lamps changed")
     elif moved:
         _relight_progressive(scene, moved + _follow_moves(scene, depsgraph, moved), "objects moved or changed shape")
+
+
+def _mesh_update(obj, update, moved) -> bool:
+    """A mesh object's update: a baked one marked dirty or ``moved``; returns whether a
+    mesh not baked moved (it may stand among a bake's group now)."""
+    if not obj.data.prt.is_baked:
+        return update.is_updated_transform
+    if update.is_updated_geometry:
+        _mark_dirty(obj.data)
+    if update.is_updated_transform or (update.is_updated_geometry and _keys_moved(obj)):
+        moved.append(obj)
+    return False
 
 
 REST_SECONDS = 0.25  # a lamp or a shape unchanged this long is at rest: its light is refined to full quality

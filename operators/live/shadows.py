@@ -23,11 +23,12 @@ _groups: dict = {}  # group key -> (GroupShadows, {object name: (first row, vert
 _outsiders: set = set()  # (group key, object name): holds the group's bake but is not in it (a copy)
 
 
-def new_record(objects, occluders) -> str:
+def new_record(objects, occluders, beside=()) -> str:
     """The group JSON for a bake of ``objects`` (in order: their rows) with the scene's
-    ``occluders``, each with its world matrix now."""
+    ``occluders``, each with its world matrix now, and the meshes standing ``beside``
+    them, left out (``moves.company_problems``)."""
     return json.dumps({"key": uuid.uuid4().hex, "members": [o.name for o in objects],
-                       "occluders": [[o.name, _rows(o.matrix_world)] for o in occluders]})
+                       "occluders": [[o.name, _rows(o.matrix_world)] for o in occluders], "beside": list(beside)})
 
 
 def _rows(matrix) -> list:

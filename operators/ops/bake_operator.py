@@ -167,7 +167,8 @@ class _Plan:
         self.geoms = geoms
         self.group, self.rows, self.picks = layout
         self.light = light  # a lighting.SceneLight
-        self.record = shadows.new_record(objects, occluders)  # the group, for the lights' shadows later
+        # the group, for the lights' shadows and its moves later
+        self.record = shadows.new_record(objects, occluders, live_moves.beside(bpy.context.scene, objects, occluders))
         # Each object's world matrix as read: what its light is for (it may move while the bake runs)
         self.matrices = [np.array(o.matrix_world, dtype=np.float64) for o in objects]
         self.posed: tuple = ()  # the objects (indices) whose shape this plan gives, of several baked

@@ -177,3 +177,57 @@ def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
     assert {p.name for p in moved} == {"Floor", "Box"}
     assert "Floor: Box moved against it since they were baked together, and this bake does not follow moves" in \
         str(moved[0]) + str(moved[1])
+
+
+def _company(scene, objects):
+    """{(object name, kind): text} of the live relight's warnings on what they were baked with."""
+    import sys
+    live = sys.modules[scenes.MODULE].operators.live.relight
+    bpy.context.view_layer.update()
+    problems = live.relight_objects(scene, objects)[1]
+    return {(p.name, p.kind.value): str(p) for p in problems if p.kind.value in ("moved", "hidden", "among")}
+
+
+def test_a_member_hidden_or_deleted_and_a_mesh_moved_among_them_are_said(scene):
+    floor, box = _floor_and_box(scene)
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.2, location=(1.5, 1.5, 0.2))  # beside them at the bake
+    beside = bpy.context.active_object
+    bpy.ops.mesh.primitive_cone_add(radius1=0.3, depth=0.6, location=(30.0, 0.0, 0.3))  # far off
+    cone = bpy.context.active_object
+    cone.name = "Cone"
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    assert _company(scene, [floor, box]) == {}  # the sphere stood there at the bake: left out on purpose
+    cone.location = (-1.0, -1.0, 0.3)  # onto the floor: a handler update of a mesh not baked
+    bpy.context.view_layer.update()
+    said = _company(scene, [floor, box])
+    assert said[("Floor", "among")] == ("Floor: Cone now stands among what it was baked with, but was not baked "
+                                        "with it: no shadow of it is in its light (select them all and bake)")
+    assert ("Box", "among") in said and beside.name not in said[("Floor", "among")]
+    cone.location = (30.0, 0.0, 0.3)
+    box.hide_set(True)
+    said = _company(scene, [floor])
+    assert said == {("Floor", "hidden"): "Floor: Box is hidden, but was baked with it: its shadow is still in the "
+                                         "light (bake again without it)"}
+    box.hide_set(False)
+    bpy.data.objects.remove(box)
+    done = _company(scene, [floor])  # no raise, no warning of what is gone
+    assert done == {}
+
+
+def test_a_move_is_saved_and_after_reopening_a_move_is_said(scene, tmp_path):
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    box.location.x -= 1.2
+    bpy.context.view_layer.update()  # followed
+    moved = _transfer(floor.data).copy()
+    path = str(tmp_path / "moved.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    floor, box = bpy.data.objects["Floor"], bpy.data.objects["Box"]
+    np.testing.assert_array_equal(_transfer(floor.data), moved)  # the light of the layout followed
+    assert _company(bpy.context.scene, [floor, box]) == {}  # they stand as their light shows
+    box.location.y += 1.0  # not followed after reopening: said
+    said = _company(bpy.context.scene, [floor, box])
+    assert said[("Floor", "moved")].startswith("Floor: Box moved against it since they were baked together")

@@ -207,6 +207,11 @@ TROUBLE = {
               "does not follow moves (texels, bounces, scene occluders, several shapes, or the file reopened): "
               "the shadows between them are still the bake's (a warning).",
               "Select them all and bake again where they stand; see Objects that move (docs/moves.md)."),
+    "HIDDEN": ("A mesh baked together with this one is hidden (in the viewport or from renders), but its "
+               "shadow is still in this one's light (a warning).", "Bake again without it, or show it."),
+    "AMONG": ("A visible mesh that was not baked with this group (and did not stand among it at the bake) "
+              "now stands among it: its shadow is not in the group's light (a warning).",
+              "Select them all and bake, or move it away."),
     "PROPERTY_CLASH": ("A custom property of yours has a name the glTF export writes itself (`prt` in "
                        "extras).", "Rename the custom property, or export without the transfer."),
     "BAD_PIXELS": ("The lighting image holds NaN, infinite or negative pixels where they matter; they were "
