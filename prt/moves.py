@@ -120,7 +120,7 @@ class Follow:
         self._row_of = np.full(len(self._positions), -1, dtype=np.int64)
         self._row_of[self.active] = np.arange(self.active.size)
         self._shared = visibility.SharedSet(s.rays, s.order)
-        self._probe = min(s.rays, max(16, s.rays // 8))
+        self._probe = done._probe_rays()  # AUTO's probe: its first rays
         self._still: tuple[frozenset[int], raytrace.RayScene] | None = None
         # The last moving members, and the flat ids (row * rays + ray) of the other rows'
         # traced rays that meet them where they stand: the next move of the same ones
@@ -148,11 +148,6 @@ class Follow:
         v = self.active[rows]
         self._frames[rows] = sampling.frames(g.normals[v], sampling.spin_angles(s.seed, g.vertex_ids[v]))
         self._origins[rows] = raytrace.origins_in(self.frame, g.positions[v], g.normals[v])
-
-    @property
-    def group(self) -> bake.Group:
-        """The group as it stands now, checked (``prt.bake``)."""
-        return self._bake.group
 
     def close(self) -> None:
         if self._still is not None:

@@ -86,7 +86,7 @@ def follow(scene, depsgraph) -> list:
 def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
     places = {}
     for i in moved:
-        geom = mesh_io.read_geometry(objects[i], depsgraph, _no_albedo, every_shown=_every_shown(objects[i]),
+        geom = mesh_io.read_geometry(objects[i], depsgraph, shadows.no_albedo, every_shown=_every_shown(objects[i]),
                                      as_baked=True)
         member = group.follow.members[i]
         if len(geom.positions) != member.vertices:
@@ -228,8 +228,3 @@ def _baked_matrix(name):
 
 def _every_shown(obj) -> bool:
     return obj.data.prt.shown_vertices == len(obj.data.vertices)
-
-
-def _no_albedo(obj, mesh, depsgraph, split=None):
-    """The moved surface's rows need no albedo: the bake kept its own."""
-    return np.zeros((len(mesh.vertices) if split is None else split.rows, 3)), []

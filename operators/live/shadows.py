@@ -54,7 +54,7 @@ def forget(key=None) -> None:
             entry[0].close()
 
 
-def _no_albedo(obj, mesh, depsgraph, split=None):
+def no_albedo(obj, mesh, depsgraph, split=None):
     """Shadows need no albedo: zeros, one per vertex or row."""
     return np.zeros((len(mesh.vertices) if split is None else split.rows, 3)), []
 
@@ -69,7 +69,7 @@ def _member_geometry(obj, depsgraph):
                                                                       mesh_io.bake_matrix(obj.data.prt))
         return (np.concatenate([positions, points]), np.concatenate([np.zeros_like(positions), normals]),
                 triangles, len(positions) + np.arange(len(points)))
-    geom = mesh_io.read_geometry(obj, depsgraph, _no_albedo,
+    geom = mesh_io.read_geometry(obj, depsgraph, no_albedo,
                                  every_shown=obj.data.prt.shown_vertices == len(obj.data.vertices), as_baked=True,
                                  matrix=mesh_io.bake_matrix(obj.data.prt))
     return geom.positions, np.where(geom.valid[:, None], geom.normals, 0.0), geom.triangles, geom.rows
