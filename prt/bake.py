@@ -157,7 +157,10 @@ class Kept:
     planes, exact (``visibility``); ``traced`` (A,) the rays it traced; ``probe_blocked``
     (A,) AUTO's probe rays blocked and ``convex`` (A,) whether it is locally convex (None
     unless AUTO traced a probe); ``factor`` (A,) and ``below`` (A, n2) the face planes'
-    scale of the blocked sums and what they hide (None without planes)."""
+    scale of the blocked sums and what they hide (None without planes). A bake that
+    bounces (or is asked for ``hits``) also keeps its bounce operator's ``entries`` (rows:
+    active rows; columns as the bake's receivers name them), weighed by the face planes,
+    and ``direct`` (A, n2[, 3]) its transfer before bounces (None otherwise)."""
 
     blocked: np.ndarray
     traced: np.ndarray
@@ -165,6 +168,8 @@ class Kept:
     convex: np.ndarray | None = None
     factor: np.ndarray | None = None
     below: np.ndarray | None = None
+    entries: bounce.Entries | None = None
+    direct: np.ndarray | None = None
 
 
 class Bake:
@@ -174,16 +179,22 @@ class Bake:
     re-baked of a group whose bake traced them), so AUTO's test of the whole group for
     convexity is skipped; ``keep``: keep the sums of a bake with shadows (``kept``, a
     ``Kept``; None when no ray was traced); ``channels``: bake these (1 or 3) whatever
-    the albedo (rows of a bake that chose them)."""
+    the albedo (rows of a bake that chose them); ``hits``: trace closest hits and keep
+    the bounce entries (in ``kept``; with ``keep``) without bouncing, their columns named
+    by ``receivers`` (a ``bounce.Receivers`` of ``scene``'s triangles, in its order) when
+    given: rows re-baked for a bake that bounces (``prt.moves``)."""
 
     def __init__(self, group: Group, settings: Settings, scene: raytrace.Tracer | None = None,
-                 traced: bool = False, keep: bool = False, channels: int | None = None) -> None:
+                 traced: bool = False, keep: bool = False, channels: int | None = None, hits: bool = False,
+                 receivers: bounce.Receivers | None = None) -> None:
         self.settings = _checked_settings(settings)
         self.group = _checked_group(group)
         self._given_scene = scene
         self._traced = traced
         self._keep = keep
         self._given_channels = channels
+        self._hits = hits
+        self._receivers = receivers
         self.kept: Kept | None = None
         self._probe: tuple[np.ndarray, np.ndarray] | None = None  # AUTO: (probe rays blocked, locally convex)
         self.result: Result | None = None
@@ -261,7 +272,7 @@ class Bake:
         try:
             if plan is None:
                 scene = self._given_scene or self._scene()
-                want_hits = s.effects == "INTERREFLECTED" or (
+                want_hits = self._hits or s.effects == "INTERREFLECTED" or (
                     s.effects == "AUTO" and s.bounces > 0 and g.albedo[self.active].max() > BOUNCE_CUTOFF)
                 shared = visibility.SharedSet(s.rays, s.order)
                 blocked, counts, entries = yield from self._trace(scene, shared, want_hits)
@@ -273,12 +284,14 @@ class Bake:
                 below = blocked if scene is not None else self._below_planes(map_fn)[0]
                 direct = self._direct(below / s.rays, channels, map_fn)
                 effects, reason, bounces = plan[0], plan[1], 0
+                self._keep_direct(direct)
             else:
                 interp = (refine.Interpolation(self.active.size, self.fills)
                           if any(len(f.rows) for f in self.fills) else None)
                 basis = None if interp is None else interp.basis
                 white = self._white(blocked / s.rays, map_fn, basis)
                 direct = self._with_albedo(white, channels, basis)
+                self._keep_direct(direct)
                 effects, reason, bounces = "shadows", "the mesh can occlude itself", 0
                 if not want_hits and s.effects == "AUTO" and s.bounces > 0:
                     reason = f"albedo at most {BOUNCE_CUTOFF:.1%}, so bounces cannot matter"
@@ -397,8 +410,8 @@ class Bake:
         # normalised origins.
         frames_a = sampling.frames(g.normals[a], sampling.spin_angles(s.seed, g.vertex_ids[a])).astype(np.float32)
         origins_a = scene.origins(g.positions[a], g.normals[a])
-        receivers: bounce.Receivers | None = None
-        if want_hits:
+        receivers = self._receivers if want_hits else None
+        if want_hits and receivers is None:
             # Normals in the scene's normalised frame: their size no longer depends on the
             # mesh's (float32 would overflow or underflow at 1e20 or 1e-21 units).
             normals = geometry.triangle_normals(scene.normalise(g.surface_positions), g.surface_triangles)
@@ -438,6 +451,8 @@ class Bake:
                                         traced_rows, first, last)
         entries = _merge_entries(parts) if want_hits else None
         blocked, entries = self._kept_and_planes(blocked, cleared, traced, entries, scene.map, frames_a)
+        if self.kept is not None and entries is not None and (self._hits or s.bounces > 0):
+            self.kept.entries = entries
         if entries is not None and self.fills:
             # Interpolated rows' probe hits: their bounces are their sources' too.
             keep = np.ones(a.size, dtype=bool)
@@ -446,6 +461,11 @@ class Bake:
             kept = keep[entries[0]]
             entries = (entries[0][kept], entries[1][kept], entries[2][kept])
         return blocked, counts, entries
+
+    def _keep_direct(self, direct: np.ndarray) -> None:
+        """Keep the transfer before bounces where the bounce entries are kept."""
+        if self.kept is not None and self.kept.entries is not None:
+            self.kept.direct = direct
 
     def _kept_and_planes(self, blocked: np.ndarray, cleared: np.ndarray, traced: np.ndarray,
                          entries: bounce.Entries | None, map_fn: bounce.MapFn,

@@ -1,19 +1,25 @@
-"""Members of a baked group that move: the shadows between them follow, ray for ray.
+"""Members of a baked group that move: the light between them follows, ray for ray.
 
-A bake with shadows and no bounces is a function of each receiver's rays alone, and a
-receiver's rays depend only on its position, normal and seed (``prt.sampling``): rows
-re-baked alone get the bits a bake of the whole group gives them (``prt.bake``). So when
-members move (any change of their vertices' world positions, the triangles kept: a move,
-a turn, any scale), only these rows can change:
+A bake's shadows are a function of each receiver's rays alone, and a receiver's rays
+depend only on its position, normal and seed (``prt.sampling``): rows re-baked alone get
+the bits a bake of the whole group gives them (``prt.bake``). So when members move (any
+change of their vertices' world positions, the triangles kept: a move, a turn, any
+scale), only these rows' rays can change:
 
 * every row of a moved member (its rays turn with it, and its rays meet the others anew);
 * the rows of the others whose rays meet a moved member where it stood or where it
   stands: each ray is first tested against the member's bounding spheres (numpy), then
   the few that pass against its triangles there (Embree).
 
-``Follow.move`` re-bakes those rows alone, against a ray scene split in two
+Without bounces, ``Follow.move`` adds or takes each changed ray from its row's exact
+sums and re-bakes the moved members' rows alone, against a ray scene split in two
 (``raytrace.SplitScene``): the members that stood still (built once per set of moving
 members, and kept while the same ones move) and the moved ones (small, built per move).
+With bounces, every row a ray of which met a moved member (before or after: its closest
+hit may have changed) is re-baked with its hits, its bounce entries replace its old
+ones, and the whole group bounces again as the bake bounces it (a bounce reads every
+row: a few sparse products, no ray).
+
 The light is then the bake of the new layout, ray for ray. What can differ from a fresh
 bake of that layout is the tracer's float32 normalisation: a fresh bake takes it from
 the new layout's bounds, this keeps the first bake's, so a ray grazing an edge may land
@@ -31,7 +37,7 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from . import bake, faceplanes, raytrace, sampling, visibility
+from . import bake, bounce, faceplanes, geometry, raytrace, sampling, sh, visibility
 
 __all__ = ["Member", "Follow", "Moved"]
 
@@ -71,12 +77,13 @@ class Moved:
 
 
 class Follow:
-    """A vertex bake with shadows (no bounces, no occluders beyond the members), kept to
-    follow its members' moves: ``transfer`` is always the bake of the layout shown.
+    """A vertex bake with shadows (no occluders beyond the members), kept to follow its
+    members' moves: ``transfer`` is always the bake of the layout shown; with bounces,
+    ``direct`` its part before bounces, ``bounced`` the part they add (None: none),
+    ``bounces`` how many AUTO chose, ``light_bounce`` the bounces for other lights.
 
     ``group``: a ``prt.bake.Group`` of vertex receivers (no ``surface``), its vertices
-    and triangles the ``members``' in order; ``settings`` the bake's (``bounces`` are
-    not simulated: a bounce reads every receiver). The constructor bakes.
+    and triangles the ``members``' in order; ``settings`` the bake's.
 
     Kept (``prt.bake.Kept``, per active row): the blocked rays' exact sums, the rays
     traced, AUTO's probe; ``n2`` float64 numbers and a few integers a row (order 5: 216
@@ -85,7 +92,8 @@ class Follow:
     only the ones whose answer the member changes; each changed ray adds or takes its
     basis values from its row's sums, exactly, and only the changed rows turn to world
     space again. The moved members' own rows, and AUTO's rows whose probe changes its
-    verdict, are baked again whole."""
+    verdict, are baked again whole. A bake that bounces also keeps its bounce entries
+    (about 3 per blocked ray, 16 bytes each) and its direct transfer."""
 
     def __init__(self, done: bake.Bake, group: bake.Group, members: list[Member]) -> None:
         """Follow a bake that ran (``done``, made with ``keep``) of ``group`` (as given to
@@ -93,11 +101,22 @@ class Follow:
         s = done.settings
         if group.surface is not None or group.occluder_triangles is not None:
             raise ValueError("moves are followed for groups of vertex receivers without occluders")
-        if s.effects not in ("AUTO", "SHADOWED") or done.result is None or done.result.bounces:
-            raise ValueError("moves are followed for a finished bake with shadows (AUTO or SHADOWED) and no bounces")
+        if s.effects == "UNSHADOWED" or done.result is None:
+            raise ValueError("moves are followed for a finished bake with shadows (AUTO, SHADOWED or INTERREFLECTED)")
         if done.kept is None:
             raise ValueError("the bake traced no ray (or did not keep its sums), so there is nothing to follow")
         self.settings, self.result, self.kept, self._bake = s, done.result, done.kept, done
+        # With bounces: each row's bounce entries and direct transfer, kept as the bake
+        # made them; every move bounces the whole group again (a bounce reads every row).
+        entries, direct = done.kept.entries, done.kept.direct
+        self._hits = entries is not None and direct is not None
+        self._entries: bounce.Entries | None = None
+        self.direct: np.ndarray | None = None
+        if entries is not None and direct is not None:
+            self._entries = (entries[0].copy(), entries[1].copy(), entries[2].copy())
+            self.direct = direct.copy()
+        self.bounced = None if done.result.bounced is None else done.result.bounced.copy()
+        self.bounces, self.light_bounce = done.result.bounces, done.result.light_bounce
         # Its own copies of what it brings up to date: the caller's arrays stay as given.
         checked = done.group
         checked.positions = checked.surface_positions = np.array(checked.positions, dtype=np.float64)
@@ -133,12 +152,12 @@ class Follow:
 
     @classmethod
     def baked(cls, group: bake.Group, members: list[Member], settings: bake.Settings) -> Follow:
-        """Bake ``group`` (bounces are not simulated: a bounce reads every receiver) and
-        follow it."""
+        """Bake ``group`` and follow it."""
         _checked_members(members, len(np.asarray(group.positions)), np.asarray(group.triangles).reshape(-1, 3))
-        if settings.effects not in ("AUTO", "SHADOWED"):
-            raise ValueError(f"moves are followed for bakes with shadows (AUTO or SHADOWED), not {settings.effects}")
-        done = bake.Bake(group, dataclasses.replace(settings, bounces=0), keep=True)
+        if settings.effects == "UNSHADOWED":
+            raise ValueError("moves are followed for bakes with shadows (AUTO, SHADOWED or INTERREFLECTED), "
+                             "not UNSHADOWED")
+        done = bake.Bake(group, settings, keep=True)
         done.run()
         return cls(done, group, members)
 
@@ -174,26 +193,55 @@ class Follow:
         try:
             spheres = [_bounding_sphere(points[self.members[m].vertex_rows])
                        for m in placed for points in (self._positions, positions)]
-            changed, tested, traced = self._changed_rays(moving, spheres, before, after, still)
+            changed, tested, traced, touched = self._changed_rays(moving, spheres, before, after, still)
             self._positions, self._normals = positions, normals
             self._given = dataclasses.replace(self._given, positions=positions, normals=normals)
             self._check_rows(moving)
             self._place_rows(self._member_rows(moving))
-            verdicts = self._apply(changed)
-            if verdicts.size:  # rows whose traced rays change: what met them is not known
-                self._met = None
-            again = np.union1d(self._member_rows(moving), verdicts)
-            if again.size:
-                self._rebake(again, moving, still, after)
-            turned = np.setdiff1d(np.unique(changed[0]), again)
-            if turned.size:
-                self.transfer[turned] = self._bake.rows_transfer(self.kept, turned, self.result.channels,
-                                                                 still.map)
+            if self._hits:
+                redone = self._bounced_move(np.union1d(self._member_rows(moving), touched), moving, still, after)
+            else:
+                redone = self._shadowed_move(changed, moving, still, after)
         finally:
             if before is not None:
                 before.close()
             after.close()
-        return Moved(np.union1d(again, turned), tested, traced, time.perf_counter() - start)
+        return Moved(redone, tested, traced, time.perf_counter() - start)
+
+    def _shadowed_move(self, changed: tuple, moving: frozenset[int], still: raytrace.RayScene,
+                       moved: raytrace.RayScene) -> np.ndarray:
+        """Without bounces: each changed ray's row sums brought up to date, the moved
+        members' rows and AUTO's changed verdicts baked again; returns the rows changed."""
+        verdicts = self._apply(changed)
+        if verdicts.size:  # rows whose traced rays change: what met them is not known
+            self._met = None
+        again = np.union1d(self._member_rows(moving), verdicts)
+        if again.size:
+            self._rebake(again, moving, still, moved)
+        turned = np.setdiff1d(np.unique(changed[0]), again)
+        if turned.size:
+            self.transfer[turned] = self._bake.rows_transfer(self.kept, turned, self.result.channels, still.map)
+        return np.union1d(again, turned)
+
+    def _bounced_move(self, again: np.ndarray, moving: frozenset[int], still: raytrace.RayScene,
+                      moved: raytrace.RayScene) -> np.ndarray:
+        """With bounces: the rows ``again`` (the moved members', and those a ray of which
+        met them before or after: its closest hit may have changed) baked again whole
+        with their hits, then the whole group bounced again as the bake bounces it;
+        returns the rows whose transfer changed."""
+        if again.size:
+            was = self.kept.traced[again].copy()
+            self._rebake(again, moving, still, moved)
+            if np.any(self.kept.traced[again] != was):  # AUTO traced other rays: what met them is not known
+                self._met = None
+        assert self._entries is not None and self.direct is not None  # with bounces
+        transport = bounce.Transport(self.active.size, [self._entries])
+        total, bounces, _, _ = self._bake._bounce(transport, self.direct, self.result.channels, still.map)
+        before = self.transfer
+        self.transfer, self.bounces = total, bounces
+        self.bounced = total - self.direct if bounces else None
+        self.light_bounce = self._bake._light_bounce(transport, bounces, None)
+        return np.flatnonzero(np.any((total != before).reshape(len(total), -1), axis=1))
 
     def _check_rows(self, moving: frozenset[int]) -> None:
         """The checked group (the bake's) brought to the moved members' vertices, as a
@@ -255,9 +303,10 @@ class Follow:
     # --------------------------------------------------------- what can change
 
     def _changed_rays(self, moving: frozenset[int], spheres: list, before: raytrace.RayScene | None,
-                      after: raytrace.RayScene, still: raytrace.RayScene) -> tuple[tuple, int, int]:
-        """((rows, rays, +1 newly blocked / -1 newly open), rays tested, rays traced) of
-        the still members' rows: of each row's traced rays, those through a sphere are
+                      after: raytrace.RayScene, still: raytrace.RayScene) -> tuple[tuple, int, int, np.ndarray]:
+        """((rows, rays, +1 newly blocked / -1 newly open), rays tested, rays traced, the
+        rows a ray of which meets the moving members before or after) of the still
+        members' rows: of each row's traced rays, those through a sphere are
         traced against the moving members before and after (before: known, when the
         same members moved last, from the rays that met them then); where the answers
         differ, against what stood still too (a ray it blocks stays blocked)."""
@@ -271,7 +320,7 @@ class Follow:
         normalised = [((c - centre) / scale, r / scale) for c, r in spheres]
         met = self._met[1] if self._met is not None and self._met[0] == moving else None
 
-        def one(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]:
+        def one(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
             origins, frames_v = self._origins[block], self._frames[block]
             traced = np.arange(s.rays)[None, :] < kept.traced[block][:, None]
             near = [np.zeros((block.size, s.rays), dtype=bool) for _ in range(2)]  # towards before, after
@@ -301,13 +350,14 @@ class Follow:
             flip = np.flatnonzero(was != now)
             count += flip.size
             flip = flip[~still.occluded(o[flip], d[flip])]
-            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), count, meeting
+            return block[row[flip]], ray[flip], np.where(now[flip], 1, -1), count, meeting, block[row[was | now]]
 
         found = still.map(one, blocks) if blocks else []
         empty = np.zeros(0, dtype=np.int64)
         changed = tuple(np.concatenate([f[i] for f in found]) if found else empty for i in range(3))
         self._met = (moving, np.sort(np.concatenate([f[4] for f in found])) if found else empty)
-        return changed, rows.size * s.rays, int(sum(f[3] for f in found))
+        touched = np.unique(np.concatenate([f[5] for f in found])) if found else empty
+        return changed, rows.size * s.rays, int(sum(f[3] for f in found)), touched
 
     def _apply(self, changed: tuple) -> np.ndarray:
         """Add each changed ray's basis values to its row's sums (weighted by the face
@@ -377,19 +427,35 @@ class Follow:
             albedo=albedo if albedo.ndim == 0 else albedo[keep],
             valid=None if self._given.valid is None else np.asarray(self._given.valid)[keep],
             vertex_ids=self._bake.group.vertex_ids[keep], active=index[vertices])
-        again = bake.Bake(part, self.settings, scene=raytrace.SplitScene(still, moved), traced=True, keep=True,
-                          channels=self.result.channels)
-        self.transfer[rows] = again.run().transfer
+        scene = raytrace.SplitScene(still, moved, moving_offset=len(self._triangles_of(moving, False)))
+        again = bake.Bake(part, dataclasses.replace(self.settings, bounces=0), scene=scene, traced=True, keep=True,
+                          channels=self.result.channels, hits=self._hits,
+                          receivers=self._scene_receivers(moving) if self._hits else None)
+        (self.direct if self.direct is not None else self.transfer)[rows] = again.run().transfer
         self._splice(rows, again)
+
+    def _scene_receivers(self, moving: frozenset[int]) -> bounce.Receivers:
+        """The group's triangles as the split scene numbers them (what stood still, then
+        the ``moving`` members'), their normals as a bake takes them (in the tracer's
+        frame): a hit's columns are then the group's vertices, as in a bake of it."""
+        triangles = np.concatenate([self._triangles_of(moving, False), self._triangles_of(moving, True)])
+        centre, scale = self.frame
+        normals = geometry.triangle_normals((self._positions - centre) / scale, triangles)
+        return bounce.Receivers(triangles, sh.lengths_and_units(normals)[1], self.settings.rays)
 
     def _splice(self, rows: np.ndarray, again: bake.Bake) -> None:
         """The re-baked ``rows``' sums, probe and face planes into what is kept."""
         kept, new = self.kept, again.kept
-        if new is None:  # nothing traced (no valid row): nothing blocked, no planes
+        if new is None:  # nothing traced (no valid row): nothing blocked, no planes, no hits
             kept.blocked[rows], kept.traced[rows] = 0.0, 0
             self._plane_owner[rows] = -1
+            if self._entries is not None:
+                empty = np.zeros(0, dtype=np.int64)
+                self._entries = _spliced(self._entries, rows, (empty, empty, empty), self.active.size)
             return
         kept.blocked[rows], kept.traced[rows] = new.blocked, new.traced
+        if self._entries is not None and new.entries is not None:
+            self._entries = _spliced(self._entries, rows, new.entries, self.active.size)
         if kept.probe_blocked is not None and new.probe_blocked is not None and kept.convex is not None:
             kept.probe_blocked[rows], kept.convex[rows] = new.probe_blocked, new.convex
         if new.factor is not None and kept.factor is None:  # planes where the first bake had none
@@ -401,6 +467,18 @@ class Follow:
         self._plane_sources.append(again.planes)
         self._plane_owner[rows] = len(self._plane_sources) - 1
         self._plane_local[rows] = np.arange(rows.size)
+
+
+def _spliced(entries: bounce.Entries, rows: np.ndarray, new: bounce.Entries, count: int) -> bounce.Entries:
+    """Bounce entries (rows increasing) with those of ``rows`` replaced by ``new`` (rows
+    indexing ``rows``, increasing): each row's entries stay in their order."""
+    drop = np.zeros(count, dtype=bool)
+    drop[rows] = True
+    keep = ~drop[entries[0]]
+    old = [a[keep] for a in entries]
+    new_rows = rows[new[0]]
+    at = np.searchsorted(old[0], new_rows)
+    return (np.insert(old[0], at, new_rows), np.insert(old[1], at, new[1]), np.insert(old[2], at, new[2]))
 
 
 def _checked_members(members: list[Member], vertices: int, triangles: np.ndarray) -> list[Member]:

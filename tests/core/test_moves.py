@@ -178,3 +178,60 @@ def test_rays_of_creased_receivers_keep_their_face_planes_weights(settings):
     p2 = np.vstack([bp, new_p])
     np.testing.assert_array_equal(follow.transfer, _fresh(p2, n, t, ids, settings, follow.frame))
     follow.close()
+
+
+@pytest.fixture(params=["INTERREFLECTED", "AUTO"])
+def bouncing(request):
+    return bake.Settings(order=ORDER, rays=RAYS, bounces=2, effects=request.param, seed=3)
+
+
+def _fresh_bake(positions, normals, triangles, ids, settings, frame):
+    scene = raytrace.RayScene(positions, triangles, frame=frame)
+    try:
+        return bake.Bake(_group(positions, normals, triangles, ids), settings, scene=scene).run()
+    finally:
+        scene.close()
+
+
+def test_with_bounces_a_move_gives_the_bake_of_the_new_layout_to_the_bit(bouncing):
+    """The light bounced between the members follows them: the moved box's own rows, the
+    field's rows whose rays met the box (their closest hits changed), and every row's
+    bounces (a bounce reads every row) are those of a fresh bake, its bounced part and
+    the bounces AUTO chose included."""
+    p, n, t, members, ids = _layout(field_size=12)
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, bouncing)
+    first = follow.transfer.copy()
+    assert follow.bounces == 2 and follow.bounced is not None
+    new_p, new_n = _moved(p, n, members[1], _turn_z(40.0), np.array([0.4, -0.2, -0.15]))
+    done = follow.move({1: (new_p, new_n)})
+    p2, n2 = p.copy(), n.copy()
+    p2[members[1].vertex_rows], n2[members[1].vertex_rows] = new_p, new_n
+    fresh = _fresh_bake(p2, n2, t, ids, bouncing, follow.frame)
+    np.testing.assert_array_equal(follow.transfer, fresh.transfer)
+    np.testing.assert_array_equal(follow.bounced, fresh.bounced)
+    assert follow.bounces == fresh.bounces
+    changed = np.flatnonzero(np.any(follow.transfer != first, axis=1))
+    np.testing.assert_array_equal(np.sort(done.rows), changed)
+    # the lamps' bounces: the moved layout's operator
+    outgoing = np.random.default_rng(1).random((len(p), 3))
+    np.testing.assert_array_equal(follow.light_bounce(outgoing), fresh.light_bounce(outgoing))
+    # and back: the first bits
+    follow.move({1: (p[members[1].vertex_rows], n[members[1].vertex_rows])})
+    np.testing.assert_array_equal(follow.transfer, first)
+    follow.close()
+
+
+def test_with_bounces_and_creases_two_members_moved_at_once_match_a_fresh_bake(bouncing):
+    bp, bn, bt = meshes.box([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0])
+    sp, sn, st = meshes.box([1.05, 1.05, 1.7], [1.45, 1.45, 2.1])
+    members = [moves.Member(0, 8, 0, 12), moves.Member(8, 8, 12, 12)]
+    p, n, t = np.vstack([bp, sp]), np.vstack([bn, sn]), np.vstack([bt, st + 8])
+    ids = np.concatenate([sampling.receiver_ids(7, np.arange(8)), sampling.receiver_ids(8, np.arange(8))])
+    follow = moves.Follow.baked(_group(p, n, t, ids), members, bouncing)
+    big_p, big_n = _moved(p, n, members[0], _turn_z(15.0), np.array([0.0, 0.1, 0.0]))
+    small_p = sp + [0.0, -2.4, 0.0]
+    follow.move({0: (big_p, big_n), 1: (small_p, sn)})
+    p2, n2 = np.vstack([big_p, small_p]), np.vstack([big_n, sn])
+    fresh = _fresh_bake(p2, n2, t, ids, bouncing, follow.frame)
+    np.testing.assert_array_equal(follow.transfer, fresh.transfer)
+    follow.close()
