@@ -273,15 +273,28 @@ def write_transfer(mesh, transfer: np.ndarray, albedo: np.ndarray, bounced: np.n
     _write_vectors(mesh, NORMAL_ATTRIBUTE, normals)
 
 
-def update_transfer(mesh, transfer: np.ndarray) -> None:
+def update_transfer(mesh, transfer: np.ndarray, bounced: np.ndarray | None = None) -> None:
     """Overwrite the stored transfer's values (``_prt_NNN``, and the rows past the
     vertices where the shading splits) with ``transfer``, of the stored order, channels
-    and rows (the light of a moved layout, ``live.moves``); the rest of the bake stays."""
+    and rows (the light of a moved layout, ``live.moves``), and the part bounces added
+    (``_prt_bNNN``) with ``bounced`` (None: none, zeros where the bake stored one); the
+    rest of the bake stays."""
     data = np.ascontiguousarray(transfer, dtype=np.float32)
+    _overwrite(mesh, PREFIX, data)
+    if bounced is not None or mesh.attributes.get(coefficient_name(0, BOUNCE_PREFIX)) is not None:
+        _overwrite(mesh, BOUNCE_PREFIX, np.zeros_like(data) if bounced is None else
+                   np.ascontiguousarray(bounced, dtype=np.float32))
+
+
+def _overwrite(mesh, prefix: str, data: np.ndarray) -> None:
+    """``data`` (R, n2[, 3]) float32 into the coefficient attributes ``prefix`` + j,
+    made where missing."""
     field = "value" if data.ndim == 2 else "vector"
     count = len(mesh.vertices)
     for j in range(data.shape[1]):
-        attr = mesh.attributes[coefficient_name(j)]
+        name = coefficient_name(j, prefix)
+        attr = mesh.attributes.get(name) or mesh.attributes.new(name, "FLOAT" if data.ndim == 2 else "FLOAT_VECTOR",
+                                                                "POINT")
         attr.data.foreach_set(field, data[:count, j].ravel())
         if len(data) > count:
             corners.write_extra(mesh, attr.name, data[count:, j])

@@ -1,6 +1,6 @@
 """Members of a baked group that move: the shadows between them follow (``prt.moves``).
 
-A vertex bake of two or more meshes with shadows and no bounces keeps its
+A vertex bake of two or more meshes with shadows (and bounces) keeps its
 ``prt.moves.Follow`` here, in memory, under the group's key (``Mesh.prt.group``), with
 each member's rows in it and its world matrix at the layout its light shows. When
 members move (the depsgraph handler, a frame change), their surfaces are read as the
@@ -101,12 +101,17 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
     for i in moved:
         group.matrices[i] = now[i]
         objects[i].data.prt.bake_matrix = [float(x) for row in now[i] for x in row]
+    follow = group.follow
     touched = [i for i, pick in enumerate(group.picks) if i in moved or np.isin(pick, done.rows).any()]
     for i in touched:
-        rotation = frames.rotation_part(now[i])
-        transfer = sh.rotate_all(group.follow.transfer[group.picks[i]], rotation.T).astype(np.float32)
-        mesh_io.update_transfer(objects[i].data, transfer)
-    shadows.forget(key)  # the suns' and lamps' ray scene: built again from the records, as they stand
+        rotation = frames.rotation_part(now[i]).T  # world to the object's frame, as the bake writes
+        bounced = None if follow.bounced is None else sh.rotate_all(follow.bounced[group.picks[i]], rotation)
+        mesh_io.update_transfer(objects[i].data, sh.rotate_all(follow.transfer[group.picks[i]], rotation), bounced)
+        objects[i].data.prt.bounces = follow.bounces
+    # The suns' and lamps' ray scene: built again from the records, as they stand; the
+    # lamps' bounces are the moved layout's.
+    shadows.forget(key)
+    shadows.keep_bounce(key, follow.light_bounce)
     return [objects[i] for i in touched]
 
 

@@ -21,6 +21,7 @@ from ..data import mesh_io, texel_io
 
 _groups: dict = {}  # group key -> (GroupShadows, {object name: (first row, vertex count)})
 _outsiders: set = set()  # (group key, object name): holds the group's bake but is not in it (a copy)
+_bounces: dict = {}  # group key -> prt.bounce.LightBounce of its layout now (memory only; ``keep_bounce``)
 
 
 def new_record(objects, occluders, beside=()) -> str:
@@ -45,9 +46,21 @@ def keep(group_json: str, shadows: sunlight.GroupShadows, objects, rows, spans=N
                     {o.name: s for o, s in zip(objects, spans or (), strict=False)})
 
 
+def keep_bounce(key, light_bounce) -> None:
+    """The bounces for lamps of group ``key``'s layout now (``live.moves``), given to its
+    ray scene whenever it is built again (None: none)."""
+    _bounces[key] = light_bounce
+    entry = _groups.get(key)
+    if entry is not None:
+        entry[0].bounce = light_bounce
+
+
 def forget(key=None) -> None:
-    """Drop one group's ray scene (all of them if None), and what is known of outsiders."""
+    """Drop one group's ray scene (all of them if None, and the bounces kept for them),
+    and what is known of outsiders."""
     _outsiders.clear()
+    if key is None:
+        _bounces.clear()
     for k in list(_groups) if key is None else [key]:
         entry = _groups.pop(k, None)
         if entry is not None:
@@ -94,7 +107,7 @@ def _members(record: dict) -> list | None:
                and json.loads(o.data.prt.group).get("key") == record["key"]]
     named = [o for o in holders if o.name in record["members"]]
     if len(named) == len(record["members"]):
-        return named
+        return sorted(named, key=lambda o: record["members"].index(o.name))  # the bake's rows, in its order
     distinct = len({o.data.prt.geometry_hash for o in holders}) == len(holders)
     return holders if len(holders) == len(record["members"]) and distinct else None
 
@@ -120,6 +133,8 @@ def _build(record: dict):
         occ_t = np.concatenate([g[1] + o for g, o in zip(occluders, occ_offsets, strict=False)])
     shadows = sunlight.GroupShadows(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                                     triangles, occ_p, occ_t)
+    if [o.name for o in members] == record["members"]:  # the bake's rows: its bounces' rows
+        shadows.bounce = _bounces.get(record["key"])
     spans = {o.name: (int(offset), len(p[0])) for o, p, offset in zip(members, parts, offsets[:-1], strict=True)
              if o.data.prt.target != "TEXELS"}
     return (shadows, {o.name: p[3] + offset for o, p, offset in zip(members, parts, offsets[:-1], strict=True)},

@@ -681,8 +681,6 @@ def _follow_moves(plans, job) -> tuple[bool, str]:
     plan, result = plans[0], job.results[0]
     live_moves.forget(json.loads(plan.record)["key"])
     can, why = _followable(plans)
-    if can and result.bounces:
-        can, why = False, "bounces are not followed yet"
     if can and (job.first is None or job.first.kept is None):
         can, why = False, ""  # no ray traced: nothing can shadow another member
     if not can:

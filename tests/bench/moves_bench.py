@@ -9,7 +9,9 @@ rays, shadows (issue 33: a 1,500-vertex box over a 100k-vertex floor, <= 200 ms,
 60 ms). Each move slides the box 1 m and turns it; the first move of a member also builds
 the ray scene of what stands still (kept while the same member moves), timed apart. The
 raw embreex baseline traces every ray of the group (all 32 of every vertex) against the
-whole scene, occlusion only, in the same process. Writes tests/bench/results/moves_bench.json.
+whole scene, occlusion only, in the same process. The same again with one bounce
+(INTERREFLECTED): every row a ray of which met the box is re-baked with its hits, and
+the whole group bounced again. Writes tests/bench/results/moves_bench.json.
 """
 
 import time
@@ -81,13 +83,12 @@ def _raw_embreex(group):
     return seconds
 
 
-def main():
-    group, members = _layout()
-    settings = bake.Settings(order=ORDER, rays=RAYS, bounces=0, effects="SHADOWED")
+def _measure(group, members, settings):
+    """Figures of six moves of the box under ``settings``: against a full re-bake of the
+    same group, and the last layout against a fresh bake of it (its own frame)."""
     start = time.perf_counter()
     fresh = bake.Bake(group, settings).run()
     full = time.perf_counter() - start
-    raw = _raw_embreex(group)
     follow = moves.Follow.baked(group, members, settings)
     box = members[1].vertex_rows
     rest_p, rest_n = np.asarray(group.positions)[box], np.asarray(group.normals)[box]
@@ -104,29 +105,43 @@ def main():
     follow.close()
     layout = bake.Group(follow._positions, follow._normals, group.triangles, 0.8, vertex_ids=group.vertex_ids)
     fresh_now = bake.Bake(layout, settings).run().transfer  # the last layout, baked afresh (its own frame)
-    same = np.all(follow.transfer == fresh_now, axis=1)
+    same = np.all((follow.transfer == fresh_now).reshape(len(fresh_now), -1), axis=1)
     later = timings[1:]
-    figures = {
-        "floor_vertices": members[0].vertices, "box_vertices": members[1].vertices, "order": ORDER, "rays": RAYS,
-        "full_rebake_s": full, "raw_embreex_all_rays_s": raw, "first_move_s": timings[0],
+    return {
+        "bounces": fresh.bounces, "full_rebake_s": full, "first_move_s": timings[0],
         "move_median_s": float(np.median(later)), "move_max_s": float(np.max(later)),
-        "rows_rebaked_median": int(np.median(rows[1:])), "rays_traced_median": int(np.median(traced[1:])),
-        "rays_tested": (members[0].vertices + members[1].vertices) * RAYS,
+        "rows_changed_median": int(np.median(rows[1:])), "rays_traced_median": int(np.median(traced[1:])),
         "full_over_move": full / float(np.median(later)), "rays_traced_in_bake": fresh.rays_traced,
-        "rows_as_fresh_bake": float(same.mean()), "max_difference_from_fresh": float(np.abs(follow.transfer
-                                                                                         - fresh_now).max()),
+        "rows_as_fresh_bake": float(same.mean()),
+        "max_difference_from_fresh": float(np.abs(follow.transfer - fresh_now).max()),
     }
+
+
+def _print(title, f, tested):
+    print(title)
+    print(f"  full re-bake          {f['full_rebake_s'] * 1000:8.0f} ms")
+    print(f"  first move            {f['first_move_s'] * 1000:8.0f} ms (builds what stands still)")
+    print(f"  a move                {f['move_median_s'] * 1000:8.0f} ms median, "
+          f"{f['move_max_s'] * 1000:.0f} ms max; {f['rows_changed_median']:,} rows changed, "
+          f"{f['rays_traced_median']:,} rays traced of {tested:,} tested")
+    print(f"  full re-bake / move   {f['full_over_move']:8.1f} x")
+    print(f"  after the last move, {f['rows_as_fresh_bake']:.4%} of the rows are a fresh bake's bits (largest "
+          f"difference {f['max_difference_from_fresh']:.2e}: rays grazing an edge, the tracer's frame)")
+
+
+def main():
+    group, members = _layout()
+    raw = _raw_embreex(group)
+    tested = (members[0].vertices + members[1].vertices) * RAYS
+    figures = {"floor_vertices": members[0].vertices, "box_vertices": members[1].vertices, "order": ORDER,
+               "rays": RAYS, "raw_embreex_all_rays_s": raw, "rays_tested": tested}
+    figures.update(_measure(group, members, bake.Settings(order=ORDER, rays=RAYS, bounces=0, effects="SHADOWED")))
+    bounced = _measure(group, members, bake.Settings(order=ORDER, rays=RAYS, bounces=1, effects="INTERREFLECTED"))
+    figures["with_one_bounce"] = bounced
     print(f"A {figures['box_vertices']:,}-vertex box moved over a {figures['floor_vertices']:,}-vertex floor "
-          f"(order {ORDER}, {RAYS} rays, shadows)")
-    print(f"  full re-bake          {full * 1000:8.0f} ms")
-    print(f"  raw embreex, all rays {raw * 1000:8.0f} ms")
-    print(f"  first move            {timings[0] * 1000:8.0f} ms (builds what stands still)")
-    print(f"  a move                {figures['move_median_s'] * 1000:8.0f} ms median, "
-          f"{figures['move_max_s'] * 1000:.0f} ms max; {figures['rows_rebaked_median']:,} rows re-baked, "
-          f"{figures['rays_traced_median']:,} rays traced of {figures['rays_tested']:,} tested")
-    print(f"  full re-bake / move   {figures['full_over_move']:8.1f} x")
-    print(f"  after the last move, {same.mean():.4%} of the rows are a fresh bake's bits (largest difference "
-          f"{figures['max_difference_from_fresh']:.2e}: rays grazing an edge, the tracer's frame)")
+          f"(order {ORDER}, {RAYS} rays); raw embreex, all rays, occlusion: {raw * 1000:.0f} ms")
+    _print("shadows", figures, tested)
+    _print("shadows + 1 bounce", bounced, tested)
     provenance.write("moves_bench", figures)
 
 

@@ -121,17 +121,64 @@ def test_a_keyframed_box_lights_the_floor_as_it_stands_at_every_frame(scene):
     np.testing.assert_array_equal(_transfer(floor.data), first)
 
 
+def _stone(location=(25.0, 0.0, 0.3)):
+    """A mesh not selected: a scene occluder, when the bake asks for them."""
+    bpy.ops.mesh.primitive_ico_sphere_add(radius=0.3, location=location)
+    stone = bpy.context.active_object
+    stone.name = "Stone"
+    return stone
+
+
 def test_what_is_not_followed_is_said(scene, capfd):
     floor, box = _floor_and_box(scene)
+    _stone()
     scenes.select_only(floor, box)
-    assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1) == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1, use_scene_occluders=True) == {"FINISHED"}
     out = capfd.readouterr().out
-    assert "Moving these meshes will not move their shadows on each other (bounces are not followed yet)" in out
+    assert "Moving these meshes will not move their shadows on each other (the scene's occluders are not followed " \
+        "yet)" in out
     assert "Moves followed" not in out
     scenes.select_only(floor)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
     out = capfd.readouterr().out
     assert "Moves followed" not in out and "will not move their shadows" not in out  # alone: nothing to say
+
+
+def _bounced(mesh, order):
+    """The stored part bounces added, (V, n2) float32."""
+    out = np.empty((len(mesh.vertices), order * order), dtype=np.float32)
+    for j in range(order * order):
+        mesh.attributes[f"_prt_b{j:03d}"].data.foreach_get("value", out[:, j])
+    return out
+
+
+def test_bounces_between_them_follow_the_move_and_a_lamp_bounces_with_them(scene):
+    """A bake with bounces (AUTO, as a new user bakes): the box slid and turned over
+    Suzanne's bumps; the transfer, its bounced part and the colours (under a point lamp,
+    whose light bounces through the bake's hits too) are those of a fresh bake where they
+    stand, but for rays grazing an edge (``prt.moves``)."""
+    monkey, box = _floor_and_box(scene, "SUZANNE")
+    scenes.lamp(scene, "POINT", (1.5, -1.0, 3.0), energy=300.0)
+    settings = {"order": 3, "rays": 32, "effects": "AUTO", "bounces": 2}
+    scenes.select_only(monkey, box)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
+    assert monkey.data.prt.bounces >= 1
+    first = [_transfer(o.data, 3).copy() for o in (monkey, box)]
+    box.location = (-0.5, -0.8, 1.3)
+    box.rotation_euler = (0.0, 0.4, 0.7)
+    bpy.context.view_layer.update()
+    followed = [(_transfer(o.data, 3).copy(), _bounced(o.data, 3), scenes.colors(o.data).copy())
+                for o in (monkey, box)]
+    assert not np.array_equal(followed[0][0], first[0]) and not np.array_equal(followed[1][0], first[1])
+    scenes.select_only(monkey, box)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}  # fresh, where they stand
+    for (transfer, bounced, shown), o in zip(followed, (monkey, box), strict=True):
+        fresh = _transfer(o.data, 3)
+        assert np.median(np.abs(transfer - fresh).max(axis=1)) <= 1e-6, o.name
+        assert np.abs(transfer - fresh).max() <= 0.05, o.name
+        assert np.abs(bounced - _bounced(o.data, 3)).max() <= 0.05, o.name
+        assert np.abs(bounced).max() > 0.01  # the bounces are there
+        np.testing.assert_allclose(shown, scenes.colors(o.data), rtol=0, atol=0.02, err_msg=o.name)
 
 
 def test_a_parent_moving_two_members_and_a_stretch_are_followed(scene):
@@ -160,14 +207,16 @@ def test_a_parent_moving_two_members_and_a_stretch_are_followed(scene):
 
 
 def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
-    """Bounces are not followed: a member moved against the others is a MOVED warning
-    (the shadows are the bake's); the whole group moved together is none."""
+    """The scene's occluders are not followed: a member moved against the others is a
+    MOVED warning (the shadows are the bake's); the whole group moved together is none."""
     import sys
     live = sys.modules[scenes.MODULE].operators.live.relight
     floor, box = _floor_and_box(scene)
+    stone = _stone()
     scenes.select_only(floor, box)
-    assert bpy.ops.prt.bake(order=3, rays=16, effects="INTERREFLECTED", bounces=1) == {"FINISHED"}
-    for o in (floor, box):
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="INTERREFLECTED", bounces=1,
+                            use_scene_occluders=True) == {"FINISHED"}
+    for o in (floor, box, stone):
         o.location.z += 2.0  # together: nothing between them changed
     bpy.context.view_layer.update()
     assert not [p for p in live.relight_objects(scene, [floor, box])[1] if p.kind.value == "moved"]
