@@ -678,7 +678,7 @@ def _followable(plans) -> tuple[bool, str]:
 def _follow_moves(plans, job) -> tuple[bool, str]:
     """Keep the group's bake to follow its members' moves (``live.moves``): (whether it
     is followed, else why not, '' when there is nothing to say)."""
-    plan, result = plans[0], job.results[0]
+    plan = plans[0]
     live_moves.forget(json.loads(plan.record)["key"])
     can, why = _followable(plans)
     if can and (job.first is None or job.first.kept is None):
