@@ -46,13 +46,17 @@ class Receivers:
     """What turning hits into entries needs: receiver triangles (Fr, 3), their
     geometric normals, the rays per receiver, and where a hit reads the transfer: the
     triangle's corners by barycentrics (receivers are the triangles' vertices), or
-    ``gather`` (receivers that sample the surface, such as texels)."""
+    ``gather`` (receivers that sample the surface, such as texels). The scene's
+    triangles past these are occluders; ``occluding`` (Fr,) bool marks occluders among
+    them too (a scene numbered otherwise, ``prt.moves``)."""
 
-    def __init__(self, triangles: np.ndarray, normals: np.ndarray, rays: int, gather: Gather | None = None) -> None:
+    def __init__(self, triangles: np.ndarray, normals: np.ndarray, rays: int, gather: Gather | None = None,
+                 occluding: np.ndarray | None = None) -> None:
         self.triangles = triangles.astype(np.int32)
         self.normals = normals.astype(np.float32)
         self.rays = rays
         self.gather = gather
+        self.occluding = occluding
 
     def columns(self, faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(columns (H, k), weights (H, k)) of hits on ``faces`` at ``bary``."""
@@ -73,6 +77,8 @@ def entries_from_hits(rows: np.ndarray, triangles: np.ndarray, u: np.ndarray, v:
     float32 weight) sorted by (row, col), repeats summed: each row's entries in one fixed
     order."""
     front = triangles < len(receivers.triangles)
+    if receivers.occluding is not None:
+        front[front] = ~receivers.occluding[triangles[front]]
     idx = np.nonzero(front)[0]
     faces = triangles[idx]
     facing = np.einsum("ij,ij->i", receivers.normals[faces], dirs[idx]) < 0.0

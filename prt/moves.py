@@ -25,6 +25,9 @@ bake of that layout is the tracer's float32 normalisation: a fresh bake takes it
 the new layout's bounds, this keeps the first bake's, so a ray grazing an edge may land
 on its other side (``tests/blender/test_moving_objects.py`` allows for them).
 
+Occluders (triangles that shadow but are not baked: a scene's other meshes) move as
+members do, with no rows of their own; a ray that hits one returns no light.
+
 Spaces: world; positions in the scene's units; the transfer as ``prt.bake`` gives it
 (world-space SH, per active row).
 """
@@ -77,8 +80,7 @@ class Moved:
 
 
 class Follow:
-    """A vertex bake with shadows (no occluders beyond the members), kept to follow its
-    members' moves: ``transfer`` is always the bake of the layout shown; with bounces,
+    """A vertex bake with shadows, kept to follow its members' and occluders' moves: ``transfer`` is always the bake of the layout shown; with bounces,
     ``direct`` its part before bounces, ``bounced`` the part they add (None: none),
     ``bounces`` how many AUTO chose, ``light_bounce`` the bounces for other lights.
 
@@ -95,12 +97,15 @@ class Follow:
     verdict, are baked again whole. A bake that bounces also keeps its bounce entries
     (about 3 per blocked ray, 16 bytes each) and its direct transfer."""
 
-    def __init__(self, done: bake.Bake, group: bake.Group, members: list[Member]) -> None:
+    def __init__(self, done: bake.Bake, group: bake.Group, members: list[Member],
+                 occluders: list[Member] | None = None) -> None:
         """Follow a bake that ran (``done``, made with ``keep``) of ``group`` (as given to
-        it) made of ``members``. ``Follow.baked`` bakes and follows."""
+        it) made of ``members`` and, when it has occluders, of the ``occluders`` (each one's
+        vertices and triangles among the group's occluder positions and triangles; moved
+        as parts ``len(members) + j``). ``Follow.baked`` bakes and follows."""
         s = done.settings
-        if group.surface is not None or group.occluder_triangles is not None:
-            raise ValueError("moves are followed for groups of vertex receivers without occluders")
+        if group.surface is not None:
+            raise ValueError("moves are followed for groups of vertex receivers")
         if s.effects == "UNSHADOWED" or done.result is None:
             raise ValueError("moves are followed for a finished bake with shadows (AUTO, SHADOWED or INTERREFLECTED)")
         if done.kept is None:
@@ -127,8 +132,21 @@ class Follow:
         self._normals = np.array(group.normals, dtype=np.float64)  # (V, 3), as given
         self._triangles = np.asarray(group.triangles, dtype=np.int64).reshape(-1, 3)
         self.members = _checked_members(members, len(self._positions), self._triangles)
-        self._given = dataclasses.replace(group, positions=self._positions, normals=self._normals)
-        self.frame = raytrace.frame_of(self._positions)  # the bake's; every later scene shares it
+        self._given = dataclasses.replace(group, positions=self._positions, normals=self._normals,
+                                          occluder_positions=None, occluder_triangles=None)
+        # Everything rays meet: the members' vertices and triangles, then the occluders'
+        # (as the bake's scene numbers them); each part's vertices and triangles in it.
+        occ_p = np.zeros((0, 3)) if group.occluder_triangles is None else \
+            np.asarray(group.occluder_positions, dtype=np.float64).reshape(-1, 3)
+        occ_t = np.zeros((0, 3), dtype=np.int64) if group.occluder_triangles is None else \
+            np.asarray(group.occluder_triangles, dtype=np.int64).reshape(-1, 3)
+        self.occluders = _checked_members(occluders or [], len(occ_p), occ_t, "occluder")
+        self._everywhere = np.concatenate([self._positions, occ_p])  # (V + Vo, 3) world
+        self._all_triangles = np.concatenate([self._triangles, occ_t + len(self._positions)])
+        self._parts = [(m.vertex_rows, m.triangle_rows) for m in self.members] + [
+            (_shifted(o.vertex_rows, len(self._positions)), _shifted(o.triangle_rows, len(self._triangles)))
+            for o in self.occluders]
+        self.frame = raytrace.frame_of(self._everywhere)  # the bake's; every later scene shares it
         self.active = done.active
         self.transfer = done.result.transfer.copy()
         # Each row's face planes: which bake's (a list of ``FacePlanes`` or None, the
@@ -151,7 +169,8 @@ class Follow:
         self._place_rows(np.arange(self.active.size))
 
     @classmethod
-    def baked(cls, group: bake.Group, members: list[Member], settings: bake.Settings) -> Follow:
+    def baked(cls, group: bake.Group, members: list[Member], settings: bake.Settings,
+              occluders: list[Member] | None = None) -> Follow:
         """Bake ``group`` and follow it."""
         _checked_members(members, len(np.asarray(group.positions)), np.asarray(group.triangles).reshape(-1, 3))
         if settings.effects == "UNSHADOWED":
@@ -159,7 +178,7 @@ class Follow:
                              "not UNSHADOWED")
         done = bake.Bake(group, settings, keep=True)
         done.run()
-        return cls(done, group, members)
+        return cls(done, group, members, occluders)
 
     def _place_rows(self, rows: np.ndarray) -> None:
         """The ray frames and origins of active ``rows`` as the group stands."""
@@ -174,27 +193,30 @@ class Follow:
 
     # ------------------------------------------------------------------ moves
 
-    def move(self, moved: dict[int, tuple[npt.ArrayLike, npt.ArrayLike]]) -> Moved:
-        """Members moved: ``{member index: (world positions (n, 3), unit normals (n, 3))}``
-        as they stand now. Brings every row up to date; returns what it did."""
+    def move(self, moved: dict[int, tuple[npt.ArrayLike, npt.ArrayLike | None]]) -> Moved:
+        """Members (and occluders, as parts ``len(members) + j``) moved: ``{part: (world
+        positions (n, 3), unit normals (n, 3); an occluder's normals None)}`` as they
+        stand now. Brings every row up to date; returns what it did."""
         start = time.perf_counter()
         placed = {m: self._checked_place(m, p, n) for m, (p, n) in moved.items()}
         if not placed:
             return Moved(np.zeros(0, dtype=np.int64), 0, 0, 0.0)
         moving = frozenset(placed)
         known = self._met is not None and self._met[0] == moving  # where they stood: the rays that met them
-        before = None if known else self._members_scene(moving, self._positions)
-        positions, normals = self._positions.copy(), self._normals.copy()
+        before = None if known else self._members_scene(moving, self._everywhere)
+        positions, normals, everywhere = self._positions.copy(), self._normals.copy(), self._everywhere.copy()
         for m, (p, n) in placed.items():
-            rows = self.members[m].vertex_rows
-            positions[rows], normals[rows] = p, n
-        after = self._members_scene(moving, positions)
-        still = self._still_scene(moving, positions)
+            everywhere[self._parts[m][0]] = p
+            if m < len(self.members):
+                rows = self.members[m].vertex_rows
+                positions[rows], normals[rows] = p, n
+        after = self._members_scene(moving, everywhere)
+        still = self._still_scene(moving, everywhere)
         try:
-            spheres = [_bounding_sphere(points[self.members[m].vertex_rows])
-                       for m in placed for points in (self._positions, positions)]
+            spheres = [_bounding_sphere(points[self._parts[m][0]])
+                       for m in placed for points in (self._everywhere, everywhere)]
             changed, tested, traced, touched = self._changed_rays(moving, spheres, before, after, still)
-            self._positions, self._normals = positions, normals
+            self._positions, self._normals, self._everywhere = positions, normals, everywhere
             self._given = dataclasses.replace(self._given, positions=positions, normals=normals)
             self._check_rows(moving)
             self._place_rows(self._member_rows(moving))
@@ -247,17 +269,25 @@ class Follow:
         """The checked group (the bake's) brought to the moved members' vertices, as a
         bake checks them (``bake.checked_normals``, vertex by vertex)."""
         g, given = self._bake.group, self._given.valid
-        for m in moving:
+        for m in moving & set(range(len(self.members))):
             rows = self.members[m].vertex_rows
             g.positions[rows] = self._positions[rows]
             g.normals[rows], g.valid[rows] = bake.checked_normals(
                 self._positions[rows], self._normals[rows], None if given is None else np.asarray(given)[rows])
 
-    def _checked_place(self, m: int, positions: npt.ArrayLike, normals: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        if not 0 <= m < len(self.members):
-            raise ValueError(f"no member {m}: the group has {len(self.members)}")
-        count = self.members[m].vertices
+    def _checked_place(self, m: int, positions: npt.ArrayLike,
+                       normals: npt.ArrayLike | None) -> tuple[np.ndarray, np.ndarray | None]:
+        if not 0 <= m < len(self._parts):
+            raise ValueError(f"no member {m}: the group has {len(self.members)} and {len(self.occluders)} "
+                             "occluder(s)")
+        rows = self._parts[m][0]
+        count = rows.stop - rows.start
         p = np.asarray(positions, dtype=np.float64)
+        if m >= len(self.members):
+            if p.shape != (count, 3):
+                raise ValueError(f"occluder {m - len(self.members)} has {count} vertices: its positions must be "
+                                 f"({count}, 3), got {p.shape}")
+            return p, None
         n = np.asarray(normals, dtype=np.float64)
         if p.shape != (count, 3) or n.shape != (count, 3):
             raise ValueError(f"member {m} has {count} vertices: positions and normals must be ({count}, 3), "
@@ -268,28 +298,34 @@ class Follow:
         """The active rows of the ``moving`` members."""
         mask = np.zeros(len(self._positions), dtype=bool)
         for m in moving:
-            mask[self.members[m].vertex_rows] = True
+            if m < len(self.members):
+                mask[self.members[m].vertex_rows] = True
         rows = self._row_of[mask]
         return rows[rows >= 0]
 
-    def _triangles_of(self, moving: frozenset[int], inside: bool) -> np.ndarray:
-        keep = np.zeros(len(self._triangles), dtype=bool)
+    def _moving_triangles(self, moving: frozenset[int]) -> np.ndarray:
+        """(F + Fo,) bool: the ``moving`` parts' triangles among everything rays meet."""
+        keep = np.zeros(len(self._all_triangles), dtype=bool)
         for m in moving:
-            keep[self.members[m].triangle_rows] = True
-        return self._triangles[keep if inside else ~keep]
+            keep[self._parts[m][1]] = True
+        return keep
+
+    def _triangles_of(self, moving: frozenset[int], inside: bool) -> np.ndarray:
+        keep = self._moving_triangles(moving)
+        return self._all_triangles[keep if inside else ~keep]
 
     def _members_scene(self, moving: frozenset[int], positions: np.ndarray) -> raytrace.RayScene:
-        """The ``moving`` members' triangles at ``positions``, in the bake's frame (their
-        own vertices only: the scene takes in no other)."""
+        """The ``moving`` parts' triangles at ``positions`` (everything rays meet), in the
+        bake's frame (their own vertices only: the scene takes in no other)."""
         mask = np.zeros(len(positions), dtype=bool)
         for m in moving:
-            mask[self.members[m].vertex_rows] = True
+            mask[self._parts[m][0]] = True
         index = np.cumsum(mask) - 1
         return raytrace.RayScene(positions[mask], index[self._triangles_of(moving, True)],
                                  threads=self.settings.threads, frame=self.frame)
 
     def _still_scene(self, moving: frozenset[int], positions: np.ndarray) -> raytrace.RayScene:
-        """Every member but ``moving``, as it stands, in the bake's frame; kept while the
+        """Every member and occluder but ``moving``, as it stands, in the bake's frame; kept while the
         same members move (no other can have moved meanwhile: it would be in ``moving``)."""
         if self._still is not None and self._still[0] == moving:
             return self._still[1]
@@ -435,13 +471,17 @@ class Follow:
         self._splice(rows, again)
 
     def _scene_receivers(self, moving: frozenset[int]) -> bounce.Receivers:
-        """The group's triangles as the split scene numbers them (what stood still, then
-        the ``moving`` members'), their normals as a bake takes them (in the tracer's
-        frame): a hit's columns are then the group's vertices, as in a bake of it."""
-        triangles = np.concatenate([self._triangles_of(moving, False), self._triangles_of(moving, True)])
+        """Everything rays meet as the split scene numbers it (what stood still, then the
+        ``moving`` parts'), the normals as a bake takes them (in the tracer's frame), the
+        occluders' triangles marked: a hit's columns are then the group's vertices, and a
+        hit on an occluder returns no light, as in a bake of it."""
+        inside = self._moving_triangles(moving)
+        order = np.concatenate([np.flatnonzero(~inside), np.flatnonzero(inside)])
+        triangles = self._all_triangles[order]
         centre, scale = self.frame
-        normals = geometry.triangle_normals((self._positions - centre) / scale, triangles)
-        return bounce.Receivers(triangles, sh.lengths_and_units(normals)[1], self.settings.rays)
+        normals = geometry.triangle_normals((self._everywhere - centre) / scale, triangles)
+        return bounce.Receivers(triangles, sh.lengths_and_units(normals)[1], self.settings.rays,
+                                occluding=order >= len(self._triangles))
 
     def _splice(self, rows: np.ndarray, again: bake.Bake) -> None:
         """The re-baked ``rows``' sums, probe and face planes into what is kept."""
@@ -481,21 +521,27 @@ def _spliced(entries: bounce.Entries, rows: np.ndarray, new: bounce.Entries, cou
     return (np.insert(old[0], at, new_rows), np.insert(old[1], at, new[1]), np.insert(old[2], at, new[2]))
 
 
-def _checked_members(members: list[Member], vertices: int, triangles: np.ndarray) -> list[Member]:
-    """The members, checked to cover the group's ``vertices`` and ``triangles`` in order,
-    each member's triangles indexing its own vertices."""
+def _checked_members(members: list[Member], vertices: int, triangles: np.ndarray,
+                     what: str = "member") -> list[Member]:
+    """The members (or occluders, ``what``), checked to cover the group's ``vertices``
+    and ``triangles`` (its occluders') in order, each one's triangles indexing its own
+    vertices."""
     vertex, triangle = 0, 0
     for i, m in enumerate(members):
         if m.first_vertex != vertex or m.first_triangle != triangle or m.vertices < 0 or m.triangles < 0:
-            raise ValueError(f"member {i} must start at vertex {vertex} and triangle {triangle}")
+            raise ValueError(f"{what} {i} must start at vertex {vertex} and triangle {triangle}")
         t = triangles[m.triangle_rows]
         if t.size and (t.min() < m.first_vertex or t.max() >= m.first_vertex + m.vertices):
-            raise ValueError(f"member {i}'s triangles index vertices of another member")
+            raise ValueError(f"{what} {i}'s triangles index vertices of another {what}")
         vertex, triangle = vertex + m.vertices, triangle + m.triangles
     if vertex != vertices or triangle != len(triangles):
-        raise ValueError(f"the members cover {vertex} vertices and {triangle} triangles; the group has "
+        raise ValueError(f"the {what}s cover {vertex} vertices and {triangle} triangles; the group has "
                          f"{vertices} and {len(triangles)}")
     return list(members)
+
+
+def _shifted(rows: slice, by: int) -> slice:
+    return slice(rows.start + by, rows.stop + by)
 
 
 def _bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:

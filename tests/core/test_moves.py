@@ -235,3 +235,49 @@ def test_with_bounces_and_creases_two_members_moved_at_once_match_a_fresh_bake(b
     fresh = _fresh_bake(p2, n2, t, ids, bouncing, follow.frame)
     np.testing.assert_array_equal(follow.transfer, fresh.transfer)
     follow.close()
+
+
+def _with_stone(field_size=12):
+    """The field and box, and a stone (a small box) as an occluder only: it shadows, it
+    is not baked, and a hit on it returns no light."""
+    p, n, t, members, ids = _layout(field_size=field_size)
+    sp, _, st = meshes.box([0.6, 0.5, 0.3], [0.9, 0.8, 0.6])
+    return p, n, t, members, ids, sp, st
+
+
+def _occluded_group(p, n, t, ids, sp, st):
+    return bake.Group(p, n, t, 0.8, vertex_ids=ids, occluder_positions=sp, occluder_triangles=st)
+
+
+@pytest.mark.parametrize("effects", ["SHADOWED", "AUTO", "INTERREFLECTED"])
+def test_an_occluder_that_moves_is_followed_as_members_are(effects):
+    p, n, t, members, ids, sp, st = _with_stone()
+    settings = bake.Settings(order=ORDER, rays=RAYS, bounces=1 if effects != "SHADOWED" else 0, effects=effects,
+                             seed=4)
+    stone = [moves.Member(0, len(sp), 0, len(st))]
+    follow = moves.Follow.baked(_occluded_group(p, n, t, ids, sp, st), members, settings, stone)
+    first = follow.transfer.copy()
+    moved_stone = sp + [-1.2, -0.4, 0.1]
+    done = follow.move({2: (moved_stone, None)})  # part 2: the first occluder
+    assert 0 < done.rows.size < len(p)
+    scene = raytrace.RayScene(np.vstack([p, moved_stone]), np.vstack([t, st + len(p)]), frame=follow.frame)
+    try:
+        fresh = bake.Bake(_occluded_group(p, n, t, ids, moved_stone, st), settings, scene=scene).run()
+    finally:
+        scene.close()
+    np.testing.assert_array_equal(follow.transfer, fresh.transfer)
+    # the box and the stone at once, then both back: the first bits
+    box_p, box_n = _moved(p, n, members[1], _turn_z(20.0), np.array([0.2, 0.1, 0.0]))
+    follow.move({1: (box_p, box_n), 2: (sp + [0.3, -1.5, 0.0], None)})
+    follow.move({1: (p[members[1].vertex_rows], n[members[1].vertex_rows]), 2: (sp, None)})
+    np.testing.assert_array_equal(follow.transfer, first)
+    with pytest.raises(ValueError, match="occluder 0 has 8 vertices"):
+        follow.move({2: (np.zeros((3, 3)), None)})
+    follow.close()
+
+
+def test_a_group_with_occluders_needs_them_named():
+    p, n, t, members, ids, sp, st = _with_stone(field_size=8)
+    with pytest.raises(ValueError, match="the occluders cover 0 vertices"):
+        moves.Follow.baked(_occluded_group(p, n, t, ids, sp, st), members,
+                           bake.Settings(order=2, rays=16, effects="SHADOWED"))
