@@ -80,8 +80,9 @@ class Moved:
 
 
 class Follow:
-    """A vertex bake with shadows, kept to follow its members' and occluders' moves: ``transfer`` is always the bake of the layout shown; with bounces,
-    ``direct`` its part before bounces, ``bounced`` the part they add (None: none),
+    """A vertex bake with shadows, kept to follow its members' and occluders' moves:
+    ``transfer`` is always the bake of the layout shown; with bounces, ``direct`` its
+    part before bounces, ``bounced`` the part they add (None: none),
     ``bounces`` how many AUTO chose, ``light_bounce`` the bounces for other lights.
 
     ``group``: a ``prt.bake.Group`` of vertex receivers (no ``surface``), its vertices
