@@ -10,8 +10,10 @@ written into their attributes, in each object's frame as the bake writes it; a m
 member's bake matrix becomes the one shown; and the group's shadow scene for suns and
 lamps is built again from the records.
 
-Not kept across a file's reopening, an undo, or a new bake of a member: the light then
-stays that of the last layout followed, and is followed again after the next bake.
+Kept across undo and redo (an undo step's meshes hold the light of the layout they stand
+in: the next update brings the Follow to it). Not kept across a file's reopening or a new
+bake of a member: the light then stays that of the last layout followed, and is followed
+again after the next bake.
 """
 
 import json
@@ -27,10 +29,13 @@ from . import shadows
 
 class _Group:
     """A followed group: the Follow, its members' names, each one's rows in it (its
-    written vertices), and each one's world matrix at the layout its light shows."""
+    written vertices), and each one's world matrix at the layout its light shows; then
+    its occluders' names and matrices (the scene's meshes that shadow it, not baked)."""
 
-    def __init__(self, follow: moves.Follow, names: list, picks: list, matrices: list) -> None:
+    def __init__(self, follow: moves.Follow, names: list, picks: list, matrices: list, occluders: list,
+                 occluder_matrices: list) -> None:
         self.follow, self.names, self.picks, self.matrices = follow, names, picks, matrices
+        self.occluders, self.occluder_matrices = occluders, occluder_matrices
 
 
 _groups: dict = {}  # group key -> _Group
@@ -39,11 +44,14 @@ _groups: dict = {}  # group key -> _Group
 def keep(group_json: str, follow: moves.Follow, objects, picks, matrices) -> None:
     """Follow a bake's group from now on: ``objects`` in the group's order, ``picks``
     each one's rows of the Follow's transfer, ``matrices`` each one's world matrix as
-    the bake read it (a move while it ran is followed at the next update)."""
-    key = json.loads(group_json)["key"]
+    the bake read it (a move while it ran is followed at the next update); its
+    occluders as the record names them, at the matrices it holds."""
+    record = json.loads(group_json)
+    key = record["key"]
     forget(key)
     _groups[key] = _Group(follow, [o.name for o in objects], [np.asarray(p) for p in picks],
-                          [np.array(m, dtype=np.float64) for m in matrices])
+                          [np.array(m, dtype=np.float64) for m in matrices], [n for n, _ in record["occluders"]],
+                          [np.array(m, dtype=np.float64).reshape(4, 4) for _, m in record["occluders"]])
 
 
 def forget(key=None) -> None:
@@ -55,9 +63,12 @@ def forget(key=None) -> None:
 
 
 def followed(obj) -> bool:
-    """Whether moves of ``obj`` are followed (it is a member of a kept group)."""
+    """Whether moves of ``obj`` are followed (a member of a kept group, or an occluder
+    of one)."""
     key = _key(obj)
-    return key is not None and key in _groups and obj.name in _groups[key].names
+    if key is not None and key in _groups and obj.name in _groups[key].names:
+        return True
+    return any(obj.name in g.occluders for g in _groups.values())
 
 
 def _key(obj):
@@ -73,36 +84,58 @@ def follow(scene, depsgraph) -> list:
     for key in list(_groups):
         group = _groups[key]
         objects = [bpy.data.objects.get(n) for n in group.names]
-        if any(o is None or _key(o) != key for o in objects):
-            forget(key)  # a member is gone, or baked again: nothing to follow
+        occluders = [bpy.data.objects.get(n) for n in group.occluders]
+        if any(o is None or _key(o) != key for o in objects) or any(o is None or o.type != "MESH" for o in occluders):
+            forget(key)  # a member or occluder is gone, or a member baked again: nothing to follow
             continue
-        now = [np.array(o.matrix_world, dtype=np.float64) for o in objects]
-        moved = [i for i, (a, b) in enumerate(zip(group.matrices, now, strict=True)) if not np.array_equal(a, b)]
+        now = [np.array(o.matrix_world, dtype=np.float64) for o in objects + occluders]
+        then = group.matrices + group.occluder_matrices
+        moved = [i for i, (a, b) in enumerate(zip(then, now, strict=True)) if not np.array_equal(a, b)]
         if moved:
-            changed += _follow(group, key, objects, now, moved, depsgraph)
+            changed += _follow(group, key, objects + occluders, now, moved, depsgraph)
     return changed
 
 
-def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
+def _places(group: _Group, objects, moved, depsgraph):
+    """{part: (world positions, normals or None)} of the ``moved`` members and occluders
+    as they stand, read as the bake reads them; None when one has other vertices now."""
     places = {}
+    members = len(group.names)
     for i in moved:
-        geom = mesh_io.read_geometry(objects[i], depsgraph, shadows.no_albedo, every_shown=_every_shown(objects[i]),
-                                     as_baked=True)
-        member = group.follow.members[i]
-        if len(geom.positions) != member.vertices:
-            forget(key)  # its surface has other rows now: no longer this bake
-            return []
-        places[i] = (geom.positions, geom.normals)
+        if i < members:
+            geom = mesh_io.read_geometry(objects[i], depsgraph, shadows.no_albedo,
+                                         every_shown=_every_shown(objects[i]), as_baked=True)
+            count, places[i] = group.follow.members[i].vertices, (geom.positions, geom.normals)
+        else:
+            positions, _ = mesh_io.read_occluder(objects[i], depsgraph)
+            count, places[i] = group.follow.occluders[i - members].vertices, (positions, None)
+        if len(places[i][0]) != count:
+            return None
+    return places
+
+
+def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
+    places = _places(group, objects, moved, depsgraph)
+    if places is None:
+        forget(key)  # a surface has other rows now: no longer this bake
+        return []
     try:
         done = group.follow.move(places)
     except Exception:
         forget(key)  # what it keeps may be half brought up to date: followed no more
         raise
+    members = len(group.names)
     for i in moved:
-        group.matrices[i] = now[i]
-        objects[i].data.prt.bake_matrix = [float(x) for row in now[i] for x in row]
+        if i < members:
+            group.matrices[i] = now[i]
+            objects[i].data.prt.bake_matrix = [float(x) for row in now[i] for x in row]
+        else:
+            group.occluder_matrices[i - members] = now[i]
+    if any(i >= members for i in moved):
+        _record_occluders(group, objects[:members])
     follow = group.follow
     touched = [i for i, pick in enumerate(group.picks) if i in moved or np.isin(pick, done.rows).any()]
+    objects = objects[:members]
     for i in touched:
         rotation = frames.rotation_part(now[i]).T  # world to the object's frame, as the bake writes
         bounced = None if follow.bounced is None else sh.rotate_all(follow.bounced[group.picks[i]], rotation)
@@ -113,6 +146,16 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
     shadows.forget(key)
     shadows.keep_bounce(key, follow.light_bounce)
     return [objects[i] for i in touched]
+
+
+def _record_occluders(group: _Group, members) -> None:
+    """The occluders' matrices now into every member's bake record: the group's ray scene
+    for suns and lamps is built from it, and MOVED is said against it."""
+    for obj in members:
+        record = json.loads(obj.data.prt.group)
+        record["occluders"] = [[n, [float(x) for row in m for x in row]]
+                               for n, m in zip(group.occluders, group.occluder_matrices, strict=True)]
+        obj.data.prt.group = json.dumps(record)
 
 
 def company_problems(scene, objects) -> list:

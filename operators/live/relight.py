@@ -232,15 +232,17 @@ def paused():
         _paused[0] -= 1
 
 
-def forget(mesh=None):
+def forget(mesh=None, follows=True):
     """Drop the cached transfer of ``mesh`` (all meshes, and every group's ray scene, if
-    None): after a bake, or a file opened."""
+    None): after a bake, or a file opened; ``follows`` False keeps the followed groups
+    (``moves``: an undo step, whose meshes hold the light of the layout they stand in)."""
     _reshaped.clear()
     if mesh is None:
         _cache.clear()
         lamp_words.clear()
         shadows.forget()
-        moves.forget()
+        if follows:
+            moves.forget()
     else:
         _cache.pop(mesh.as_pointer(), None)
 
@@ -479,7 +481,7 @@ def on_depsgraph_update(scene, depsgraph):
 
 
 def _on_updates(scene, depsgraph):
-    moved, lamps, world, others = [], False, False, False
+    moved, lamps, world, others, occluding = [], False, False, False, []
     for update in depsgraph.updates:
         data = update.id.original if hasattr(update.id, "original") else update.id
         if isinstance(data, bpy.types.Light) or (isinstance(data, bpy.types.Object) and data.type == "LIGHT"):
@@ -489,15 +491,20 @@ def _on_updates(scene, depsgraph):
         elif isinstance(data, bpy.types.Mesh) and update.is_updated_geometry:
             _mark_dirty(data)
         elif isinstance(data, bpy.types.Object) and data.type == "MESH":
-            others |= _mesh_update(data, update, moved)
+            other = _mesh_update(data, update, moved)
+            others |= other
+            if other and moves.followed(data):
+                occluding.append(data)  # an occluder of a followed group
     if others and not moved:
         _company_changed(scene)
+    # The light between followed groups' members first: every relight below reads it.
+    followed = _follow_moves(scene, depsgraph, moved + occluding) if moved or occluding else []
     if world:
         safe_relight(scene, why="the World changed", light_changed=True)
     elif lamps and scene.prt.use_sun_lamps:
         _relight_progressive(scene, None, "lamps changed")
-    elif moved:
-        _relight_progressive(scene, moved + _follow_moves(scene, depsgraph, moved), "objects moved or changed shape")
+    elif moved or followed:
+        _relight_progressive(scene, moved + followed, "objects moved or changed shape")
 
 
 def _mesh_update(obj, update, moved) -> bool:
@@ -530,6 +537,15 @@ def _follow_moves(scene, depsgraph, moved=()) -> list:
     for obj in changed:
         forget(obj.data)
     return [o for o in changed if o not in moved]
+
+
+def catch_up(scene) -> list:
+    """Follow the kept groups' moves made meanwhile (a move while a bake ran: the bake
+    kept the layout it read) and relight what changed; returns those objects."""
+    changed = _follow_moves(scene, bpy.context.evaluated_depsgraph_get())
+    if changed:
+        safe_relight(scene, changed, why="objects moved while baking")
+    return changed
 
 
 def _progressive() -> bool:
@@ -647,6 +663,18 @@ def on_load(*_):
 
 
 @persistent
+def on_undo(*_):
+    """An undo or redo step: as a file opened, but the followed groups are kept (they
+    know their members by name and bake key). The step's meshes hold the light of the
+    layout they stand in; the next update brings each kept group to it, exactly (a move
+    back gives the bits it had there), so moves after an undo are still followed."""
+    forget(follows=False)
+    _frame_state.clear()
+    _last_problems.clear()
+    lighting.forget_scenes()
+
+
+@persistent
 def on_save(*_):
     """Before a save: the light images the relight changed are packed again, so the file
     holds what the viewport shows."""
@@ -661,8 +689,8 @@ _HANDLERS = (
     (bpy.app.handlers.frame_change_post, on_frame_change),
     (bpy.app.handlers.load_post, on_load),
     (bpy.app.handlers.save_pre, on_save),
-    (bpy.app.handlers.undo_post, on_load),
-    (bpy.app.handlers.redo_post, on_load),
+    (bpy.app.handlers.undo_post, on_undo),
+    (bpy.app.handlers.redo_post, on_undo),
 )
 
 

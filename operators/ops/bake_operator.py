@@ -84,7 +84,7 @@ def _targets(context, single_user: bool = False):
 def _occluders(context, targets, depsgraph, twins=(), scene_occluders=False):
     """What casts shadows without being baked: the other users of a baked mesh
     (``twins``), and with ``scene_occluders`` the scene's other visible meshes: (objects,
-    world positions, triangles)."""
+    world positions, triangles, each one's (vertices, triangles) in them)."""
     chosen = {o.as_pointer() for o in targets}
     candidates = list(twins) + ([o for o in context.view_layer.objects if o not in twins] if scene_occluders else [])
     objects, positions, triangles, offset = [], [], [], 0
@@ -97,8 +97,9 @@ def _occluders(context, targets, depsgraph, twins=(), scene_occluders=False):
         triangles.append(t + offset)
         offset += len(p)
     if not positions:
-        return [], None, None
-    return objects, np.concatenate(positions), np.concatenate(triangles)
+        return [], None, None, []
+    sizes = [(len(p), len(t)) for p, t in zip(positions, triangles, strict=True)]
+    return objects, np.concatenate(positions), np.concatenate(triangles), sizes
 
 
 def _albedo_of(obj, mesh, depsgraph, split=None):
@@ -162,9 +163,10 @@ class _Plan:
     the bake's result). ``geoms[i]``: a ``mesh_io.Geometry`` (a vertex bake) or
     ``_Texels``."""
 
-    def __init__(self, objects, geoms, layout, light, occluders):
+    def __init__(self, objects, geoms, layout, light, occluders, occluder_sizes=()):
         self.objects = objects
         self.geoms = geoms
+        self.occluders, self.occluder_sizes = occluders, list(occluder_sizes)  # each (vertices, triangles)
         self.group, self.rows, self.picks = layout
         self.light = light  # a lighting.SceneLight
         # the group, for the lights' shadows and its moves later
@@ -451,13 +453,13 @@ class PRT_OT_bake(bpy.types.Operator):
             if missing:
                 notes.append(f"{obj.name}: {missing} vertices have no usable normal or position; left black")
             geoms.append(geom)
-        occluders, occ_p, occ_t = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
+        occluders, occ_p, occ_t, sizes = _occluders(context, objects, depsgraph, twins, self.use_scene_occluders)
         whole = self.bounces > 0 and self.effects in ("AUTO", "INTERREFLECTED")
         texels = any(isinstance(g, _Texels) for g in geoms)
         keys = [ray_key(obj) for obj in objects]
         layout = (_mixed_layout(geoms, occ_p, occ_t, whole, self.adaptive, keys) if texels else
                   _vertex_layout(geoms, occ_p, occ_t, whole, keys))
-        return _Plan(objects, geoms, layout, light, occluders), notes
+        return _Plan(objects, geoms, layout, light, occluders, sizes), notes
 
     def _target_of(self, obj) -> str:
         """VERTICES or TEXELS for ``obj``: the bake's, or its mesh's own."""
@@ -578,6 +580,7 @@ class PRT_OT_bake(bpy.types.Operator):
             shadows.keep(plan.record, group_shadows, plan.objects, plan.rows, plan.spans())
         followed, why_not = _follow_moves(plans, job)
         notes += [why_not] if why_not else []
+        moved_meanwhile = live.catch_up(context.scene) if followed else []
         if shaped:
             notes += [str(p) for p in shape_bake.relight(context, [plan.objects[i] for i in shaped])]
             for index in shaped:
@@ -591,8 +594,10 @@ class PRT_OT_bake(bpy.types.Operator):
         for words in lamp_words:
             self.report({"INFO"}, f"Lamps: {words}")
         if followed:
-            self.report({"INFO"}, f"Moves followed: when one of these {len(plan.objects)} meshes moves, the shadows "
-                                  "between them move with it")
+            self.report({"INFO"}, f"Moves followed: when {_movers(plan)} moves, the shadows between them move with it")
+        if moved_meanwhile:
+            self.report({"INFO"}, f"Moved while baking: the light of {', '.join(o.name for o in moved_meanwhile)} "
+                                  "follows where everything stands now")
         self.report({"INFO"}, plan.objects[0].data.prt.summary if len(plan.objects) == 1 else
                     _summary(f"{len(plan.objects)} meshes", result, plan.counts(), self.rays))
         if self.show_colours and viewport.show(list(viewport.views(context)), plan.objects):
@@ -661,17 +666,16 @@ class PRT_OT_bake(bpy.types.Operator):
 # ----------------------------------------------------------------------- helpers
 
 def _followable(plans) -> tuple[bool, str]:
-    """(whether the bake of ``plans`` can follow its members' moves, why not): a vertex
-    bake of two or more meshes, one shape, with shadows and no occluders of the scene."""
+    """(whether the bake of ``plans`` can follow its members' and occluders' moves, why
+    not): a vertex bake of two or more meshes, or of one with occluders, of one shape,
+    with shadows."""
     plan = plans[0]
-    if len(plan.objects) < 2:
+    if len(plan.objects) + len(plan.occluders) < 2:
         return False, ""  # alone, a mesh's move changes nothing of its light but its turn
     if len(plans) > 1:
         return False, "a bake of several shapes (keys, frames)"
     if any(isinstance(g, _Texels) for g in plan.geoms):
         return False, "texels are not followed yet"
-    if plan.group.occluder_triangles is not None:
-        return False, "the scene's occluders are not followed yet"
     return True, ""
 
 
@@ -686,13 +690,28 @@ def _follow_moves(plans, job) -> tuple[bool, str]:
     if not can:
         return False, (f"Moving these meshes will not move their shadows on each other ({why}): re-bake after "
                        "moving them") if why else ""
-    offsets = np.cumsum([0] + [g.shown for g in plan.geoms])
-    triangles = np.cumsum([0] + [len(g.triangles) for g in plan.geoms])
-    members = [moves.Member(int(offsets[i]), g.shown, int(triangles[i]), len(g.triangles))
-               for i, g in enumerate(plan.geoms)]
-    live_moves.keep(plan.record, moves.Follow(job.first, plan.group, members), plan.objects, plan.picks,
+    members = _members([(g.shown, len(g.triangles)) for g in plan.geoms])
+    occluders = _members(plan.occluder_sizes)
+    live_moves.keep(plan.record, moves.Follow(job.first, plan.group, members, occluders), plan.objects, plan.picks,
                     plan.matrices)
     return True, ""
+
+
+def _movers(plan) -> str:
+    """What moves, in the words of the report of a bake that follows moves."""
+    meshes, occluders = len(plan.objects), len(plan.occluders)
+    baked = "this mesh" if meshes == 1 else f"one of these {meshes} meshes"
+    if not occluders:
+        return baked
+    beside = "the occluder" if occluders == 1 else f"one of the {occluders} occluders"
+    return f"{baked} or {beside} beside {'it' if meshes == 1 else 'them'}"
+
+
+def _members(sizes) -> list:
+    """``prt.moves.Member`` of parts laid one after another, each (vertices, triangles)."""
+    vertices = np.cumsum([0] + [v for v, _ in sizes])
+    triangles = np.cumsum([0] + [t for _, t in sizes])
+    return [moves.Member(int(vertices[i]), v, int(triangles[i]), t) for i, (v, t) in enumerate(sizes)]
 
 def _spread(pixel_rows, per_row):
     """Per-texel rows as per-pixel rows of a light image (``pixel_rows``), or as they are

@@ -4,8 +4,11 @@ shadows between them follow, live, per vertex; what is not followed is said.
 The references are fresh bakes through the operator, never the follow itself: a copy of
 the floor (keeping its ray key) baked alone, and the group baked again where it stands."""
 
+import json
+
 import bpy
 import numpy as np
+import pytest
 
 import scenes
 
@@ -131,17 +134,45 @@ def _stone(location=(25.0, 0.0, 0.3)):
 
 def test_what_is_not_followed_is_said(scene, capfd):
     floor, box = _floor_and_box(scene)
-    _stone()
     scenes.select_only(floor, box)
-    assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1, use_scene_occluders=True) == {"FINISHED"}
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1, target="TEXELS", resolution=32) == \
+        {"FINISHED"}
     out = capfd.readouterr().out
-    assert "Moving these meshes will not move their shadows on each other (the scene's occluders are not followed " \
-        "yet)" in out
+    assert "Moving these meshes will not move their shadows on each other (texels are not followed yet)" in out
     assert "Moves followed" not in out
     scenes.select_only(floor)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
     out = capfd.readouterr().out
     assert "Moves followed" not in out and "will not move their shadows" not in out  # alone: nothing to say
+
+
+def test_a_scene_occluder_that_moves_is_followed(scene, capfd):
+    """A stone not baked (a scene occluder) rolled beside the box: the floor's and the
+    box's light is a fresh bake's where everything stands, the record holds where the
+    stone stands (the suns' shadows are traced against it), and nothing is warned."""
+    floor, box = _floor_and_box(scene)
+    stone = _stone((-0.6, -0.5, 0.3))
+    settings = dict(SETTINGS, use_scene_occluders=True)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
+    assert "Moves followed: when one of these 2 meshes or the occluder beside them moves, the shadows between " \
+        "them move with it" in capfd.readouterr().out
+    first = _transfer(floor.data).copy()
+    stone.location = (0.9, -0.7, 0.3)
+    bpy.context.view_layer.update()
+    followed = [_transfer(o.data).copy() for o in (floor, box)]
+    assert not np.array_equal(followed[0], first)
+    assert json.loads(floor.data.prt.group)["occluders"][0][1][3] == pytest.approx(0.9)  # x, row-major
+    assert _company(scene, [floor, box]) == {}
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}  # fresh, where it stands
+    for got, o in zip(followed, (floor, box), strict=True):
+        fresh = _transfer(o.data)
+        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
+        assert np.abs(got - fresh).max() <= 0.05, o.name
+    stone.location = (-0.6, -0.5, 0.3)  # back: the first bake's light (float32 exact here)
+    bpy.context.view_layer.update()
+    assert np.abs(_transfer(floor.data) - first).max() <= 0.05
 
 
 def _bounced(mesh, order):
@@ -207,16 +238,15 @@ def test_a_parent_moving_two_members_and_a_stretch_are_followed(scene):
 
 
 def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
-    """The scene's occluders are not followed: a member moved against the others is a
-    MOVED warning (the shadows are the bake's); the whole group moved together is none."""
+    """Texels are not followed: a member moved against the others is a MOVED warning (the
+    shadows are the bake's); the whole group moved together is none."""
     import sys
     live = sys.modules[scenes.MODULE].operators.live.relight
     floor, box = _floor_and_box(scene)
-    stone = _stone()
     scenes.select_only(floor, box)
-    assert bpy.ops.prt.bake(order=3, rays=16, effects="INTERREFLECTED", bounces=1,
-                            use_scene_occluders=True) == {"FINISHED"}
-    for o in (floor, box, stone):
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="INTERREFLECTED", bounces=1, target="TEXELS",
+                            resolution=32) == {"FINISHED"}
+    for o in (floor, box):
         o.location.z += 2.0  # together: nothing between them changed
     bpy.context.view_layer.update()
     assert not [p for p in live.relight_objects(scene, [floor, box])[1] if p.kind.value == "moved"]
@@ -280,3 +310,60 @@ def test_a_move_is_saved_and_after_reopening_a_move_is_said(scene, tmp_path):
     box.location.y += 1.0  # not followed after reopening: said
     said = _company(bpy.context.scene, [floor, box])
     assert said[("Floor", "moved")].startswith("Floor: Box moved against it since they were baked together")
+
+
+def test_a_move_while_the_bake_runs_is_followed_when_it_ends(scene, capfd, monkeypatch):
+    """The bake reads the layout, then the box moves while the rays are traced (a UI
+    bake runs modal): when the bake ends, its light follows the box where it stands,
+    as a fresh bake there gives it, and the report says so."""
+    import sys
+    operator = sys.modules[scenes.MODULE].operators.ops.bake_operator
+    floor, box = _floor_and_box(scene)
+    drive = operator._drive
+
+    def moving(job, printing):
+        steps = job.steps()
+        next(steps)
+        box.location = (-1.1, 0.6, 0.3)  # mid-bake, as a user's drag between the modal's steps
+        bpy.context.view_layer.update()
+        for _ in steps:
+            pass
+
+    monkeypatch.setattr(operator, "_drive", moving)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    assert "Moved while baking: the light of Floor, Box follows where everything stands now" in capfd.readouterr().out
+    followed = [_transfer(o.data).copy() for o in (floor, box)]
+    monkeypatch.setattr(operator, "_drive", drive)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
+    for got, o in zip(followed, (floor, box), strict=True):
+        fresh = _transfer(o.data)
+        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
+        assert np.abs(got - fresh).max() <= 0.05, o.name
+
+
+def test_a_move_undone_gives_back_the_first_colours_and_moves_are_still_followed(scene):
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    first = scenes.colors(floor.data).copy()
+    bpy.ops.ed.undo_push(message="baked")
+    box.location = (-1.0, 0.8, 0.3)
+    bpy.context.view_layer.update()
+    moved = scenes.colors(floor.data).copy()
+    assert not np.array_equal(moved, first)
+    bpy.ops.ed.undo_push(message="moved")
+    bpy.ops.ed.undo()
+    bpy.context.view_layer.update()
+    floor, box = bpy.data.objects["Floor"], bpy.data.objects["Box"]
+    assert tuple(box.location) == pytest.approx((0.3, 0.2, 0.3))
+    np.testing.assert_array_equal(scenes.colors(floor.data), first)
+    box.location = (-1.0, 0.8, 0.3)  # moved again after the undo: still followed, to the same bits
+    bpy.context.view_layer.update()
+    np.testing.assert_array_equal(scenes.colors(floor.data), moved)
+    assert _company(bpy.context.scene, [floor, box]) == {}
+    bpy.ops.ed.redo()
+    bpy.context.view_layer.update()
+    floor = bpy.data.objects["Floor"]
+    np.testing.assert_array_equal(scenes.colors(floor.data), moved)
