@@ -23,6 +23,15 @@ def _transfer(mesh, order=SETTINGS["order"]):
     return out
 
 
+def _as_fresh(followed, objects):
+    """The transfer ``followed`` (one per object) is the fresh bake's the objects now
+    hold, but for rows a ray grazing an edge changed (the tracer's frame, ``prt.moves``)."""
+    for got, o in zip(followed, objects, strict=True):
+        fresh = _transfer(o.data)
+        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
+        assert np.abs(got - fresh).max() <= 0.05, o.name
+
+
 def _floor_and_box(scene, floor_kind="GRID"):
     """A 4 m floor (a flat grid, or Suzanne's bumps: ``floor_kind``) and a 0.6 m box on it."""
     scenes.world_with_hdri(scene, "forest")
@@ -83,10 +92,7 @@ def test_a_moved_and_turned_box_lights_as_a_fresh_bake_of_the_layout(scene):
     assert not np.array_equal(followed[0], before[0])
     scenes.select_only(monkey, box)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
-    for got, fresh in zip(followed, (_transfer(monkey.data), _transfer(box.data)), strict=True):
-        same = np.all(got == fresh, axis=1)
-        assert same.mean() >= 0.98, same.mean()
-        assert np.abs(got - fresh).max() <= 0.05
+    _as_fresh(followed, (monkey, box))
     for got, o in zip(shown, (monkey, box), strict=True):
         np.testing.assert_allclose(got, scenes.colors(o.data), rtol=0, atol=0.02)
 
@@ -166,10 +172,7 @@ def test_a_scene_occluder_that_moves_is_followed(scene, capfd):
     assert _company(scene, [floor, box]) == {}
     scenes.select_only(floor, box)
     assert bpy.ops.prt.bake(**settings) == {"FINISHED"}  # fresh, where it stands
-    for got, o in zip(followed, (floor, box), strict=True):
-        fresh = _transfer(o.data)
-        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
-        assert np.abs(got - fresh).max() <= 0.05, o.name
+    _as_fresh(followed, (floor, box))
     stone.location = (-0.6, -0.5, 0.3)  # back: the first bake's light (float32 exact here)
     bpy.context.view_layer.update()
     assert np.abs(_transfer(floor.data) - first).max() <= 0.05
@@ -231,10 +234,7 @@ def test_a_parent_moving_two_members_and_a_stretch_are_followed(scene):
     followed = [_transfer(o.data).copy() for o in (floor, box, lid)]
     scenes.select_only(floor, box, lid)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
-    for got, o in zip(followed, (floor, box, lid), strict=True):
-        fresh = _transfer(o.data)
-        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
-        assert np.abs(got - fresh).max() <= 0.05, o.name
+    _as_fresh(followed, (floor, box, lid))
 
 
 def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
@@ -337,10 +337,7 @@ def test_a_move_while_the_bake_runs_is_followed_when_it_ends(scene, capfd, monke
     monkeypatch.setattr(operator, "_drive", drive)
     scenes.select_only(floor, box)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
-    for got, o in zip(followed, (floor, box), strict=True):
-        fresh = _transfer(o.data)
-        assert np.all(got == fresh, axis=1).mean() >= 0.98, o.name
-        assert np.abs(got - fresh).max() <= 0.05, o.name
+    _as_fresh(followed, (floor, box))
 
 
 def test_a_move_undone_gives_back_the_first_colours_and_moves_are_still_followed(scene):
