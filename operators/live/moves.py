@@ -22,7 +22,7 @@ import bpy
 import numpy as np
 
 from ...prt import frames, moves, sh
-from ..data import mesh_io
+from ..data import mesh_io, shape_keys
 from ..problems import Kind, Problem
 from . import shadows
 
@@ -171,7 +171,7 @@ def company_problems(scene, objects) -> list:
         if not rec.group:
             continue
         record = json.loads(rec.group)
-        problems += [p for p in (_apart_problem(obj, record), _hidden_problem(obj, record)) if p]
+        problems += [p for p in (_apart_problem(scene, obj, record), _hidden_problem(obj, record)) if p]
         if record["key"] not in among:
             among[record["key"]] = _outsiders(scene, record)
         if among[record["key"]]:
@@ -190,10 +190,12 @@ def _names(names) -> str:
     return f"{', '.join(names[:3])}{' and more' if len(names) > 3 else ''}"
 
 
-def _apart_problem(obj, record):
+def _apart_problem(scene, obj, record):
     """MOVED, when what ``obj`` was baked with stands otherwise against it and the moves
-    are not followed (the whole group moved or turned together is no change)."""
-    if followed(obj):
+    are not followed (the whole group moved or turned together is no change). A bake of
+    frames shows, within them, the layout of the frames baked (blended between)."""
+    frames = shape_keys.frames_baked(obj.data.prt)
+    if followed(obj) or (frames is not None and frames[0] <= scene.frame_current <= frames[-1]):
         return None
     others = [(n, _baked_matrix(n)) for n in record["members"] if n != obj.name]
     others += [(n, np.array(m, dtype=np.float64).reshape(4, 4)) for n, m in record["occluders"]]

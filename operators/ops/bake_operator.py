@@ -672,8 +672,11 @@ def _followable(plans) -> tuple[bool, str]:
     plan = plans[0]
     if len(plan.objects) + len(plan.occluders) < 2:
         return False, ""  # alone, a mesh's move changes nothing of its light but its turn
+    if len(plans) > 1 and isinstance(plans[1].sample, int):
+        return False, ("a bake of several frames: at each frame baked the shadows are that frame's, blended "
+                       "between them; meshes that only move need no Frame Step, and then their moves are followed")
     if len(plans) > 1:
-        return False, "a bake of several shapes (keys, frames)"
+        return False, "a bake of several shapes (keys)"
     if any(isinstance(g, _Texels) for g in plan.geoms):
         return False, "texels are not followed yet"
     return True, ""

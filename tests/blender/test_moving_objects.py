@@ -364,3 +364,23 @@ def test_a_move_undone_gives_back_the_first_colours_and_moves_are_still_followed
     bpy.context.view_layer.update()
     floor = bpy.data.objects["Floor"]
     np.testing.assert_array_equal(scenes.colors(floor.data), moved)
+
+
+def test_a_frame_step_bake_of_a_box_that_moves_is_said_and_its_frames_are_not_warned_of(scene, capfd):
+    """Objects that move and deform at once bake with Frame Step: each frame baked holds
+    the layout of that frame, so within them no MOVED is said; the report says that
+    moves are not followed, and that meshes that only move need no Frame Step."""
+    floor, box = _floor_and_box(scene)
+    box.keyframe_insert("location", frame=1)
+    box.location = (1.3, -0.6, 0.3)
+    box.keyframe_insert("location", frame=11)
+    scene.frame_set(1)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(order=3, rays=16, effects="SHADOWED", bounces=0, frame_step=5, frame_start=1,
+                            frame_end=11) == {"FINISHED"}
+    assert ("Moving these meshes will not move their shadows on each other (a bake of several frames: at each "
+            "frame baked the shadows are that frame's, blended between them; meshes that only move need no Frame "
+            "Step, and then their moves are followed)") in capfd.readouterr().out
+    for frame in (1, 6, 8, 11):
+        scene.frame_set(frame)
+        assert _company(scene, [floor, box]) == {}, frame

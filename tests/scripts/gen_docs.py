@@ -204,7 +204,7 @@ TROUBLE = {
     "RESHAPED": ("Modifiers, shape keys, the pose, the frame or a non-uniform scale changed since the bake: the "
                  "colours relight, but for the surface as baked (a warning).", "Re-bake to light what is shown."),
     "MOVED": ("Meshes baked together stand otherwise against each other than at the bake, and this bake "
-              "does not follow moves (texels, bounces, scene occluders, several shapes, or the file reopened): "
+              "does not follow moves (texels, several shapes, or the file reopened): "
               "the shadows between them are still the bake's (a warning).",
               "Select them all and bake again where they stand; see Objects that move (docs/moves.md)."),
     "HIDDEN": ("A mesh baked together with this one is hidden (in the viewport or from renders), but its "
