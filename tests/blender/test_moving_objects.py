@@ -32,6 +32,18 @@ def _as_fresh(followed, objects):
         assert np.abs(got - fresh).max() <= 0.05, o.name
 
 
+def _keyframed_floor_and_box(scene):
+    """The floor and box, the box keyframed from where it stands at frame 1 to (1.3,
+    -0.6) at frame 11; at frame 1, both selected."""
+    floor, box = _floor_and_box(scene)
+    box.keyframe_insert("location", frame=1)
+    box.location = (1.3, -0.6, 0.3)
+    box.keyframe_insert("location", frame=11)
+    scene.frame_set(1)
+    scenes.select_only(floor, box)
+    return floor, box
+
+
 def _floor_and_box(scene, floor_kind="GRID"):
     """A 4 m floor (a flat grid, or Suzanne's bumps: ``floor_kind``) and a 0.6 m box on it."""
     scenes.world_with_hdri(scene, "forest")
@@ -98,12 +110,7 @@ def test_a_moved_and_turned_box_lights_as_a_fresh_bake_of_the_layout(scene):
 
 
 def test_a_keyframed_box_lights_the_floor_as_it_stands_at_every_frame(scene):
-    floor, box = _floor_and_box(scene)
-    box.keyframe_insert("location", frame=1)
-    box.location = (1.3, -0.6, 0.3)
-    box.keyframe_insert("location", frame=11)
-    scene.frame_set(1)
-    scenes.select_only(floor, box)
+    floor, box = _keyframed_floor_and_box(scene)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
     first = _transfer(floor.data).copy()
     scene.frame_set(6)  # half way: followed on the frame change, no frame_step
@@ -370,12 +377,7 @@ def test_a_frame_step_bake_of_a_box_that_moves_is_said_and_its_frames_are_not_wa
     """Objects that move and deform at once bake with Frame Step: each frame baked holds
     the layout of that frame, so within them no MOVED is said; the report says that
     moves are not followed, and that meshes that only move need no Frame Step."""
-    floor, box = _floor_and_box(scene)
-    box.keyframe_insert("location", frame=1)
-    box.location = (1.3, -0.6, 0.3)
-    box.keyframe_insert("location", frame=11)
-    scene.frame_set(1)
-    scenes.select_only(floor, box)
+    floor, box = _keyframed_floor_and_box(scene)
     assert bpy.ops.prt.bake(order=3, rays=16, effects="SHADOWED", bounces=0, frame_step=5, frame_start=1,
                             frame_end=11) == {"FINISHED"}
     assert ("Moving these meshes will not move their shadows on each other (a bake of several frames: at each "
