@@ -305,10 +305,24 @@ def relight_objects(scene, objects=None, verify=False, light_changed=False):
         entry.write(obj.data)
         done.append(obj.name)
         problems += [p for p in (_reshaped_warning(obj, reuse=light_changed),) if p]
-    return done, problems + _company(scene, [o for o in objects if o.name in done])
+    return done, problems + _company_of(scene, [o for o in objects if o.name in done], reuse=light_changed)
 
 
 _COMPANY = (Kind.MOVED, Kind.HIDDEN, Kind.AMONG)
+_company_last: dict = {}  # scene pointer -> (names of the objects asked, their company warnings)
+
+
+def _company_of(scene, objects, reuse: bool) -> list:
+    """``_company`` of ``objects``; when ``reuse`` (only the light changed: nothing moved,
+    hid or came among them) the last answer for the same objects, so turning the light
+    never scans the scene's meshes."""
+    key, names = scene.as_pointer(), [o.name for o in objects]
+    last = _company_last.get(key)
+    if reuse and last is not None and last[0] == names:
+        return last[1]
+    found = _company(scene, objects)
+    _company_last[key] = (names, found)
+    return found
 
 
 def _company(scene, objects) -> list:
@@ -325,7 +339,10 @@ def _company_changed(scene) -> None:
     brought up to date without a relight."""
     key = scene.as_pointer()
     kept = [p for p in _last_problems.get(key, ()) if p.kind not in _COMPANY]
-    problems = kept + _company(scene, baked_objects(scene))
+    objects = baked_objects(scene)
+    found = _company(scene, objects)
+    _company_last[key] = ([o.name for o in objects], found)
+    problems = kept + found
     if problems != _last_problems.get(key, []):
         fresh = [p for p in problems if p not in _last_problems.get(key, [])]
         if fresh:
@@ -657,6 +674,7 @@ def on_load(*_):
     """A file opened, or an undo or redo step restored one: Blender may give the restored
     meshes the addresses the caches know them by, so nothing cached is kept."""
     forget()
+    _company_last.clear()
     _frame_state.clear()
     _last_problems.clear()  # the scenes they were found in are gone
     lighting.forget_scenes()
@@ -669,6 +687,7 @@ def on_undo(*_):
     layout they stand in; the next update brings each kept group to it, exactly (a move
     back gives the bits it had there), so moves after an undo are still followed."""
     forget(follows=False)
+    _company_last.clear()
     _frame_state.clear()
     _last_problems.clear()
     lighting.forget_scenes()

@@ -386,3 +386,22 @@ def test_a_frame_step_bake_of_a_box_that_moves_is_said_and_its_frames_are_not_wa
     for frame in (1, 6, 8, 11):
         scene.frame_set(frame)
         assert _company(scene, [floor, box]) == {}, frame
+
+
+def test_turning_the_light_does_not_look_for_company_again(scene, monkeypatch):
+    """The warnings on what a bake was baked with scan the scene's meshes: a relight for a
+    change of the light alone reuses the last answer; one for a move asks again."""
+    import sys
+    live = sys.modules[scenes.MODULE].operators.live
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    asked = []
+    company = live.moves.company_problems
+    monkeypatch.setattr(live.moves, "company_problems", lambda *a: asked.append(1) or company(*a))
+    live.relight.relight_objects(scene, [floor, box])
+    for _ in range(3):
+        live.relight.relight_objects(scene, [floor, box], light_changed=True)
+    assert len(asked) == 1
+    live.relight.relight_objects(scene, [floor, box])
+    assert len(asked) == 2
