@@ -1,9 +1,11 @@
 """Issue 33's aim against Cycles: after a move, every receiver of the group is held to a
 fresh bake of the layout shown (the floor): within 0.5 points of its median error and 3
-points of its p95, against Cycles' diffuse bake (direct light, 512 samples) of that layout.
+points of its p95, against Cycles' diffuse bake of that layout.
 
 Two layouts: a box slid 1 m across a floor and turned; a ball lifted off it. Order 6,
-256 rays, shadows, no bounces (what is followed), under forest.exr."""
+256 rays, under forest.exr: shadows against Cycles' direct light (512 samples), and
+shadows with one bounce against Cycles' direct and indirect light with one diffuse
+bounce (1,024 samples)."""
 
 import bpy
 import numpy as np
@@ -13,7 +15,8 @@ import scenes
 
 pytestmark = pytest.mark.slow
 
-SETTINGS = {"order": 6, "rays": 256, "effects": "SHADOWED", "bounces": 0}
+SHADOWS = {"order": 6, "rays": 256, "effects": "SHADOWED", "bounces": 0}
+ONE_BOUNCE = {"order": 6, "rays": 256, "effects": "INTERREFLECTED", "bounces": 1}
 
 
 def _floor(scene):
@@ -31,14 +34,23 @@ def _errors(objects, cycles):
     return float(np.median(err)), float(np.percentile(err, 95))
 
 
-def _against_cycles(scene, objects, move):
+def _cycles(scene, obj, bounced):
+    """Cycles' diffuse bake of ``obj``: direct light (512 samples), or with one diffuse
+    bounce (1,024 samples)."""
+    if not bounced:
+        return scenes.cycles_diffuse_bake(scene, obj, samples=512)
+    scene.cycles.max_bounces = scene.cycles.diffuse_bounces = 1
+    return scenes.cycles_diffuse_bake(scene, obj, samples=1024, passes=("DIRECT", "INDIRECT", "COLOR"))
+
+
+def _against_cycles(scene, objects, move, settings):
     """(errors of the followed light, of a fresh bake, of the bake's light not followed)
     after ``move()``, median and p95."""
     import sys
     live_moves = sys.modules[scenes.MODULE].operators.live.moves
     rest = [o.matrix_world.copy() for o in objects]
     scenes.select_only(*objects)
-    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
     live_moves.forget()  # as before issue 33: the light the bake left
     move()
     bpy.context.view_layer.update()
@@ -47,13 +59,13 @@ def _against_cycles(scene, objects, move):
         o.matrix_world = m
     bpy.context.view_layer.update()
     scenes.select_only(*objects)
-    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
     move()
     bpy.context.view_layer.update()  # followed
     followed = [scenes.colors(o.data).copy() for o in objects]
-    cycles = [scenes.cycles_diffuse_bake(scene, o, samples=512) for o in objects]
+    cycles = [_cycles(scene, o, settings["bounces"] > 0) for o in objects]
     scenes.select_only(*objects)
-    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}  # fresh, where they stand
     fresh = _errors(objects, cycles)
     figures = []
     for shown in (followed, stale):
@@ -62,8 +74,9 @@ def _against_cycles(scene, objects, move):
     return figures[0], fresh, figures[1]
 
 
+@pytest.mark.parametrize("light", ["shadows", "one bounce"])
 @pytest.mark.parametrize("layout", ["box slid and turned", "ball lifted"])
-def test_the_followed_light_is_held_to_a_fresh_bake_against_cycles(scene, layout):
+def test_the_followed_light_is_held_to_a_fresh_bake_against_cycles(scene, layout, light):
     floor = _floor(scene)
     if layout == "box slid and turned":
         bpy.ops.mesh.primitive_cube_add(size=0.8, location=(-0.5, 0.0, 0.4))
@@ -81,8 +94,9 @@ def test_the_followed_light_is_held_to_a_fresh_bake_against_cycles(scene, layout
         def move():
             mover.location.z += 0.5
     scenes.white_diffuse(mover, (0.8, 0.8, 0.8))
-    followed, fresh, stale = _against_cycles(scene, [floor, mover], move)
-    print(f"{layout}: followed median {followed[0]:.2%}, p95 {followed[1]:.2%}; fresh bake median {fresh[0]:.2%}, "
+    followed, fresh, stale = _against_cycles(scene, [floor, mover], move,
+                                             SHADOWS if light == "shadows" else ONE_BOUNCE)
+    print(f"{layout}, {light}: followed median {followed[0]:.2%}, p95 {followed[1]:.2%}; fresh bake median {fresh[0]:.2%}, "
           f"p95 {fresh[1]:.2%}; not followed (the bake's light) median {stale[0]:.2%}, p95 {stale[1]:.2%}")
     assert followed[0] <= fresh[0] + 0.005 and followed[1] <= fresh[1] + 0.03, (followed, fresh)
     assert stale[1] > followed[1] + 0.05, (stale, followed)  # what following buys
