@@ -405,3 +405,31 @@ def test_turning_the_light_does_not_look_for_company_again(scene, monkeypatch):
     assert len(asked) == 1
     live.relight.relight_objects(scene, [floor, box])
     assert len(asked) == 2
+
+
+def test_the_export_after_a_move_writes_the_light_of_the_layout_shown(scene, tmp_path):
+    """The glTF export reads the followed light: after a move, the floor's COLOR_0 and
+    transfer are a fresh bake's where the box stands (but for rows a grazing ray
+    changed), not the first bake's."""
+    from gltf_readers import Glb
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+
+    def exported(name):
+        path = tmp_path / f"{name}.glb"
+        assert bpy.ops.prt.export_gltf(filepath=str(path), include_transfer=True) == {"FINISHED"}
+        glb = Glb(path)
+        return glb.attribute("Floor", "COLOR_0")[:, :3], glb.attribute("Floor", "_PRT_000")
+
+    before = exported("before")
+    box.location = (-1.2, 0.9, 0.3)
+    bpy.context.view_layer.update()
+    moved = exported("moved")
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}  # fresh, where they stand
+    fresh = exported("fresh")
+    for got, want, first in zip(moved, fresh, before, strict=True):
+        assert np.mean(np.all(got == want, axis=1)) >= 0.98
+        assert np.abs(got - want).max() <= 0.05
+        assert np.abs(got - first).max() > 0.05  # the box's shadow left where it stood
