@@ -96,7 +96,8 @@ def test_the_followed_light_is_held_to_a_fresh_bake_against_cycles(scene, layout
     scenes.white_diffuse(mover, (0.8, 0.8, 0.8))
     followed, fresh, stale = _against_cycles(scene, [floor, mover], move,
                                              SHADOWS if light == "shadows" else ONE_BOUNCE)
-    print(f"{layout}, {light}: followed median {followed[0]:.2%}, p95 {followed[1]:.2%}; fresh bake median {fresh[0]:.2%}, "
-          f"p95 {fresh[1]:.2%}; not followed (the bake's light) median {stale[0]:.2%}, p95 {stale[1]:.2%}")
+    print(f"{layout}, {light}: followed median {followed[0]:.2%}, p95 {followed[1]:.2%}; fresh bake median "
+          f"{fresh[0]:.2%}, p95 {fresh[1]:.2%}; not followed (the bake's light) median {stale[0]:.2%}, "
+          f"p95 {stale[1]:.2%}")
     assert followed[0] <= fresh[0] + 0.005 and followed[1] <= fresh[1] + 0.03, (followed, fresh)
     assert stale[1] > followed[1] + 0.05, (stale, followed)  # what following buys
