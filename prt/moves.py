@@ -51,16 +51,26 @@ _RAYS_PER_TEST = 1 << 18  # rays tested against a moved member at once (numpy te
 class Member:
     """One object of a group: its vertices ``first_vertex : first_vertex + vertices``
     of the group's positions, its triangles ``first_triangle : first_triangle +
-    triangles`` of the group's triangles (indexing its own vertices only)."""
+    triangles`` of the group's triangles (indexing its own vertices only). In a group
+    whose receivers sample a surface (texels), the vertices and triangles are the
+    surface's, and its receivers ``first_row : first_row + rows`` of the group's."""
 
     first_vertex: int
     vertices: int
     first_triangle: int
     triangles: int
+    first_row: int = -1
+    rows: int = -1  # -1: its receivers are its vertices
 
     @property
     def vertex_rows(self) -> slice:
         return slice(self.first_vertex, self.first_vertex + self.vertices)
+
+    @property
+    def receiver_rows(self) -> slice:
+        if self.rows < 0:
+            return self.vertex_rows
+        return slice(self.first_row, self.first_row + self.rows)
 
     @property
     def triangle_rows(self) -> slice:
@@ -80,13 +90,14 @@ class Moved:
 
 
 class Follow:
-    """A vertex bake with shadows, kept to follow its members' and occluders' moves:
+    """A bake with shadows, kept to follow its members' and occluders' moves:
     ``transfer`` is always the bake of the layout shown; with bounces, ``direct`` its
-    part before bounces, ``bounced`` the part they add (None: none),
-    ``bounces`` how many AUTO chose, ``light_bounce`` the bounces for other lights.
+    part before bounces, ``bounced`` the part they add (None: none), ``bounces`` how
+    many AUTO chose, ``light_bounce`` the bounces for other lights.
 
-    ``group``: a ``prt.bake.Group`` of vertex receivers (no ``surface``), its vertices
-    and triangles the ``members``' in order; ``settings`` the bake's.
+    ``group``: a ``prt.bake.Group`` of vertex receivers, or of receivers sampling a
+    surface (texels) every one of which is traced (no ``refine``); its vertices (the
+    surface's) and triangles the ``members``' in order; ``settings`` the bake's.
 
     Kept (``prt.bake.Kept``, per active row): the blocked rays' exact sums, the rays
     traced, AUTO's probe; ``n2`` float64 numbers and a few integers a row (order 5: 216
@@ -105,8 +116,7 @@ class Follow:
         vertices and triangles among the group's occluder positions and triangles; moved
         as parts ``len(members) + j``). ``Follow.baked`` bakes and follows."""
         s = done.settings
-        if group.surface is not None:
-            raise ValueError("moves are followed for groups of vertex receivers")
+        _refused(group)
         if s.effects == "UNSHADOWED" or done.result is None:
             raise ValueError("moves are followed for a finished bake with shadows (AUTO, SHADOWED or INTERREFLECTED)")
         if done.kept is None:
@@ -125,14 +135,22 @@ class Follow:
         self.bounces, self.light_bounce = done.result.bounces, done.result.light_bounce
         # Its own copies of what it brings up to date: the caller's arrays stay as given.
         checked = done.group
-        checked.positions = checked.surface_positions = np.array(checked.positions, dtype=np.float64)
+        checked.positions = np.array(checked.positions, dtype=np.float64)
+        if group.surface is None:
+            checked.surface_positions = checked.positions
         checked.normals, checked.valid = checked.normals.copy(), checked.valid.copy()
         # The group as given (a re-bake checks it again: unit normals normalised twice
         # would round otherwise); the bake keeps it as checked (the rays it traces).
-        self._positions = np.array(group.positions, dtype=np.float64)  # (V, 3) world, as given
+        self._positions = np.array(group.positions, dtype=np.float64)  # (V, 3) world receivers, as given
         self._normals = np.array(group.normals, dtype=np.float64)  # (V, 3), as given
-        self._triangles = np.asarray(group.triangles, dtype=np.int64).reshape(-1, 3)
-        self.members = _checked_members(members, len(self._positions), self._triangles)
+        self._surface = group.surface
+        # The triangles rays meet on the members: theirs, or the surface's the receivers sample
+        surface_p = self._positions if group.surface is None else \
+            np.array(group.surface.positions, dtype=np.float64).reshape(-1, 3)
+        self._triangles = np.asarray(group.triangles if group.surface is None else group.surface.triangles,
+                                     dtype=np.int64).reshape(-1, 3)
+        self.members = _checked_members(members, len(surface_p), self._triangles)
+        _checked_receivers(self.members, len(self._positions), group.surface is not None)
         self._given = dataclasses.replace(group, positions=self._positions, normals=self._normals,
                                           occluder_positions=None, occluder_triangles=None)
         # Everything rays meet: the members' vertices and triangles, then the occluders'
@@ -142,10 +160,10 @@ class Follow:
         occ_t = np.zeros((0, 3), dtype=np.int64) if group.occluder_triangles is None else \
             np.asarray(group.occluder_triangles, dtype=np.int64).reshape(-1, 3)
         self.occluders = _checked_members(occluders or [], len(occ_p), occ_t, "occluder")
-        self._everywhere = np.concatenate([self._positions, occ_p])  # (V + Vo, 3) world
-        self._all_triangles = np.concatenate([self._triangles, occ_t + len(self._positions)])
+        self._everywhere = np.concatenate([surface_p, occ_p])  # (P + Vo, 3) world
+        self._all_triangles = np.concatenate([self._triangles, occ_t + len(surface_p)])
         self._parts = [(m.vertex_rows, m.triangle_rows) for m in self.members] + [
-            (_shifted(o.vertex_rows, len(self._positions)), _shifted(o.triangle_rows, len(self._triangles)))
+            (_shifted(o.vertex_rows, len(surface_p)), _shifted(o.triangle_rows, len(self._triangles)))
             for o in self.occluders]
         self.frame = raytrace.frame_of(self._everywhere)  # the bake's; every later scene shares it
         self.active = done.active
@@ -173,7 +191,10 @@ class Follow:
     def baked(cls, group: bake.Group, members: list[Member], settings: bake.Settings,
               occluders: list[Member] | None = None) -> Follow:
         """Bake ``group`` and follow it."""
-        _checked_members(members, len(np.asarray(group.positions)), np.asarray(group.triangles).reshape(-1, 3))
+        _refused(group)
+        meets = group if group.surface is None else group.surface
+        _checked_members(members, len(np.asarray(meets.positions).reshape(-1, 3)),
+                         np.asarray(meets.triangles).reshape(-1, 3))
         if settings.effects == "UNSHADOWED":
             raise ValueError("moves are followed for bakes with shadows (AUTO, SHADOWED or INTERREFLECTED), "
                              "not UNSHADOWED")
@@ -194,23 +215,25 @@ class Follow:
 
     # ------------------------------------------------------------------ moves
 
-    def move(self, moved: dict[int, tuple[npt.ArrayLike, npt.ArrayLike | None]]) -> Moved:
+    def move(self, moved: dict[int, tuple]) -> Moved:
         """Members (and occluders, as parts ``len(members) + j``) moved: ``{part: (world
         positions (n, 3), unit normals (n, 3); an occluder's normals None)}`` as they
-        stand now. Brings every row up to date; returns what it did."""
+        stand now; in a group whose receivers sample a surface, a member's ``(surface
+        positions (n, 3), receiver positions (r, 3), receiver unit normals (r, 3))``.
+        Brings every row up to date; returns what it did."""
         start = time.perf_counter()
-        placed = {m: self._checked_place(m, p, n) for m, (p, n) in moved.items()}
+        placed = {m: self._checked_place(m, *place) for m, place in moved.items()}
         if not placed:
             return Moved(np.zeros(0, dtype=np.int64), 0, 0, 0.0)
         moving = frozenset(placed)
         known = self._met is not None and self._met[0] == moving  # where they stood: the rays that met them
         before = None if known else self._members_scene(moving, self._everywhere)
         positions, normals, everywhere = self._positions.copy(), self._normals.copy(), self._everywhere.copy()
-        for m, (p, n) in placed.items():
+        for m, (p, rp, rn) in placed.items():
             everywhere[self._parts[m][0]] = p
-            if m < len(self.members):
-                rows = self.members[m].vertex_rows
-                positions[rows], normals[rows] = p, n
+            if rp is not None:
+                rows = self.members[m].receiver_rows
+                positions[rows], normals[rows] = rp, rn
         after = self._members_scene(moving, everywhere)
         still = self._still_scene(moving, everywhere)
         try:
@@ -271,13 +294,15 @@ class Follow:
         bake checks them (``bake.checked_normals``, vertex by vertex)."""
         g, given = self._bake.group, self._given.valid
         for m in moving & set(range(len(self.members))):
-            rows = self.members[m].vertex_rows
+            rows = self.members[m].receiver_rows
             g.positions[rows] = self._positions[rows]
             g.normals[rows], g.valid[rows] = bake.checked_normals(
                 self._positions[rows], self._normals[rows], None if given is None else np.asarray(given)[rows])
 
-    def _checked_place(self, m: int, positions: npt.ArrayLike,
-                       normals: npt.ArrayLike | None) -> tuple[np.ndarray, np.ndarray | None]:
+    def _checked_place(self, m: int, positions: npt.ArrayLike, *receivers: npt.ArrayLike | None
+                       ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """(surface positions, receiver positions, receiver normals; None for an
+        occluder) of part ``m`` moved, checked."""
         if not 0 <= m < len(self._parts):
             raise ValueError(f"no member {m}: the group has {len(self.members)} and {len(self.occluders)} "
                              "occluder(s)")
@@ -288,19 +313,27 @@ class Follow:
             if p.shape != (count, 3):
                 raise ValueError(f"occluder {m - len(self.members)} has {count} vertices: its positions must be "
                                  f"({count}, 3), got {p.shape}")
-            return p, None
-        n = np.asarray(normals, dtype=np.float64)
-        if p.shape != (count, 3) or n.shape != (count, 3):
-            raise ValueError(f"member {m} has {count} vertices: positions and normals must be ({count}, 3), "
-                             f"got {p.shape} and {n.shape}")
-        return p, n
+            return p, None, None
+        if self._surface is None:
+            n = np.asarray(receivers[0], dtype=np.float64)
+            if p.shape != (count, 3) or n.shape != (count, 3):
+                raise ValueError(f"member {m} has {count} vertices: positions and normals must be ({count}, 3), "
+                                 f"got {p.shape} and {n.shape}")
+            return p, p, n
+        r = self.members[m].receiver_rows
+        rp, rn = (np.asarray(a, dtype=np.float64) for a in receivers)
+        if p.shape != (count, 3) or rp.shape != (r.stop - r.start, 3) or rn.shape != rp.shape:
+            raise ValueError(f"member {m} has {count} surface vertices and {r.stop - r.start} receivers: give "
+                             f"(surface positions, receiver positions, receiver normals) of those shapes, got "
+                             f"{p.shape}, {rp.shape} and {rn.shape}")
+        return p, rp, rn
 
     def _member_rows(self, moving: frozenset[int]) -> np.ndarray:
         """The active rows of the ``moving`` members."""
         mask = np.zeros(len(self._positions), dtype=bool)
         for m in moving:
             if m < len(self.members):
-                mask[self.members[m].vertex_rows] = True
+                mask[self.members[m].receiver_rows] = True
         rows = self._row_of[mask]
         return rows[rows >= 0]
 
@@ -451,7 +484,17 @@ class Follow:
         The bake takes only those rows' vertices and the triangles at them (their face
         planes, their neighbours for AUTO's local convexity), in the group's order: a
         row's bake reads nothing else (the rays meet the scenes given)."""
-        vertices = self.active[rows]
+        part = self._vertex_part(self.active[rows]) if self._surface is None else \
+            self._sampling_part(self.active[rows])
+        scene = raytrace.SplitScene(still, moved, moving_offset=len(self._triangles_of(moving, False)))
+        again = bake.Bake(part, dataclasses.replace(self.settings, bounces=0), scene=scene, traced=True, keep=True,
+                          channels=self.result.channels, hits=self._hits,
+                          receivers=self._scene_receivers(moving) if self._hits else None)
+        (self.direct if self.direct is not None else self.transfer)[rows] = again.run().transfer
+        self._splice(rows, again)
+
+    def _vertex_part(self, vertices: np.ndarray) -> bake.Group:
+        """The group's ``vertices`` alone, with the triangles at them and their corners."""
         at = np.zeros(len(self._positions), dtype=bool)
         at[vertices] = True
         ring = self._triangles[at[self._triangles].any(axis=1)]
@@ -459,17 +502,31 @@ class Follow:
         keep[ring.ravel()] = True
         index = np.cumsum(keep) - 1
         albedo = np.asarray(self._given.albedo, dtype=np.float64)
-        part = dataclasses.replace(
+        return dataclasses.replace(
             self._given, positions=self._positions[keep], normals=self._normals[keep], triangles=index[ring],
             albedo=albedo if albedo.ndim == 0 else albedo[keep],
             valid=None if self._given.valid is None else np.asarray(self._given.valid)[keep],
             vertex_ids=self._bake.group.vertex_ids[keep], active=index[vertices])
-        scene = raytrace.SplitScene(still, moved, moving_offset=len(self._triangles_of(moving, False)))
-        again = bake.Bake(part, dataclasses.replace(self.settings, bounces=0), scene=scene, traced=True, keep=True,
-                          channels=self.result.channels, hits=self._hits,
-                          receivers=self._scene_receivers(moving) if self._hits else None)
-        (self.direct if self.direct is not None else self.transfer)[rows] = again.run().transfer
-        self._splice(rows, again)
+
+    def _sampling_part(self, rows: np.ndarray) -> bake.Group:
+        """The receivers ``rows`` of a group sampling a surface alone, on the surface as
+        it stands, each shaded on its own faces (its face planes) as in the bake."""
+        surface = self._surface
+        assert surface is not None
+        faces = None
+        if surface.faces is not None:
+            offsets, every = (np.asarray(a, dtype=np.int64) for a in surface.faces)
+            counts = offsets[rows + 1] - offsets[rows]
+            starts = np.repeat(offsets[rows] - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+            faces = (np.concatenate([[0], np.cumsum(counts)]), every[np.arange(int(counts.sum())) + starts])
+        points = len(self._everywhere) - sum(o.vertices for o in self.occluders)
+        albedo = np.asarray(self._given.albedo, dtype=np.float64)
+        return dataclasses.replace(
+            self._given, positions=self._positions[rows], normals=self._normals[rows], triangles=np.zeros((0, 3), int),
+            albedo=albedo if albedo.ndim == 0 else albedo[rows],
+            valid=None if self._given.valid is None else np.asarray(self._given.valid)[rows],
+            vertex_ids=self._bake.group.vertex_ids[rows], active=None,
+            surface=bake.Surface(self._everywhere[:points], self._triangles, surface.gather, None, faces))
 
     def _scene_receivers(self, moving: frozenset[int]) -> bounce.Receivers:
         """Everything rays meet as the split scene numbers it (what stood still, then the
@@ -481,7 +538,13 @@ class Follow:
         triangles = self._all_triangles[order]
         centre, scale = self.frame
         normals = geometry.triangle_normals((self._everywhere - centre) / scale, triangles)
-        return bounce.Receivers(triangles, sh.lengths_and_units(normals)[1], self.settings.rays,
+        gather = None
+        if self._surface is not None:
+            sampled = self._surface.gather
+
+            def gather(faces: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                return sampled(order[faces], bary)  # the surface's own numbering
+        return bounce.Receivers(triangles, sh.lengths_and_units(normals)[1], self.settings.rays, gather,
                                 occluding=order >= len(self._triangles))
 
     def _splice(self, rows: np.ndarray, again: bake.Bake) -> None:
@@ -539,6 +602,30 @@ def _checked_members(members: list[Member], vertices: int, triangles: np.ndarray
         raise ValueError(f"the {what}s cover {vertex} vertices and {triangle} triangles; the group has "
                          f"{vertices} and {len(triangles)}")
     return list(members)
+
+
+def _refused(group: bake.Group) -> None:
+    """ValueError when moves of ``group`` cannot be followed: receivers interpolated from
+    their neighbours (adaptive texels) trace no rays of their own to bring up to date."""
+    if group.surface is not None and group.surface.refine is not None:
+        raise ValueError("moves are followed where every receiver is traced: texels interpolated from their "
+                         "neighbours (refine) are not")
+
+
+def _checked_receivers(members: list[Member], rows: int, sampling: bool) -> None:
+    """The members' receivers cover the group's ``rows`` in order: their vertices' own
+    (a group of vertex receivers), or as each member names them (``sampling``)."""
+    if not sampling:
+        if any(m.rows >= 0 for m in members):
+            raise ValueError("a group of vertex receivers: its members' receivers are their vertices (rows -1)")
+        return
+    row = 0
+    for i, m in enumerate(members):
+        if m.rows < 0 or m.first_row != row:
+            raise ValueError(f"member {i} must name its receivers, starting at row {row}")
+        row += m.rows
+    if row != rows:
+        raise ValueError(f"the members' receivers cover {row} rows; the group has {rows}")
 
 
 def _shifted(rows: slice, by: int) -> slice:

@@ -281,3 +281,71 @@ def test_a_group_with_occluders_needs_them_named():
     with pytest.raises(ValueError, match="the occluders cover 0 vertices"):
         moves.Follow.baked(_occluded_group(p, n, t, ids, sp, st), members,
                            bake.Settings(order=2, rays=16, effects="SHADOWED"))
+
+
+def _texel_layout(box_positions, bn, bt, fp, fn, ft, uv, samples=None):
+    from prt import targets
+    return targets.group([targets.TexelPart(fp, ft, uv, fn[ft], 0.8, 24, samples=samples, seed_key=11),
+                          targets.VertexPart(box_positions, bn, bt, np.full((len(box_positions), 3), 0.8),
+                                             seed_key=22)], whole=True, sparse=False)
+
+
+@pytest.mark.parametrize("effects", ["SHADOWED", "AUTO", "INTERREFLECTED"])
+def test_texels_traced_every_one_follow_the_box_ray_for_ray(effects):
+    """A field baked per texel (every texel traced, none interpolated) under a box baked
+    per vertex: the box moved, every texel's light is a fresh bake's of the new layout."""
+    fp, fn, ft = meshes.height_field(size=10, extent=3.0)
+    bp, bn, bt = meshes.box([-0.2, -0.2, 0.45], [0.2, 0.2, 0.85])
+    cells = int(np.ceil(np.sqrt(len(ft))))
+    k = np.arange(len(ft))
+    uv = (np.stack([k % cells, k // cells], axis=1) / cells + 0.15 / cells)[:, None, :] + \
+        np.array([[0.0, 0.0], [0.7, 0.0], [0.0, 0.7]])[None] / cells
+    layout = _texel_layout(bp, bn, bt, fp, fn, ft, uv)
+    texels = len(layout.rows[0])
+    members = [moves.Member(0, len(fp), 0, len(ft), 0, texels), moves.Member(len(fp), len(bp), len(ft), len(bt),
+                                                                            texels, len(bp))]
+    settings = bake.Settings(order=ORDER, rays=RAYS, bounces=1 if effects != "SHADOWED" else 0, effects=effects,
+                             seed=6)
+    follow = moves.Follow.baked(layout.group, members, settings)
+    first = follow.transfer.copy()
+    new_bp, new_bn = _moved(bp, bn, moves.Member(0, len(bp), 0, len(bt)), _turn_z(25.0), np.array([0.5, 0.3, 0.0]))
+    done = follow.move({1: (new_bp, new_bp, new_bn)})
+    assert 0 < np.count_nonzero(done.rows < texels) < texels
+    fresh_layout = _texel_layout(new_bp, bn @ _turn_z(25.0).T, bt, fp, fn, ft, uv, layout.samples[0])
+    surface = fresh_layout.group.surface
+    scene = raytrace.RayScene(surface.positions, surface.triangles, frame=follow.frame)
+    try:
+        fresh = bake.Bake(fresh_layout.group, settings, scene=scene).run().transfer
+    finally:
+        scene.close()
+    np.testing.assert_array_equal(follow.transfer, fresh)
+    # the field slid under the box (its triangles now numbered after the box's by the
+    # split scene): its texels' points as the layout makes them
+    from prt import targets
+    new_fp = fp + [0.3, -0.2, 0.05]
+    points, normals, _ = targets.texel_points(layout.samples[0], new_fp, ft, fn[ft])
+    follow.move({0: (new_fp, points, normals)})
+    fresh_layout = _texel_layout(new_bp, bn @ _turn_z(25.0).T, bt, new_fp, fn, ft, uv, layout.samples[0])
+    surface = fresh_layout.group.surface
+    scene = raytrace.RayScene(surface.positions, surface.triangles, frame=follow.frame)
+    try:
+        fresh = bake.Bake(fresh_layout.group, settings, scene=scene).run().transfer
+    finally:
+        scene.close()
+    np.testing.assert_array_equal(follow.transfer, fresh)
+    follow.move({0: (fp, *targets.texel_points(layout.samples[0], fp, ft, fn[ft])[:2]), 1: (bp, bp, bn)})
+    np.testing.assert_array_equal(follow.transfer, first)
+    follow.close()
+
+
+def test_interpolated_texels_are_refused_with_why():
+    from prt import targets
+    fp, fn, ft = meshes.height_field(size=6, extent=3.0)
+    cells = int(np.ceil(np.sqrt(len(ft))))
+    k = np.arange(len(ft))
+    uv = (np.stack([k % cells, k // cells], axis=1) / cells + 0.15 / cells)[:, None, :] + \
+        np.array([[0.0, 0.0], [0.7, 0.0], [0.0, 0.7]])[None] / cells
+    layout = targets.group([targets.TexelPart(fp, ft, uv, fn[ft], 0.8, 16)], sparse=True)
+    with pytest.raises(ValueError, match="interpolated from their neighbours"):
+        moves.Follow.baked(layout.group, [moves.Member(0, len(fp), 0, len(ft), 0, len(layout.rows[0]))],
+                           bake.Settings(order=2, rays=16, effects="SHADOWED"))
