@@ -72,7 +72,7 @@ SHAPE_KEY_ITEMS = [
 ADAPTIVE_DESCRIPTION = (
     "Texel bakes: trace every 8th texel first, then interpolate each texel between them whose neighbours lie on "
     "one smooth surface and agree, and whose own probe of its rays agrees with them (off: every texel traces "
-    "all its rays)")
+    "all its rays, and the shadows between meshes baked together follow their moves)")
 
 MAX_BAKE_ORDER = 30  # 900 attributes per mesh; beyond this nothing diffuse changes
 

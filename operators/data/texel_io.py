@@ -165,6 +165,16 @@ def write(mesh, arrays: dict) -> None:
             mesh[key] = np.ascontiguousarray(values, dtype=dtype).ravel()
 
 
+def update_transfer(mesh, transfer: np.ndarray, bounced: np.ndarray | None) -> None:
+    """Overwrite a texel bake's transfer and its bounced part (None: none, zeros where the
+    bake stored one) with the light of a moved layout (``live.moves``), same rows, order
+    and channels; the rest of the bake stays."""
+    mesh[_PREFIX + "transfer"] = np.ascontiguousarray(transfer, dtype=np.float32).ravel()
+    if bounced is not None or _PREFIX + "bounced" in mesh:
+        values = np.zeros_like(transfer) if bounced is None else bounced
+        mesh[_PREFIX + "bounced"] = np.ascontiguousarray(values, dtype=np.float32).ravel()
+
+
 def take_all(mesh) -> dict:
     """Remove every texel array from ``mesh`` and return them (name -> a copy), for
     ``put_all`` to put back: Blender's glTF exporter writes a mesh's custom properties

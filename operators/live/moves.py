@@ -22,7 +22,7 @@ import bpy
 import numpy as np
 
 from ...prt import frames, moves, sh
-from ..data import mesh_io, shape_keys
+from ..data import mesh_io, shape_keys, texel_io
 from ..problems import Kind, Problem
 from . import shadows
 
@@ -100,16 +100,28 @@ def _places(group: _Group, objects, moved, depsgraph):
     """{part: (world positions, normals or None)} of the ``moved`` members and occluders
     as they stand, read as the bake reads them; None when one has other vertices now."""
     places = {}
-    members = len(group.names)
+    members, follow = len(group.names), group.follow
     for i in moved:
-        if i < members:
+        if i >= members:
+            positions, _ = mesh_io.read_occluder(objects[i], depsgraph)
+            places[i] = (positions, None)
+            fits = len(positions) == follow.occluders[i - members].vertices
+        elif objects[i].data.prt.target == "TEXELS":
+            try:
+                positions, _, points, normals = texel_io.receivers_at(objects[i], depsgraph,
+                                                                      np.array(objects[i].matrix_world))
+            except KeyError:
+                return None
+            places[i] = (positions, points, normals)
+            member = follow.members[i]
+            fits = len(positions) == member.vertices and len(points) == member.rows
+        else:
             geom = mesh_io.read_geometry(objects[i], depsgraph, shadows.no_albedo,
                                          every_shown=_every_shown(objects[i]), as_baked=True)
-            count, places[i] = group.follow.members[i].vertices, (geom.positions, geom.normals)
-        else:
-            positions, _ = mesh_io.read_occluder(objects[i], depsgraph)
-            count, places[i] = group.follow.occluders[i - members].vertices, (positions, None)
-        if len(places[i][0]) != count:
+            fits = len(geom.positions) == follow.members[i].vertices
+            places[i] = (geom.positions, geom.normals) if follow.members[i].rows < 0 else \
+                (geom.positions, geom.positions, geom.normals)
+        if not fits:
             return None
     return places
 
@@ -139,7 +151,11 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
     for i in touched:
         rotation = frames.rotation_part(now[i]).T  # world to the object's frame, as the bake writes
         bounced = None if follow.bounced is None else sh.rotate_all(follow.bounced[group.picks[i]], rotation)
-        mesh_io.update_transfer(objects[i].data, sh.rotate_all(follow.transfer[group.picks[i]], rotation), bounced)
+        transfer = sh.rotate_all(follow.transfer[group.picks[i]], rotation)
+        if objects[i].data.prt.target == "TEXELS":
+            texel_io.update_transfer(objects[i].data, transfer, bounced)
+        else:
+            mesh_io.update_transfer(objects[i].data, transfer, bounced)
         objects[i].data.prt.bounces = follow.bounces
     # The suns' and lamps' ray scene: built again from the records, as they stand; the
     # lamps' bounces are the moved layout's.

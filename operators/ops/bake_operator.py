@@ -677,8 +677,8 @@ def _followable(plans) -> tuple[bool, str]:
                        "between them; meshes that only move need no Frame Step, and then their moves are followed")
     if len(plans) > 1:
         return False, "a bake of several shapes (keys)"
-    if any(isinstance(g, _Texels) for g in plan.geoms):
-        return False, "texels are not followed yet"
+    if plan.group.surface is not None and plan.group.surface.refine is not None:
+        return False, "adaptive texels are not followed: bake with Adaptive Texels off to follow them"
     return True, ""
 
 
@@ -693,7 +693,15 @@ def _follow_moves(plans, job) -> tuple[bool, str]:
     if not can:
         return False, (f"Moving these meshes will not move their shadows on each other ({why}): re-bake after "
                        "moving them") if why else ""
-    members = _members([(g.shown, len(g.triangles)) for g in plan.geoms])
+    if plan.group.surface is None:
+        members = _members([(g.shown, len(g.triangles)) for g in plan.geoms])
+    else:  # texels among them: receivers apart from the surface rays meet
+        receivers = [len(g.samples.texels) if isinstance(g, _Texels) else g.shown for g in plan.geoms]
+        sizes = [(len(g.surface.part.positions), len(g.surface.part.triangles)) if isinstance(g, _Texels) else
+                 (g.shown, len(g.triangles)) for g in plan.geoms]
+        first_rows = np.cumsum([0] + receivers)
+        members = [dataclasses.replace(m, first_row=int(first_rows[i]), rows=receivers[i])
+                   for i, m in enumerate(_members(sizes))]
     occluders = _members(plan.occluder_sizes)
     live_moves.keep(plan.record, moves.Follow(job.first, plan.group, members, occluders), plan.objects, plan.picks,
                     plan.matrices)

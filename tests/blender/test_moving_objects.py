@@ -151,7 +151,8 @@ def test_what_is_not_followed_is_said(scene, capfd):
     assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1, target="TEXELS", resolution=32) == \
         {"FINISHED"}
     out = capfd.readouterr().out
-    assert "Moving these meshes will not move their shadows on each other (texels are not followed yet)" in out
+    assert ("Moving these meshes will not move their shadows on each other (adaptive texels are not followed: bake "
+            "with Adaptive Texels off to follow them)") in out
     assert "Moves followed" not in out
     scenes.select_only(floor)
     assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
@@ -245,8 +246,8 @@ def test_a_parent_moving_two_members_and_a_stretch_are_followed(scene):
 
 
 def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
-    """Texels are not followed: a member moved against the others is a MOVED warning (the
-    shadows are the bake's); the whole group moved together is none."""
+    """Adaptive texels are not followed: a member moved against the others is a MOVED
+    warning (the shadows are the bake's); the whole group moved together is none."""
     import sys
     live = sys.modules[scenes.MODULE].operators.live.relight
     floor, box = _floor_and_box(scene)
@@ -433,3 +434,39 @@ def test_the_export_after_a_move_writes_the_light_of_the_layout_shown(scene, tmp
         assert np.mean(np.all(got == want, axis=1)) >= 0.98
         assert np.abs(got - want).max() <= 0.05
         assert np.abs(got - first).max() > 0.05  # the box's shadow left where it stood
+
+
+def _texel_transfer(mesh):
+    import sys
+    texel_io = sys.modules[scenes.MODULE].operators.data.texel_io
+    rec = mesh.prt
+    return texel_io.read(mesh, "transfer", rec.texel_count, rec.order, rec.channels)
+
+
+@pytest.mark.parametrize("bounces", [0, 1])
+def test_texels_every_one_traced_follow_the_box(scene, capfd, bounces):
+    """A floor and a box baked per texel with Adaptive Texels off (every texel traced):
+    the box slid and turned, each texel's light is a fresh bake's where it stands (but
+    for texels a grazing ray changed), and the floor's light image is relit."""
+    floor, box = _floor_and_box(scene)
+    settings = {"order": 3, "rays": 32, "effects": "INTERREFLECTED" if bounces else "SHADOWED", "bounces": bounces,
+                "target": "TEXELS", "resolution": 32, "adaptive": False}
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
+    assert "Moves followed: when one of these 2 meshes moves" in capfd.readouterr().out
+    first = _texel_transfer(floor.data)
+    image = floor.data.prt.image
+    pixels = np.array(image.pixels[:])
+    box.location = (-0.9, 0.7, 0.3)
+    box.rotation_euler.z = 0.5
+    bpy.context.view_layer.update()
+    followed = [_texel_transfer(o.data) for o in (floor, box)]
+    assert not np.array_equal(followed[0], first)
+    assert not np.array_equal(np.array(image.pixels[:]), pixels)  # relit
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}  # fresh, where they stand
+    for got, o in zip(followed, (floor, box), strict=True):
+        fresh = _texel_transfer(o.data)
+        same = np.all((got == fresh).reshape(len(got), -1), axis=1)
+        assert same.mean() >= 0.98, (o.name, same.mean())
+        assert np.abs(got - fresh).max() <= 0.05, o.name

@@ -101,3 +101,52 @@ def test_the_followed_light_is_held_to_a_fresh_bake_against_cycles(scene, layout
           f"p95 {stale[1]:.2%}")
     assert followed[0] <= fresh[0] + 0.005 and followed[1] <= fresh[1] + 0.03, (followed, fresh)
     assert stale[1] > followed[1] + 0.05, (stale, followed)  # what following buys
+
+
+def test_texels_followed_are_held_to_a_fresh_bake_against_cycles(scene):
+    """Per texel: the cube on the 4-vertex floor, both baked per texel (64 x 64, Adaptive
+    Texels off), the cube slid 1 m and turned; the floor's light image against Cycles'
+    direct image bake (512 samples) of the layout shown, outside the cube's new
+    footprint, the error over the mean radiance."""
+    import sys
+    live_moves = sys.modules[scenes.MODULE].operators.live.moves
+    res = 64
+    floor, cube = scenes.cube_on_floor(scene, "forest", res)
+    settings = dict(SHADOWS, target="TEXELS", resolution=res, adaptive=False)
+    rest = cube.matrix_world.copy()
+
+    def move():
+        cube.location.x += 1.0
+        cube.rotation_euler.z = 0.6
+        bpy.context.view_layer.update()
+
+    def image():
+        return scenes.image_rgb(floor.data.prt.image)
+
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
+    live_moves.forget()  # as before issue 33: the light the bake left
+    move()
+    stale = image()
+    cube.matrix_world = rest
+    bpy.context.view_layer.update()
+    scenes.select_only(floor, cube)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
+    move()  # followed
+    followed = image()
+    cycles = scenes.cycles_image_bake(scene, floor, res, samples=512, direct_only=True)
+    scenes.select_only(floor, cube)
+    assert bpy.ops.prt.bake(**settings) == {"FINISHED"}  # fresh, where it stands
+    fresh = image()
+    centre = (np.arange(res) + 0.5) / res * 4.0 - 2.0
+    x, y = np.meshgrid(centre, centre)
+    outside = np.hypot(x - 1.0, y) > 0.75 + 4.0 / res
+
+    def errors(ours):
+        error = np.abs(ours - cycles).mean(axis=2)[outside] / cycles.mean(axis=2)[outside].mean()
+        return float(np.median(error)), float(np.percentile(error, 95))
+
+    got, want, left = errors(followed), errors(fresh), errors(stale)
+    print(f"texels, cube slid and turned: followed median {got[0]:.2%}, p95 {got[1]:.2%}; fresh bake median "
+          f"{want[0]:.2%}, p95 {want[1]:.2%}; not followed median {left[0]:.2%}, p95 {left[1]:.2%}")
+    assert got[0] <= want[0] + 0.005 and got[1] <= want[1] + 0.03, (got, want)
+    assert left[1] > got[1] + 0.05, (left, got)
