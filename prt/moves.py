@@ -126,6 +126,8 @@ class Follow:
         # made them; every move bounces the whole group again (a bounce reads every row).
         entries, direct = done.kept.entries, done.kept.direct
         self._hits = entries is not None and direct is not None
+        if self._hits and not np.array_equal(done.active, np.arange(len(np.asarray(group.positions)))):
+            raise ValueError("a bake with bounces is followed when it bakes every receiver, in order")
         self._entries: bounce.Entries | None = None
         self.direct: np.ndarray | None = None
         if entries is not None and direct is not None:
@@ -365,6 +367,7 @@ class Follow:
             return self._still[1]
         if self._still is not None:
             self._still[1].close()
+            self._still = None  # closed: never handed out again, even if the next build fails
         scene = raytrace.RayScene(positions, self._triangles_of(moving, False), threads=self.settings.threads,
                                   frame=self.frame)
         self._still = (moving, scene)

@@ -17,6 +17,7 @@ again after the next bake.
 """
 
 import json
+import traceback
 
 import bpy
 import numpy as np
@@ -60,15 +61,20 @@ def forget(key=None) -> None:
         group = _groups.pop(k, None)
         if group is not None:
             group.follow.close()
+            shadows.drop_bounce(k)  # its lamps' bounces, of a layout no longer followed
 
 
 def followed(obj) -> bool:
-    """Whether moves of ``obj`` are followed (a member of a kept group, or an occluder
-    of one)."""
+    """Whether ``obj``'s own bake follows its group's moves (it is a member of a kept
+    group)."""
     key = _key(obj)
-    if key is not None and key in _groups and obj.name in _groups[key].names:
-        return True
-    return any(obj.name in g.occluders for g in _groups.values())
+    return key is not None and key in _groups and obj.name in _groups[key].names
+
+
+def watched(obj) -> bool:
+    """Whether a move of ``obj`` is followed: a member of a kept group, or an occluder of
+    one."""
+    return followed(obj) or any(obj.name in g.occluders for g in _groups.values())
 
 
 def _key(obj):
@@ -91,8 +97,13 @@ def follow(scene, depsgraph) -> list:
         now = [np.array(o.matrix_world, dtype=np.float64) for o in objects + occluders]
         then = group.matrices + group.occluder_matrices
         moved = [i for i, (a, b) in enumerate(zip(then, now, strict=True)) if not np.array_equal(a, b)]
-        if moved:
+        if not moved:
+            continue
+        try:
             changed += _follow(group, key, objects + occluders, now, moved, depsgraph)
+        except Exception:  # noqa: BLE001 - one group's failure must not stop the others'
+            forget(key)  # what it keeps may be half brought up to date: followed no more
+            traceback.print_exc()
     return changed
 
 
@@ -131,11 +142,7 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
     if places is None:
         forget(key)  # a surface has other rows now: no longer this bake
         return []
-    try:
-        done = group.follow.move(places)
-    except Exception:
-        forget(key)  # what it keeps may be half brought up to date: followed no more
-        raise
+    done = group.follow.move(places)
     members = len(group.names)
     for i in moved:
         if i < members:
@@ -157,6 +164,8 @@ def _follow(group: _Group, key, objects, now, moved, depsgraph) -> list:
         else:
             mesh_io.update_transfer(objects[i].data, transfer, bounced)
         objects[i].data.prt.bounces = follow.bounces
+        if not objects[i].data.prt.shadowed:
+            objects[i].data.prt.shadowed = True  # rays were traced: the suns' shadows are too
     # The suns' and lamps' ray scene: built again from the records, as they stand; the
     # lamps' bounces are the moved layout's.
     shadows.forget(key)
@@ -193,6 +202,20 @@ def company_problems(scene, objects) -> list:
         if among[record["key"]]:
             problems.append(_among_problem(obj, among[record["key"]]))
     return problems
+
+
+def company_state(objects) -> tuple:
+    """What ``company_problems`` of ``objects`` depends on beyond where meshes stand
+    (every move clears its answer): the objects, and whether each one named in their
+    records is there and shown."""
+    named = {n for obj in objects if obj.data.prt.group
+             for n in _named(json.loads(obj.data.prt.group))}
+    return tuple(o.name for o in objects), tuple((n, _hidden(bpy.data.objects.get(n)),
+                                                  bpy.data.objects.get(n) is None) for n in sorted(named))
+
+
+def _named(record) -> list:
+    return record["members"] + [o[0] for o in record["occluders"]]
 
 
 def _among_problem(obj, names):

@@ -309,19 +309,19 @@ def relight_objects(scene, objects=None, verify=False, light_changed=False):
 
 
 _COMPANY = (Kind.MOVED, Kind.HIDDEN, Kind.AMONG)
-_company_last: dict = {}  # scene pointer -> (names of the objects asked, their company warnings)
+_company_last: dict = {}  # scene pointer -> (``moves.company_state`` of the objects asked, their company warnings)
 
 
 def _company_of(scene, objects, reuse: bool) -> list:
     """``_company`` of ``objects``; when ``reuse`` (only the light changed: nothing moved,
     hid or came among them) the last answer for the same objects, so turning the light
     never scans the scene's meshes."""
-    key, names = scene.as_pointer(), [o.name for o in objects]
+    key, state = scene.as_pointer(), moves.company_state(objects)
     last = _company_last.get(key)
-    if reuse and last is not None and last[0] == names:
+    if reuse and last is not None and last[0] == state:
         return last[1]
     found = _company(scene, objects)
-    _company_last[key] = (names, found)
+    _company_last[key] = (state, found)
     return found
 
 
@@ -341,7 +341,7 @@ def _company_changed(scene) -> None:
     kept = [p for p in _last_problems.get(key, ()) if p.kind not in _COMPANY]
     objects = baked_objects(scene)
     found = _company(scene, objects)
-    _company_last[key] = ([o.name for o in objects], found)
+    _company_last[key] = (moves.company_state(objects), found)
     problems = kept + found
     if problems != _last_problems.get(key, []):
         fresh = [p for p in problems if p not in _last_problems.get(key, [])]
@@ -510,8 +510,10 @@ def _on_updates(scene, depsgraph):
         elif isinstance(data, bpy.types.Object) and data.type == "MESH":
             other = _mesh_update(data, update, moved)
             others |= other
-            if other and moves.followed(data):
+            if other and moves.watched(data):
                 occluding.append(data)  # an occluder of a followed group
+    if moved or others:
+        _company_last.pop(scene.as_pointer(), None)  # what stands among the bakes changed
     if others and not moved:
         _company_changed(scene)
     # The light between followed groups' members first: every relight below reads it.
@@ -544,7 +546,7 @@ _rough: dict = {"since": 0.0, "scenes": set()}  # when a first answer was last g
 def _follow_moves(scene, depsgraph, moved=()) -> list:
     """The objects whose light the followed groups' moves changed (``moves``), their
     cached transfer dropped; none when none of ``moved`` (empty: any) is followed."""
-    if moved and not any(moves.followed(o) for o in moved):
+    if moved and not any(moves.watched(o) for o in moved):
         return []
     try:
         changed = moves.follow(scene, depsgraph)

@@ -55,6 +55,12 @@ def keep_bounce(key, light_bounce) -> None:
         entry[0].bounce = light_bounce
 
 
+def drop_bounce(key) -> None:
+    """Keep no bounces for group ``key``'s rebuilt ray scenes (its moves no longer
+    followed); a scene built already keeps its own."""
+    _bounces.pop(key, None)
+
+
 def forget(key=None) -> None:
     """Drop one group's ray scene (all of them if None, and the bounces kept for them),
     and what is known of outsiders."""
@@ -133,8 +139,8 @@ def _build(record: dict):
         occ_t = np.concatenate([g[1] + o for g, o in zip(occluders, occ_offsets, strict=False)])
     shadows = sunlight.GroupShadows(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                                     triangles, occ_p, occ_t)
-    if [o.name for o in members] == record["members"]:  # the bake's rows: its bounces' rows
-        shadows.bounce = _bounces.get(record["key"])
+    if [o.name for o in members] == record["members"] and all(o.data.prt.target != "TEXELS" for o in members):
+        shadows.bounce = _bounces.get(record["key"])  # the bake's rows: its bounces' rows (texels lay out otherwise)
     spans = {o.name: (int(offset), len(p[0])) for o, p, offset in zip(members, parts, offsets[:-1], strict=True)
              if o.data.prt.target != "TEXELS"}
     return (shadows, {o.name: p[3] + offset for o, p, offset in zip(members, parts, offsets[:-1], strict=True)},

@@ -470,3 +470,69 @@ def test_texels_every_one_traced_follow_the_box(scene, capfd, bounces):
         same = np.all((got == fresh).reshape(len(got), -1), axis=1)
         assert same.mean() >= 0.98, (o.name, same.mean())
         assert np.abs(got - fresh).max() <= 0.05, o.name
+
+
+def test_a_member_hidden_is_said_by_the_next_relight_of_the_light_alone(scene):
+    import sys
+    live = sys.modules[scenes.MODULE].operators.live
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    assert not live.relight.relight_objects(scene, [floor], light_changed=True)[1]
+    box.hide_set(True)
+    problems = live.relight.relight_objects(scene, [floor], light_changed=True)[1]
+    assert [p.kind.value for p in problems] == ["hidden"]
+
+
+def test_an_unfollowed_bake_that_occludes_a_followed_one_still_warns_of_its_own_moves(scene):
+    """A cone and a ball baked together per texel, adaptive (not followed), stand as
+    scene occluders of a followed floor and box: the ball moved against the cone is
+    MOVED for the cone, though the floor's bake follows the ball."""
+    floor, box = _floor_and_box(scene)
+    bpy.ops.mesh.primitive_cone_add(radius1=0.3, depth=0.6, location=(-1.2, -1.2, 0.3))
+    cone = bpy.context.active_object
+    cone.name = "Cone"
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.25, location=(-1.2, -0.6, 0.25))
+    ball = bpy.context.active_object
+    ball.name = "Ball"
+    for o in (cone, ball):
+        scenes.select_only(o)
+        assert bpy.ops.prt.lightmap_uv(resolution=16) == {"FINISHED"}
+    scenes.select_only(cone, ball)
+    assert bpy.ops.prt.bake(order=2, rays=16, effects="SHADOWED", bounces=0, target="TEXELS", resolution=16) == \
+        {"FINISHED"}
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**dict(SETTINGS, use_scene_occluders=True)) == {"FINISHED"}
+    first = _transfer(floor.data).copy()
+    ball.location.x += 0.5
+    said = _company(scene, [cone, floor])
+    assert ("Cone", "moved") in said and ("Floor", "moved") not in said
+    assert not np.array_equal(_transfer(floor.data), first)  # the floor's bake followed the ball
+
+
+def test_one_group_that_fails_to_follow_leaves_the_others_followed(scene, monkeypatch, capfd):
+    import sys
+    live_moves = sys.modules[scenes.MODULE].operators.live.moves
+    floor, box = _floor_and_box(scene)
+    scenes.select_only(floor, box)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    broken = json.loads(floor.data.prt.group)["key"]
+    bpy.ops.mesh.primitive_plane_add(size=2.0, location=(10.0, 0.0, 0.0))
+    pad = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add(size=0.4, location=(10.0, 0.0, 0.2))
+    cube = bpy.context.active_object
+    scenes.select_only(pad, cube)
+    assert bpy.ops.prt.bake(**SETTINGS) == {"FINISHED"}
+    before = _transfer(pad.data).copy()
+
+    def fails(places):
+        raise RuntimeError("a follow that fails")
+
+    monkeypatch.setattr(live_moves._groups[broken].follow, "move", fails)
+    box.location.x += 0.5
+    cube.location.x += 0.5
+    bpy.context.view_layer.update()
+    assert "a follow that fails" in capfd.readouterr().err
+    assert broken not in live_moves._groups  # forgotten: its light stays that of the last layout followed
+    assert live_moves.followed(pad) and not np.array_equal(_transfer(pad.data), before)
+    assert ("Floor", "moved") in _company(scene, [floor])
