@@ -44,6 +44,15 @@ def _keyframed_floor_and_box(scene):
     return floor, box
 
 
+def _lightmapped(resolution, *objects):
+    """Each of ``objects`` given a lightmap UV map for ``resolution`` (the primitives' own
+    UV maps differ between Blenders, and a grid's reaches outside [0, 1] under 4.5)."""
+    for o in objects:
+        scenes.select_only(o)
+        assert bpy.ops.prt.lightmap_uv(resolution=resolution) == {"FINISHED"}
+    scenes.select_only(*objects)
+
+
 def _floor_and_box(scene, floor_kind="GRID"):
     """A 4 m floor (a flat grid, or Suzanne's bumps: ``floor_kind``) and a 0.6 m box on it."""
     scenes.world_with_hdri(scene, "forest")
@@ -147,7 +156,7 @@ def _stone(location=(25.0, 0.0, 0.3)):
 
 def test_what_is_not_followed_is_said(scene, capfd):
     floor, box = _floor_and_box(scene)
-    scenes.select_only(floor, box)
+    _lightmapped(32, floor, box)
     assert bpy.ops.prt.bake(order=3, rays=16, effects="AUTO", bounces=1, target="TEXELS", resolution=32) == \
         {"FINISHED"}
     out = capfd.readouterr().out
@@ -251,7 +260,7 @@ def test_a_bake_that_does_not_follow_says_when_its_members_stand_apart(scene):
     import sys
     live = sys.modules[scenes.MODULE].operators.live.relight
     floor, box = _floor_and_box(scene)
-    scenes.select_only(floor, box)
+    _lightmapped(32, floor, box)
     assert bpy.ops.prt.bake(order=3, rays=16, effects="INTERREFLECTED", bounces=1, target="TEXELS",
                             resolution=32) == {"FINISHED"}
     for o in (floor, box):
@@ -451,7 +460,7 @@ def test_texels_every_one_traced_follow_the_box(scene, capfd, bounces):
     floor, box = _floor_and_box(scene)
     settings = {"order": 3, "rays": 32, "effects": "INTERREFLECTED" if bounces else "SHADOWED", "bounces": bounces,
                 "target": "TEXELS", "resolution": 32, "adaptive": False}
-    scenes.select_only(floor, box)
+    _lightmapped(32, floor, box)
     assert bpy.ops.prt.bake(**settings) == {"FINISHED"}
     assert "Moves followed: when one of these 2 meshes moves" in capfd.readouterr().out
     first = _texel_transfer(floor.data)
@@ -495,10 +504,7 @@ def test_an_unfollowed_bake_that_occludes_a_followed_one_still_warns_of_its_own_
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.25, location=(-1.2, -0.6, 0.25))
     ball = bpy.context.active_object
     ball.name = "Ball"
-    for o in (cone, ball):
-        scenes.select_only(o)
-        assert bpy.ops.prt.lightmap_uv(resolution=16) == {"FINISHED"}
-    scenes.select_only(cone, ball)
+    _lightmapped(16, cone, ball)
     assert bpy.ops.prt.bake(order=2, rays=16, effects="SHADOWED", bounces=0, target="TEXELS", resolution=16) == \
         {"FINISHED"}
     scenes.select_only(floor, box)
