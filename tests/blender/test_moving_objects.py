@@ -15,11 +15,12 @@ import scenes
 SETTINGS = {"order": 4, "rays": 32, "effects": "SHADOWED", "bounces": 0}
 
 
-def _transfer(mesh, order=SETTINGS["order"]):
-    """The stored transfer of a vertex bake without split rows, (V, n2) float32."""
+def _transfer(mesh, order=SETTINGS["order"], prefix="_prt_"):
+    """The stored transfer of a vertex bake without split rows (or its part ``prefix``
+    names), (V, n2) float32."""
     out = np.empty((len(mesh.vertices), order * order), dtype=np.float32)
     for j in range(order * order):
-        mesh.attributes[f"_prt_{j:03d}"].data.foreach_get("value", out[:, j])
+        mesh.attributes[f"{prefix}{j:03d}"].data.foreach_get("value", out[:, j])
     return out
 
 
@@ -197,10 +198,7 @@ def test_a_scene_occluder_that_moves_is_followed(scene, capfd):
 
 def _bounced(mesh, order):
     """The stored part bounces added, (V, n2) float32."""
-    out = np.empty((len(mesh.vertices), order * order), dtype=np.float32)
-    for j in range(order * order):
-        mesh.attributes[f"_prt_b{j:03d}"].data.foreach_get("value", out[:, j])
-    return out
+    return _transfer(mesh, order, prefix="_prt_b")
 
 
 def test_bounces_between_them_follow_the_move_and_a_lamp_bounces_with_them(scene):

@@ -283,6 +283,24 @@ def test_a_group_with_occluders_needs_them_named():
                            bake.Settings(order=2, rays=16, effects="SHADOWED"))
 
 
+def _atlas(triangles):
+    """A lightmap UV per corner (F, 3, 2): each triangle in its own cell of a square grid."""
+    cells = int(np.ceil(np.sqrt(len(triangles))))
+    k = np.arange(len(triangles))
+    return (np.stack([k % cells, k // cells], axis=1) / cells + 0.15 / cells)[:, None, :] + \
+        np.array([[0.0, 0.0], [0.7, 0.0], [0.0, 0.7]])[None] / cells
+
+
+def _baked_in(group, settings, frame):
+    """A fresh bake of a group of receivers sampling a surface, traced in ``frame``."""
+    surface = group.surface
+    scene = raytrace.RayScene(surface.positions, surface.triangles, frame=frame)
+    try:
+        return bake.Bake(group, settings, scene=scene).run().transfer
+    finally:
+        scene.close()
+
+
 def _texel_layout(box_positions, bn, bt, fp, fn, ft, uv, samples=None):
     from prt import targets
     return targets.group([targets.TexelPart(fp, ft, uv, fn[ft], 0.8, 24, samples=samples, seed_key=11),
@@ -296,10 +314,7 @@ def test_texels_traced_every_one_follow_the_box_ray_for_ray(effects):
     per vertex: the box moved, every texel's light is a fresh bake's of the new layout."""
     fp, fn, ft = meshes.height_field(size=10, extent=3.0)
     bp, bn, bt = meshes.box([-0.2, -0.2, 0.45], [0.2, 0.2, 0.85])
-    cells = int(np.ceil(np.sqrt(len(ft))))
-    k = np.arange(len(ft))
-    uv = (np.stack([k % cells, k // cells], axis=1) / cells + 0.15 / cells)[:, None, :] + \
-        np.array([[0.0, 0.0], [0.7, 0.0], [0.0, 0.7]])[None] / cells
+    uv = _atlas(ft)
     layout = _texel_layout(bp, bn, bt, fp, fn, ft, uv)
     texels = len(layout.rows[0])
     members = [moves.Member(0, len(fp), 0, len(ft), 0, texels), moves.Member(len(fp), len(bp), len(ft), len(bt),
@@ -312,12 +327,7 @@ def test_texels_traced_every_one_follow_the_box_ray_for_ray(effects):
     done = follow.move({1: (new_bp, new_bp, new_bn)})
     assert 0 < np.count_nonzero(done.rows < texels) < texels
     fresh_layout = _texel_layout(new_bp, bn @ _turn_z(25.0).T, bt, fp, fn, ft, uv, layout.samples[0])
-    surface = fresh_layout.group.surface
-    scene = raytrace.RayScene(surface.positions, surface.triangles, frame=follow.frame)
-    try:
-        fresh = bake.Bake(fresh_layout.group, settings, scene=scene).run().transfer
-    finally:
-        scene.close()
+    fresh = _baked_in(fresh_layout.group, settings, follow.frame)
     np.testing.assert_array_equal(follow.transfer, fresh)
     # the field slid under the box (its triangles now numbered after the box's by the
     # split scene): its texels' points as the layout makes them
@@ -326,12 +336,7 @@ def test_texels_traced_every_one_follow_the_box_ray_for_ray(effects):
     points, normals, _ = targets.texel_points(layout.samples[0], new_fp, ft, fn[ft])
     follow.move({0: (new_fp, points, normals)})
     fresh_layout = _texel_layout(new_bp, bn @ _turn_z(25.0).T, bt, new_fp, fn, ft, uv, layout.samples[0])
-    surface = fresh_layout.group.surface
-    scene = raytrace.RayScene(surface.positions, surface.triangles, frame=follow.frame)
-    try:
-        fresh = bake.Bake(fresh_layout.group, settings, scene=scene).run().transfer
-    finally:
-        scene.close()
+    fresh = _baked_in(fresh_layout.group, settings, follow.frame)
     np.testing.assert_array_equal(follow.transfer, fresh)
     follow.move({0: (fp, *targets.texel_points(layout.samples[0], fp, ft, fn[ft])[:2]), 1: (bp, bp, bn)})
     np.testing.assert_array_equal(follow.transfer, first)
@@ -341,10 +346,7 @@ def test_texels_traced_every_one_follow_the_box_ray_for_ray(effects):
 def test_interpolated_texels_are_refused_with_why():
     from prt import targets
     fp, fn, ft = meshes.height_field(size=6, extent=3.0)
-    cells = int(np.ceil(np.sqrt(len(ft))))
-    k = np.arange(len(ft))
-    uv = (np.stack([k % cells, k // cells], axis=1) / cells + 0.15 / cells)[:, None, :] + \
-        np.array([[0.0, 0.0], [0.7, 0.0], [0.0, 0.7]])[None] / cells
+    uv = _atlas(ft)
     layout = targets.group([targets.TexelPart(fp, ft, uv, fn[ft], 0.8, 16)], sparse=True)
     with pytest.raises(ValueError, match="interpolated from their neighbours"):
         moves.Follow.baked(layout.group, [moves.Member(0, len(fp), 0, len(ft), 0, len(layout.rows[0]))],
